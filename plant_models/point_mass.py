@@ -1,0 +1,350 @@
+"""Kinematic point-mass aircraft in the horizontal plane.
+
+Units are SI throughout: metres, metres per second, radians, radians per
+second, metres per second squared.  The heading ``psi`` is measured clockwise
+from north and kept in [-pi, pi).  Positions are north/east in metres.
+
+The model is deliberately simple: commanded heading rate and longitudinal
+acceleration are clamped to their limits, optionally pass through first-order
+lags, and are then integrated exactly over each step assuming the realized
+turn rate and acceleration are held constant over the step.  The same class
+flies both the receiver and the tanker.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["PointMassAircraft", "wrap_heading", "sinc"]
+
+_TWO_PI = 2.0 * math.pi
+
+# Keys of get_state()/set_state(), in a fixed order.
+_STATE_KEYS = (
+    "north",
+    "east",
+    "heading",
+    "airspeed",
+    "turn_rate",
+    "accel_lag",
+    "accel",
+    "wind_north",
+    "wind_east",
+)
+
+# Keys of outputs(), in a fixed order.
+OUTPUT_KEYS = (
+    "north",
+    "east",
+    "v_north",
+    "v_east",
+    "heading",
+    "airspeed",
+    "groundspeed",
+    "turn_rate",
+    "accel",
+)
+
+
+def wrap_heading(angle: float) -> float:
+    """Wrap an angle in radians to the half-open interval [-pi, pi).
+
+    Angles already inside the interval are returned unchanged (bit for bit).
+    """
+    if -math.pi <= angle < math.pi:
+        return angle
+    wrapped = math.fmod(angle + math.pi, _TWO_PI)
+    if wrapped < 0.0:
+        wrapped += _TWO_PI
+    wrapped -= math.pi
+    # Rounding can land exactly on +pi (or a hair outside the range).
+    if wrapped >= math.pi:
+        wrapped -= _TWO_PI
+    if wrapped < -math.pi:
+        wrapped = -math.pi
+    return wrapped
+
+
+def sinc(x: float) -> float:
+    """Unnormalised sinc, sin(x)/x, equal to 1 at 0 and accurate for tiny x."""
+    if abs(x) < 1e-4:
+        # Taylor series; the next term (x**6/5040) is below 1e-27 here.
+        x2 = x * x
+        return 1.0 - x2 / 6.0 + x2 * x2 / 120.0
+    return math.sin(x) / x
+
+
+def _require_finite(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not a number; expected a finite real") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {value!r} is not finite; expected a finite real")
+    return value
+
+
+def _require_positive(name: str, value: float) -> float:
+    value = _require_finite(name, value)
+    if not value > 0.0:
+        raise ValueError(f"{name} = {value!r} is out of range; allowed range is > 0 (finite)")
+    return value
+
+
+def _require_non_negative(name: str, value: float) -> float:
+    value = _require_finite(name, value)
+    if not value >= 0.0:
+        raise ValueError(f"{name} = {value!r} is out of range; allowed range is >= 0 (finite)")
+    return value
+
+
+class PointMassAircraft:
+    """Horizontal point-mass aircraft with rate/acceleration limits and lags.
+
+    Parameters
+    ----------
+    north, east:
+        Initial position, m.
+    heading:
+        Initial heading, rad, clockwise from north (wrapped to [-pi, pi)).
+    airspeed:
+        Initial true airspeed, m/s; must lie in [airspeed_min, airspeed_max].
+    turn_rate_max:
+        Heading-rate command limit, rad/s (> 0).
+    accel_max:
+        Acceleration command limit, m/s2 (> 0).
+    airspeed_min, airspeed_max:
+        Airspeed envelope, m/s (0 < min < max).
+    turn_rate_tau, accel_tau:
+        First-order lag time constants, s (>= 0; 0 = perfect tracking).
+    wind_north, wind_east:
+        Wind assumed before the first step, m/s (only affects the initial
+        ground velocity).
+    """
+
+    def __init__(
+        self,
+        north: float = 0.0,
+        east: float = 0.0,
+        heading: float = 0.0,
+        airspeed: float = 204.216,
+        *,
+        turn_rate_max: float = math.radians(2.0),
+        accel_max: float = 0.6096,
+        airspeed_min: float = 182.88,
+        airspeed_max: float = 243.84,
+        turn_rate_tau: float = 0.0,
+        accel_tau: float = 0.0,
+        wind_north: float = 0.0,
+        wind_east: float = 0.0,
+    ) -> None:
+        north = _require_finite("north", north)
+        east = _require_finite("east", east)
+        heading = _require_finite("heading", heading)
+        airspeed = _require_finite("airspeed", airspeed)
+        self.turn_rate_max = _require_positive("turn_rate_max", turn_rate_max)
+        self.accel_max = _require_positive("accel_max", accel_max)
+        self.airspeed_min = _require_positive("airspeed_min", airspeed_min)
+        self.airspeed_max = _require_positive("airspeed_max", airspeed_max)
+        if not self.airspeed_min < self.airspeed_max:
+            raise ValueError(
+                f"airspeed_max = {self.airspeed_max!r} is out of range; allowed range is "
+                f"> airspeed_min = {self.airspeed_min!r}"
+            )
+        if not self.airspeed_min <= airspeed <= self.airspeed_max:
+            raise ValueError(
+                f"airspeed = {airspeed!r} is out of range; allowed range is "
+                f"[{self.airspeed_min!r}, {self.airspeed_max!r}] (airspeed_min..airspeed_max)"
+            )
+        self.turn_rate_tau = _require_non_negative("turn_rate_tau", turn_rate_tau)
+        self.accel_tau = _require_non_negative("accel_tau", accel_tau)
+        wind_north = _require_finite("wind_north", wind_north)
+        wind_east = _require_finite("wind_east", wind_east)
+
+        self._initial = {
+            "north": north,
+            "east": east,
+            "heading": wrap_heading(heading),
+            "airspeed": airspeed,
+            "turn_rate": 0.0,
+            "accel_lag": 0.0,
+            "accel": 0.0,
+            "wind_north": wind_north,
+            "wind_east": wind_east,
+        }
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Return to the initial state given to the constructor."""
+        self.set_state(self._initial)
+
+    def get_state(self) -> dict:
+        """Full internal state as a plain dict of floats."""
+        return {
+            "north": self._north,
+            "east": self._east,
+            "heading": self._heading,
+            "airspeed": self._airspeed,
+            "turn_rate": self._turn_rate,
+            "accel_lag": self._accel_lag,
+            "accel": self._accel,
+            "wind_north": self._wind_north,
+            "wind_east": self._wind_east,
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state produced by :meth:`get_state` (exact round trip)."""
+        missing = [k for k in _STATE_KEYS if k not in state]
+        if missing:
+            raise ValueError(f"state is missing keys {missing}; expected {list(_STATE_KEYS)}")
+        values = {k: _require_finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS}
+        self._north = values["north"]
+        self._east = values["east"]
+        self._heading = values["heading"]
+        self._airspeed = values["airspeed"]
+        self._turn_rate = values["turn_rate"]
+        self._accel_lag = values["accel_lag"]
+        self._accel = values["accel"]
+        self._wind_north = values["wind_north"]
+        self._wind_east = values["wind_east"]
+
+    # ------------------------------------------------------------- dynamics
+    def step(
+        self,
+        heading_rate_cmd: float,
+        accel_cmd: float,
+        wind_north: float,
+        wind_east: float,
+        dt: float,
+    ) -> None:
+        """Advance the aircraft by ``dt`` seconds.
+
+        The commands and the wind are held constant over the step.  Raises
+        ValueError, without changing the state, if any input is not finite or
+        if ``dt <= 0``.
+        """
+        for name, value in (
+            ("heading_rate_cmd", heading_rate_cmd),
+            ("accel_cmd", accel_cmd),
+            ("wind_north", wind_north),
+            ("wind_east", wind_east),
+            ("dt", dt),
+        ):
+            _require_finite(name, value)
+        heading_rate_cmd = float(heading_rate_cmd)
+        accel_cmd = float(accel_cmd)
+        wind_north = float(wind_north)
+        wind_east = float(wind_east)
+        dt = float(dt)
+        if not dt > 0.0:
+            raise ValueError(f"dt = {dt!r} is out of range; allowed range is > 0 (finite)")
+
+        # 1. Clamp the commands to the limits.
+        r_cmd = min(max(heading_rate_cmd, -self.turn_rate_max), self.turn_rate_max)
+        a_cmd = min(max(accel_cmd, -self.accel_max), self.accel_max)
+
+        # 2. First-order lags, discretised exactly for a held input.
+        if self.turn_rate_tau > 0.0:
+            r = self._turn_rate + (r_cmd - self._turn_rate) * -math.expm1(-dt / self.turn_rate_tau)
+        else:
+            r = r_cmd
+        if self.accel_tau > 0.0:
+            a_lag = self._accel_lag + (a_cmd - self._accel_lag) * -math.expm1(-dt / self.accel_tau)
+        else:
+            a_lag = a_cmd
+
+        # 3. Airspeed envelope: no acceleration pushing past a limit.
+        v_old = self._airspeed
+        a = a_lag
+        if (v_old >= self.airspeed_max and a > 0.0) or (v_old <= self.airspeed_min and a < 0.0):
+            a = 0.0
+        v_new = v_old + a * dt
+        if v_new > self.airspeed_max:
+            v_new = self.airspeed_max
+            a = (v_new - v_old) / dt
+        elif v_new < self.airspeed_min:
+            v_new = self.airspeed_min
+            a = (v_new - v_old) / dt
+
+        # 4. Air-relative path as a chord of the arc flown at constant rate.
+        half_turn = 0.5 * r * dt
+        chord = 0.5 * (v_old + v_new) * dt * sinc(half_turn)
+        mid_heading = self._heading + half_turn
+        self._north += chord * math.cos(mid_heading) + wind_north * dt
+        self._east += chord * math.sin(mid_heading) + wind_east * dt
+        self._heading = wrap_heading(self._heading + r * dt)
+        self._airspeed = v_new
+        self._turn_rate = r
+        self._accel_lag = a_lag
+        self._accel = a
+        self._wind_north = wind_north
+        self._wind_east = wind_east
+
+    # -------------------------------------------------------------- outputs
+    @property
+    def north(self) -> float:
+        """North position, m."""
+        return self._north
+
+    @property
+    def east(self) -> float:
+        """East position, m."""
+        return self._east
+
+    @property
+    def heading(self) -> float:
+        """Heading, rad, clockwise from north, in [-pi, pi)."""
+        return self._heading
+
+    @property
+    def airspeed(self) -> float:
+        """True airspeed, m/s."""
+        return self._airspeed
+
+    @property
+    def v_north(self) -> float:
+        """Ground velocity north (air velocity plus last wind), m/s."""
+        return self._airspeed * math.cos(self._heading) + self._wind_north
+
+    @property
+    def v_east(self) -> float:
+        """Ground velocity east (air velocity plus last wind), m/s."""
+        return self._airspeed * math.sin(self._heading) + self._wind_east
+
+    @property
+    def groundspeed(self) -> float:
+        """Magnitude of the ground velocity, m/s."""
+        return math.hypot(self.v_north, self.v_east)
+
+    @property
+    def turn_rate(self) -> float:
+        """Realized heading rate over the last step, rad/s."""
+        return self._turn_rate
+
+    @property
+    def accel(self) -> float:
+        """Realized longitudinal acceleration over the last step, m/s2."""
+        return self._accel
+
+    def outputs(self) -> dict:
+        """All outputs as a dict keyed by :data:`OUTPUT_KEYS`."""
+        v_north = self.v_north
+        v_east = self.v_east
+        return {
+            "north": self._north,
+            "east": self._east,
+            "v_north": v_north,
+            "v_east": v_east,
+            "heading": self._heading,
+            "airspeed": self._airspeed,
+            "groundspeed": math.hypot(v_north, v_east),
+            "turn_rate": self._turn_rate,
+            "accel": self._accel,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"PointMassAircraft(north={self._north!r}, east={self._east!r}, "
+            f"heading={self._heading!r}, airspeed={self._airspeed!r})"
+        )

@@ -1,0 +1,114 @@
+"""Horizontal wind field: airstreams whose strength depends on east position.
+
+The wind is a table of (wind_north, wind_east) components against east
+position, interpolated linearly between breakpoints and held constant beyond
+the first and last breakpoint, plus a uniform part.  This describes north or
+south flowing airstreams whose strength varies across the east axis.  Units
+are m for positions and m/s for wind components.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+__all__ = ["WindProfile", "MAX_POINTS"]
+
+#: Largest table accepted.  The WindField FMU exposes exactly this many
+#: breakpoint parameters, so every valid profile fits into the FMU.
+MAX_POINTS = 32
+
+
+def _finite(name: str, value) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not a number; expected a finite real") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} = {out!r} is not finite; expected a finite real")
+    return out
+
+
+class WindProfile:
+    """Wind components as a function of east position plus a uniform wind.
+
+    Parameters
+    ----------
+    east_breakpoints:
+        East positions of the table, m, strictly increasing (0..MAX_POINTS
+        entries).
+    north_values:
+        Wind north component at each breakpoint, m/s.
+    east_values:
+        Wind east component at each breakpoint, m/s (None = all zero).
+    uniform_north, uniform_east:
+        Uniform wind added everywhere, m/s.
+    """
+
+    def __init__(
+        self,
+        east_breakpoints=(),
+        north_values=(),
+        east_values=None,
+        uniform_north: float = 0.0,
+        uniform_east: float = 0.0,
+    ) -> None:
+        bps = list(east_breakpoints)
+        n_vals = list(north_values)
+        e_vals = [0.0] * len(bps) if east_values is None else list(east_values)
+        if len(bps) > MAX_POINTS:
+            raise ValueError(
+                f"east_breakpoints has {len(bps)} points; allowed range is 0..{MAX_POINTS}"
+            )
+        if len(n_vals) != len(bps):
+            raise ValueError(
+                f"north_values has {len(n_vals)} entries but east_breakpoints has "
+                f"{len(bps)}; the lengths must be equal"
+            )
+        if len(e_vals) != len(bps):
+            raise ValueError(
+                f"east_values has {len(e_vals)} entries but east_breakpoints has "
+                f"{len(bps)}; the lengths must be equal"
+            )
+        self.east_breakpoints = tuple(_finite(f"east_breakpoints[{i}]", v) for i, v in enumerate(bps))
+        self.north_values = tuple(_finite(f"north_values[{i}]", v) for i, v in enumerate(n_vals))
+        self.east_values = tuple(_finite(f"east_values[{i}]", v) for i, v in enumerate(e_vals))
+        for i in range(1, len(self.east_breakpoints)):
+            prev, cur = self.east_breakpoints[i - 1], self.east_breakpoints[i]
+            if not cur > prev:
+                raise ValueError(
+                    f"east_breakpoints[{i}] = {cur!r} is out of range; breakpoints must be "
+                    f"strictly increasing, allowed range is > east_breakpoints[{i - 1}] = {prev!r}"
+                )
+        self.uniform_north = _finite("uniform_north", uniform_north)
+        self.uniform_east = _finite("uniform_east", uniform_east)
+
+    def _table(self, east: float) -> tuple[float, float]:
+        bps = self.east_breakpoints
+        n = len(bps)
+        if n == 0:
+            return 0.0, 0.0
+        if east <= bps[0]:
+            return self.north_values[0], self.east_values[0]
+        if east >= bps[-1]:
+            return self.north_values[-1], self.east_values[-1]
+        i = bisect.bisect_right(bps, east)  # bps[i-1] <= east < bps[i]
+        x0, x1 = bps[i - 1], bps[i]
+        f = (east - x0) / (x1 - x0)
+        wn = self.north_values[i - 1] + f * (self.north_values[i] - self.north_values[i - 1])
+        we = self.east_values[i - 1] + f * (self.east_values[i] - self.east_values[i - 1])
+        return wn, we
+
+    def at(self, north: float, east: float) -> tuple[float, float]:
+        """Wind (north, east) components in m/s at the given position in m."""
+        _finite("north", north)
+        east = _finite("east", east)
+        wn, we = self._table(east)
+        return wn + self.uniform_north, we + self.uniform_east
+
+    def __repr__(self) -> str:
+        return (
+            f"WindProfile(east_breakpoints={self.east_breakpoints!r}, "
+            f"north_values={self.north_values!r}, east_values={self.east_values!r}, "
+            f"uniform_north={self.uniform_north!r}, uniform_east={self.uniform_east!r})"
+        )
