@@ -1,0 +1,306 @@
+"""The rendezvous guidance law: estimator + adaptive PN + velocity controller.
+
+:class:`RendezvousGuidance` is the one object the FMU adapter, the in-process
+reference simulation and the tests drive.  SI units throughout (m, m/s, rad, rad/s,
+m/s2).  Standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from . import estimator, pn, velocity
+from .geometry import heading_unit, line_of_sight
+
+FT = 0.3048
+
+#: Modes reported in :attr:`GuidanceOutput.mode`.
+MODE_REORIENT = 0      #: Eq. (6) turn, PN not yet engaged
+MODE_PN = 1            #: PN toward the rendezvous point
+MODE_PN_LOOKAHEAD = 2  #: PN toward the look-ahead point on the tanker's path
+
+
+class NonFiniteInputError(ValueError):
+    """An input to :meth:`RendezvousGuidance.update` is NaN or infinite.
+
+    The message names the input, e.g. ``receiver.v_north``.
+    """
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    name: str
+    unit: str
+    default: float
+    minimum: float
+    maximum: float
+    min_inclusive: bool
+    description: str
+
+    def check(self, value: float) -> None:
+        low_ok = value >= self.minimum if self.min_inclusive else value > self.minimum
+        if not (math.isfinite(value) and low_ok and value <= self.maximum):
+            lo = "[" if self.min_inclusive else "("
+            raise ValueError(
+                f"guidance parameter {self.name} = {value!r} {self.unit} is out of range: "
+                f"allowed {lo}{self.minimum:g}, {self.maximum:g}]")
+
+
+#: Every tunable parameter: unit, default, allowed range and meaning.
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("kappa", "1", 1.0, 0.0, 1e3, False,
+                  "adaptation rate of the PN gain, Eq. (8)"),
+    ParameterSpec("k", "1", 2.0, 0.0, 1e3, False,
+                  "velocity-controller gain, Eq. (21)"),
+    ParameterSpec("turn_rate_max", "rad/s", math.radians(2.0), 0.0, 1.0, False,
+                  "heading-rate command limit, Table 1 (2 deg/s)"),
+    ParameterSpec("accel_max", "m/s2", 2.0 * FT, 0.0, 100.0, False,
+                  "acceleration command limit, Table 1 (2 ft/s^2)"),
+    ParameterSpec("airspeed_min", "m/s", 600.0 * FT, 0.0, 1e4, False,
+                  "lower airspeed limit for the target speed, Table 1 (600 ft/s)"),
+    ParameterSpec("airspeed_max", "m/s", 800.0 * FT, 0.0, 1e4, False,
+                  "upper airspeed limit for the target speed, Table 1 (800 ft/s)"),
+    ParameterSpec("standoff_behind", "m", 0.0, 0.0, 1e5, True,
+                  "aim point distance behind the tanker along its heading"),
+    ParameterSpec("lookahead_distance", "m", 5000.0 * FT, 0.0, 1e6, True,
+                  "switch PN to a look-ahead point on the tanker's path once the "
+                  "rendezvous point is closer than this (0 disables)"),
+    ParameterSpec("gain_min", "1", 2.0, 0.0, 1e3, False,
+                  "lower clamp of the adaptive PN gain (engage threshold of Eq. 4)"),
+    ParameterSpec("gain_max", "1", 50.0, 0.0, 1e4, False,
+                  "upper clamp of the adaptive PN gain"),
+    ParameterSpec("speed_time_constant", "s", 20.0, 0.0, 1e6, True,
+                  "floor |dV|/T on the magnitude of Eq. (21)'s acceleration, so that "
+                  "distant receivers still follow the target speed (0 disables)"),
+    ParameterSpec("stopping_fraction", "1", 0.1, 0.0, 1e6, False,
+                  "rho of the stopping-distance bound on the target speed"),
+)
+
+_SPECS = {p.name: p for p in PARAMETERS}
+
+
+@dataclass(frozen=True)
+class GuidanceParams:
+    """Tunable parameters, SI units; see :data:`PARAMETERS` for ranges and meaning."""
+
+    kappa: float = _SPECS["kappa"].default
+    k: float = _SPECS["k"].default
+    turn_rate_max: float = _SPECS["turn_rate_max"].default
+    accel_max: float = _SPECS["accel_max"].default
+    airspeed_min: float = _SPECS["airspeed_min"].default
+    airspeed_max: float = _SPECS["airspeed_max"].default
+    standoff_behind: float = _SPECS["standoff_behind"].default
+    lookahead_distance: float = _SPECS["lookahead_distance"].default
+    gain_min: float = _SPECS["gain_min"].default
+    gain_max: float = _SPECS["gain_max"].default
+    speed_time_constant: float = _SPECS["speed_time_constant"].default
+    stopping_fraction: float = _SPECS["stopping_fraction"].default
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _SPECS[f.name].check(float(getattr(self, f.name)))
+        if self.airspeed_min >= self.airspeed_max:
+            raise ValueError(
+                f"guidance parameter airspeed_min = {self.airspeed_min!r} m/s must be "
+                f"below airspeed_max = {self.airspeed_max!r} m/s")
+        if self.gain_min >= self.gain_max:
+            raise ValueError(
+                f"guidance parameter gain_min = {self.gain_min!r} must be below "
+                f"gain_max = {self.gain_max!r}")
+
+
+@dataclass(frozen=True)
+class AircraftState:
+    """What the guidance knows of one aircraft at one instant (SI units).
+
+    ``turn_rate`` is only used for the tanker (its current heading rate).
+    """
+
+    north: float
+    east: float
+    v_north: float      #: ground velocity north
+    v_east: float       #: ground velocity east
+    heading: float      #: nose heading, clockwise from north
+    airspeed: float
+    turn_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    """Commands and diagnostics of one guidance update (SI units)."""
+
+    heading_rate_cmd: float   #: rad/s, within +/- turn_rate_max
+    acceleration_cmd: float   #: m/s2, within +/- accel_max
+    mode: int                 #: MODE_REORIENT, MODE_PN or MODE_PN_LOOKAHEAD
+    gain: float               #: adaptive PN gain lambda in use
+    gain_required: float      #: lambda of Eq. (4) now, clipped to +/-1e9
+    t_hat: float              #: estimated time to rendezvous, s
+    rz_north: float           #: predicted rendezvous point
+    rz_east: float
+    rz_heading: float         #: final heading constraint Psi_f, rad
+    aim_north: float          #: point PN steers at (rendezvous or look-ahead point)
+    aim_east: float
+    los_angle: float          #: line-of-sight angle phi from the PN target, rad
+    los_final: float          #: final line-of-sight constraint Phi_f, rad
+    range: float              #: receiver to tanker aim point, m
+    closure_rate: float       #: -d(range)/dt, m/s (+ = closing)
+    target_speed: float       #: target airspeed of the velocity controller, m/s
+
+
+INPUT_FIELDS = tuple(f.name for f in fields(AircraftState))
+
+
+def _check_finite(prefix: str, state: AircraftState) -> None:
+    for name in INPUT_FIELDS:
+        value = getattr(state, name)
+        if not math.isfinite(value):
+            raise NonFiniteInputError(
+                f"guidance input {prefix}.{name} = {value!r} is not finite; "
+                f"all inputs must be finite numbers")
+
+
+_MIN_SPEED = 1.0        # m/s, floor on groundspeeds used as divisors
+_DISTANCE_FLOOR = 1e-3  # m, guards Eq. (21)'s division at zero range
+_GAIN_CLIP = 1e9
+
+
+class RendezvousGuidance:
+    """Adaptive-PN rendezvous guidance with a coupled velocity controller.
+
+    Call :meth:`update` once per guidance step with the current receiver and tanker
+    states; it returns the commands for that instant and advances the internal state
+    (engaged latch, adaptive gain) over ``dt``.
+    """
+
+    def __init__(self, params: GuidanceParams | None = None) -> None:
+        self.params = params if params is not None else GuidanceParams()
+        self.reset()
+
+    # --- internal state -------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the initial state: not engaged, gain at gain_min."""
+        self.engaged = False
+        self.gain = self.params.gain_min
+
+    def get_state(self) -> dict:
+        """All internal state as a plain dict (for FMU state save/restore)."""
+        return {"engaged": self.engaged, "gain": self.gain}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a dict from :meth:`get_state`."""
+        self.engaged = bool(state["engaged"])
+        self.gain = float(state["gain"])
+
+    # --- the law --------------------------------------------------------------
+    def aim_point(self, tanker: AircraftState) -> tuple[float, float, float, float]:
+        """Tanker aim point (east, north) and its ground velocity (east, north):
+        the tanker position moved ``standoff_behind`` back along its heading."""
+        d = self.params.standoff_behind
+        ue, un = heading_unit(tanker.heading)
+        # d/dt of -d*(sin psi, cos psi) = -d*r*(cos psi, -sin psi)
+        return (tanker.east - d * ue, tanker.north - d * un,
+                tanker.v_east - d * tanker.turn_rate * un,
+                tanker.v_north + d * tanker.turn_rate * ue)
+
+    def update(self, receiver: AircraftState, tanker: AircraftState,
+               dt: float) -> GuidanceOutput:
+        """Commands for the current states; advances the internal state by dt.
+
+        Raises :class:`NonFiniteInputError` naming the input if any input is NaN or
+        infinite, and ValueError if dt is not a positive finite number.  For any
+        finite inputs the outputs are finite and within the command limits.
+        """
+        _check_finite("receiver", receiver)
+        _check_finite("tanker", tanker)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"guidance step dt = {dt!r} s must be a positive finite number")
+        p = self.params
+
+        rec_vg = max(math.hypot(receiver.v_east, receiver.v_north), _MIN_SPEED)
+        aim_e, aim_n, aim_ve, aim_vn = self.aim_point(tanker)
+        tgt_vg = math.hypot(aim_ve, aim_vn)
+        tgt_course = math.atan2(aim_ve, aim_vn) if tgt_vg > 0.0 else tanker.heading
+        tgt_vg_floor = max(tgt_vg, _MIN_SPEED)
+
+        # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5).
+        est = estimator.estimate_rendezvous(
+            receiver.east, receiver.north, receiver.heading, rec_vg,
+            aim_e, aim_n, tanker.heading, tgt_course, tgt_vg, tanker.turn_rate)
+
+        # PN target: the rendezvous point, or a look-ahead point on the tanker's path.
+        rel_e = receiver.east - est.east
+        rel_n = receiver.north - est.north
+        s_rz = math.hypot(rel_e, rel_n)
+        mode = MODE_PN
+        pt_e, pt_n = est.east, est.north
+        if s_rz < p.lookahead_distance:
+            pt_e, pt_n = pn.lookahead_point(receiver.east, receiver.north, est.east,
+                                            est.north, est.course, p.lookahead_distance)
+            mode = MODE_PN_LOOKAHEAD
+        pe = receiver.east - pt_e
+        pnn = receiver.north - pt_n
+        s_pn = math.hypot(pe, pnn)
+        phi = line_of_sight(receiver.east, receiver.north, pt_e, pt_n)
+        phi_dot = pn.los_rate(pe, pnn, receiver.v_east, receiver.v_north)   # Eq. (2)
+        gain_req = pn.required_gain(receiver.heading, phi, est.los)        # Eq. (4)
+
+        if not self.engaged and gain_req > 2.0:
+            self.engaged = True
+            self.gain = min(max(gain_req, p.gain_min), p.gain_max)
+        if self.engaged:
+            cmd = pn.pn_command(self.gain, phi_dot)                       # Eq. (1)
+            gain_used = self.gain
+            range_rate = ((pe * receiver.v_east + pnn * receiver.v_north) / s_pn
+                          if s_pn > 0.0 else 0.0)
+            self.gain = pn.adapt_gain(self.gain, gain_req, p.kappa, range_rate,
+                                      s_pn, dt, p.gain_min, p.gain_max)  # Eq. (8)
+        else:
+            cmd = pn.reorientation_command(p.turn_rate_max, phi, est.los)  # Eq. (6)
+            gain_used = self.gain
+            mode = MODE_REORIENT
+        heading_rate_cmd = min(max(cmd, -p.turn_rate_max), p.turn_rate_max)
+
+        # Velocity controller, Eqs. (15)-(21).
+        t_r = velocity.time_to_point(s_rz, rec_vg, receiver.heading, est.heading)
+        range_trz = math.hypot(aim_e - est.east, aim_n - est.north)
+        t_t = velocity.time_to_point(range_trz, tgt_vg_floor, tanker.heading, est.heading)
+        v_target = velocity.limit_target_speed(
+            velocity.target_speed(t_r, t_t, tanker.airspeed), tanker.airspeed,
+            est.range_tr, p.accel_max, p.stopping_fraction, p.airspeed_min,
+            p.airspeed_max)
+        accel_cmd = velocity.acceleration_command(receiver.airspeed, v_target, s_rz,
+                                                  p.k, p.accel_max, _DISTANCE_FLOOR,
+                                                  p.speed_time_constant)
+
+        # Diagnostics: range and closure rate to the tanker aim point.
+        de = aim_e - receiver.east
+        dn = aim_n - receiver.north
+        rng = est.range_tr
+        dve = aim_ve - receiver.v_east
+        dvn = aim_vn - receiver.v_north
+        closure = -(de * dve + dn * dvn) / rng if rng > 0.0 else -math.hypot(dve, dvn)
+
+        return GuidanceOutput(
+            heading_rate_cmd=heading_rate_cmd,
+            acceleration_cmd=accel_cmd,
+            mode=mode,
+            gain=gain_used,
+            gain_required=min(max(gain_req, -_GAIN_CLIP), _GAIN_CLIP),
+            t_hat=est.t_hat,
+            rz_north=est.north,
+            rz_east=est.east,
+            rz_heading=est.heading,
+            aim_north=pt_n,
+            aim_east=pt_e,
+            los_angle=phi,
+            los_final=est.los,
+            range=rng,
+            closure_rate=closure,
+            target_speed=v_target,
+        )
+
+
+def output_dict(out: GuidanceOutput) -> dict:
+    """A GuidanceOutput as a plain dict."""
+    return asdict(out)
