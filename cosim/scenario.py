@@ -1,0 +1,271 @@
+"""Scenario files: TOML in the note's units (ft, ft/s, deg, deg/s, s), validated and
+converted to an SI :class:`~cosim.reference.Case`.
+
+Every key carries its unit in its name.  Unknown keys, wrong types and values out of
+range raise :class:`ScenarioError`, whose message names the key, the value and what is
+allowed (with the closest valid key for a misspelling).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from guidance_fmu import GuidanceParams
+from plant_models import FlightPlan, Segment, WindProfile
+
+from .reference import Case
+from .units import DEG, FPS, FPS2, FT
+
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+PLANTS = ("point-mass", "jsbsim")
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario: the message names the key, the value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: its SI conversion factor and allowed range (in file units)."""
+
+    factor: float | None        # None: not a number
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    required: bool = False
+    default: object = None
+
+    def describe(self) -> str:
+        lo = "(" if self.low_open else "["
+        return f"a number in {lo}{self.low:g}, {self.high:g}]"
+
+
+_AIRCRAFT = {
+    "north_ft": Key(FT, required=True),
+    "east_ft": Key(FT, required=True),
+    "heading_deg": Key(DEG, -360.0, 360.0, required=True),
+    "airspeed_fps": Key(FPS, 0.0, 5000.0, low_open=True, required=True),
+    "altitude_ft": Key(FT, -1000.0, 100000.0, default=25000.0),
+    "turn_rate_max_dps": Key(DEG, 0.0, 60.0, low_open=True, default=2.0),
+    "accel_max_fps2": Key(FPS2, 0.0, 100.0, low_open=True, default=2.0),
+    "airspeed_min_fps": Key(FPS, 0.0, 5000.0, low_open=True, default=600.0),
+    "airspeed_max_fps": Key(FPS, 0.0, 5000.0, low_open=True, default=800.0),
+    "turn_rate_lag_s": Key(1.0, 0.0, 100.0, default=0.0),
+    "accel_lag_s": Key(1.0, 0.0, 100.0, default=0.0),
+}
+_SCHEMA = {
+    "simulation": {
+        "plant": Key(None, default="point-mass"),
+        "step_s": Key(1.0, 0.0, 1.0, low_open=True, default=0.0125),
+        "stop_time_s": Key(1.0, 0.0, 1e6, low_open=True, default=1500.0),
+    },
+    "receiver": _AIRCRAFT,
+    "tanker": dict(_AIRCRAFT, maneuver=Key(None)),
+    "maneuver": {
+        "start_s": Key(1.0, 0.0, 1e6, required=True),
+        "duration_s": Key(1.0, 0.0, 1e6, low_open=True, required=True),
+        "turn_rate_dps": Key(DEG, -60.0, 60.0, default=0.0),
+        "accel_fps2": Key(FPS2, -100.0, 100.0, default=0.0),
+    },
+    "wind": {
+        "east_ft": Key(None, default=()),
+        "north_fps": Key(None, default=()),
+        "east_fps": Key(None),
+        "uniform_north_fps": Key(FPS, -1000.0, 1000.0, default=0.0),
+        "uniform_east_fps": Key(FPS, -1000.0, 1000.0, default=0.0),
+    },
+    "guidance": {
+        "kappa": Key(1.0, 0.0, 1e3, low_open=True),
+        "k": Key(1.0, 0.0, 1e3, low_open=True),
+        "turn_rate_max_dps": Key(DEG, 0.0, 57.0, low_open=True),
+        "accel_max_fps2": Key(FPS2, 0.0, 300.0, low_open=True),
+        "airspeed_min_fps": Key(FPS, 0.0, 30000.0, low_open=True),
+        "airspeed_max_fps": Key(FPS, 0.0, 30000.0, low_open=True),
+        "standoff_behind_ft": Key(FT, 0.0, 300000.0),
+        "lookahead_ft": Key(FT, 0.0, 3e6),
+        "gain_min": Key(1.0, 0.0, 1e3, low_open=True),
+        "gain_max": Key(1.0, 0.0, 1e4, low_open=True),
+        "stopping_fraction": Key(1.0, 0.0, 1e6, low_open=True),
+        "speed_time_constant_s": Key(1.0, 0.0, 1e6),
+    },
+    "rendezvous": {
+        "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
+        "hold_s": Key(1.0, 0.0, 1e5, default=20.0),
+        "range_max_ft": Key(FT, 0.0, 1e7, low_open=True, default=1000.0),
+    },
+}
+_TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous"}
+_GUIDANCE_FIELDS = {
+    "kappa": "kappa", "k": "k", "turn_rate_max_dps": "turn_rate_max",
+    "accel_max_fps2": "accel_max", "airspeed_min_fps": "airspeed_min",
+    "airspeed_max_fps": "airspeed_max", "standoff_behind_ft": "standoff_behind",
+    "lookahead_ft": "lookahead_distance", "gain_min": "gain_min", "gain_max": "gain_max",
+    "stopping_fraction": "stopping_fraction",
+    "speed_time_constant_s": "speed_time_constant",
+}
+
+
+def _unknown(path: str, key: str, allowed) -> ScenarioError:
+    close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.5)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return ScenarioError(f"unknown key '{path}{key}'{hint} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _number(path: str, value, key: Key) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"'{path}' = {value!r} must be {key.describe()}")
+    v = float(value)
+    low_ok = v > key.low if key.low_open else v >= key.low
+    if not (math.isfinite(v) and low_ok and v <= key.high):
+        raise ScenarioError(f"'{path}' = {value!r} is out of range: must be {key.describe()}")
+    return v
+
+
+def _section(data, path: str, schema: dict) -> dict:
+    """Validate one table: unknown keys, required keys, numeric ranges."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"'{path.rstrip('.')}' must be a table, not {data!r}")
+    for key in data:
+        if key not in schema:
+            raise _unknown(path, key, schema)
+    out = {}
+    for name, key in schema.items():
+        if name not in data:
+            if key.required:
+                raise ScenarioError(f"missing key '{path}{name}' ({key.describe()})")
+            out[name] = key.default
+        elif key.factor is None:
+            out[name] = data[name]
+        else:
+            out[name] = _number(path + name, data[name], key)
+    return out
+
+
+def _float_list(path: str, value) -> list[float]:
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(f"'{path}' = {value!r} must be a list of numbers")
+    return [_number(f"{path}[{i}]", v, Key(1.0, -1e9, 1e9)) for i, v in enumerate(value)]
+
+
+def _aircraft(sec: dict, path: str) -> dict:
+    kw = dict(north=sec["north_ft"] * FT, east=sec["east_ft"] * FT,
+              heading=sec["heading_deg"] * DEG, airspeed=sec["airspeed_fps"] * FPS,
+              turn_rate_max=sec["turn_rate_max_dps"] * DEG,
+              accel_max=sec["accel_max_fps2"] * FPS2,
+              airspeed_min=sec["airspeed_min_fps"] * FPS,
+              airspeed_max=sec["airspeed_max_fps"] * FPS,
+              turn_rate_tau=sec["turn_rate_lag_s"], accel_tau=sec["accel_lag_s"])
+    if not kw["airspeed_min"] < kw["airspeed_max"]:
+        raise ScenarioError(f"'{path}airspeed_min_fps' = {sec['airspeed_min_fps']!r} must be "
+                            f"below '{path}airspeed_max_fps' = {sec['airspeed_max_fps']!r}")
+    if not kw["airspeed_min"] <= kw["airspeed"] <= kw["airspeed_max"]:
+        raise ScenarioError(
+            f"'{path}airspeed_fps' = {sec['airspeed_fps']!r} is out of range: must be in "
+            f"[{sec['airspeed_min_fps']:g}, {sec['airspeed_max_fps']:g}] "
+            f"(the aircraft's airspeed limits)")
+    return kw
+
+
+@dataclass
+class Scenario:
+    """A validated scenario: the SI case plus what only the file form carries."""
+
+    case: Case
+    plant: str
+    receiver_altitude_ft: float
+    tanker_altitude_ft: float
+    source: dict
+
+
+def parse(data: dict, default_name: str = "scenario") -> Scenario:
+    """Validate a scenario given as the dict TOML parsing produced."""
+    for key in data:
+        if key not in _TOP:
+            raise _unknown("", key, _TOP)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise ScenarioError(f"'name' = {name!r} must be a non-empty string")
+    sim = _section(data.get("simulation", {}), "simulation.", _SCHEMA["simulation"])
+    if sim["plant"] not in PLANTS:
+        raise ScenarioError(f"'simulation.plant' = {sim['plant']!r} is not allowed: "
+                            f"must be one of {', '.join(PLANTS)}")
+    if "receiver" not in data:
+        raise ScenarioError("missing table [receiver]")
+    if "tanker" not in data:
+        raise ScenarioError("missing table [tanker]")
+    rec = _section(data["receiver"], "receiver.", _SCHEMA["receiver"])
+    tnk = _section(data["tanker"], "tanker.", _SCHEMA["tanker"])
+    maneuvers = tnk.pop("maneuver") or []
+    if not isinstance(maneuvers, list):
+        raise ScenarioError("'tanker.maneuver' must be an array of tables ([[tanker.maneuver]])")
+    segments = []
+    for i, m in enumerate(maneuvers):
+        sec = _section(m, f"tanker.maneuver[{i}].", _SCHEMA["maneuver"])
+        segments.append(Segment(sec["start_s"], sec["duration_s"],
+                                sec["turn_rate_dps"] * DEG, sec["accel_fps2"] * FPS2))
+    try:
+        plan = FlightPlan(segments)
+    except ValueError as exc:
+        raise ScenarioError(f"'tanker.maneuver': {exc}") from None
+
+    wind_sec = _section(data.get("wind", {}), "wind.", _SCHEMA["wind"])
+    bps = _float_list("wind.east_ft", wind_sec["east_ft"])
+    north = _float_list("wind.north_fps", wind_sec["north_fps"])
+    east = (None if wind_sec["east_fps"] is None
+            else _float_list("wind.east_fps", wind_sec["east_fps"]))
+    try:
+        wind = WindProfile([b * FT for b in bps], [v * FPS for v in north],
+                           None if east is None else [v * FPS for v in east],
+                           wind_sec["uniform_north_fps"] * FPS,
+                           wind_sec["uniform_east_fps"] * FPS)
+    except ValueError as exc:
+        raise ScenarioError(f"'wind': {exc}") from None
+
+    g_sec = _section(data.get("guidance", {}), "guidance.", _SCHEMA["guidance"])
+    g_kw = {_GUIDANCE_FIELDS[k]: v * _SCHEMA["guidance"][k].factor
+            for k, v in g_sec.items() if v is not None}
+    try:
+        guidance = GuidanceParams(**g_kw)
+    except ValueError as exc:
+        raise ScenarioError(f"'guidance': {exc}") from None
+
+    rdv = _section(data.get("rendezvous", {}), "rendezvous.", _SCHEMA["rendezvous"])
+    case = Case(receiver=_aircraft(rec, "receiver."), tanker=_aircraft(tnk, "tanker."),
+                flight_plan=plan, wind=wind, guidance=guidance, step=sim["step_s"],
+                stop_time=sim["stop_time_s"], closure_threshold=rdv["closure_fps"] * FPS,
+                hold_time=rdv["hold_s"], range_max=rdv["range_max_ft"] * FT, name=name)
+    return Scenario(case, sim["plant"], rec["altitude_ft"], tnk["altitude_ft"], data)
+
+
+def resolve(path_or_name: str | Path) -> Path:
+    """A scenario path, or the name of a shipped scenario (``fig2``, ``table2_square``)."""
+    p = Path(path_or_name)
+    if p.exists():
+        return p
+    shipped = SCENARIO_DIR / f"{p.name.removesuffix('.toml')}.toml"
+    if shipped.exists():
+        return shipped
+    names = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
+    close = difflib.get_close_matches(p.stem, names, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    raise ScenarioError(f"scenario '{path_or_name}' not found: not a file and not a shipped "
+                        f"scenario{hint} (shipped: {', '.join(names)})")
+
+
+def load(path_or_name: str | Path) -> Scenario:
+    """Read and validate a scenario file (or a shipped scenario by name)."""
+    path = resolve(path_or_name)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return parse(data, default_name=path.stem)
+
+
+def shipped() -> list[str]:
+    """Names of the scenarios shipped in cosim/scenarios/."""
+    return sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
