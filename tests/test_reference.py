@@ -1,0 +1,63 @@
+"""The in-process reference simulation on the note's starts (point mass, 80 Hz)."""
+
+import dataclasses
+import math
+
+import pytest
+
+from cosim import scenario
+from cosim.reference import RendezvousMonitor, simulate
+from cosim.units import FPS, FT
+
+PAPER = ["fig2", "table2_square", "table2_diamond", "table2_circle"]
+
+
+def _with_lags(case, tau):
+    rec = dict(case.receiver, turn_rate_tau=tau, accel_tau=tau)
+    tnk = dict(case.tanker, turn_rate_tau=tau, accel_tau=tau)
+    return dataclasses.replace(case, receiver=rec, tanker=tnk)
+
+
+@pytest.mark.parametrize("lag_s", [0.0, 1.0], ids=["perfect", "lag1s"])
+@pytest.mark.parametrize("name", PAPER)
+def test_paper_starts_in_wind_reach_the_published_end_state(name, lag_s):
+    sc = scenario.load(name)
+    assert len(sc.case.wind.east_breakpoints) > 1
+    result = simulate(_with_lags(sc.case, lag_s), record_every=800)
+    assert result.rendezvous, f"{name}: no rendezvous by {result.sim_time} s"
+    f = result.final
+    assert f["distance"] / FT < 19.0
+    assert math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
+    # the tanker really turned (180 deg right between 30 s and 150 s)
+    heading = result.columns["tanker.heading"]
+    assert any(abs(h) > math.radians(170) for h in heading)
+
+
+def test_wind_is_on_and_varies_with_east_position():
+    wind = scenario.load("fig2").case.wind
+    assert wind.at(0.0, 0.0)[0] == pytest.approx(40 * FPS)
+    assert wind.at(0.0, -50000 * FT)[0] == pytest.approx(-40 * FPS)
+
+
+def test_jacobi_run_is_deterministic():
+    case = dataclasses.replace(scenario.load("fig2").case, stop_time=60.0)
+    a = simulate(case)
+    b = simulate(case)
+    assert a.columns == b.columns
+    assert len(a.columns["time"]) == 60 * 80 + 1
+    assert a.columns["time"][-1] == 4800 * case.step   # step count x step, no drift
+
+
+def test_monitor_needs_the_hold_time_and_the_range_gate():
+    m = RendezvousMonitor(threshold=0.3, hold_time=20.0, standoff_behind=0.0,
+                          range_max=300.0)
+    assert not m.update(0.0, 10.0, 0.1)
+    assert not m.update(20.0, 10.0, 0.1)         # exactly 20 s: not "more than"
+    assert m.update(20.0125, 10.0, 0.1)
+    far = RendezvousMonitor(0.3, 20.0, 0.0, 300.0)
+    assert not any(far.update(t, 10000.0, 0.0) for t in range(100))
+    reset = RendezvousMonitor(0.3, 20.0, 0.0, 300.0)
+    reset.update(0.0, 1.0, 0.0)
+    reset.update(15.0, 1.0, 1.0)                 # closure too high: hold restarts
+    assert not reset.update(30.0, 1.0, 0.0)
