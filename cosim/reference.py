@@ -99,6 +99,7 @@ class Result:
     steps: int
     wall_time: float
     final: dict                   #: end-state figures, SI
+    error: str | None = None      #: why the run stopped early, if it did
 
     @property
     def real_time_factor(self) -> float:
@@ -169,32 +170,38 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
     wall0 = time.perf_counter()
     n = 0
     per_second = max(1, int(round(1.0 / h)))
-    while n < n_steps:
-        t = n * h
-        # Jacobi: every component reads the others' outputs at t.
-        rec_in, tnk_in = rec_out, tnk_out
-        out = guidance.update(_state(rec_in), _state(tnk_in), h)
-        new_cmd = (out.heading_rate_cmd, out.acceleration_cmd)
-        new_wind_rec = case.wind.at(rec_in["north"], rec_in["east"])
-        new_wind_tnk = case.wind.at(tnk_in["north"], tnk_in["east"])
-        receiver.step(cmd[0], cmd[1], wind_rec[0], wind_rec[1], h)
-        tanker.step(plan_out[0], plan_out[1], wind_tnk[0], wind_tnk[1], h)
-        n += 1
-        t = n * h
-        plan_out = case.flight_plan.commands(t)
-        cmd, wind_rec, wind_tnk = new_cmd, new_wind_rec, new_wind_tnk
-        gd = out.__dict__
-        rec_out = receiver.outputs()
-        tnk_out = tanker.outputs()
-        rng, closure, _, _ = monitor.relative(rec_out, tnk_out)
-        min_distance = min(min_distance, rng)
-        done = monitor.update(t, rng, closure)
-        if n % record_every == 0 or done or n == n_steps:
-            record(t)
-        if progress is not None and n % per_second == 0:
-            progress(t, rng)
-        if done:
-            break
+    error = None
+    try:
+        while n < n_steps:
+            t = n * h
+            # Jacobi: every component reads the others' outputs at t.
+            rec_in, tnk_in = rec_out, tnk_out
+            out = guidance.update(_state(rec_in), _state(tnk_in), h)
+            new_cmd = (out.heading_rate_cmd, out.acceleration_cmd)
+            new_wind_rec = case.wind.at(rec_in["north"], rec_in["east"])
+            new_wind_tnk = case.wind.at(tnk_in["north"], tnk_in["east"])
+            receiver.step(cmd[0], cmd[1], wind_rec[0], wind_rec[1], h)
+            tanker.step(plan_out[0], plan_out[1], wind_tnk[0], wind_tnk[1], h)
+            n += 1
+            t = n * h
+            plan_out = case.flight_plan.commands(t)
+            cmd, wind_rec, wind_tnk = new_cmd, new_wind_rec, new_wind_tnk
+            gd = out.__dict__
+            rec_out = receiver.outputs()
+            tnk_out = tanker.outputs()
+            rng, closure, _, _ = monitor.relative(rec_out, tnk_out)
+            min_distance = min(min_distance, rng)
+            done = monitor.update(t, rng, closure)
+            if n % record_every == 0 or done or n == n_steps:
+                record(t)
+            if progress is not None and n % per_second == 0:
+                progress(t, rng)
+            if done:
+                break
+    except KeyboardInterrupt:
+        error = f"interrupted at t = {n * h:.4f} s"
+        if cols["time"][-1] != n * h:
+            record(n * h)
     wall = time.perf_counter() - wall0
     return Result(cols, monitor.declared_at is not None, monitor.declared_at, n * h, n,
-                  wall, end_state(rec_out, tnk_out, monitor, min_distance))
+                  wall, end_state(rec_out, tnk_out, monitor, min_distance), error)

@@ -1,0 +1,148 @@
+"""Run outputs in the note's units: results.csv, summary.json and the figures.
+
+Time series are recorded in SI under names ``<instance>.<variable>``; here they are
+converted to ft, ft/s, deg, deg/s and ft/s^2, and every column name carries its unit
+(``_nd`` marks a non-dimensional column).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+from .units import DEG, FPS, FPS2, FT
+
+#: variable name -> (unit suffix, SI units per file unit)
+_UNITS = {
+    "north": ("ft", FT), "east": ("ft", FT), "rz_north": ("ft", FT),
+    "rz_east": ("ft", FT), "aim_north": ("ft", FT), "aim_east": ("ft", FT),
+    "range": ("ft", FT), "altitude": ("ft", FT),
+    "airspeed": ("fps", FPS), "groundspeed": ("fps", FPS), "v_north": ("fps", FPS),
+    "v_east": ("fps", FPS), "target_speed": ("fps", FPS), "closure_rate": ("fps", FPS),
+    "wind_north": ("fps", FPS), "wind_east": ("fps", FPS),
+    "heading": ("deg", DEG), "rz_heading": ("deg", DEG), "los_angle": ("deg", DEG),
+    "los_final": ("deg", DEG), "bank": ("deg", DEG), "pitch": ("deg", DEG),
+    "alpha": ("deg", DEG), "beta": ("deg", DEG),
+    "heading_rate_cmd": ("dps", DEG), "turn_rate": ("dps", DEG),
+    "acceleration_cmd": ("fps2", FPS2), "accel": ("fps2", FPS2),
+    "t_hat": ("s", 1.0), "time": ("s", 1.0),
+    "gain": ("nd", 1.0), "gain_required": ("nd", 1.0), "mode": ("nd", 1.0),
+    "throttle": ("nd", 1.0),
+}
+
+
+def column_name(name: str) -> tuple[str, float]:
+    """File column name and SI-per-file-unit factor for a recorded name."""
+    variable = name.rsplit(".", 1)[-1]
+    unit, factor = _UNITS.get(variable, ("si", 1.0))
+    return f"{name.replace('.', '_')}_{unit}", factor
+
+
+def write_csv(path: Path, columns: dict) -> None:
+    """Write recorded SI columns as CSV in the note's units, ``repr`` precision
+    (so that the same run gives a byte-identical file)."""
+    names = list(columns)
+    header, factors = zip(*(column_name(n) for n in names))
+    data = [columns[n] for n in names]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        for row in zip(*data):
+            w.writerow([repr(v / f) for v, f in zip(row, factors)])
+
+
+def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s: float,
+                 final: dict, steps: int, wall_time_s: float, error) -> dict:
+    """The summary.json fields, in the note's units."""
+    rtf = sim_time_s / wall_time_s if wall_time_s > 0 else None
+    def opt(key, factor):
+        v = final.get(key)
+        return None if v is None or not math.isfinite(v) else v / factor
+    return {
+        "scenario": scenario,
+        "plant": plant,
+        "rendezvous": bool(rendezvous),
+        "time_s": time_s,
+        "sim_time_s": sim_time_s,
+        "final_distance_ft": opt("distance", FT),
+        "final_heading_error_deg": opt("heading_error", DEG),
+        "final_airspeed_error_fps": opt("airspeed_error", FPS),
+        "min_distance_ft": opt("min_distance", FT),
+        "steps": steps,
+        "wall_time_s": wall_time_s,
+        "real_time_factor": rtf,
+        "error": error,
+    }
+
+
+def write_summary(path: Path, summary: dict) -> None:
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def _series(columns: dict, name: str, factor: float = 1.0) -> list[float]:
+    return [v / factor for v in columns.get(name, [])]
+
+
+def plot_trajectory(path: Path, columns: dict, title: str, extra: dict | None = None) -> None:
+    """Overhead view (east right, north up) as in the note's Figs. 2 and 4: receiver,
+    tanker, predicted rendezvous points and start triangles pointing along the
+    initial headings.  ``extra`` maps a label to (east_ft, north_ft) lists of more
+    receiver tracks to overlay."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 8))
+    for who, colour in (("receiver", "tab:blue"), ("tanker", "tab:red")):
+        e = _series(columns, f"{who}.east", FT)
+        n = _series(columns, f"{who}.north", FT)
+        if not e:
+            continue
+        ax.plot(e, n, color=colour, lw=1.5, label=who)
+        psi = columns[f"{who}.heading"][0]
+        ax.plot(e[0], n[0], marker=(3, 0, -math.degrees(psi)), ms=12, color=colour,
+                ls="none")
+        ax.plot(e[-1], n[-1], "o", color=colour, ms=4)
+    rz_e = _series(columns, "guidance.rz_east", FT)
+    rz_n = _series(columns, "guidance.rz_north", FT)
+    if rz_e:
+        step = max(1, len(rz_e) // 200)
+        ax.plot(rz_e[1::step], rz_n[1::step], ".", color="tab:green", ms=3,
+                label="predicted rendezvous point")
+    for label, (e, n) in (extra or {}).items():
+        ax.plot(e, n, lw=1.2, ls="--", label=label)
+    ax.set_xlabel("east, ft")
+    ax.set_ylabel("north, ft")
+    ax.set_title(title)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_controls(path: Path, columns: dict, title: str, turn_rate_max_dps: float,
+                  accel_max_fps2: float) -> None:
+    """Turn-rate and acceleration commands with their limits (the note's Figs. 5-6)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = columns["time"]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    a1.plot(t, _series(columns, "guidance.heading_rate_cmd", math.pi / 180.0), lw=1)
+    a2.plot(t, _series(columns, "guidance.acceleration_cmd", FPS2), lw=1, color="tab:orange")
+    for ax, lim, label in ((a1, turn_rate_max_dps, "turn-rate command, deg/s"),
+                           (a2, accel_max_fps2, "acceleration command, ft/s$^2$")):
+        for s in (-1, 1):
+            ax.axhline(s * lim, color="k", ls=":", lw=1)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    a2.set_xlabel("time, s")
+    a1.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
