@@ -1,0 +1,730 @@
+"""Shared FMI 2.0 co-simulation boilerplate for the project's pythonfmu FMUs.
+
+Every FMU script of the project (aircraft, wind field, flight plan, guidance)
+subclasses :class:`FmuSlaveBase` and only describes its variables and how to
+build and advance its plain-Python model.  This module takes care of the rest:
+
+* variable registration with a description and an SI unit (and optional
+  min/max) for every variable, written into the model description;
+* parameter validation: declared ranges are checked at
+  ``fmi2ExitInitializationMode`` and every violation is logged through the FMI
+  logger naming the variable, its value and the allowed range;
+* detection of non-finite inputs and outputs;
+* FMU state get/set/serialize covering the registered variables *and* the
+  internal state of the plain model (through its ``get_state``/``set_state``);
+* ``fmi2Reset`` (the pythonfmu wrapper re-creates the Python object, so the
+  constructor must fully define the initial state, which it does here).
+
+Error handling and the pythonfmu 0.7 wrapper
+--------------------------------------------
+The C++ wrapper shipped with pythonfmu maps a Python exception escaping from
+any callback to ``fmi2Fatal`` *and* drops its references to the Python slave
+while keeping the dangling pointers; a later ``fmi2Terminate`` or
+``fmi2FreeInstance`` can then crash the host.  The only non-OK status a
+Python slave can return without raising is ``fmi2Discard``, by returning
+False from ``do_step``; there is no Python-side route to ``fmi2Error``.
+
+Therefore no method called by the wrapper ever lets an exception escape.
+Problems are logged with status ``fmi2Error`` (category ``logStatusError``)
+and reported to the importer through the return status of the next
+``fmi2DoStep``, which is ``fmi2Discard``:
+
+* invalid parameters: logged at exitInitializationMode; the instance is then
+  *invalid*: outputs keep their (finite) start values and every doStep logs
+  the problem again and returns discard;
+* a non-finite input, a bad step size or a model error during a step: logged,
+  the step is rejected (discard) and state and outputs stay at the last good
+  values, so the importer may fix the input and retry from the same time;
+* calls that cannot report a status (setReal on an output, a fixed parameter
+  after initialization, an unknown value reference): logged and ignored.
+
+Outputs are never NaN: they only change when all newly computed values are
+finite.
+
+This module must stay importable with only the standard library and
+pythonfmu, and must not import any other project module: the build copies it
+into each FMU's ``resources/`` folder as the top-level module
+``rendezvous_fmu_base`` (see :mod:`cosim.build`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Dict, Iterable, List, Mapping, Optional
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+__all__ = [
+    "FmuSlaveBase",
+    "ParameterError",
+    "STATE_FORMAT",
+    "format_value",
+]
+
+#: Version tag stored in every FMU state.
+STATE_FORMAT = "rendezvous-fmu-state-1"
+
+# Life-cycle modes of an instance.
+_INSTANTIATED = "instantiated"
+_INITIALIZATION = "initialization"
+_STEP = "step"
+_INVALID = "invalid"  # exitInitializationMode found bad parameters
+_TERMINATED = "terminated"
+
+
+class ParameterError(ValueError):
+    """A parameter (or a combination of parameters) is out of range.
+
+    ``name`` is the FMU variable name, ``value`` its value and ``allowed`` a
+    human-readable description of the allowed range, e.g. ``"> 0 rad/s"``.
+    """
+
+    def __init__(self, name: str, value: Any, allowed: str, unit: str = "") -> None:
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        unit_txt = f" {unit}" if unit and unit != "1" else ""
+        super().__init__(
+            f"parameter {name} = {format_value(value)}{unit_txt} is out of range; "
+            f"allowed range is {allowed}"
+        )
+
+
+def format_value(value: Any) -> str:
+    """Render a value for a log message (floats with full precision)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _num(x: float) -> str:
+    """Short rendering of a bound (12 significant digits)."""
+    return f"{x:.12g}"
+
+
+class _Meta:
+    """Registration data of one variable (beyond what pythonfmu keeps)."""
+
+    __slots__ = ("name", "kind", "causality", "unit", "min", "max", "min_open", "max_open",
+                 "description", "start", "vr")
+
+    def __init__(self, name, kind, causality, unit, lo, hi, lo_open, hi_open, description, start):
+        self.name = name
+        self.kind = kind  # "real" | "integer" | "boolean"
+        self.causality = causality  # "parameter" | "input" | "output"
+        self.unit = unit
+        self.min = lo
+        self.max = hi
+        self.min_open = lo_open
+        self.max_open = hi_open
+        self.description = description
+        self.start = start
+        self.vr = None
+
+    def allowed_text(self) -> str:
+        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+        parts = []
+        if self.min is not None and self.max is not None and not self.min_open and not self.max_open:
+            return f"[{_num(self.min)}, {_num(self.max)}]{unit}"
+        if self.min is not None:
+            parts.append(f"{'>' if self.min_open else '>='} {_num(self.min)}{unit}")
+        if self.max is not None:
+            parts.append(f"{'<' if self.max_open else '<='} {_num(self.max)}{unit}")
+        if not parts:
+            return "any finite value" if self.kind == "real" else "any value"
+        return " and ".join(parts)
+
+    def check(self, value) -> Optional[str]:
+        """None if ``value`` is allowed, else the reason."""
+        if self.kind == "real":
+            if not math.isfinite(value):
+                return f"is not finite; allowed range is {self.allowed_text()}"
+        if self.min is not None and (value <= self.min if self.min_open else value < self.min):
+            return f"is out of range; allowed range is {self.allowed_text()}"
+        if self.max is not None and (value >= self.max if self.max_open else value > self.max):
+            return f"is out of range; allowed range is {self.allowed_text()}"
+        return None
+
+
+class _RealVar(Real):
+    """pythonfmu Real that also writes unit, min and max, and exact start values."""
+
+    def __init__(self, name, meta: _Meta, **kwargs):
+        super().__init__(name, **kwargs)
+        self._meta = meta
+
+    def to_xml(self):
+        node = super().to_xml()
+        real = node.find("Real")
+        meta = self._meta
+        if real is not None:
+            if meta.unit:
+                real.set("unit", meta.unit)
+            if meta.min is not None and not meta.min_open:
+                real.set("min", repr(float(meta.min)))
+            if meta.max is not None and not meta.max_open:
+                real.set("max", repr(float(meta.max)))
+            if "start" in real.attrib and self.start is not None:
+                # 16 significant digits (pythonfmu's default) do not always
+                # round-trip a double; repr does.
+                real.set("start", repr(float(self.start)))
+        return node
+
+
+class _IntegerVar(Integer):
+    """pythonfmu Integer that also writes min and max."""
+
+    def __init__(self, name, meta: _Meta, **kwargs):
+        super().__init__(name, **kwargs)
+        self._meta = meta
+
+    def to_xml(self):
+        node = super().to_xml()
+        elem = node.find("Integer")
+        meta = self._meta
+        if elem is not None:
+            if meta.min is not None:
+                elem.set("min", str(int(meta.min) + (1 if meta.min_open else 0)))
+            if meta.max is not None:
+                elem.set("max", str(int(meta.max) - (1 if meta.max_open else 0)))
+        return node
+
+
+class FmuSlaveBase(Fmi2Slave):
+    """Base class of the project's co-simulation slaves.
+
+    Subclasses set the class attributes ``model_name`` (the FMU's model
+    identifier and file name), ``model_description`` (one sentence) and
+    override:
+
+    ``define_variables(self)``
+        Register variables with :meth:`add_parameter`, :meth:`add_input`,
+        :meth:`add_output` (and the integer/boolean variants).
+    ``create_model(self, params, inputs)``
+        Build the plain model from the parameter values (a dict name ->
+        value; declared ranges are already checked) and the input values at
+        initialization.  Raise :class:`ParameterError` for a bad combination
+        (``ValueError`` is also caught and logged).
+    ``initial_outputs(self, model, start_time, inputs)``
+        Mapping of output values at the start time.
+    ``advance(self, model, t, h, inputs)``
+        Advance the model from ``t`` to ``t + h`` with the given inputs and
+        return the outputs at ``t + h``.  Raise ``ValueError`` to reject the
+        step; the base then restores the model state saved before the step.
+
+    and optionally ``get_model_state``/``set_model_state`` (by default the
+    model's own ``get_state``/``set_state`` are used if present; a model
+    without them is treated as stateless).
+    """
+
+    #: FMU model identifier (also the .fmu file name); defaults to the class name.
+    model_name: Optional[str] = None
+    #: One-line description of the FMU.
+    model_description: Optional[str] = None
+    author = "rendezvous-fmi"
+    license = "MIT"
+
+    # ------------------------------------------------------------------ setup
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        if self.model_name:
+            self.modelName = self.model_name
+        if self.model_description:
+            self.description = self.model_description
+        self._values: Dict[str, Any] = {}
+        self._meta: Dict[str, _Meta] = {}
+        self._by_vr: Dict[int, _Meta] = {}
+        self._real_names: Dict[int, str] = {}
+        self._param_names: List[str] = []
+        self._input_names: List[str] = []
+        self._output_names: List[str] = []
+        self._mode = _INSTANTIATED
+        self._start_time = 0.0
+        self._time = 0.0
+        self._model = None
+        self._model_params: Optional[Dict[str, Any]] = None
+        self._config_errors: List[str] = []
+        self.define_variables()
+
+    # subclass hooks -----------------------------------------------------------
+    def define_variables(self) -> None:  # pragma: no cover - overridden
+        pass
+
+    def create_model(self, params: Dict[str, Any], inputs: Dict[str, Any]):  # pragma: no cover
+        return None
+
+    def initial_outputs(self, model, start_time: float, inputs: Dict[str, Any]) -> Mapping[str, Any]:  # pragma: no cover
+        return {}
+
+    def advance(self, model, t: float, h: float, inputs: Dict[str, Any]) -> Mapping[str, Any]:  # pragma: no cover
+        return {}
+
+    def get_model_state(self, model) -> Any:
+        getter = getattr(model, "get_state", None)
+        return getter() if getter is not None else None
+
+    def set_model_state(self, model, state: Any) -> None:
+        if state is None:
+            return
+        model.set_state(state)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            return self._do_step(current_time, step_size)
+        except Exception as exc:  # never let an exception reach the wrapper
+            self._error(f"internal error in doStep at t = {format_value(current_time)} s: "
+                        f"{type(exc).__name__}: {exc}; step rejected")
+            return False
+
+    # registration -------------------------------------------------------------
+    def _register(self, name, kind, causality, unit, description, start, lo=None, hi=None,
+                  lo_open=False, hi_open=False):
+        if name in self._meta:
+            raise ValueError(f"variable {name} registered twice")
+        if not description:
+            raise ValueError(f"variable {name} needs a description")
+        if kind == "real" and not unit:
+            raise ValueError(f"Real variable {name} needs a unit (use '1' for dimensionless)")
+        if kind == "real":
+            start = float(start)
+        elif kind == "integer":
+            start = int(start)
+        else:
+            start = bool(start)
+        meta = _Meta(name, kind, causality, unit, lo, hi, lo_open, hi_open, description, start)
+        self._values[name] = start
+        getter = (lambda n=name: self._values[n])
+        fmi_causality = {
+            "parameter": Fmi2Causality.parameter,
+            "input": Fmi2Causality.input,
+            "output": Fmi2Causality.output,
+        }[causality]
+        if causality == "parameter":
+            variability = Fmi2Variability.fixed
+            initial = Fmi2Initial.exact
+        elif kind == "real":
+            variability = Fmi2Variability.continuous
+            initial = None
+        else:
+            variability = Fmi2Variability.discrete
+            initial = None
+        common = dict(causality=fmi_causality, description=description, variability=variability,
+                      initial=initial, getter=getter, setter=None)
+        if kind == "real":
+            var = _RealVar(name, meta, **common)
+        elif kind == "integer":
+            var = _IntegerVar(name, meta, **common)
+        else:
+            var = Boolean(name, **common)
+        self.register_variable(var, nested=False)
+        meta.vr = var.value_reference
+        if kind == "real":
+            self._real_names[meta.vr] = name
+        self._meta[name] = meta
+        self._by_vr[meta.vr] = meta
+        {"parameter": self._param_names, "input": self._input_names,
+         "output": self._output_names}[causality].append(name)
+        return name
+
+    def add_parameter(self, name: str, start: float, unit: str, description: str, *,
+                      min: Optional[float] = None, max: Optional[float] = None,
+                      min_open: bool = False, max_open: bool = False) -> str:
+        """Real parameter (fixed).  ``min``/``max`` are checked at initialization;
+        ``min_open``/``max_open`` make a bound exclusive (e.g. ``> 0``)."""
+        return self._register(name, "real", "parameter", unit, description, start, min, max,
+                              min_open, max_open)
+
+    def add_integer_parameter(self, name: str, start: int, description: str, *,
+                              min: Optional[int] = None, max: Optional[int] = None) -> str:
+        """Integer parameter (fixed) with an inclusive range."""
+        return self._register(name, "integer", "parameter", None, description, start, min, max)
+
+    def add_boolean_parameter(self, name: str, start: bool, description: str) -> str:
+        return self._register(name, "boolean", "parameter", None, description, start)
+
+    def add_input(self, name: str, start: float, unit: str, description: str, *,
+                  min: Optional[float] = None, max: Optional[float] = None,
+                  min_open: bool = False, max_open: bool = False) -> str:
+        """Real continuous input; must be finite (and within min/max if given)
+        at every doStep."""
+        return self._register(name, "real", "input", unit, description, start, min, max,
+                              min_open, max_open)
+
+    def add_output(self, name: str, unit: str, description: str, start: float = 0.0) -> str:
+        """Real continuous output (initial = calculated).  ``start`` is only the
+        value reported before exitInitializationMode or by an invalid instance."""
+        return self._register(name, "real", "output", unit, description, start)
+
+    def add_integer_output(self, name: str, description: str, start: int = 0) -> str:
+        return self._register(name, "integer", "output", None, description, start)
+
+    def add_boolean_output(self, name: str, description: str, start: bool = False) -> str:
+        return self._register(name, "boolean", "output", None, description, start)
+
+    # helpers available to subclasses -------------------------------------------
+    def value(self, name: str) -> Any:
+        """Current value of a registered variable."""
+        return self._values[name]
+
+    @property
+    def model(self):
+        """The plain model (None before a successful initialization)."""
+        return self._model
+
+    @property
+    def parameter_names(self) -> List[str]:
+        return list(self._param_names)
+
+    @property
+    def input_names(self) -> List[str]:
+        return list(self._input_names)
+
+    @property
+    def output_names(self) -> List[str]:
+        return list(self._output_names)
+
+    def _error(self, msg: str) -> None:
+        self.log(f"[{self.instance_name}] {msg}", Fmi2Status.error)
+
+    def _warning(self, msg: str) -> None:
+        self.log(f"[{self.instance_name}] {msg}", Fmi2Status.warning)
+
+    # life cycle -----------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        try:
+            t0 = float(start_time)
+            if math.isfinite(t0):
+                self._start_time = t0
+                self._time = t0
+            else:
+                self._error(f"setupExperiment: startTime = {format_value(t0)} s is not finite; "
+                            f"allowed range is any finite value; keeping {self._start_time!r} s")
+        except Exception as exc:
+            self._error(f"setupExperiment failed: {type(exc).__name__}: {exc}")
+
+    def enter_initialization_mode(self):
+        try:
+            if self._mode == _INSTANTIATED:
+                self._mode = _INITIALIZATION
+        except Exception as exc:  # pragma: no cover - defensive
+            self._error(f"enterInitializationMode failed: {type(exc).__name__}: {exc}")
+
+    def exit_initialization_mode(self):
+        try:
+            self._initialize()
+        except Exception as exc:
+            self._config_errors = [f"internal error during initialization: {type(exc).__name__}: {exc}"]
+            self._mode = _INVALID
+            self._model = None
+            self._error(self._config_errors[0])
+
+    def terminate(self):
+        try:
+            self._mode = _TERMINATED
+        except Exception:  # pragma: no cover - defensive
+            pass
+
+    def _params(self) -> Dict[str, Any]:
+        return {n: self._values[n] for n in self._param_names}
+
+    def _inputs(self) -> Dict[str, Any]:
+        return {n: self._values[n] for n in self._input_names}
+
+    def _check_parameters(self) -> List[str]:
+        errors = []
+        for name in self._param_names:
+            meta = self._meta[name]
+            v = self._values[name]
+            reason = meta.check(v)
+            if reason is not None:
+                unit = f" {meta.unit}" if meta.unit and meta.unit != "1" and math.isfinite(v) else ""
+                errors.append(f"parameter {name} = {format_value(v)}{unit} {reason}")
+        return errors
+
+    def _initialize(self) -> None:
+        if self._mode in (_STEP, _TERMINATED):
+            self._error(f"exitInitializationMode called in mode {self._mode!r}; ignored")
+            return
+        errors = self._check_parameters()
+        inputs = self._inputs()
+        for name, v in inputs.items():
+            reason = self._meta[name].check(v)
+            if reason is not None:
+                errors.append(f"input {name} = {format_value(v)} {reason}")
+        model = None
+        if not errors:
+            params = self._params()
+            try:
+                model = self.create_model(params, inputs)
+            except ValueError as exc:
+                errors.append(str(exc))
+            else:
+                try:
+                    outs = dict(self.initial_outputs(model, self._start_time, inputs))
+                except ValueError as exc:
+                    errors.append(f"initial outputs: {exc}")
+                else:
+                    errors.extend(self._check_outputs(outs))
+                    if not errors:
+                        self._store_outputs(outs)
+                        self._model = model
+                        self._model_params = params
+                        self._time = self._start_time
+                        self._config_errors = []
+                        self._mode = _STEP
+                        return
+        self._config_errors = errors
+        self._model = None
+        self._model_params = None
+        self._mode = _INVALID
+        for msg in errors:
+            self._error(msg)
+        self._error(f"initialization failed ({len(errors)} problem(s)); outputs keep their "
+                    f"start values and every doStep will be rejected")
+
+    def _check_outputs(self, outs: Mapping[str, Any]) -> List[str]:
+        problems = []
+        for name in self._output_names:
+            if name not in outs:
+                problems.append(f"output {name} was not computed")
+                continue
+            v = outs[name]
+            if self._meta[name].kind == "real":
+                try:
+                    fv = float(v)
+                except (TypeError, ValueError):
+                    problems.append(f"output {name} = {v!r} is not a number")
+                    continue
+                if not math.isfinite(fv):
+                    problems.append(f"output {name} = {format_value(fv)} is not finite")
+        return problems
+
+    def _store_outputs(self, outs: Mapping[str, Any]) -> None:
+        values = self._values
+        for name in self._output_names:
+            kind = self._meta[name].kind
+            v = outs[name]
+            values[name] = float(v) if kind == "real" else (int(v) if kind == "integer" else bool(v))
+
+    def _do_step(self, t: float, h: float) -> bool:
+        mode = self._mode
+        if mode != _STEP:
+            if mode == _INVALID:
+                for msg in self._config_errors:
+                    self._error(msg)
+                self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
+                            f"initialized with invalid parameters (see above)")
+            else:
+                self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
+                            f"{mode!r} (call exitInitializationMode first)")
+            return False
+        if not (math.isfinite(t) and math.isfinite(h) and h > 0.0):
+            self._error(f"doStep rejected: communicationStepSize = {format_value(h)} s at "
+                        f"currentCommunicationPoint = {format_value(t)} s; allowed range is a "
+                        f"finite step size > 0 s at a finite time")
+            return False
+        values = self._values
+        inputs = {}
+        bad = []
+        for name in self._input_names:
+            v = values[name]
+            reason = self._meta[name].check(v)
+            if reason is not None:
+                unit = self._meta[name].unit
+                unit_txt = f" {unit}" if unit and unit != "1" and math.isfinite(v) else ""
+                bad.append(f"input {name} = {format_value(v)}{unit_txt} {reason}")
+            inputs[name] = v
+        if bad:
+            for msg in bad:
+                self._error(msg)
+            self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
+                        f"their last values")
+            return False
+        model = self._model
+        saved = self.get_model_state(model)
+        try:
+            outs = self.advance(model, t, h, inputs)
+        except ValueError as exc:
+            self.set_model_state(model, saved)
+            self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
+                        f"{exc}; state and outputs kept at their last values")
+            return False
+        problems = self._check_outputs(outs)
+        if problems:
+            self.set_model_state(model, saved)
+            for msg in problems:
+                self._error(msg)
+            self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
+                        f"their last values")
+            return False
+        self._store_outputs(outs)
+        self._time = t + h
+        return True
+
+    # variable access (no exception may escape) -------------------------------------
+    def _lookup(self, vr, kind: str, action: str) -> Optional[_Meta]:
+        meta = self._by_vr.get(vr)
+        if meta is None:
+            self._error(f"{action}: unknown value reference {vr!r}")
+            return None
+        if meta.kind != kind:
+            self._error(f"{action}: variable {meta.name} (value reference {vr}) is of type "
+                        f"{meta.kind}, not {kind}")
+            return None
+        return meta
+
+    def _get(self, vrs, kind: str, default):
+        try:
+            out = []
+            for vr in vrs:
+                meta = self._lookup(vr, kind, f"get{kind.capitalize()}")
+                out.append(default if meta is None else self._values[meta.name])
+            return out
+        except Exception as exc:
+            self._error(f"get{kind.capitalize()} failed: {type(exc).__name__}: {exc}")
+            return [default] * len(list(vrs))
+
+    def get_real(self, vrs):
+        values = self._values
+        names = self._real_names
+        try:
+            return [values[names[vr]] for vr in vrs]
+        except Exception:  # unknown or non-Real value reference: slow path logs it
+            return self._get(vrs, "real", 0.0)
+
+    def get_integer(self, vrs):
+        return self._get(vrs, "integer", 0)
+
+    def get_boolean(self, vrs):
+        return self._get(vrs, "boolean", False)
+
+    def get_string(self, vrs):
+        try:
+            for vr in vrs:
+                self._error(f"getString: value reference {vr!r} is not a String variable")
+            return [""] * len(vrs)
+        except Exception:
+            return []
+
+    def _set(self, vrs, values, kind: str, convert) -> None:
+        action = f"set{kind.capitalize()}"
+        try:
+            for vr, value in zip(vrs, values):
+                meta = self._lookup(vr, kind, action)
+                if meta is None:
+                    continue
+                if meta.causality == "output":
+                    self._error(f"{action}: {meta.name} is an output and cannot be set; "
+                                f"value {format_value(value)} ignored")
+                    continue
+                if meta.causality == "parameter" and self._mode not in (_INSTANTIATED, _INITIALIZATION):
+                    self._error(f"{action}: parameter {meta.name} is fixed and cannot be changed "
+                                f"after initialization (mode {self._mode!r}); value "
+                                f"{format_value(value)} ignored (use fmi2Reset)")
+                    continue
+                self._values[meta.name] = convert(value)
+        except Exception as exc:
+            self._error(f"{action} failed: {type(exc).__name__}: {exc}")
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, "real", float)
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, "integer", int)
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, "boolean", bool)
+
+    def set_string(self, vrs, values):
+        try:
+            for vr in vrs:
+                self._error(f"setString: value reference {vr!r} is not a String variable; ignored")
+        except Exception:
+            pass
+
+    # FMU state -----------------------------------------------------------------------
+    def _get_fmu_state(self):
+        try:
+            model_state = None
+            if self._model is not None:
+                model_state = _plain_copy(self.get_model_state(self._model))
+            return {
+                "format": STATE_FORMAT,
+                "model_name": self.modelName,
+                "mode": self._mode,
+                "start_time": self._start_time,
+                "time": self._time,
+                "values": dict(self._values),
+                "model_params": dict(self._model_params) if self._model_params is not None else None,
+                "model_state": model_state,
+                "config_errors": list(self._config_errors),
+            }
+        except Exception as exc:
+            self._error(f"getFMUstate failed: {type(exc).__name__}: {exc}")
+            return {"format": "invalid", "reason": f"{type(exc).__name__}: {exc}"}
+
+    def _set_fmu_state(self, state):
+        try:
+            self._restore(state)
+        except Exception as exc:
+            self._error(f"setFMUstate failed, state unchanged: {type(exc).__name__}: {exc}")
+
+    def _restore(self, state) -> None:
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            reason = state.get("reason") if isinstance(state, dict) else None
+            self._error(f"setFMUstate: not a state of this FMU ({reason or 'unknown format'}); ignored")
+            return
+        if state.get("model_name") != self.modelName:
+            self._error(f"setFMUstate: state belongs to FMU {state.get('model_name')!r}, not "
+                        f"{self.modelName!r}; ignored")
+            return
+        values = state["values"]
+        if set(values) != set(self._values):
+            self._error("setFMUstate: the state's variables do not match this FMU; ignored")
+            return
+        model = None
+        model_params = state.get("model_params")
+        if state.get("model_state") is not None or model_params is not None:
+            if (self._model is not None and self._model_params is not None
+                    and self._model_params == model_params):
+                model = self._model
+            else:
+                model = self.create_model(dict(model_params), {n: values[n] for n in self._input_names})
+            self.set_model_state(model, _plain_copy(state.get("model_state")))
+        # commit only once everything above succeeded
+        for name, v in values.items():
+            kind = self._meta[name].kind
+            self._values[name] = float(v) if kind == "real" else (int(v) if kind == "integer" else bool(v))
+        self._model = model
+        self._model_params = dict(model_params) if model_params is not None else None
+        self._mode = state["mode"]
+        self._start_time = float(state["start_time"])
+        self._time = float(state["time"])
+        self._config_errors = list(state.get("config_errors") or [])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        try:
+            return json.dumps(state, sort_keys=True, separators=(",", ":")).encode("utf-8")
+        except Exception as exc:
+            return json.dumps({"format": "invalid", "reason": f"serialization failed: {exc}"}).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        try:
+            return json.loads(bytes(data).decode("utf-8"))
+        except Exception as exc:
+            return {"format": "invalid", "reason": f"deserialization failed: {type(exc).__name__}: {exc}"}
+
+
+def _plain_copy(obj):
+    """Deep copy of JSON-like data (dicts, lists, tuples, scalars)."""
+    if isinstance(obj, dict):
+        return {k: _plain_copy(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain_copy(v) for v in obj]
+    return obj

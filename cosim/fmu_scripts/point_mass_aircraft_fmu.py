@@ -1,0 +1,101 @@
+"""PointMassAircraft.fmu: thin FMI adapter over plant_models.point_mass.
+
+Inputs are the heading-rate and acceleration commands and the wind at the
+aircraft; after doStep(t, h) the outputs are the aircraft's state at t + h.
+The initial outputs (after exitInitializationMode) are the state at the start
+time, with the ground velocity using the wind inputs set during
+initialization.
+"""
+
+import math
+import os
+import sys
+
+_RESOURCES = os.path.dirname(os.path.abspath(__file__))
+if _RESOURCES not in sys.path:
+    sys.path.insert(0, _RESOURCES)
+
+try:  # inside the FMU: the bundled copy of cosim/fmi_slave_base.py
+    from rendezvous_fmu_base import FmuSlaveBase, ParameterError
+except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
+    if _exc.name != "rendezvous_fmu_base":
+        raise
+    from cosim.fmi_slave_base import FmuSlaveBase, ParameterError
+
+from plant_models import point_mass
+
+
+class PointMassAircraftSlave(FmuSlaveBase):
+    model_name = "PointMassAircraft"
+    model_description = (
+        "Horizontal point-mass aircraft: clamped, lagged heading-rate and acceleration "
+        "commands, airspeed envelope, exact arc integration, wind drift (SI units)"
+    )
+
+    def define_variables(self):
+        p = self.add_parameter
+        p("initial_north", 0.0, "m", "Initial north position")
+        p("initial_east", 0.0, "m", "Initial east position")
+        p("initial_heading", 0.0, "rad", "Initial heading, clockwise from north")
+        p("initial_airspeed", 204.216, "m/s", "Initial true airspeed (within airspeed_min..airspeed_max)",
+          min=0.0, min_open=True)
+        p("turn_rate_max", math.radians(2.0), "rad/s", "Heading-rate command limit",
+          min=0.0, min_open=True)
+        p("accel_max", 0.6096, "m/s2", "Acceleration command limit", min=0.0, min_open=True)
+        p("airspeed_min", 182.88, "m/s", "Lowest allowed airspeed", min=0.0, min_open=True)
+        p("airspeed_max", 243.84, "m/s", "Highest allowed airspeed (> airspeed_min)",
+          min=0.0, min_open=True)
+        p("turn_rate_tau", 0.0, "s", "Time constant of the first-order turn-rate lag (0 = none)",
+          min=0.0)
+        p("accel_tau", 0.0, "s", "Time constant of the first-order acceleration lag (0 = none)",
+          min=0.0)
+
+        i = self.add_input
+        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
+        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
+        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
+        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+
+        o = self.add_output
+        o("north", "m", "North position")
+        o("east", "m", "East position")
+        o("v_north", "m/s", "Ground velocity north (air velocity + wind)")
+        o("v_east", "m/s", "Ground velocity east (air velocity + wind)")
+        o("heading", "rad", "Heading, clockwise from north, in [-pi, pi)")
+        o("airspeed", "m/s", "True airspeed", start=204.216)
+        o("groundspeed", "m/s", "Ground speed", start=204.216)
+        o("turn_rate", "rad/s", "Realized heading rate over the last step")
+        o("accel", "m/s2", "Realized longitudinal acceleration over the last step")
+
+    def create_model(self, params, inputs):
+        vmin = params["airspeed_min"]
+        vmax = params["airspeed_max"]
+        if not vmin < vmax:
+            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
+        v0 = params["initial_airspeed"]
+        if not vmin <= v0 <= vmax:
+            raise ParameterError(
+                "initial_airspeed", v0,
+                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        return point_mass.PointMassAircraft(
+            north=params["initial_north"],
+            east=params["initial_east"],
+            heading=params["initial_heading"],
+            airspeed=v0,
+            turn_rate_max=params["turn_rate_max"],
+            accel_max=params["accel_max"],
+            airspeed_min=vmin,
+            airspeed_max=vmax,
+            turn_rate_tau=params["turn_rate_tau"],
+            accel_tau=params["accel_tau"],
+            wind_north=inputs["wind_north"],
+            wind_east=inputs["wind_east"],
+        )
+
+    def initial_outputs(self, model, start_time, inputs):
+        return model.outputs()
+
+    def advance(self, model, t, h, inputs):
+        model.step(inputs["heading_rate_cmd"], inputs["acceleration_cmd"],
+                   inputs["wind_north"], inputs["wind_east"], h)
+        return model.outputs()
