@@ -1,0 +1,426 @@
+"""A generic fixed-step co-simulation master on fmpy.
+
+It loads FMI 2.0 co-simulation FMUs, instantiates each as often as asked, sets
+parameters, connects outputs to inputs by name, steps every instance at a fixed
+communication step (time = step count x step, so there is no drift), records chosen
+variables and stops when a caller's condition says so.  It knows nothing about what
+the FMUs compute.
+
+Coupling
+--------
+*Jacobi* (default): at each communication point every input is set from the outputs
+all instances had at that point, then every instance steps.  Each connection
+therefore carries a delay of one step.
+*Gauss-Seidel*: instances step one after another in a given order, each reading
+the outputs its sources have *after* their step, when they come earlier in the order.
+"""
+
+from __future__ import annotations
+
+import collections
+import difflib
+import math
+import shutil
+import tempfile
+import time
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+
+_STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+class MasterError(ValueError):
+    """The system is ill-formed: unknown names, mismatched types, causalities or units."""
+
+
+class FMUFailure(RuntimeError):
+    """An FMU returned a status worse than warning; carries the instance's log."""
+
+    def __init__(self, instance: str, call: str, detail: str, log: Sequence[str]):
+        self.instance = instance
+        self.call = call
+        self.log = list(log)
+        text = f"FMU instance '{instance}' failed in {call}: {detail}"
+        if self.log:
+            text += "\n  log:\n    " + "\n    ".join(self.log[-20:])
+        super().__init__(text)
+
+
+@dataclass
+class Component:
+    """One FMU instance: a unique name, the FMU file, parameter values by name."""
+
+    name: str
+    fmu: str | Path
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` output to ``target`` input, both written ``instance.variable``."""
+
+    source: str
+    target: str
+
+
+@dataclass
+class MasterResult:
+    columns: dict              #: "instance.variable" (and "time") -> list of floats
+    steps: int
+    sim_time: float
+    wall_time: float
+    stopped: bool              #: the stop condition ended the run
+    error: str | None = None   #: an FMU failure or an interruption
+    failure: FMUFailure | None = None
+
+
+def _unit(variable) -> str | None:
+    if getattr(variable, "unit", None):
+        return variable.unit
+    dt = getattr(variable, "declaredType", None)
+    return getattr(dt, "unit", None) if dt is not None else None
+
+
+def _split(ref: str, what: str) -> tuple[str, str]:
+    if "." not in ref:
+        raise MasterError(f"{what} '{ref}' must be written 'instance.variable'")
+    inst, var = ref.split(".", 1)
+    return inst, var
+
+
+class _Instance:
+    """A live FMU instance with a log kept for error reports."""
+
+    def __init__(self, comp: Component, md, unzip_dir: str):
+        self.name = comp.name
+        self.md = md
+        self.parameters = dict(comp.parameters)
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.log: collections.deque = collections.deque(maxlen=200)
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=comp.name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:   # let fmpy format printf-style messages, as its default logger does
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - fmpy without its logging helper
+            pass
+        self.alive = False
+
+    def _on_log(self, env, instance_name, status, category, message) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        self.log.append(f"[{label}] {message.decode('utf-8', 'replace')}")
+
+    def call(self, what: str, fn, *args):
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            raise FMUFailure(self.name, what, str(exc), self.log) from None
+        except Exception as exc:
+            raise FMUFailure(self.name, what, f"{type(exc).__name__}: {exc}", self.log) from None
+
+    def start(self, start_time: float) -> None:
+        s = self.slave
+        self.call("instantiate", s.instantiate, False, self._callbacks, True)
+        self.alive = True
+        self.call("setupExperiment", s.setupExperiment, None, start_time)
+        self.call("enterInitializationMode", s.enterInitializationMode)
+        self.set_parameters()
+        self.call("exitInitializationMode", s.exitInitializationMode)
+
+    def set_parameters(self) -> None:
+        for name, value in self.parameters.items():
+            v = self.vars[name]
+            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[v.type]
+            if v.type == "Real":
+                value = float(value)
+            elif v.type == "Integer":
+                value = int(value)
+            elif v.type == "Boolean":
+                value = bool(value)
+            self.call(f"set {name}", setter, [v.valueReference], [value])
+
+    def restart(self, start_time: float) -> None:
+        """fmi2Reset, then initialise again with the same parameters."""
+        s = self.slave
+        self.call("reset", s.reset)
+        self.call("setupExperiment", s.setupExperiment, None, start_time)
+        self.call("enterInitializationMode", s.enterInitializationMode)
+        self.set_parameters()
+        self.call("exitInitializationMode", s.exitInitializationMode)
+
+    def stop(self) -> None:
+        if not self.alive:
+            return
+        self.alive = False
+        for fn in (self.slave.terminate, self.slave.freeInstance):
+            try:
+                fn()
+            except Exception:
+                pass
+
+
+class Master:
+    """Fixed-step master over fmpy's FMU2Slave.
+
+    ``order`` None means Jacobi coupling; a sequence of instance names means
+    Gauss-Seidel in that order (instances not named come after, in definition order).
+    Use as a context manager, or call :meth:`close`: it terminates and frees the
+    instances and removes the folders the FMUs were extracted into.
+    """
+
+    def __init__(self, components: Sequence[Component], connections: Iterable[Connection],
+                 step: float = 1.0 / 80.0, order: Sequence[str] | None = None,
+                 extracted: dict | None = None):
+        if not (math.isfinite(step) and step > 0.0):
+            raise MasterError(f"communication step = {step!r} s must be a positive number")
+        self.step = step
+        self.components = list(components)
+        self.connections = list(connections)
+        self.order = None if order is None else list(order)
+        self._tmp: str | None = None
+        self._extracted = dict(extracted or {})
+        self._instances: dict[str, _Instance] = {}
+        self._descriptions = {}
+        names = [c.name for c in self.components]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise MasterError(f"instance names must be unique; repeated: {', '.join(sorted(dup))}")
+        for c in self.components:
+            key = str(Path(c.fmu).resolve())
+            if key not in self._descriptions:
+                if not Path(c.fmu).exists():
+                    raise MasterError(f"instance '{c.name}': FMU file {c.fmu} not found")
+                self._descriptions[key] = read_model_description(str(c.fmu))
+        self.check()
+
+    # --- checks ---------------------------------------------------------------
+    def description(self, instance: str):
+        comp = next(c for c in self.components if c.name == instance)
+        return self._descriptions[str(Path(comp.fmu).resolve())]
+
+    def _variable(self, ref: str, what: str):
+        inst, var = _split(ref, what)
+        names = [c.name for c in self.components]
+        if inst not in names:
+            close = difflib.get_close_matches(inst, names, n=3)
+            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+            raise MasterError(f"{what} '{ref}': unknown instance '{inst}'{hint} "
+                              f"(instances: {', '.join(names)})")
+        variables = {v.name: v for v in self.description(inst).modelVariables}
+        if var not in variables:
+            close = difflib.get_close_matches(var, list(variables), n=3)
+            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+            raise MasterError(f"{what} '{ref}': instance '{inst}' has no variable '{var}'{hint}")
+        return inst, variables[var]
+
+    def check(self) -> None:
+        """Raise MasterError for any ill-formed parameter or connection."""
+        for c in self.components:
+            variables = {v.name: v for v in self.description(c.name).modelVariables}
+            for p in c.parameters:
+                if p not in variables:
+                    close = difflib.get_close_matches(p, list(variables), n=3)
+                    hint = f"; did you mean {', '.join(repr(x) for x in close)}?" if close else ""
+                    raise MasterError(f"parameter '{c.name}.{p}': no such variable{hint}")
+                v = variables[p]
+                if v.causality not in ("parameter", "input") or v.variability == "constant":
+                    raise MasterError(f"'{c.name}.{p}' has causality {v.causality} and "
+                                      f"variability {v.variability}: it cannot be set")
+        targets = {}
+        for con in self.connections:
+            _, src = self._variable(con.source, "connection source")
+            _, dst = self._variable(con.target, "connection target")
+            if src.causality != "output":
+                raise MasterError(f"connection source '{con.source}' has causality "
+                                  f"{src.causality}; it must be an output")
+            if dst.causality != "input":
+                raise MasterError(f"connection target '{con.target}' has causality "
+                                  f"{dst.causality}; it must be an input")
+            if src.type != dst.type:
+                raise MasterError(f"connection '{con.source}' -> '{con.target}': type "
+                                  f"{src.type} does not match {dst.type}")
+            if src.type != "Real":
+                raise MasterError(f"connection '{con.source}' -> '{con.target}': only Real "
+                                  f"connections are supported, not {src.type}")
+            us, ud = _unit(src), _unit(dst)
+            if us != ud:
+                raise MasterError(f"connection '{con.source}' -> '{con.target}': unit "
+                                  f"{us or 'none'} does not match {ud or 'none'}")
+            if con.target in targets:
+                raise MasterError(f"input '{con.target}' is connected twice (from "
+                                  f"'{targets[con.target]}' and '{con.source}')")
+            targets[con.target] = con.source
+        if self.order is not None:
+            names = [c.name for c in self.components]
+            for n in self.order:
+                if n not in names:
+                    raise MasterError(f"Gauss-Seidel order names unknown instance '{n}'")
+
+    # --- life cycle -----------------------------------------------------------
+    def _unzip(self, fmu: str | Path) -> str:
+        key = str(Path(fmu).resolve())
+        if key not in self._extracted:
+            if self._tmp is None:
+                self._tmp = tempfile.mkdtemp(prefix="rendezvous-fmus-")
+            target = Path(self._tmp) / f"{len(self._extracted)}_{Path(fmu).stem}"
+            self._extracted[key] = extract(str(fmu), unzipdir=str(target))
+        return self._extracted[key]
+
+    def start(self, start_time: float = 0.0) -> None:
+        """Instantiate and initialise every instance (once)."""
+        for c in self.components:
+            if c.name in self._instances:
+                continue
+            inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
+            self._instances[c.name] = inst
+            inst.start(start_time)
+        self._plan()
+
+    def reset(self, parameters: dict | None = None) -> None:
+        """Reset every instance (fmi2Reset) and initialise it again, optionally with
+        new parameter values {instance: {name: value}}: reuses loaded instances."""
+        for name, inst in self._instances.items():
+            if parameters and name in parameters:
+                inst.parameters.update(parameters[name])
+            inst.restart(0.0)
+
+    def close(self) -> None:
+        for inst in self._instances.values():
+            inst.stop()
+        self._instances.clear()
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    def __enter__(self) -> "Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- stepping -------------------------------------------------------------
+    def _plan(self) -> None:
+        """Precompute value references: what to read from and write to each instance."""
+        self._reads: dict[str, list[int]] = {}
+        self._read_index: dict[str, int] = {}   # "inst.var" -> index in its read list
+        self._read_names: dict[str, list[str]] = {}
+
+        def want(ref: str) -> None:
+            if ref in self._read_index:
+                return
+            inst, v = self._variable(ref, "variable")
+            self._reads.setdefault(inst, []).append(v.valueReference)
+            self._read_names.setdefault(inst, []).append(ref)
+            self._read_index[ref] = len(self._reads[inst]) - 1
+
+        for con in self.connections:
+            want(con.source)
+        self._want = want
+        self._writes: dict[str, tuple[list[int], list[tuple[str, int]]]] = {}
+        for con in self.connections:
+            inst, v = self._variable(con.target, "connection target")
+            src_inst = con.source.split(".", 1)[0]
+            vrs, srcs = self._writes.setdefault(inst, ([], []))
+            vrs.append(v.valueReference)
+            srcs.append((src_inst, self._read_index[con.source]))
+        names = [c.name for c in self.components]
+        self._sequence = names if self.order is None else (
+            self.order + [n for n in names if n not in self.order])
+
+    def _read(self, name: str) -> list[float]:
+        vrs = self._reads.get(name)
+        if not vrs:
+            return []
+        inst = self._instances[name]
+        return inst.call("getReal", inst.slave.getReal, vrs)
+
+    def _write(self, name: str, values: dict) -> None:
+        plan = self._writes.get(name)
+        if plan is None:
+            return
+        vrs, srcs = plan
+        inst = self._instances[name]
+        inst.call("setReal", inst.slave.setReal, vrs, [values[s][i] for s, i in srcs])
+
+    def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
+            stop_condition: Callable[[float, dict], bool] | None = None,
+            watch: Sequence[str] = (),
+            progress: Callable[[float, dict], None] | None = None) -> MasterResult:
+        """Step from 0 to ``stop_time`` (or until ``stop_condition(t, watched)`` is
+        true).  ``record`` names ``instance.variable`` outputs to keep as time series;
+        ``watch`` names those passed to ``stop_condition`` and ``progress`` (called
+        about once per simulated second).  An FMU failure or Ctrl-C ends the run with
+        what was recorded so far and ``error`` set."""
+        self.start()
+        for ref in list(record) + list(watch):
+            self._want(ref)
+        rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in record]
+        watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in watch]
+        columns = {"time": []}
+        for ref in record:
+            columns[ref] = []
+        h = self.step
+        n_steps = int(math.ceil(stop_time / h - 1e-9))
+        per_second = max(1, int(round(1.0 / h)))
+        names = [c.name for c in self.components]
+        n = 0
+        error = None
+        failure = None
+        stopped = False
+        wall0 = time.perf_counter()
+
+        def snapshot(values, t):
+            columns["time"].append(t)
+            for ref, inst, i in rec_idx:
+                columns[ref].append(values[inst][i])
+
+        try:
+            values = {name: self._read(name) for name in names}
+            snapshot(values, 0.0)
+            while n < n_steps:
+                t = n * h
+                if self.order is None:
+                    for name in names:
+                        self._write(name, values)
+                    for name in names:
+                        inst = self._instances[name]
+                        inst.call("doStep", inst.slave.doStep, t, h)
+                    values = {name: self._read(name) for name in names}
+                else:
+                    for name in self._sequence:
+                        self._write(name, values)
+                        inst = self._instances[name]
+                        inst.call("doStep", inst.slave.doStep, t, h)
+                        values[name] = self._read(name)
+                n += 1
+                t = n * h
+                watched = {ref: values[inst][i] for ref, inst, i in watch_idx}
+                if stop_condition is not None and stop_condition(t, watched):
+                    stopped = True
+                if n % record_every == 0 or stopped or n == n_steps:
+                    snapshot(values, t)
+                if progress is not None and n % per_second == 0:
+                    progress(t, watched)
+                if stopped:
+                    break
+        except FMUFailure as exc:
+            failure = exc
+            error = str(exc)
+        except KeyboardInterrupt:
+            error = f"interrupted at t = {n * self.step:.4f} s"
+        return MasterResult(columns, n, n * h, time.perf_counter() - wall0, stopped,
+                            error, failure)
