@@ -387,6 +387,17 @@ class FmuSlaveBase(Fmi2Slave):
     def output_names(self) -> List[str]:
         return list(self._output_names)
 
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: Optional[str] = None, debug=None):
+        """Queue a message for the FMI logger.
+
+        FMI treats the message as a printf format string, so '%' is escaped.
+        Never raises.
+        """
+        try:
+            super().log(str(msg).replace("%", "%%"), status, category)
+        except Exception:  # pragma: no cover - defensive
+            pass
+
     def _error(self, msg: str) -> None:
         self.log(f"[{self.instance_name}] {msg}", Fmi2Status.error)
 
