@@ -41,6 +41,40 @@ and reported to the importer through the return status of the next
 Outputs are never NaN: they only change when all newly computed values are
 finite.
 
+Writing an FMU script
+---------------------
+::
+
+    # <unique_name>_fmu.py  (the file name is the module name in the host)
+    import os, sys
+    _RESOURCES = os.path.dirname(os.path.abspath(__file__))
+    if _RESOURCES not in sys.path:
+        sys.path.insert(0, _RESOURCES)
+    from rendezvous_fmu_base import FmuSlaveBase, ParameterError
+    from my_package import MyModel            # bundled through FmuSpec.packages
+
+    class MySlave(FmuSlaveBase):
+        model_name = "MyModel"                 # == FmuSpec.name == .fmu file stem
+        model_description = "What it does"
+
+        def define_variables(self):
+            self.add_parameter("gain", 1.0, "1", "Gain", min=0.0, min_open=True)
+            self.add_input("x", 0.0, "m", "Input position")
+            self.add_output("y", "m", "Output position")
+
+        def create_model(self, params, inputs):
+            return MyModel(gain=params["gain"])
+
+        def initial_outputs(self, model, start_time, inputs):
+            return {"y": model.output(inputs["x"])}
+
+        def advance(self, model, t, h, inputs):
+            model.step(inputs["x"], h)
+            return {"y": model.y}      # outputs at t + h
+
+Then register it in :data:`cosim.build.FMU_SPECS` (script path and the
+packages to bundle) and build with ``cosim.build.build_fmus``.
+
 This module must stay importable with only the standard library and
 pythonfmu, and must not import any other project module: the build copies it
 into each FMU's ``resources/`` folder as the top-level module
@@ -248,6 +282,7 @@ class FmuSlaveBase(Fmi2Slave):
         self._model = None
         self._model_params: Optional[Dict[str, Any]] = None
         self._config_errors: List[str] = []
+        _dedupe_sys_path(self.resources)
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -730,6 +765,28 @@ class FmuSlaveBase(Fmi2Slave):
             return json.loads(bytes(data).decode("utf-8"))
         except Exception as exc:
             return {"format": "invalid", "reason": f"deserialization failed: {type(exc).__name__}: {exc}"}
+
+
+def _dedupe_sys_path(entry) -> None:
+    """The pythonfmu wrapper prepends the resources folder to ``sys.path`` at
+    every instantiation (and every fmi2Reset); keep only its first occurrence
+    so long runs with many instances do not grow ``sys.path`` without bound."""
+    try:
+        if not entry:
+            return
+        import sys
+
+        seen = False
+        i = 0
+        while i < len(sys.path):
+            if sys.path[i] == entry:
+                if seen:
+                    del sys.path[i]
+                    continue
+                seen = True
+            i += 1
+    except Exception:  # pragma: no cover - defensive
+        pass
 
 
 def _plain_copy(obj):

@@ -818,3 +818,25 @@ def test_variables_markdown_is_generated_from_the_model_description(fmus):
     ac = variables_markdown(fmus["PointMassAircraft"].path)
     for v in fmus["PointMassAircraft"].md.modelVariables:
         assert f"| `{v.name}` | {v.causality} | Real | {v.unit} | {v.description} |" in ac
+
+
+def test_corrupt_serialized_state_is_rejected_and_logged(fmus, open_instances):
+    inst = open_instances(fmus["PointMassAircraft"])
+    inst.initialize(AIRCRAFT_PARAMS)
+    inst.step(0.0, 1.0)
+    before = inst.get(AIRCRAFT_OUTPUTS)
+    bad = inst.slave.deSerializeFMUstate(b"this is not a state")
+    inst.slave.setFMUstate(bad)  # status OK (nothing else is possible), but logged and ignored
+    assert inst.get(AIRCRAFT_OUTPUTS) == before
+    assert any("setFMUstate" in m and "ignored" in m for m in inst.errors())
+    inst.step(1.0, 1.0)  # still usable
+    inst.slave.freeFMUstate(bad)
+
+
+def test_many_instances_do_not_grow_sys_path(fmus, open_instances):
+    resources = str(Path(fmus["WindField"].dir) / "resources")
+    for k in range(6):
+        inst = open_instances(fmus["WindField"], f"w{k}")
+        inst.initialize()
+        inst.slave.reset()
+    assert sys.path.count(resources) == 1
