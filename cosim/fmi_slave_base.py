@@ -273,6 +273,7 @@ class FmuSlaveBase(Fmi2Slave):
         self._meta: Dict[str, _Meta] = {}
         self._by_vr: Dict[int, _Meta] = {}
         self._real_names: Dict[int, str] = {}
+        self._real_inputs: Dict[int, str] = {}
         self._param_names: List[str] = []
         self._input_names: List[str] = []
         self._output_names: List[str] = []
@@ -359,6 +360,8 @@ class FmuSlaveBase(Fmi2Slave):
         meta.vr = var.value_reference
         if kind == "real":
             self._real_names[meta.vr] = name
+            if causality == "input":
+                self._real_inputs[meta.vr] = name
         self._meta[name] = meta
         self._by_vr[meta.vr] = meta
         {"parameter": self._param_names, "input": self._input_names,
@@ -514,9 +517,10 @@ class FmuSlaveBase(Fmi2Slave):
                 except ValueError as exc:
                     errors.append(f"initial outputs: {exc}")
                 else:
-                    errors.extend(self._check_outputs(outs))
+                    converted, problems = self._convert_outputs(outs)
+                    errors.extend(problems)
                     if not errors:
-                        self._store_outputs(outs)
+                        self._values.update(converted)
                         self._model = model
                         self._model_params = params
                         self._time = self._start_time
@@ -532,29 +536,29 @@ class FmuSlaveBase(Fmi2Slave):
         self._error(f"initialization failed ({len(errors)} problem(s)); outputs keep their "
                     f"start values and every doStep will be rejected")
 
-    def _check_outputs(self, outs: Mapping[str, Any]) -> List[str]:
+    def _convert_outputs(self, outs: Mapping[str, Any]):
+        """(converted values, problems): every output present, Reals finite numbers."""
         problems = []
+        converted = {}
+        meta = self._meta
         for name in self._output_names:
             if name not in outs:
                 problems.append(f"output {name} was not computed")
                 continue
             v = outs[name]
-            if self._meta[name].kind == "real":
+            kind = meta[name].kind
+            if kind == "real":
                 try:
                     fv = float(v)
                 except (TypeError, ValueError):
                     problems.append(f"output {name} = {v!r} is not a number")
                     continue
-                if not math.isfinite(fv):
+                if fv - fv != 0.0:          # NaN or +/-inf
                     problems.append(f"output {name} = {format_value(fv)} is not finite")
-        return problems
-
-    def _store_outputs(self, outs: Mapping[str, Any]) -> None:
-        values = self._values
-        for name in self._output_names:
-            kind = self._meta[name].kind
-            v = outs[name]
-            values[name] = float(v) if kind == "real" else (int(v) if kind == "integer" else bool(v))
+                converted[name] = fv
+            else:
+                converted[name] = int(v) if kind == "integer" else bool(v)
+        return converted, problems
 
     def _do_step(self, t: float, h: float) -> bool:
         mode = self._mode
@@ -578,12 +582,15 @@ class FmuSlaveBase(Fmi2Slave):
         bad = []
         for name in self._input_names:
             v = values[name]
-            reason = self._meta[name].check(v)
+            inputs[name] = v
+            meta = self._meta[name]
+            if (v - v == 0.0 and meta.min is None and meta.max is None) or meta.kind != "real":
+                continue                    # finite and unbounded: the common case
+            reason = meta.check(v)
             if reason is not None:
                 unit = self._meta[name].unit
                 unit_txt = f" {unit}" if unit and unit != "1" and math.isfinite(v) else ""
                 bad.append(f"input {name} = {format_value(v)}{unit_txt} {reason}")
-            inputs[name] = v
         if bad:
             for msg in bad:
                 self._error(msg)
@@ -599,7 +606,7 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
                         f"{exc}; state and outputs kept at their last values")
             return False
-        problems = self._check_outputs(outs)
+        converted, problems = self._convert_outputs(outs)
         if problems:
             self.set_model_state(model, saved)
             for msg in problems:
@@ -607,7 +614,7 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
                         f"their last values")
             return False
-        self._store_outputs(outs)
+        values.update(converted)
         self._time = t + h
         return True
 
@@ -677,7 +684,15 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"{action} failed: {type(exc).__name__}: {exc}")
 
     def set_real(self, vrs, values):
-        self._set(vrs, values, "real", float)
+        names = self._real_inputs
+        try:
+            targets = [names[vr] for vr in vrs]
+        except Exception:  # not all Real inputs: the checked path logs what is wrong
+            self._set(vrs, values, "real", float)
+            return
+        store = self._values
+        for name, value in zip(targets, values):
+            store[name] = float(value)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, "integer", int)

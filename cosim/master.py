@@ -23,7 +23,7 @@ import math
 import shutil
 import tempfile
 import time
-from ctypes import byref
+from ctypes import byref, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -162,6 +162,51 @@ class _Instance:
         self.set_parameters()
         self.call("exitInitializationMode", s.exitInitializationMode)
 
+    # --- the per-step calls, on preallocated ctypes arrays ----------------------
+    def prepare(self, vr_real, vr_int, vr_bool, vr_write) -> None:
+        """Preallocate value-reference and value arrays for the step loop and bind
+        the FMI functions themselves (fmpy's wrappers allocate on every call)."""
+        self._n = (len(vr_real), len(vr_int), len(vr_bool), len(vr_write))
+        self._vr = ((c_uint * len(vr_real))(*vr_real), (c_uint * len(vr_int))(*vr_int),
+                    (c_uint * len(vr_bool))(*vr_bool), (c_uint * len(vr_write))(*vr_write))
+        self._buf = ((c_double * len(vr_real))(), (c_int * len(vr_int))(),
+                     (c_int * len(vr_bool))(), (c_double * len(vr_write))())
+        raw = getattr(self.slave, "_functions", None) or {}
+        pick = lambda name: raw.get(name) or getattr(self.slave, name)   # noqa: E731
+        self._get = (pick("fmi2GetReal"), pick("fmi2GetInteger"), pick("fmi2GetBoolean"))
+        self._set_real = pick("fmi2SetReal")
+        self._do_step = pick("fmi2DoStep")
+
+    def _check(self, what: str, status) -> None:
+        if status is not None and status > 1:
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            raise FMUFailure(self.name, what, f"status {status} ({label})", self.log)
+
+    def read(self) -> list:
+        c = self.slave.component
+        n_r, n_i, n_b, _ = self._n
+        out: list = []
+        if n_r:
+            self._check("fmi2GetReal", self._get[0](c, self._vr[0], n_r, self._buf[0]))
+            out = self._buf[0][:]
+        if n_i:
+            self._check("fmi2GetInteger", self._get[1](c, self._vr[1], n_i, self._buf[1]))
+            out += [float(x) for x in self._buf[1]]
+        if n_b:
+            self._check("fmi2GetBoolean", self._get[2](c, self._vr[2], n_b, self._buf[2]))
+            out += [float(bool(x)) for x in self._buf[2]]
+        return out
+
+    def write(self, values) -> None:
+        buf = self._buf[3]
+        buf[:] = values
+        self._check("fmi2SetReal", self._set_real(self.slave.component, self._vr[3],
+                                                  self._n[3], buf))
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check(f"fmi2DoStep at t = {t:.6g} s",
+                    self._do_step(self.slave.component, t, h, 1))
+
     def stop(self) -> None:
         if not self.alive:
             return
@@ -288,7 +333,6 @@ class Master:
             inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
             self._instances[c.name] = inst
             inst.start(start_time)
-        self._plan()
 
     def reset(self, parameters: dict | None = None) -> None:
         """Reset every instance (fmi2Reset) and initialise it again, optionally with
@@ -313,23 +357,33 @@ class Master:
         self.close()
 
     # --- stepping -------------------------------------------------------------
-    def _plan(self) -> None:
-        """Precompute value references: what to read from and write to each instance."""
-        self._reads: dict[str, list[int]] = {}
-        self._read_index: dict[str, int] = {}   # "inst.var" -> index in its read list
-        self._read_names: dict[str, list[str]] = {}
+    def _plan(self, extra: Sequence[str] = ()) -> None:
+        """Precompute value references: what to read from and write to each instance.
 
-        def want(ref: str) -> None:
-            if ref in self._read_index:
-                return
+        Each instance's read list holds its Real outputs first, then its Integer and
+        Boolean ones (read as floats); ``_read_index`` maps "inst.var" to the
+        position of the value in that list."""
+        reals: dict[str, list] = {}
+        others: dict[str, list] = {}
+        seen = set()
+        for ref in [c.source for c in self.connections] + list(extra):
+            if ref in seen:
+                continue
+            seen.add(ref)
             inst, v = self._variable(ref, "variable")
-            self._reads.setdefault(inst, []).append(v.valueReference)
-            self._read_names.setdefault(inst, []).append(ref)
-            self._read_index[ref] = len(self._reads[inst]) - 1
-
-        for con in self.connections:
-            want(con.source)
-        self._want = want
+            (reals if v.type == "Real" else others).setdefault(inst, []).append((ref, v))
+        self._reads = {}
+        self._read_index = {}
+        for inst in set(reals) | set(others):
+            r = reals.get(inst, [])
+            o = others.get(inst, [])
+            self._reads[inst] = ([v.valueReference for _, v in r],
+                                 [v.valueReference for _, v in o if v.type == "Integer"],
+                                 [v.valueReference for _, v in o if v.type == "Boolean"])
+            ordered = r + [x for x in o if x[1].type == "Integer"] + \
+                [x for x in o if x[1].type == "Boolean"]
+            for i, (ref, _) in enumerate(ordered):
+                self._read_index[ref] = i
         self._writes: dict[str, tuple[list[int], list[tuple[str, int]]]] = {}
         for con in self.connections:
             inst, v = self._variable(con.target, "connection target")
@@ -340,21 +394,17 @@ class Master:
         names = [c.name for c in self.components]
         self._sequence = names if self.order is None else (
             self.order + [n for n in names if n not in self.order])
+        for name, inst in self._instances.items():
+            r, i, b = self._reads.get(name, ([], [], []))
+            inst.prepare(r, i, b, self._writes.get(name, ([], []))[0])
 
     def _read(self, name: str) -> list[float]:
-        vrs = self._reads.get(name)
-        if not vrs:
-            return []
-        inst = self._instances[name]
-        return inst.call("getReal", inst.slave.getReal, vrs)
+        return self._instances[name].read()
 
     def _write(self, name: str, values: dict) -> None:
         plan = self._writes.get(name)
-        if plan is None:
-            return
-        vrs, srcs = plan
-        inst = self._instances[name]
-        inst.call("setReal", inst.slave.setReal, vrs, [values[s][i] for s, i in srcs])
+        if plan is not None:
+            self._instances[name].write([values[s][i] for s, i in plan[1]])
 
     def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
             stop_condition: Callable[[float, dict], bool] | None = None,
@@ -366,8 +416,7 @@ class Master:
         about once per simulated second).  An FMU failure or Ctrl-C ends the run with
         what was recorded so far and ``error`` set."""
         self.start()
-        for ref in list(record) + list(watch):
-            self._want(ref)
+        self._plan(list(record) + list(watch))
         rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in record]
         watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in watch]
         columns = {"time": []}
@@ -397,14 +446,12 @@ class Master:
                     for name in names:
                         self._write(name, values)
                     for name in names:
-                        inst = self._instances[name]
-                        inst.call("doStep", inst.slave.doStep, t, h)
+                        self._instances[name].do_step(t, h)
                     values = {name: self._read(name) for name in names}
                 else:
                     for name in self._sequence:
                         self._write(name, values)
-                        inst = self._instances[name]
-                        inst.call("doStep", inst.slave.doStep, t, h)
+                        self._instances[name].do_step(t, h)
                         values[name] = self._read(name)
                 n += 1
                 t = n * h

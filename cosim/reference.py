@@ -144,6 +144,7 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
     rec_out = receiver.outputs()
     tnk_out = tanker.outputs()
     gd = dict.fromkeys(GUIDANCE_RECORDED, 0.0)
+    gd["gain"] = guidance.gain
     cmd = (0.0, 0.0)
     plan_out = case.flight_plan.commands(0.0)
     wind_rec = case.wind.at(0.0, 0.0)

@@ -1,0 +1,141 @@
+"""The rendezvous system: which FMUs a scenario needs and how they are wired.
+
+This is the application layer between a scenario and the generic master: it names
+the FMU instances (guidance, receiver, tanker, one wind field per aircraft, the
+tanker's flight plan), turns the SI case into their parameters, connects them by
+variable name, and runs the master with the note's rendezvous rule as its stop
+condition.  The wiring is the same as in :mod:`cosim.reference`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+from .master import Component, Connection, Master, MasterResult
+from .reference import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, Case, RendezvousMonitor,
+                        Result, end_state)
+
+DEFAULT_FMU_DIR = Path("fmus")
+FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
+STATE_OUTPUTS = ("north", "east", "v_north", "v_east", "heading", "airspeed")
+AIRCRAFT_WATCHED = STATE_OUTPUTS + ("turn_rate",)
+
+
+def aircraft_parameters(kw: dict) -> dict:
+    """PointMassAircraft.fmu parameters from PointMassAircraft keyword arguments."""
+    names = {"north": "initial_north", "east": "initial_east",
+             "heading": "initial_heading", "airspeed": "initial_airspeed"}
+    return {names.get(k, k): v for k, v in kw.items() if k not in ("wind_north", "wind_east")}
+
+
+def wind_parameters(wind) -> dict:
+    p = {"n_points": len(wind.east_breakpoints), "uniform_north": wind.uniform_north,
+         "uniform_east": wind.uniform_east}
+    for k, (x, vn, ve) in enumerate(zip(wind.east_breakpoints, wind.north_values,
+                                        wind.east_values), start=1):
+        p[f"east_bp_{k}"] = x
+        p[f"wind_north_bp_{k}"] = vn
+        p[f"wind_east_bp_{k}"] = ve
+    return p
+
+
+def flight_plan_parameters(plan) -> dict:
+    p = {"n_segments": len(plan.segments)}
+    for k, seg in enumerate(plan.segments, start=1):
+        p[f"seg_{k}_start"] = seg.start
+        p[f"seg_{k}_duration"] = seg.duration
+        p[f"seg_{k}_turn_rate"] = seg.turn_rate
+        p[f"seg_{k}_accel"] = seg.accel
+    return p
+
+
+def components(case: Case, fmu_dir: Path, aircraft_fmu: str = "PointMassAircraft",
+               aircraft_parameters_fn=aircraft_parameters) -> list[Component]:
+    fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
+    return [
+        Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
+        Component("receiver", fmu(aircraft_fmu), aircraft_parameters_fn(case.receiver)),
+        Component("tanker", fmu(aircraft_fmu), aircraft_parameters_fn(case.tanker)),
+        Component("wind_receiver", fmu("WindField"), wind_parameters(case.wind)),
+        Component("wind_tanker", fmu("WindField"), wind_parameters(case.wind)),
+        Component("flight_plan", fmu("FlightPlan"), flight_plan_parameters(case.flight_plan)),
+    ]
+
+
+def connections() -> list[Connection]:
+    c = [Connection(f"{who}.{v}", f"guidance.{who}_{v}")
+         for who in ("receiver", "tanker") for v in STATE_OUTPUTS]
+    c.append(Connection("tanker.turn_rate", "guidance.tanker_turn_rate"))
+    for cmd in ("heading_rate_cmd", "acceleration_cmd"):
+        c.append(Connection(f"guidance.{cmd}", f"receiver.{cmd}"))
+        c.append(Connection(f"flight_plan.{cmd}", f"tanker.{cmd}"))
+    for who in ("receiver", "tanker"):
+        for axis in ("north", "east"):
+            c.append(Connection(f"{who}.{axis}", f"wind_{who}.{axis}"))
+            c.append(Connection(f"wind_{who}.wind_{axis}", f"{who}.wind_{axis}"))
+    return c
+
+
+RECORDED = (
+    [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_RECORDED]
+    + [f"guidance.{v}" for v in GUIDANCE_RECORDED]
+)
+
+
+def _aircraft(watched: dict, who: str) -> dict:
+    return {v: watched[f"{who}.{v}"] for v in AIRCRAFT_WATCHED}
+
+
+def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, **kw) -> Master:
+    return Master(components(case, fmu_dir, **kw), connections(), step=case.step, order=order)
+
+
+def run(case: Case, master: Master, record_every: int = 1, progress=None,
+        extra_record=()) -> Result:
+    """Run ``case`` on a started or fresh master; returns the reference's Result type.
+
+    ``progress(t, range_m)`` is called about once per simulated second."""
+    monitor = RendezvousMonitor(case.closure_threshold, case.hold_time,
+                                case.guidance.standoff_behind, case.range_max)
+    watch = [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_WATCHED]
+    state = {"min": math.inf, "last": None}
+
+    def stop(t: float, watched: dict) -> bool:
+        rec, tnk = _aircraft(watched, "receiver"), _aircraft(watched, "tanker")
+        rng, closure, _, _ = monitor.relative(rec, tnk)
+        state["min"] = min(state["min"], rng)
+        state["last"] = (rec, tnk, rng)
+        return monitor.update(t, rng, closure)
+
+    def on_progress(t: float, watched: dict) -> None:
+        if progress is not None and state["last"] is not None:
+            progress(t, state["last"][2])
+
+    res: MasterResult = master.run(case.stop_time, record=list(RECORDED) + list(extra_record),
+                                   record_every=record_every, stop_condition=stop,
+                                   watch=watch, progress=on_progress)
+    cols = res.columns
+    if state["last"] is not None:
+        rec, tnk, _ = state["last"]
+    else:   # failed before the first step: final state from what was recorded
+        rec = {v: cols[f"receiver.{v}"][-1] for v in STATE_OUTPUTS if cols.get(f"receiver.{v}")}
+        tnk = {v: cols[f"tanker.{v}"][-1] for v in STATE_OUTPUTS if cols.get(f"tanker.{v}")}
+        rec["turn_rate"] = tnk["turn_rate"] = 0.0
+    if len(rec) > 1 and len(tnk) > 1:
+        r0, _, _, _ = monitor.relative(
+            {v: cols[f"receiver.{v}"][0] for v in STATE_OUTPUTS} | {"turn_rate": 0.0},
+            {v: cols[f"tanker.{v}"][0] for v in STATE_OUTPUTS} | {"turn_rate": 0.0})
+        final = end_state(rec, tnk, monitor, min(state["min"], r0))
+    else:
+        final = {}
+    return Result(cols, monitor.declared_at is not None, monitor.declared_at, res.sim_time,
+                  res.steps, res.wall_time, final, res.error)
+
+
+def simulate(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_every: int = 1,
+             progress=None) -> Result:
+    """Build the system for ``case`` from the FMUs in ``fmu_dir`` and run it once."""
+    with build_master(case, fmu_dir, order=order) as master:
+        return run(case, master, record_every=record_every, progress=progress)
