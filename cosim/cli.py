@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import math
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -12,6 +12,7 @@ from . import report, scenario as scenario_mod
 from .units import DEG, FPS2
 
 EXIT_RENDEZVOUS, EXIT_NO_RENDEZVOUS, EXIT_INVALID, EXIT_FMU_FAILED = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
 
 
 def _slug(name: str) -> str:
@@ -80,17 +81,47 @@ def main() -> None:
 
 
 @main.command()
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True, help="folder for the .fmu files")
+@click.argument("names", nargs=-1)
+def build(out_dir: Path, names: tuple) -> None:
+    """Build the FMUs (all, or the NAMES given) with pythonfmu."""
+    from . import build as build_mod
+    from .system import source_fingerprint
+    t0 = time.perf_counter()
+    try:
+        paths = build_mod.build_fmus(out_dir, list(names) or None)
+    except build_mod.BuildError as exc:
+        _fail(str(exc))
+    if not names:
+        (Path(out_dir) / ".source-fingerprint").write_text(source_fingerprint() + "\n")
+    for p in paths:
+        click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")
+    click.echo(f"built {len(paths)} FMU(s) in {time.perf_counter() - t0:.2f} s")
+
+
+@main.command()
 @click.argument("scenario", required=False, default="fig2")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               help="output folder (default results/<scenario name>/)")
 @click.option("--plant", type=click.Choice(scenario_mod.PLANTS),
               help="aircraft model for both aircraft (overrides the scenario)")
-@click.option("--engine", type=click.Choice(["reference"]), default="reference",
-              show_default=True, help="reference: the in-process simulation (no FMI)")
+@click.option("--engine", type=click.Choice(["fmi", "reference"]), default="fmi",
+              show_default=True,
+              help="fmi: the FMUs under the fmpy master; reference: the in-process "
+                   "simulation of the same models (no FMI)")
+@click.option("--coupling", type=click.Choice(["jacobi", "gauss-seidel"]), default="jacobi",
+              show_default=True, help="master coupling (fmi engine)")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True,
+              help="where the FMUs are (built there if missing or stale)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
-def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
-        quiet: bool) -> None:
-    """Run SCENARIO (a TOML file or a shipped name; default fig2) to rendezvous."""
+def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, coupling: str,
+        fmu_dir: Path, quiet: bool) -> None:
+    """Run SCENARIO (a TOML file or a shipped name; default fig2) to rendezvous.
+
+    Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
+    scenario or arguments, 3 an FMU failed, 130 interrupted (Ctrl-C)."""
     try:
         sc = scenario_mod.load(scenario)
     except scenario_mod.ScenarioError as exc:
@@ -102,10 +133,23 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     out_dir = out_dir or Path("results") / _slug(sc.case.name)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    from .reference import simulate
     progress = None if quiet else _Progress(sc.case.stop_time)
     try:
-        result = simulate(sc.case, progress=progress)
+        if engine == "reference":
+            from .reference import simulate
+            result = simulate(sc.case, progress=progress)
+        else:
+            from . import system
+            from .master import MasterError
+            try:
+                system.ensure_fmus(fmu_dir)
+            except Exception as exc:   # a build failure is a broken installation
+                _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
+            order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
+            try:
+                result = system.simulate(sc.case, fmu_dir, order=order, progress=progress)
+            except MasterError as exc:
+                _fail(str(exc))
     finally:
         if progress is not None:
             progress.close()
@@ -116,8 +160,43 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     click.echo(_summary_table(summary))
     click.echo(f"  outputs in {out_dir}/")
     if result.error:
-        sys.exit(EXIT_FMU_FAILED if "interrupted" not in result.error else EXIT_NO_RENDEZVOUS)
+        interrupted = result.error.startswith("interrupted")
+        if not interrupted:
+            click.echo(f"error: {result.error}", err=True)
+        sys.exit(EXIT_INTERRUPTED if interrupted else EXIT_FMU_FAILED)
     sys.exit(EXIT_RENDEZVOUS if result.rendezvous else EXIT_NO_RENDEZVOUS)
+
+
+@main.command()
+@click.argument("scenario", required=False, default="fig2")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True)
+def bench(scenario: str, fmu_dir: Path) -> None:
+    """Time SCENARIO (default fig2) through the FMUs and the master, and the same
+    models in-process, in one run; print both and what FMI costs."""
+    from . import reference, system
+    try:
+        sc = scenario_mod.load(scenario)
+    except scenario_mod.ScenarioError as exc:
+        _fail(str(exc))
+    system.ensure_fmus(fmu_dir)
+    ref = reference.simulate(sc.case)
+    fmi = system.simulate(sc.case, fmu_dir)
+    if fmi.error:
+        _fail(fmi.error, EXIT_FMU_FAILED)
+    same = ref.columns == fmi.columns
+    click.echo(f"scenario {sc.case.name}: {fmi.steps} steps of {sc.case.step:g} s, "
+               f"{fmi.sim_time:.1f} s simulated, rendezvous {'yes' if fmi.rendezvous else 'no'}")
+    click.echo(f"  in-process (no FMI):     wall {ref.wall_time:8.3f} s   "
+               f"real-time factor {ref.real_time_factor:8.1f}   "
+               f"{1e6 * ref.wall_time / ref.steps:7.1f} us/step")
+    click.echo(f"  FMUs + fmpy master:      wall {fmi.wall_time:8.3f} s   "
+               f"real-time factor {fmi.real_time_factor:8.1f}   "
+               f"{1e6 * fmi.wall_time / fmi.steps:7.1f} us/step")
+    click.echo(f"  FMI cost: {fmi.wall_time / ref.wall_time:.2f}x the in-process wall time "
+               f"({1e6 * (fmi.wall_time - ref.wall_time) / fmi.steps / 6:.1f} us per FMU "
+               f"instance per step, 6 instances)")
+    click.echo(f"  results identical: {'yes' if same else 'NO'}")
 
 
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:

@@ -187,25 +187,33 @@ class _Instance:
         n_r, n_i, n_b, _ = self._n
         out: list = []
         if n_r:
-            self._check("fmi2GetReal", self._get[0](c, self._vr[0], n_r, self._buf[0]))
+            status = self._get[0](c, self._vr[0], n_r, self._buf[0])
+            if status > 1:
+                self._check("fmi2GetReal", status)
             out = self._buf[0][:]
         if n_i:
-            self._check("fmi2GetInteger", self._get[1](c, self._vr[1], n_i, self._buf[1]))
+            status = self._get[1](c, self._vr[1], n_i, self._buf[1])
+            if status > 1:
+                self._check("fmi2GetInteger", status)
             out += [float(x) for x in self._buf[1]]
         if n_b:
-            self._check("fmi2GetBoolean", self._get[2](c, self._vr[2], n_b, self._buf[2]))
+            status = self._get[2](c, self._vr[2], n_b, self._buf[2])
+            if status > 1:
+                self._check("fmi2GetBoolean", status)
             out += [float(bool(x)) for x in self._buf[2]]
         return out
 
     def write(self, values) -> None:
         buf = self._buf[3]
         buf[:] = values
-        self._check("fmi2SetReal", self._set_real(self.slave.component, self._vr[3],
-                                                  self._n[3], buf))
+        status = self._set_real(self.slave.component, self._vr[3], self._n[3], buf)
+        if status > 1:
+            self._check("fmi2SetReal", status)
 
     def do_step(self, t: float, h: float) -> None:
-        self._check(f"fmi2DoStep at t = {t:.6g} s",
-                    self._do_step(self.slave.component, t, h, 1))
+        status = self._do_step(self.slave.component, t, h, 1)
+        if status > 1:
+            self._check(f"fmi2DoStep at t = {t:.6g} s", status)
 
     def stop(self) -> None:
         if not self.alive:
