@@ -1,0 +1,124 @@
+"""The generic fmpy master and the rendezvous system wired from FMUs."""
+
+import dataclasses
+import glob
+import math
+import tempfile
+
+import pytest
+
+from cosim import reference, scenario, system
+from cosim.build import build_fmus
+from cosim.master import Component, Connection, Master, MasterError
+from cosim.units import FPS, FT
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus")
+    build_fmus(out)
+    return out
+
+
+def _system(fmu_dir, conns):
+    case = scenario.load("fig2").case
+    return system.components(case, fmu_dir), conns
+
+
+def test_unknown_names_are_errors_with_suggestions(fmu_dir):
+    comps, conns = _system(fmu_dir, system.connections())
+    with pytest.raises(MasterError, match=r"unknown instance 'recever'.*did you mean 'receiver'"):
+        Master(comps, conns + [Connection("recever.north", "wind_receiver.north")])
+    with pytest.raises(MasterError, match=r"no variable 'heading_rate'.*'heading_rate_cmd'"):
+        Master(comps, [Connection("guidance.heading_rate", "receiver.heading_rate_cmd")])
+    bad = [dataclasses.replace(comps[0], parameters={"kapa": 1.0})] + comps[1:]
+    with pytest.raises(MasterError, match=r"kapa.*did you mean 'kappa'"):
+        Master(bad, conns)
+
+
+def test_causality_type_and_unit_mismatches_are_errors(fmu_dir):
+    comps, _ = _system(fmu_dir, [])
+    with pytest.raises(MasterError, match="causality input; it must be an output"):
+        Master(comps, [Connection("guidance.receiver_north", "receiver.wind_north")])
+    with pytest.raises(MasterError, match="must be an input"):
+        Master(comps, [Connection("receiver.north", "guidance.range")])
+    with pytest.raises(MasterError, match="unit rad/s does not match m/s2"):
+        Master(comps, [Connection("guidance.heading_rate_cmd", "receiver.acceleration_cmd")])
+    with pytest.raises(MasterError, match="type Integer does not match Real"):
+        Master(comps, [Connection("guidance.mode", "receiver.wind_north")])
+    with pytest.raises(MasterError, match="connected twice"):
+        Master(comps, [Connection("receiver.north", "wind_receiver.north"),
+                       Connection("tanker.north", "wind_receiver.north")])
+
+
+def _compare(a, b):
+    worst = 0.0
+    assert a.keys() == b.keys()
+    for k in a:
+        assert len(a[k]) == len(b[k]), k
+        for x, y in zip(a[k], b[k]):
+            worst = max(worst, abs(x - y) / max(1.0, abs(x)))
+    return worst
+
+
+def test_jacobi_master_matches_the_in_process_reference(fmu_dir):
+    case = scenario.load("fig2").case
+    ref = reference.simulate(case)
+    cos = system.simulate(case, fmu_dir)
+    assert cos.rendezvous and ref.rendezvous
+    assert cos.time == ref.time and cos.steps == ref.steps
+    assert _compare(ref.columns, cos.columns) <= 1e-9
+
+
+def test_time_is_step_count_times_step_and_no_temp_folder_is_left(fmu_dir):
+    before = set(glob.glob(f"{tempfile.gettempdir()}/rendezvous-fmus-*"))
+    case = dataclasses.replace(scenario.load("fig2").case, stop_time=30.0)
+    res = system.simulate(case, fmu_dir)
+    t = res.columns["time"]
+    assert len(t) == 2401 and all(t[n] == n * case.step for n in range(len(t)))
+    assert set(glob.glob(f"{tempfile.gettempdir()}/rendezvous-fmus-*")) == before
+
+
+def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir):
+    case = scenario.load("fig2").case
+    gs = system.simulate(case, fmu_dir, order=system.GAUSS_SEIDEL_ORDER)
+    jac = system.simulate(dataclasses.replace(case, stop_time=60.0), fmu_dir)
+    assert gs.rendezvous
+    # Gauss-Seidel removes the one-step delays: the same system, not the same numbers
+    # (after 60 s and ~14 km flown the tracks are within 1.5 % of the distance flown)
+    n = len(jac.columns["time"])
+    assert gs.columns["receiver.north"][:n] != jac.columns["receiver.north"]
+    gap = math.hypot(gs.columns["receiver.north"][n - 1] - jac.columns["receiver.north"][-1],
+                     gs.columns["receiver.east"][n - 1] - jac.columns["receiver.east"][-1])
+    assert 0.0 < gap < 200.0
+
+
+@pytest.mark.parametrize("name", ["table2_square", "table2_diamond", "table2_circle"])
+def test_table2_starts_in_wind_through_the_fmus(fmu_dir, name):
+    res = system.simulate(scenario.load(name).case, fmu_dir, record_every=800)
+    assert res.rendezvous and res.error is None
+    f = res.final
+    assert f["distance"] / FT < 19.0
+    assert math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
+
+
+def test_fmu_failure_ends_the_run_with_the_log_and_partial_results(fmu_dir):
+    case = scenario.load("fig2").case
+    comps = system.components(case, fmu_dir)
+    comps[0] = dataclasses.replace(comps[0], parameters=dict(comps[0].parameters,
+                                                             turn_rate_max=-1.0))
+    with Master(comps, system.connections(), step=case.step) as m:
+        res = m.run(10.0, record=["receiver.north"])
+    assert res.failure is not None and res.failure.instance == "guidance"
+    assert "turn_rate_max = -1.0" in res.error and "DISCARD" in res.error
+    assert res.columns["time"] == [0.0]     # what it had: the initial point
+
+
+def test_reset_reuses_instances_and_reproduces_the_run(fmu_dir):
+    case = dataclasses.replace(scenario.load("fig2").case, stop_time=20.0)
+    with system.build_master(case, fmu_dir) as m:
+        first = system.run(case, m)
+        m.reset()
+        second = system.run(case, m)
+    assert first.columns == second.columns
