@@ -1,6 +1,7 @@
 """The three plant FMUs (PointMassAircraft, WindField, FlightPlan) through fmpy.
 
-The FMUs are built once per session into a temporary directory.  The
+The FMUs are built once per session into a temporary directory (fixtures in
+conftest.py, helpers in fmu_support.py, shared with test_fmu_guidance.py).  The
 crash-prone error cases and the clean-environment run happen in subprocesses,
 so the test process itself proves nothing about survival; the subprocess's
 exit code does.
@@ -8,16 +9,10 @@ exit code does.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import random
 import shutil
-import subprocess
 import sys
-import textwrap
-import time
-import venv
 import zipfile
 from pathlib import Path
 
@@ -26,130 +21,17 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
-from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import (  # noqa: E402
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noqa: E402
 
-from cosim.build import build_fmus, complete_model_description, BuildError, last_build_seconds  # noqa: E402
+from cosim.build import complete_model_description, BuildError  # noqa: E402
 from plant_models import FlightPlan, PointMassAircraft, Segment, WindProfile  # noqa: E402
 
 NAMES = ("PointMassAircraft", "WindField", "FlightPlan")
-FMI_DISCARD = 2
-FMI_ERROR = 3
 
 AIRCRAFT_OUTPUTS = ["north", "east", "v_north", "v_east", "heading", "airspeed", "groundspeed",
                     "turn_rate", "accel"]
-
-
-# ----------------------------------------------------------------------------- fixtures
-class BuiltFmu:
-    def __init__(self, path: Path, unzip_dir: str):
-        self.path = path
-        self.dir = unzip_dir
-        self.md = read_model_description(str(path))
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    t0 = time.perf_counter()
-    paths = build_fmus(out, NAMES)
-    elapsed = time.perf_counter() - t0
-    print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s ({last_build_seconds()})")
-    assert [p.name for p in paths] == [f"{n}.fmu" for n in NAMES]
-    built = {}
-    for p in paths:
-        d = str(extract(str(p), unzipdir=str(out / (p.stem + "_unzipped"))))
-        built[p.stem] = BuiltFmu(p, d)
-    return built
-
-
-def _make_callbacks(sink):
-    from fmpy import calloc, free
-
-    cb = fmi2CallbackFunctions()
-
-    def logger(env, instance, status, category, message):
-        sink.append((status, (category or b"").decode(), message.decode("utf-8", "replace")))
-
-    cb.logger = fmi2CallbackLoggerTYPE(logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    return cb
-
-
-class Instance:
-    """An fmpy FMU2Slave with a capturing logger and name-based access."""
-
-    def __init__(self, fmu: BuiltFmu, name: str = "inst"):
-        self.fmu = fmu
-        self.messages = []
-        self._callbacks = _make_callbacks(self.messages)  # keep the ctypes callbacks alive
-        self.slave = FMU2Slave(guid=fmu.md.guid, unzipDirectory=fmu.dir,
-                               modelIdentifier=fmu.md.coSimulation.modelIdentifier,
-                               instanceName=name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
-        self.closed = False
-
-    def initialize(self, params=None, inputs=None, start=0.0):
-        self.slave.setupExperiment(startTime=start)
-        self.slave.enterInitializationMode()
-        self.set(**(params or {}))
-        self.set(**(inputs or {}))
-        self.slave.exitInitializationMode()
-
-    def set(self, **values):
-        reals = [(self.fmu.vr[k], float(v)) for k, v in values.items() if self.fmu.vars[k].type == "Real"]
-        ints = [(self.fmu.vr[k], int(v)) for k, v in values.items() if self.fmu.vars[k].type == "Integer"]
-        if reals:
-            self.slave.setReal([r for r, _ in reals], [v for _, v in reals])
-        if ints:
-            self.slave.setInteger([r for r, _ in ints], [v for _, v in ints])
-
-    def get(self, names):
-        return list(self.slave.getReal([self.fmu.vr[n] for n in names]))
-
-    def step(self, t, h):
-        self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-
-    def errors(self):
-        return [m for s, _, m in self.messages if s == FMI_ERROR]
-
-    def close(self):
-        if not self.closed:
-            self.slave.terminate()
-            self.slave.freeInstance()
-            self.closed = True
-
-
-@pytest.fixture
-def open_instances():
-    made = []
-
-    def factory(fmu, name="inst"):
-        inst = Instance(fmu, name)
-        made.append(inst)
-        return inst
-
-    yield factory
-    for inst in made:
-        inst.close()
-
-
-def assert_close(a, b, tol=1e-12, what=""):
-    assert len(a) == len(b)
-    for x, y in zip(a, b):
-        assert math.isfinite(x), what
-        assert abs(x - y) <= tol, f"{what}: {x!r} != {y!r}"
 
 
 # ------------------------------------------------------------------ model description
@@ -518,90 +400,6 @@ def test_three_fmus_in_one_process_closed_loop(fmus, open_instances):
     assert rows[-1][1] > 0.0  # flew east across the wind table
 
 
-# ------------------------------------------------------------------- error handling
-RUNNER = r'''
-import json, math, sys
-from fmpy import read_model_description, calloc, free
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
-
-spec = json.loads(sys.argv[1])
-messages = []
-def logger(env, inst, status, category, message):
-    messages.append([status, message.decode("utf-8", "replace")])
-cb = fmi2CallbackFunctions()
-cb.logger = fmi2CallbackLoggerTYPE(logger)
-cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-slaves = {}
-mds = {}
-results = []
-for action in spec["actions"]:
-    op, key, args = action[0], action[1], action[2:]
-    status = "ok"
-    value = None
-    try:
-        if op == "load":
-            mds[key] = read_model_description(args[0])
-            md = mds[key]
-            s = FMU2Slave(guid=md.guid, unzipDirectory=args[1],
-                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=key)
-            s.instantiate(callbacks=cb, loggingOn=True)
-            slaves[key] = s
-        else:
-            s, md = slaves[key], mds[key]
-            vr = {v.name: v.valueReference for v in md.modelVariables}
-            types = {v.name: v.type for v in md.modelVariables}
-            if op == "init":
-                s.setupExperiment(startTime=0.0)
-                s.enterInitializationMode()
-            elif op == "set":
-                for name, v in args[0].items():
-                    if types[name] == "Integer":
-                        s.setInteger([vr[name]], [int(v)])
-                    else:
-                        s.setReal([vr[name]], [float(v)])
-            elif op == "exit":
-                s.exitInitializationMode()
-            elif op == "step":
-                s.doStep(args[0], args[1])
-            elif op == "get":
-                value = list(s.getReal([vr[n] for n in args[0]]))
-            elif op == "reset":
-                s.reset()
-            elif op == "terminate":
-                s.terminate()
-            elif op == "free":
-                s.freeInstance()
-            else:
-                raise ValueError(op)
-    except FMICallException as e:
-        status = e.status
-    results.append({"op": op, "status": status, "value": value})
-print(json.dumps({"results": results, "messages": messages,
-                  "plant_models": getattr(sys.modules.get("plant_models"), "__file__", None),
-                  "pythonfmu": getattr(sys.modules.get("pythonfmu"), "__file__", None)}))
-print("SURVIVED")
-'''
-
-
-@pytest.fixture(scope="session")
-def runner(tmp_path_factory):
-    path = tmp_path_factory.mktemp("runner") / "fmu_runner.py"
-    path.write_text(RUNNER)
-    return path
-
-
-def run_actions(runner, actions, python=sys.executable, cwd=None, isolated=False):
-    cmd = [python] + (["-I"] if isolated else []) + [str(runner), json.dumps({"actions": actions})]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd)
-    assert proc.returncode == 0, f"host process died (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
-    lines = proc.stdout.strip().splitlines()
-    assert lines[-1] == "SURVIVED", proc.stdout
-    return json.loads(lines[-2])
-
-
 def _lifecycle(fmu, params, inputs, outputs, n_bad_steps=2):
     """Load, initialize with (bad) values, try to step twice, read outputs,
     then terminate and free (the sequence that crashes a host after fatal errors)."""
@@ -718,49 +516,6 @@ def test_fmu_recovers_after_reset_from_bad_parameters(fmus, runner):
     assert out["results"][10]["value"] == [0.01]
     assert any("seg_1_start = -1.0 s is out of range; allowed range is >= 0 s" in m
                for s, m in out["messages"])
-
-
-# ------------------------------------------------------- run without the project
-def _fmpy_only_env(root: Path) -> tuple[Path, str]:
-    """A virtual environment without system site packages in which only fmpy
-    (and its dependencies) is installed: pip install, or, when pip cannot reach
-    an index, links to the installed fmpy and its run-time dependencies."""
-    env_dir = root / "venv"
-    venv.EnvBuilder(with_pip=True, system_site_packages=False).create(env_dir)
-    py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
-    t0 = time.perf_counter()
-    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "fmpy"], capture_output=True,
-                          text=True, timeout=600)
-    if proc.returncode == 0:
-        return py, f"pip install fmpy took {time.perf_counter() - t0:.1f} s"
-    # offline fallback: expose only fmpy and what it imports, nothing else
-    site = Path(subprocess.check_output(
-        [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True).strip())
-    import importlib.util
-    for mod in ("fmpy", "numpy", "attr", "attrs", "lxml", "lark", "msgpack", "jinja2", "markupsafe"):
-        spec = importlib.util.find_spec(mod)
-        if spec is None or not spec.submodule_search_locations:
-            continue
-        src = Path(list(spec.submodule_search_locations)[0])
-        (site / mod).symlink_to(src, target_is_directory=True)
-        libs = src.parent / f"{mod}.libs"
-        if libs.is_dir():
-            (site / libs.name).symlink_to(libs, target_is_directory=True)
-    return py, f"pip install failed ({proc.stderr.strip()[-200:]}); linked the installed fmpy instead"
-
-
-@pytest.fixture(scope="session")
-def clean_python(tmp_path_factory):
-    root = tmp_path_factory.mktemp("clean_env")
-    py, how = _fmpy_only_env(root)
-    print(f"\nclean environment: {how}")
-    probe = subprocess.run([str(py), "-I", "-c", textwrap.dedent("""
-        import importlib.util
-        print([m for m in ("fmpy", "plant_models", "cosim", "guidance_fmu", "pythonfmu")
-               if importlib.util.find_spec(m) is not None])
-        """)], capture_output=True, text=True, cwd=root, check=True)
-    assert probe.stdout.strip() == "['fmpy']", probe.stdout + probe.stderr
-    return py, root
 
 
 def test_fmus_run_in_a_clean_environment_without_the_project(fmus, runner, clean_python, tmp_path):

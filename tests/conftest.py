@@ -1,0 +1,74 @@
+"""Session fixtures of the FMU tests: every FMU built once, the subprocess
+runner, and a clean virtual environment (see ``fmu_support``)."""
+
+from __future__ import annotations
+
+import subprocess
+import textwrap
+import time
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    """All project FMUs, built once per session: name -> BuiltFmu."""
+    from fmpy import extract
+
+    from cosim.build import build_fmus, last_build_seconds
+    from fmu_support import FMU_NAMES, BuiltFmu
+
+    out = tmp_path_factory.mktemp("fmus")
+    t0 = time.perf_counter()
+    paths = build_fmus(out, FMU_NAMES)
+    elapsed = time.perf_counter() - t0
+    print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s ({last_build_seconds()})")
+    assert [p.name for p in paths] == [f"{n}.fmu" for n in FMU_NAMES]
+    built = {}
+    for p in paths:
+        d = str(extract(str(p), unzipdir=str(out / (p.stem + "_unzipped"))))
+        built[p.stem] = BuiltFmu(p, d)
+    return built
+
+
+@pytest.fixture
+def open_instances():
+    """Factory of fmu_support.Instance objects, all terminated and freed at the end."""
+    from fmu_support import Instance
+
+    made = []
+
+    def factory(fmu, name="inst"):
+        inst = Instance(fmu, name)
+        made.append(inst)
+        return inst
+
+    yield factory
+    for inst in made:
+        inst.close()
+
+
+@pytest.fixture(scope="session")
+def runner(tmp_path_factory):
+    from fmu_support import RUNNER
+
+    path = tmp_path_factory.mktemp("runner") / "fmu_runner.py"
+    path.write_text(RUNNER)
+    return path
+
+
+@pytest.fixture(scope="session")
+def clean_python(tmp_path_factory):
+    """(python, root) of a virtual environment with fmpy only, created once per session."""
+    from fmu_support import fmpy_only_env
+
+    root = tmp_path_factory.mktemp("clean_env")
+    py, how = fmpy_only_env(root)
+    print(f"\nclean environment: {how}")
+    probe = subprocess.run([str(py), "-I", "-c", textwrap.dedent("""
+        import importlib.util
+        print([m for m in ("fmpy", "plant_models", "cosim", "guidance_fmu", "pythonfmu")
+               if importlib.util.find_spec(m) is not None])
+        """)], capture_output=True, text=True, cwd=root, check=True)
+    assert probe.stdout.strip() == "['fmpy']", probe.stdout + probe.stderr
+    return py, root
