@@ -120,7 +120,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
 
-spec = json.loads(sys.argv[1])
+spec = json.load(sys.stdin)  # the action list (too long for a command line)
 messages = []
 def logger(env, inst, status, category, message):
     messages.append([status, message.decode("utf-8", "replace")])
@@ -182,8 +182,9 @@ print("SURVIVED")
 
 
 def run_actions(runner, actions, python=sys.executable, cwd=None, isolated=False):
-    cmd = [python] + (["-I"] if isolated else []) + [str(runner), json.dumps({"actions": actions})]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd)
+    cmd = [python] + (["-I"] if isolated else []) + [str(runner)]
+    proc = subprocess.run(cmd, input=json.dumps({"actions": actions}), capture_output=True,
+                          text=True, timeout=120, cwd=cwd)
     assert proc.returncode == 0, f"host process died (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
     lines = proc.stdout.strip().splitlines()
     assert lines[-1] == "SURVIVED", proc.stdout

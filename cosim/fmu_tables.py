@@ -1,0 +1,266 @@
+"""The README's tables of FMU variables, generated from the model descriptions.
+
+Each built FMU carries its interface in ``modelDescription.xml``; this module turns
+those files into one markdown table per FMU (name, causality, unit, start value of
+parameters, description) and writes them into a README between two marker comments::
+
+    ## FMU variables
+
+    <!-- fmu-variables:start -->
+    ... generated, do not edit ...
+    <!-- fmu-variables:end -->
+
+so the documented interface cannot drift from the FMUs: a test rebuilds the FMUs and
+compares.  Numbered families of variables (the wind field's ``east_bp_1`` ..
+``east_bp_32``, the flight plan's ``seg_1_start`` ..) become one row each.
+
+Command line::
+
+    python -m cosim.fmu_tables                 # print the section (FMUs built afresh)
+    python -m cosim.fmu_tables --readme README.md          # rewrite the README's section
+    python -m cosim.fmu_tables --readme README.md --check  # exit 1 if it is stale
+    python -m cosim.fmu_tables --fmu-dir fmus  # use already built FMUs instead
+
+Standard library only (the build itself needs pythonfmu).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, List, Optional, Sequence
+
+__all__ = [
+    "START_MARKER",
+    "END_MARKER",
+    "FMU_ORDER",
+    "MarkerError",
+    "Row",
+    "variable_rows",
+    "variables_table",
+    "fmu_variables_section",
+    "marked_section",
+    "current_section",
+    "replace_section",
+    "update_readme",
+]
+
+START_MARKER = "<!-- fmu-variables:start -->"
+END_MARKER = "<!-- fmu-variables:end -->"
+
+#: FMUs in the order the README lists them: the guidance first, then the plants.
+FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
+
+_HEADER = ("| name | causality | unit | start | description |\n"
+           "|---|---|---|---|---|\n")
+
+
+class MarkerError(ValueError):
+    """The README lacks the marker comments, or they are duplicated or out of order."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One table row: a variable, or a numbered family of variables."""
+
+    name: str          #: markdown cell, e.g. ``east_bp_{i}`` (i = 1..32)
+    causality: str
+    unit: str
+    start: str         #: parameters only, else ""
+    description: str
+
+
+_NUMBERED = re.compile(r"^(.*?)(\d+)(\D*)$")
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a markdown table cell."""
+    return " ".join(str(text).split()).replace("|", "\\|").replace("<", "&lt;")
+
+
+def _model_description(fmu_path) -> ET.Element:
+    with zipfile.ZipFile(fmu_path) as zf:
+        return ET.fromstring(zf.read("modelDescription.xml"))
+
+
+def _starts(values: Sequence[str]) -> str:
+    if not values or all(v == "" for v in values):
+        return ""
+    if len(set(values)) == 1:
+        return values[0]
+    return f"{values[0]} ... {values[-1]}"
+
+
+def variable_rows(fmu_path) -> List[Row]:
+    """The rows of one FMU's table, in model-description order.
+
+    Variables whose names differ only in one number, with the same causality, type,
+    unit and (number aside) description, share one row ``prefix{i}suffix``.
+    """
+    root = _model_description(fmu_path)
+    groups: dict = {}
+    order: list = []
+    for sv in root.find("ModelVariables").findall("ScalarVariable"):
+        name = sv.get("name")
+        typ = next(iter(sv))
+        causality = sv.get("causality", "local")
+        unit = typ.get("unit", "")
+        desc = sv.get("description", "")
+        start = typ.get("start", "") if causality == "parameter" else ""
+        m = _NUMBERED.match(name)
+        if m:
+            number = m.group(2)
+            key = ("family", m.group(1), m.group(3), causality, typ.tag, unit,
+                   re.sub(rf"\b{number}\b", "{i}", desc))
+        else:
+            key = ("single", name)
+        if key not in groups:
+            groups[key] = []
+            order.append(key)
+        groups[key].append((name, int(m.group(2)) if m else None, causality, unit, desc, start))
+
+    rows = []
+    for key in order:
+        members = groups[key]
+        if len(members) == 1:
+            name, _, causality, unit, desc, start = members[0]
+            rows.append(Row(f"`{name}`", causality, unit, start, desc))
+            continue
+        _, prefix, suffix, causality, _, unit, generic = key
+        numbers = [n for _, n, *_ in members]
+        cell = f"`{prefix}{{i}}{suffix}` (i = {min(numbers)}..{max(numbers)})"
+        rows.append(Row(cell, causality, unit, _starts([m[5] for m in members]), generic))
+    return rows
+
+
+def variables_table(fmu_path) -> str:
+    """Markdown table of one FMU's variables (ends with a newline)."""
+    lines = [_HEADER]
+    for r in variable_rows(fmu_path):
+        lines.append(f"| {r.name} | {r.causality} | {_cell(r.unit) or '-'} | {_cell(r.start)} "
+                     f"| {_cell(r.description)} |\n")
+    return "".join(lines)
+
+
+def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
+    """The generated README section: one subsection and table per FMU.
+
+    ``fmu_dir`` holds ``<name>.fmu`` for every name; a missing FMU is an error
+    (FileNotFoundError), so a partial build cannot silently shorten the README.
+    """
+    fmu_dir = Path(fmu_dir)
+    parts = [
+        "Generated from the FMUs' model descriptions by `python -m cosim.fmu_tables "
+        "--readme README.md`; do not edit by hand (a test checks that this section "
+        "matches freshly built FMUs). Units are SI; \"start\" is the default value "
+        "of a parameter.\n",
+    ]
+    for name in names:
+        path = fmu_dir / f"{name}.fmu"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist; build the FMUs first "
+                                    f"(rendezvous build --out {fmu_dir})")
+        root = _model_description(path)
+        parts.append(f"\n### `{name}.fmu`\n\n")
+        about = root.get("description")
+        if about:
+            parts.append(f"{_cell(about)}.\n\n" if not about.endswith(".") else f"{_cell(about)}\n\n")
+        parts.append(variables_table(path))
+    return "".join(parts)
+
+
+def marked_section(section: str) -> str:
+    """``section`` wrapped in the marker comments, as it appears in the README."""
+    return f"{START_MARKER}\n{section}{END_MARKER}"
+
+
+def _marker_span(text: str) -> tuple[int, int]:
+    """(start, end) of the text strictly between the markers."""
+    n_start, n_end = text.count(START_MARKER), text.count(END_MARKER)
+    if n_start != 1 or n_end != 1:
+        raise MarkerError(f"expected exactly one {START_MARKER} and one {END_MARKER}, "
+                          f"found {n_start} and {n_end}")
+    i = text.index(START_MARKER) + len(START_MARKER)
+    j = text.index(END_MARKER)
+    if j < i:
+        raise MarkerError(f"{END_MARKER} comes before {START_MARKER}")
+    return i, j
+
+
+def current_section(text: str) -> str:
+    """The text a README holds between the markers (without the newline that
+    follows the start marker)."""
+    i, j = _marker_span(text)
+    inner = text[i:j]
+    return inner[1:] if inner.startswith("\n") else inner
+
+
+def replace_section(text: str, section: str) -> str:
+    """``text`` with everything between the markers replaced by ``section``."""
+    i, j = _marker_span(text)
+    return text[:i] + "\n" + section + text[j:]
+
+
+def update_readme(readme_path, fmu_dir) -> bool:
+    """Regenerate the section between the markers of ``readme_path`` from the FMUs in
+    ``fmu_dir``.  Returns True if the file changed (it is only written then).
+
+    Raises :class:`MarkerError` if the markers are missing, duplicated or out of
+    order; the rest of the README is never touched.
+    """
+    path = Path(readme_path)
+    text = path.read_text(encoding="utf-8")
+    new = replace_section(text, fmu_variables_section(fmu_dir))
+    if new == text:
+        return False
+    path.write_text(new, encoding="utf-8")
+    return True
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m cosim.fmu_tables",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--fmu-dir", help="directory with the built FMUs "
+                                          "(default: build them afresh in a temporary directory)")
+    parser.add_argument("--readme", help="README to update between the marker comments "
+                                         "(default: print the section)")
+    parser.add_argument("--check", action="store_true",
+                        help="with --readme: do not write, exit 1 if the section is stale")
+    args = parser.parse_args(argv)
+
+    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_tables_") as tmp:
+        fmu_dir = args.fmu_dir
+        if fmu_dir is None:
+            from .build import build_fmus
+
+            build_fmus(tmp, FMU_ORDER)
+            fmu_dir = tmp
+        section = fmu_variables_section(fmu_dir)
+        if args.readme is None:
+            sys.stdout.write(section)
+            return 0
+        try:
+            text = Path(args.readme).read_text(encoding="utf-8")
+            stale = current_section(text) != section
+            if args.check:
+                if stale:
+                    print(f"{args.readme}: the FMU variables section is stale; run "
+                          f"python -m cosim.fmu_tables --readme {args.readme}", file=sys.stderr)
+                return 1 if stale else 0
+            changed = update_readme(args.readme, fmu_dir)
+        except MarkerError as exc:
+            print(f"{args.readme}: {exc}", file=sys.stderr)
+            return 2
+        print(f"{args.readme}: {'updated' if changed else 'already up to date'}")
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
