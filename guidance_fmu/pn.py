@@ -62,18 +62,31 @@ def adapt_gain(gain: float, gain_required: float, kappa: float, range_rate: floa
                s: float, dt: float, gain_min: float, gain_max: float) -> float:
     """Eq. (8) advanced over dt.
 
-    dlambda/dt = (kappa/s)(lambda - lambda_req) ds/dt (the bracket of Eq. 8 written with
-    lambda_req = -dpsi/dphi).  With lambda_req held over the step this is linear in
-    lambda and is integrated exactly (an exponential), because explicit Euler
-    overshoots once kappa |ds/dt| dt / s > 1, which happens close in.  The target gain
-    and the result are clamped to [gain_min, gain_max].
+    Printed: dlambda/dt = (kappa/s)(lambda - lambda_req) ds/dt, the bracket of Eq. (8)
+    written with lambda_req = -dpsi/dphi.  While closing (ds/dt < 0) that pulls lambda
+    toward lambda_req; while opening it pushes lambda away, to the lower clamp, where
+    PN barely turns and a receiver that has passed the tanker head-on keeps flying
+    away.  Here the rate is kappa |ds/dt| / s in both cases: lambda always relaxes
+    toward lambda_req, with the note's time scale.  With lambda_req held over the
+    step this is linear in lambda and is integrated exactly (an exponential), because
+    explicit Euler overshoots once kappa |ds/dt| dt / s > 1.  The target gain and the
+    result are clamped to [gain_min, gain_max].
     """
     target = min(max(gain_required, gain_min), gain_max)
     if s < _TINY:
         return min(max(gain, gain_min), gain_max)
-    exponent = min(kappa * range_rate / s * dt, 50.0)
+    exponent = -kappa * abs(range_rate) / s * dt
     new = target + (gain - target) * math.exp(exponent)
     return min(max(new, gain_min), gain_max)
+
+
+def should_disengage(gain_required: float, gain_min: float, heading: float,
+                     phi: float) -> bool:
+    """True when latched PN can no longer bring the receiver to its target: the target
+    is behind the receiver (heading offset from the line of sight beyond 90 deg) and
+    Eq. (4) asks for less than the lowest gain.  The receiver then flies the Eq. (6)
+    reorientation turn again until Eq. (4) exceeds 2 (the note's engage rule)."""
+    return gain_required < gain_min and abs(heading_offset(heading, phi)) > 0.5 * math.pi
 
 
 def lookahead_point(rec_east: float, rec_north: float, pt_east: float, pt_north: float,

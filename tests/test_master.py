@@ -1,9 +1,8 @@
 """The generic fmpy master and the rendezvous system wired from FMUs."""
 
 import dataclasses
-import glob
 import math
-import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -71,12 +70,14 @@ def test_jacobi_master_matches_the_in_process_reference(fmu_dir):
 
 
 def test_time_is_step_count_times_step_and_no_temp_folder_is_left(fmu_dir):
-    before = set(glob.glob(f"{tempfile.gettempdir()}/rendezvous-fmus-*"))
     case = dataclasses.replace(scenario.load("fig2").case, stop_time=30.0)
-    res = system.simulate(case, fmu_dir)
+    with system.build_master(case, fmu_dir) as m:
+        res = system.run(case, m)
+        extracted = Path(m._tmp)
+        assert len(list(extracted.iterdir())) == 4     # one folder per FMU file
+    assert not extracted.exists()
     t = res.columns["time"]
     assert len(t) == 2401 and all(t[n] == n * case.step for n in range(len(t)))
-    assert set(glob.glob(f"{tempfile.gettempdir()}/rendezvous-fmus-*")) == before
 
 
 def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir):
