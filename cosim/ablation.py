@@ -26,9 +26,22 @@ Variants (``--variants`` keys; see :data:`VARIANTS`):
     no_stopping_bound   6. no stopping-distance bound on the target speed
     groundspeed_vt      7. tanker groundspeed as V_T in Eq. (21)
     no_speed_floor      8. Eq. (21) without the |dV|/T floor
-    euler_adaptation    9. Eq. (8) by explicit Euler
+    euler_adaptation    9. Eq. (8) (the project's |ds/dt| rate) by explicit Euler
     k_half              10. k = 0.5
-    all_printed         11. 1-9 together
+    signed_rate         12. Eq. (8) rate kappa (ds/dt) / s with signed ds/dt
+    pn_latched          13. PN latched for good (no disengage when the target is behind)
+    signed_rate_latched 12 and 13 together
+    all_printed         11. 1-9, 12 and 13 together (Eq. 8 signed and by Euler)
+
+``--maneuvers`` replaces each scenario's tanker maneuver by each plan of
+:data:`MANEUVERS` (a single turn from 30 s: right or left at 1.5 deg/s for 120 or
+60 s, at 1.0 deg/s for 90 s, at 2.0 deg/s for 45 s, or no turn), flies the four wind
+scenarios of :data:`MANEUVER_SCENARIOS` with each (36 cases, stop time 3000 s), and
+by default runs only the variants of :data:`MANEUVER_VARIANTS` (baseline, 12, 13,
+12+13): the shipped scenarios all turn right, and left turns are where the
+deviations 12 and 13 matter.
+
+    python -m cosim.ablation --maneuvers --markdown --json /tmp/maneuvers.json
 
 How a deviation is reverted, without touching guidance_fmu:
 
@@ -36,8 +49,8 @@ How a deviation is reverted, without touching guidance_fmu:
   ``case.guidance``), where the deviation is a parameter (look-ahead, gain clamp,
   stopping-distance bound, speed floor, k);
 * by replacing a module attribute for the duration of the run, where it is a
-  function: ``law.py`` calls ``estimator.estimate_rendezvous``, ``pn.required_gain``
-  and ``pn.adapt_gain`` through the module objects, and
+  function: ``law.py`` calls ``estimator.estimate_rendezvous``, ``pn.required_gain``,
+  ``pn.should_disengage`` and ``pn.adapt_gain`` through the module objects, and
   ``estimator.estimate_rendezvous`` looks up ``time_to_rendezvous`` in its module at
   call time, so a replaced attribute is the one that runs.  Every replacement counts
   its calls (a run whose replacement was never called is reported as an error) and
@@ -53,9 +66,9 @@ this tells chatter (flipping every step) from a slow bang-bang weave, which the 
 records cannot.  The "what happens" line of the summary is derived from these counts
 and from the recorded tracks only.
 
-Each run is bounded by the stop time: a diverging case simply ends there.  Runs go to
-a pool of worker processes (2 by default); every patch is applied and removed inside
-the worker that makes the run.
+Each run is bounded by the stop time (2000 s; 3000 s with ``--maneuvers``): a
+diverging case simply ends there.  Runs go to a pool of worker processes (2 by
+default); every patch is applied and removed inside the worker that makes the run.
 """
 
 from __future__ import annotations
@@ -72,6 +85,7 @@ from dataclasses import dataclass, field
 from unittest import mock
 
 import guidance_fmu
+import plant_models
 from guidance_fmu import RendezvousGuidance, estimator, pn
 from guidance_fmu.geometry import bearing_of_los, wrap_angle
 
@@ -83,6 +97,49 @@ RECORD_EVERY = 80       #: record one sample per simulated second (80 Hz step)
 LAG = 1.0               #: s, command lag of the lagged baseline
 TAIL = 100.0            #: s, window at the end of a run for the chatter count
 HALF_PI = 0.5 * math.pi
+
+# --maneuvers: each wind scenario with each of these tanker flight plans.
+MANEUVER_SCENARIOS = ("fig2", "table2_square", "table2_diamond", "table2_circle")
+MANEUVER_START = 30.0           #: s, start of the tanker turn
+MANEUVER_STOP_TIME = 3000.0     #: s, upper bound of every --maneuvers run
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    """A single-segment tanker flight plan: a turn from MANEUVER_START."""
+
+    key: str
+    turn_rate_dps: float    #: + = clockwise (right)
+    duration_s: float
+
+    @property
+    def label(self) -> str:
+        if self.turn_rate_dps == 0.0:
+            return "no turn"
+        side = "right" if self.turn_rate_dps > 0.0 else "left"
+        return f"{side} {abs(self.turn_rate_dps):.1f} deg/s for {self.duration_s:.0f} s"
+
+    def flight_plan(self) -> plant_models.FlightPlan:
+        """The plan replacing the scenario's (a zero-rate segment for "no turn",
+        which commands exactly what no segment would)."""
+        return plant_models.FlightPlan([plant_models.Segment(
+            MANEUVER_START, self.duration_s, self.turn_rate_dps * DEG)])
+
+
+MANEUVERS: tuple[Maneuver, ...] = (
+    Maneuver("R1.5x120", 1.5, 120.0),
+    Maneuver("R1.5x60", 1.5, 60.0),
+    Maneuver("L1.5x120", -1.5, 120.0),
+    Maneuver("L1.5x60", -1.5, 60.0),
+    Maneuver("R1.0x90", 1.0, 90.0),
+    Maneuver("L1.0x90", -1.0, 90.0),
+    Maneuver("R2.0x45", 2.0, 45.0),
+    Maneuver("L2.0x45", -2.0, 45.0),
+    Maneuver("none", 0.0, 120.0),
+)
+MANEUVER_BY_KEY = {m.key: m for m in MANEUVERS}
+#: variants run by --maneuvers unless --variants is given
+MANEUVER_VARIANTS = ("baseline", "signed_rate", "pn_latched", "signed_rate_latched")
 
 
 # --- the printed forms ----------------------------------------------------------------
@@ -123,13 +180,45 @@ def required_gain_printed(heading, phi, phi_final):
 
 
 def adapt_gain_euler(gain, gain_required, kappa, range_rate, s, dt, gain_min, gain_max):
-    """Eq. (8) advanced by one explicit Euler step instead of the exact exponential;
-    the clamps on the target gain and on the result are kept (they are variant 4's)."""
+    """The project's Eq. (8) (rate kappa |ds/dt| / s, relaxing toward lambda_req whether
+    closing or opening) advanced by one explicit Euler step instead of the exact
+    exponential; only the integration scheme changes.  The clamps on the target gain
+    and on the result are kept (they are variant 4's)."""
+    target = min(max(gain_required, gain_min), gain_max)
+    if s < 1e-12:
+        return min(max(gain, gain_min), gain_max)
+    new = gain - kappa / s * (gain - target) * abs(range_rate) * dt
+    return min(max(new, gain_min), gain_max)
+
+
+def adapt_gain_euler_printed(gain, gain_required, kappa, range_rate, s, dt, gain_min,
+                             gain_max):
+    """Eq. (8) fully as printed, for variant 11: signed ds/dt (lambda pushed away from
+    lambda_req while opening) and one explicit Euler step; clamps kept."""
     target = min(max(gain_required, gain_min), gain_max)
     if s < 1e-12:
         return min(max(gain, gain_min), gain_max)
     new = gain + kappa / s * (gain - target) * range_rate * dt
     return min(max(new, gain_min), gain_max)
+
+
+def adapt_gain_signed_rate(gain, gain_required, kappa, range_rate, s, dt, gain_min,
+                           gain_max):
+    """Eq. (8) with the printed rate kappa (ds/dt) / s, signed: lambda relaxes toward
+    lambda_req while closing (ds/dt < 0) and is pushed away from it while opening.
+    Integrated exactly as the project does (exponential over the step, exponent capped
+    at +50 against overflow), with the same clamps."""
+    target = min(max(gain_required, gain_min), gain_max)
+    if s < 1e-12:
+        return min(max(gain, gain_min), gain_max)
+    exponent = min(kappa * range_rate / s * dt, 50.0)
+    new = target + (gain - target) * math.exp(exponent)
+    return min(max(new, gain_min), gain_max)
+
+
+def never_disengage(gain_required, gain_min, heading, phi):
+    """Latched PN stays latched for good once engaged (no return to Eq. (6))."""
+    return False
 
 
 def adapt_gain_unbounded(gain, gain_required, kappa, range_rate, s, dt, gain_min,
@@ -157,6 +246,7 @@ class ObservedGuidance(RendezvousGuidance):
         self.switch_steps = []    #: step indices of PN mode switches
         self._cmd = 0.0
         self._mode = None
+        self.disengagements = 0   #: switches from PN (either mode) back to Eq. (6)
 
     def update(self, receiver, tanker, dt):
         out = super().update(receiver, tanker, dt)
@@ -166,6 +256,8 @@ class ObservedGuidance(RendezvousGuidance):
             self.flip_steps.append(self.steps)
         if self._mode is not None and out.mode != self._mode:
             self.switch_steps.append(self.steps)
+            if out.mode == guidance_fmu.MODE_REORIENT:
+                self.disengagements += 1
         self._cmd, self._mode = cmd, out.mode
         self.steps += 1
         return out
@@ -227,7 +319,10 @@ P_CUBIC = Patch(estimator, "time_to_rendezvous", t_hat_signed_cubic)
 P_T_HAT = Patch(estimator, "time_to_rendezvous", t_hat_printed)
 P_GAIN_REQ = Patch(pn, "required_gain", required_gain_printed)
 P_EULER = Patch(pn, "adapt_gain", adapt_gain_euler)
+P_EULER_PRINTED = Patch(pn, "adapt_gain", adapt_gain_euler_printed)
+P_SIGNED_RATE = Patch(pn, "adapt_gain", adapt_gain_signed_rate)
 P_GAIN_FREE = Patch(pn, "adapt_gain", adapt_gain_unbounded)
+P_LATCHED = Patch(pn, "should_disengage", never_disengage)
 P_VT_GROUND = Patch(reference, "RendezvousGuidance", GroundspeedVTGuidance)
 
 NO_LOOKAHEAD = {"lookahead_distance": 0.0}
@@ -269,15 +364,28 @@ VARIANTS: tuple[Variant, ...] = (
             "speed_time_constant = 0: Eq. (21)'s quadratic term alone",
             params=NO_SPEED_FLOOR),
     Variant("euler_adaptation", "9. Euler gain adaptation",
-            "pn.adapt_gain by one explicit Euler step of Eq. (8)", patches=(P_EULER,)),
+            "pn.adapt_gain by one explicit Euler step of the project's Eq. (8) (rate "
+            "kappa |ds/dt| / s); only the integration scheme changes",
+            patches=(P_EULER,)),
     Variant("k_half", "10. k = 0.5", "k = 0.5 (the note's) instead of 2",
             params={"k": 0.5}),
-    Variant("all_printed", "11. all printed forms (1-9)",
-            "1-9 together: printed Eq. (9), no look-ahead, gain not clamped, printed "
-            "dpsi, no stopping bound, groundspeed V_T, no speed floor, Euler adaptation",
+    Variant("signed_rate", "12. Eq. (8) rate with signed ds/dt (printed)",
+            "pn.adapt_gain with the printed exponent kappa (ds/dt) / s dt (capped at "
+            "+50), so lambda is pushed away from lambda_req while opening; exact "
+            "exponential and clamps kept", patches=(P_SIGNED_RATE,)),
+    Variant("pn_latched", "13. PN latched for good (no disengage)",
+            "pn.should_disengage returns False: once engaged, PN never returns to the "
+            "Eq. (6) reorientation turn", patches=(P_LATCHED,)),
+    Variant("signed_rate_latched", "12+13. signed ds/dt rate and PN latched",
+            "12 and 13 together: Eq. (8) with signed ds/dt (exact exponential) and PN "
+            "latched for good", patches=(P_SIGNED_RATE, P_LATCHED)),
+    Variant("all_printed", "11. all printed forms (1-9, 12, 13)",
+            "1-9, 12 and 13 together: printed Eq. (9), no look-ahead, gain not clamped, "
+            "printed dpsi, no stopping bound, groundspeed V_T, no speed floor, Eq. (8) "
+            "with signed ds/dt by explicit Euler, PN latched for good",
             params={**NO_LOOKAHEAD, **NO_GAIN_CLAMP, **NO_STOPPING_BOUND,
                     **NO_SPEED_FLOOR},
-            patches=(P_T_HAT, P_GAIN_REQ, P_EULER, P_VT_GROUND)),
+            patches=(P_T_HAT, P_GAIN_REQ, P_EULER_PRINTED, P_VT_GROUND, P_LATCHED)),
 )
 VARIANT_BY_KEY = {v.key: v for v in VARIANTS}
 
@@ -302,10 +410,16 @@ class _CallCounter:
         return value
 
 
-def make_case(variant: Variant, case_name: str) -> reference.Case:
-    """The shipped case with the variant's parameters and lags, stop time 2000 s."""
+def make_case(variant: Variant, case_name: str,
+              maneuver: str | None = None) -> reference.Case:
+    """The shipped case with the variant's parameters and lags, stop time 2000 s; with
+    a ``maneuver`` key (see :data:`MANEUVERS`), the tanker flies that plan instead of
+    the scenario's and the stop time is 3000 s."""
     case = scenario.load(case_name).case
     case.stop_time = STOP_TIME
+    if maneuver is not None:
+        case.flight_plan = MANEUVER_BY_KEY[maneuver].flight_plan()
+        case.stop_time = MANEUVER_STOP_TIME
     if variant.params:
         case.guidance = dataclasses.replace(case.guidance, **variant.params)
     if variant.lag:
@@ -337,13 +451,16 @@ def applied(variant: Variant):
         yield counters
 
 
-def simulate_variant(variant: Variant, case_name: str) -> reference.Result:
-    """Fly one case with one variant; returns the reference Result (1 Hz records).
+def simulate_variant(variant: Variant, case_name: str,
+                     maneuver: str | None = None) -> reference.Result:
+    """Fly one case with one variant (and optionally one of :data:`MANEUVERS`);
+    returns the reference Result (1 Hz records).
 
     Also usable on its own to look at time series, e.g.
-    ``simulate_variant(VARIANT_BY_KEY['no_lookahead'], 'fig2').columns``.
+    ``simulate_variant(VARIANT_BY_KEY['no_lookahead'], 'fig2').columns`` or
+    ``simulate_variant(VARIANT_BY_KEY['signed_rate'], 'fig2', 'L1.5x120')``.
     """
-    case = make_case(variant, case_name)
+    case = make_case(variant, case_name, maneuver)
     with applied(variant) as counters:
         result = reference.simulate(case, record_every=RECORD_EVERY)
         calls = {name: c.calls for name, c in counters.items()}
@@ -389,15 +506,22 @@ def _after_first_close(track, close=1000.0 * FT, band=10.0 * FT):
     return max(rng for rng, _ in track[first:]), crossings
 
 
-def measure(variant_key: str, case_name: str) -> dict:
+def case_key(case_name: str, maneuver: str | None = None) -> str:
+    """Name of a run's case in the results: the scenario, or "scenario/maneuver"."""
+    return case_name if maneuver is None else f"{case_name}/{maneuver}"
+
+
+def measure(variant_key: str, case_name: str, maneuver: str | None = None) -> dict:
     """One run reduced to the figures the tables print (note units: ft, ft/s, deg),
     plus diagnostics for the JSON file and the "what happens" line."""
     variant = VARIANT_BY_KEY[variant_key]
+    key = case_key(case_name, maneuver)
     wall0 = time.perf_counter()
     try:
-        r = simulate_variant(variant, case_name)
+        r = simulate_variant(variant, case_name, maneuver)
     except Exception as exc:       # reported in the table, never hidden
-        return {"variant": variant_key, "case": case_name, "error": repr(exc),
+        return {"variant": variant_key, "case": key, "scenario": case_name,
+                "maneuver": maneuver, "error": repr(exc),
                 "wall_time_s": time.perf_counter() - wall0}
     c = r.columns
     f = r.final
@@ -405,12 +529,14 @@ def measure(variant_key: str, case_name: str) -> dict:
     overshoot, crossings = _after_first_close(track)
     i_min = min(range(len(track)), key=lambda i: track[i][0])
     flips, switches = r.observed.tail_counts(int(round(TAIL / make_case(
-        variant, case_name).step)))
+        variant, case_name, maneuver).step)))
     gains = c["guidance.gain"][1:]
     t_hats = c["guidance.t_hat"][1:]
     return {
         "variant": variant_key,
-        "case": case_name,
+        "case": key,
+        "scenario": case_name,
+        "maneuver": maneuver,
         "rendezvous": r.rendezvous,
         "time_s": r.time,
         "sim_time_s": r.sim_time,
@@ -426,6 +552,9 @@ def measure(variant_key: str, case_name: str) -> dict:
         "tail_heading_rate_reversals": flips,
         "tail_mode_switches": switches,
         "tail_s": min(TAIL, r.sim_time),
+        "pn_disengagements": r.observed.disengagements,
+        "final_mode": c["guidance.mode"][-1],
+        "final_gain": c["guidance.gain"][-1],
         "gain_range": [min(gains), max(gains)] if gains else None,
         "t_hat_min_s": min(t_hats) if t_hats else None,
         "patch_calls": r.patch_calls,
@@ -574,13 +703,23 @@ def table(headers, rows, markdown):
     return "\n".join(lines)
 
 
+def _times(rows):
+    """(max, median) time to rendezvous over the runs that met, or (None, None)."""
+    ts = sorted(r["time_s"] for r in rows if r.get("rendezvous"))
+    if not ts:
+        return None, None
+    mid = len(ts) // 2
+    return ts[-1], ts[mid] if len(ts) % 2 else 0.5 * (ts[mid - 1] + ts[mid])
+
+
 def summary_rows(variants, results, n_cases):
     base = results.get("baseline")
     rows = []
     for v in variants:
         rs = results[v.key]
         n = sum(1 for r in rs if r.get("rendezvous"))
-        rows.append([v.label, f"{n}/{n_cases}",
+        t_max, t_med = _times(rs)
+        rows.append([v.label, f"{n}/{n_cases}", _fmt(t_max, 0), _fmt(t_med, 0),
                      _fmt(worst(rs, "final_distance_ft"), 2),
                      _fmt(worst(rs, "heading_error_deg"), 3),
                      _fmt(worst(rs, "airspeed_error_fps"), 3),
@@ -588,9 +727,49 @@ def summary_rows(variants, results, n_cases):
     return rows
 
 
-SUMMARY_HEADERS = ("variant", "rendezvous", "worst final distance (ft)",
+SUMMARY_HEADERS = ("variant", "rendezvous", "max time (s)", "median time (s)",
+                   "worst final distance (ft)",
                    "worst heading error (deg)", "worst airspeed error (ft/s)",
                    "what happens")
+
+
+def maneuver_matrix(rows, scenarios, maneuvers):
+    """Rows: tanker flight plans; columns: scenarios; a cell is the time to rendezvous
+    (s), or "no, X ft" with the final distance, or "error"."""
+    by = {(r["scenario"], r["maneuver"]): r for r in rows}
+    out = []
+    for m in maneuvers:
+        line = [MANEUVER_BY_KEY[m].label]
+        for c in scenarios:
+            r = by.get((c, m))
+            if r is None:
+                line.append("-")
+            elif "error" in r:
+                line.append("error")
+            elif r["rendezvous"]:
+                line.append(f"{_fmt(r['time_s'], 0)} s")
+            else:
+                line.append(f"no, {_fmt(r['final_distance_ft'], 0)} ft")
+        out.append(line)
+    return out
+
+
+def failure_rows(rows):
+    """Per failed run: where it ended and what the law was doing."""
+    out = []
+    for r in rows:
+        if "error" in r or r["rendezvous"]:
+            continue
+        out.append([r["case"], _fmt(r["final_distance_ft"], 0), _fmt(r["min_distance_ft"], 0),
+                    _fmt(r["time_of_min_distance_s"], 0), _fmt(r["final_closure_fps"], 1),
+                    str(int(r["final_mode"])), _fmt(r["final_gain"], 2),
+                    str(r["pn_disengagements"])])
+    return out
+
+
+FAILURE_HEADERS = ("case", "final distance (ft)", "min distance (ft)",
+                   "time of min distance (s)", "final closure (ft/s)", "final mode",
+                   "final gain", "PN disengagements")
 
 
 def main(argv=None) -> int:
@@ -598,13 +777,21 @@ def main(argv=None) -> int:
         prog="python -m cosim.ablation",
         description="Revert each deviation from the note's printed equations, one at a "
                     "time and all together, and measure the effect on the shipped "
-                    "scenarios (point mass, 80 Hz, stop time 2000 s).")
-    ap.add_argument("--cases", nargs="+", default=scenario.shipped(),
-                    metavar="NAME", help="shipped scenarios to fly (default: all)")
-    ap.add_argument("--variants", nargs="+", default=[v.key for v in VARIANTS],
+                    "scenarios (point mass, 80 Hz, stop time 2000 s), or with "
+                    "--maneuvers over a set of tanker turns (stop time 3000 s).")
+    ap.add_argument("--cases", nargs="+", default=None,
+                    metavar="NAME", help="shipped scenarios to fly (default: all; with "
+                    "--maneuvers: " + ", ".join(MANEUVER_SCENARIOS) + ")")
+    ap.add_argument("--variants", nargs="+", default=None,
                     choices=[v.key for v in VARIANTS], metavar="KEY",
-                    help="variants to run (default: all): "
+                    help="variants to run (default: all; with --maneuvers: "
+                         + ", ".join(MANEUVER_VARIANTS) + "): "
                          + ", ".join(v.key for v in VARIANTS))
+    ap.add_argument("--maneuvers", action="store_true",
+                    help="instead of each scenario's own tanker maneuver, fly every case "
+                         "with each tanker flight plan of MANEUVERS (turn from "
+                         f"{MANEUVER_START:.0f} s: " + ", ".join(m.label for m in MANEUVERS)
+                         + f"), stop time {MANEUVER_STOP_TIME:.0f} s")
     ap.add_argument("--markdown", action="store_true",
                     help="print markdown tables (for pasting into a README)")
     ap.add_argument("--json", metavar="PATH", help="write every per-case result here")
@@ -612,13 +799,20 @@ def main(argv=None) -> int:
                     help="worker processes (default 2)")
     args = ap.parse_args(argv)
 
+    if args.cases is None:
+        args.cases = list(MANEUVER_SCENARIOS) if args.maneuvers else scenario.shipped()
+    if args.variants is None:
+        args.variants = (list(MANEUVER_VARIANTS) if args.maneuvers
+                         else [v.key for v in VARIANTS])
     for name in args.cases:
         try:
             scenario.resolve(name)       # fail early, naming the shipped scenarios
         except scenario.ScenarioError as exc:
             ap.error(str(exc))
     variants = [VARIANT_BY_KEY[k] for k in args.variants]
-    tasks = [(v.key, c) for v in variants for c in args.cases]
+    maneuvers = [m.key for m in MANEUVERS] if args.maneuvers else [None]
+    tasks = [(v.key, c, m) for v in variants for c in args.cases for m in maneuvers]
+    stop_time = MANEUVER_STOP_TIME if args.maneuvers else STOP_TIME
 
     wall0 = time.perf_counter()
     if args.processes > 1:
@@ -629,25 +823,48 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - wall0
 
     results = {v.key: [r for r in done if r["variant"] == v.key] for v in variants}
-    n_cases = len(args.cases)
+    n_cases = len(args.cases) * len(maneuvers)
     md = args.markdown
     out = []
     title = "## " if md else ""
-    out.append(f"{title}Ablation: printed forms of the note's equations vs. the project's")
-    out.append("")
-    out.append(f"Point mass, 80 Hz, stop time {STOP_TIME:.0f} s; "
-               f"cases: {', '.join(args.cases)}.")
+    if args.maneuvers:
+        out.append(f"{title}Ablation over tanker maneuvers: printed forms of Eq. (8) and "
+                   f"the PN latch vs. the project's")
+        out.append("")
+        out.append(f"Point mass, 80 Hz, stop time {stop_time:.0f} s; cases: "
+                   f"{', '.join(args.cases)}, each with the tanker turning from "
+                   f"{MANEUVER_START:.0f} s: "
+                   f"{'; '.join(MANEUVER_BY_KEY[m].label for m in maneuvers)} "
+                   f"({n_cases} runs per variant).  Times are to rendezvous, over the "
+                   f"runs that met.")
+    else:
+        out.append(f"{title}Ablation: printed forms of the note's equations vs. the "
+                   f"project's")
+        out.append("")
+        out.append(f"Point mass, 80 Hz, stop time {stop_time:.0f} s; "
+                   f"cases: {', '.join(args.cases)}.")
     out.append("")
     out.append(table(SUMMARY_HEADERS, summary_rows(variants, results, n_cases), md))
     for v in variants:
+        n_met = sum(1 for r in results[v.key] if r.get("rendezvous"))
         out.append("")
         out.append(f"{'### ' if md else ''}{v.label}")
         out.append("")
-        out.append(f"Reverted: {v.reverts}.  "
-                   f"Rendezvous: {sum(1 for r in results[v.key] if r.get('rendezvous'))}"
-                   f"/{n_cases}.")
+        out.append(f"Reverted: {v.reverts}.  Rendezvous: {n_met}/{n_cases}.")
         out.append("")
-        out.append(table([h for h, _, _ in CASE_COLUMNS], case_rows(results[v.key]), md))
+        if args.maneuvers:
+            out.append(table(["tanker flight plan", *args.cases],
+                             maneuver_matrix(results[v.key], args.cases, maneuvers), md))
+            fails = failure_rows(results[v.key])
+            if fails:
+                out.append("")
+                out.append("Runs that did not meet (final mode 0 = Eq. (6) turn, 1 = PN "
+                           "on the rendezvous point, 2 = PN on the look-ahead point):")
+                out.append("")
+                out.append(table(FAILURE_HEADERS, fails, md))
+        else:
+            out.append(table([h for h, _, _ in CASE_COLUMNS], case_rows(results[v.key]),
+                             md))
     out.append("")
     cpu = sum(r["wall_time_s"] for r in done)
     out.append(f"Total wall time: {wall:.1f} s for {len(tasks)} runs "
@@ -656,8 +873,12 @@ def main(argv=None) -> int:
 
     if args.json:
         payload = {
-            "stop_time_s": STOP_TIME,
+            "stop_time_s": stop_time,
             "cases": args.cases,
+            "maneuvers": ([{"key": m.key, "label": m.label, "start_s": MANEUVER_START,
+                            "duration_s": m.duration_s,
+                            "turn_rate_dps": m.turn_rate_dps} for m in MANEUVERS]
+                          if args.maneuvers else None),
             "wall_time_s": wall,
             "guidance_fmu": guidance_fmu.__file__,
             "variants": [{"key": v.key, "label": v.label, "reverts": v.reverts,
