@@ -123,7 +123,8 @@ def test_guidance_fmu_matches_plain_law_over_1000_steps(fmus, open_instances, tr
     modes = _compare_with_plain(inst, RendezvousGuidance(), rows, h, "guidance")
     assert modes == {MODE_REORIENT, MODE_PN, MODE_PN_LOOKAHEAD}
     # the inputs really vary: the tanker turns and the receiver changes heading
-    assert max(abs(r["tanker_turn_rate"]) for r in rows) == pytest.approx(math.radians(1.5), rel=1e-6)
+    planned = max(abs(seg.turn_rate) for seg in scenario.load("fig2").case.flight_plan.segments)
+    assert max(abs(r["tanker_turn_rate"]) for r in rows) == pytest.approx(planned, rel=1e-6)
     assert max(r["receiver_heading"] for r in rows) - min(r["receiver_heading"] for r in rows) > 1.0
     assert inst.errors() == []
 

@@ -29,9 +29,9 @@ def test_paper_starts_in_wind_reach_the_published_end_state(name, lag_s):
     assert f["distance"] / FT < 19.0
     assert math.degrees(f["heading_error"]) < 0.01
     assert f["airspeed_error"] / FPS < 0.7
-    # the tanker really turned (180 deg right between 30 s and 150 s)
+    # the tanker really turned (90 deg right between 30 s and 120 s)
     heading = result.columns["tanker.heading"]
-    assert any(abs(h) > math.radians(170) for h in heading)
+    assert heading[0] == 0.0 and heading[-1] == pytest.approx(math.pi / 2, abs=0.02)
 
 
 def test_wind_is_on_and_varies_with_east_position():
