@@ -51,7 +51,6 @@ __all__ = [
     "build_fmus",
     "complete_model_description",
     "last_build_seconds",
-    "variables_markdown",
 ]
 
 HERE = Path(__file__).resolve().parent
@@ -361,57 +360,6 @@ def _postprocess(src: Path, dst: Path, spec: FmuSpec) -> None:
                 if info.filename == "modelDescription.xml" or info.is_dir():
                     continue
                 zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
-
-
-def variables_markdown(fmu_path) -> str:
-    """Markdown table (name, causality, type, unit, description) of an FMU's
-    variables, read from its model description.
-
-    Numbered families such as ``east_bp_1`` .. ``east_bp_32`` are collapsed
-    into one row ``east_bp_{i}`` (i = 1..32), so the table stays readable; the
-    table is generated, so it cannot drift from the FMU.
-    """
-    import re
-
-    with zipfile.ZipFile(fmu_path) as zf:
-        root = ET.fromstring(zf.read("modelDescription.xml"))
-    rows = []
-    families: Dict[tuple, list] = {}
-    pattern = re.compile(r"^(.*?)(\d+)(\D*)$")
-    for sv in root.find("ModelVariables").findall("ScalarVariable"):
-        name = sv.get("name")
-        type_elem = next(iter(sv))
-        desc = sv.get("description", "")
-        key = None
-        m = pattern.match(name)
-        if m:
-            number = m.group(2)
-            generic_desc = re.sub(rf"\b{number}\b", "{i}", desc)
-            key = (m.group(1), m.group(3), sv.get("causality"), type_elem.tag,
-                   type_elem.get("unit", ""), generic_desc)
-        if key is not None:
-            if key not in families:
-                families[key] = []
-                rows.append(("family", key))
-            families[key].append(int(m.group(2)))
-        else:
-            rows.append(("single", (name, sv.get("causality"), type_elem.tag,
-                                    type_elem.get("unit", ""), desc)))
-    lines = ["| name | causality | type | unit | description |", "|---|---|---|---|---|"]
-    for kind, data in rows:
-        if kind == "family":
-            prefix, suffix, causality, typ, unit, desc = data
-            nums = families[data]
-            if len(nums) == 1:
-                cell = f"`{prefix}{nums[0]}{suffix}`"
-                desc = desc.replace("{i}", str(nums[0]))
-            else:
-                cell = f"`{prefix}{{i}}{suffix}` (i = {min(nums)}..{max(nums)})"
-            lines.append(f"| {cell} | {causality} | {typ} | {unit} | {desc} |")
-        else:
-            name, causality, typ, unit, desc = data
-            lines.append(f"| `{name}` | {causality} | {typ} | {unit} | {desc} |")
-    return "\n".join(lines) + "\n"
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

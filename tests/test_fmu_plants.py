@@ -562,17 +562,19 @@ def test_fmus_run_in_a_clean_environment_without_the_project(fmus, runner, clean
     assert_close(gets[2], FlightPlan(PLAN_SEGMENTS).commands(n * h), what="plan")
 
 
-def test_variables_markdown_is_generated_from_the_model_description(fmus):
-    from cosim.build import variables_markdown
+def test_variables_table_is_generated_from_the_model_description(fmus):
+    from cosim.fmu_tables import variables_table
 
-    md = variables_markdown(fmus["WindField"].path)
+    md = variables_table(fmus["WindField"].path)
     lines = md.strip().splitlines()
-    assert lines[0] == "| name | causality | type | unit | description |"
-    assert "| `east_bp_{i}` (i = 1..32) | parameter | Real | m | East position of table point {i} (strictly increasing) |" in lines
-    assert "| `wind_north` | output | Real | m/s | Wind north component at the position |" in lines
-    ac = variables_markdown(fmus["PointMassAircraft"].path)
+    assert lines[0] == "| name | causality | unit | start | description |"
+    assert ("| `east_bp_{i}` (i = 1..32) | parameter | m | 0.0 ... 31.0 | East position of "
+            "table point {i} (strictly increasing) |") in lines
+    assert "| `wind_north` | output | m/s |  | Wind north component at the position |" in lines
+    ac = variables_table(fmus["PointMassAircraft"].path)
     for v in fmus["PointMassAircraft"].md.modelVariables:
-        assert f"| `{v.name}` | {v.causality} | Real | {v.unit} | {v.description} |" in ac
+        assert f"| `{v.name}` | {v.causality} | {v.unit} |" in ac
+        assert v.description in ac
 
 
 def test_corrupt_serialized_state_is_rejected_and_logged(fmus, open_instances):
