@@ -567,7 +567,8 @@ class FmuSlaveBase(Fmi2Slave):
                 for msg in self._config_errors:
                     self._error(msg)
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
-                            f"initialized with invalid parameters (see above)")
+                            f"initialized with invalid parameters or initial inputs (see above; "
+                            f"fmi2Reset to start again)")
             else:
                 self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
                             f"{mode!r} (call exitInitializationMode first)")
