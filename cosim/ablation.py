@@ -216,7 +216,7 @@ def adapt_gain_signed_rate(gain, gain_required, kappa, range_rate, s, dt, gain_m
     return min(max(new, gain_min), gain_max)
 
 
-def never_disengage(gain_required, gain_min, heading, phi):
+def never_disengage(gain_required, heading, phi):
     """Latched PN stays latched for good once engaged (no return to Eq. (6))."""
     return False
 

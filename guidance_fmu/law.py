@@ -245,7 +245,7 @@ class RendezvousGuidance:
         phi_dot = pn.los_rate(pe, pnn, receiver.v_east, receiver.v_north)   # Eq. (2)
         gain_req = pn.required_gain(receiver.heading, phi, est.los)        # Eq. (4)
 
-        if self.engaged and pn.should_disengage(gain_req, p.gain_min, receiver.heading, phi):
+        if self.engaged and pn.should_disengage(gain_req, receiver.heading, phi):
             self.engaged = False
         if not self.engaged and gain_req > 2.0:
             self.engaged = True

@@ -80,13 +80,14 @@ def adapt_gain(gain: float, gain_required: float, kappa: float, range_rate: floa
     return min(max(new, gain_min), gain_max)
 
 
-def should_disengage(gain_required: float, gain_min: float, heading: float,
-                     phi: float) -> bool:
+def should_disengage(gain_required: float, heading: float, phi: float) -> bool:
     """True when latched PN can no longer bring the receiver to its target: the target
     is behind the receiver (heading offset from the line of sight beyond 90 deg) and
-    Eq. (4) asks for less than the lowest gain.  The receiver then flies the Eq. (6)
-    reorientation turn again until Eq. (4) exceeds 2 (the note's engage rule)."""
-    return gain_required < gain_min and abs(heading_offset(heading, phi)) > 0.5 * math.pi
+    Eq. (4) has no solution with lambda > 1 (the heading must sweep against the line
+    of sight).  The receiver then flies the Eq. (6) reorientation turn again until
+    Eq. (4) exceeds 2, the note's engage rule; the gap between 1 and 2 keeps PN from
+    flapping on and off."""
+    return gain_required < 1.0 and abs(heading_offset(heading, phi)) > 0.5 * math.pi
 
 
 def lookahead_point(rec_east: float, rec_north: float, pt_east: float, pt_north: float,
