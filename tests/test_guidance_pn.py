@@ -97,3 +97,12 @@ def test_lookahead_point_is_at_the_distance_ahead_on_the_path():
     e, n = pn.lookahead_point(-100.0, -300.0, 0.0, 0.0, 0.0, 1000.0)
     assert math.hypot(e + 100.0, n + 300.0) == pytest.approx(1000.0)
     assert e == pytest.approx(0.0) and n > 0.0
+
+
+def test_disengage_only_when_the_target_is_behind_and_no_gain_above_1_works():
+    phi = 0.0
+    behind = geometry.wrap_angle(geometry.bearing_of_los(phi) + math.radians(150.0))
+    ahead = geometry.wrap_angle(geometry.bearing_of_los(phi) + math.radians(30.0))
+    assert pn.should_disengage(0.5, behind, phi)
+    assert not pn.should_disengage(1.5, behind, phi)    # hysteresis band [1, 2]
+    assert not pn.should_disengage(-5.0, ahead, phi)

@@ -61,3 +61,19 @@ def test_monitor_needs_the_hold_time_and_the_range_gate():
     reset.update(0.0, 1.0, 0.0)
     reset.update(15.0, 1.0, 1.0)                 # closure too high: hold restarts
     assert not reset.update(30.0, 1.0, 0.0)
+
+
+@pytest.mark.parametrize("turn_dps, duration_s", [(-2.0, 45.0), (-1.5, 60.0)])
+def test_head_on_pass_after_a_left_tanker_turn_still_meets(turn_dps, duration_s):
+    """The receiver passes the tanker head-on and must turn back: with the printed
+    Eq. (8) sign and PN latched for good this case flew off to 1e6 ft and more."""
+    from plant_models import FlightPlan, Segment
+    from cosim.units import DEG
+    case = scenario.load("table2_square").case
+    case = dataclasses.replace(case, stop_time=3000.0, flight_plan=FlightPlan(
+        [Segment(30.0, duration_s, turn_dps * DEG)]))
+    result = simulate(case, record_every=80)
+    assert result.rendezvous
+    assert result.final["distance"] / FT < 19.0
+    # one record per second: after the first minute it had to reorient (mode 0) again
+    assert 0 in result.columns["guidance.mode"][60:]
