@@ -4,6 +4,11 @@ A plan is a list of non-overlapping segments.  During a segment
 (``start <= t < start + duration``) the plan commands the segment's turn rate
 (rad/s, positive = clockwise, i.e. a right turn) and acceleration (m/s2);
 outside every segment it commands straight, unaccelerated flight.
+
+A boundary within :data:`TIME_TOLERANCE` (relative, at least 1 s scale) of the time
+asked counts as reached.  A master that accumulates time (``t += h``, as Ecos does)
+is about 1e-12 s early after 30 s at 80 Hz; with the tolerance its tanker starts and
+ends a turn on the same step as a master that computes ``t = k * h``.
 """
 
 from __future__ import annotations
@@ -17,6 +22,9 @@ __all__ = ["Segment", "FlightPlan", "MAX_SEGMENTS"]
 #: Largest number of segments.  The FlightPlan FMU exposes exactly this many
 #: segment parameter groups.
 MAX_SEGMENTS = 32
+
+#: Relative tolerance on segment boundaries (see the module docstring).
+TIME_TOLERANCE = 1e-9
 
 _FIELDS = ("start", "duration", "turn_rate", "accel")
 
@@ -110,6 +118,7 @@ class FlightPlan:
             raise ValueError(f"t = {t!r} is not a number; expected a finite real") from None
         if not math.isfinite(t):
             raise ValueError(f"t = {t!r} is not finite; expected a finite real")
+        t += TIME_TOLERANCE * max(1.0, abs(t))
         i = bisect.bisect_right(self._starts, t) - 1
         if i < 0:
             return None
