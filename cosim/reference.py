@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from guidance_fmu import AircraftState, GuidanceParams, RendezvousGuidance
 from plant_models import FlightPlan, PointMassAircraft, WindProfile
 
-from .units import FPS
+from .units import FPS, FT
 
 
 @dataclass
@@ -37,7 +37,7 @@ class Case:
     stop_time: float = 1500.0          #: s
     closure_threshold: float = 1.0 * FPS   #: |closure rate| below this ... (m/s)
     hold_time: float = 20.0            #: ... for more than this declares rendezvous (s)
-    range_max: float = 1000.0 * FPS    #: ... while within this range of the aim point (m)
+    range_max: float = 100.0 * FT      #: ... while within this range of the aim point (m)
     name: str = "case"
 
 
@@ -48,7 +48,8 @@ class RendezvousMonitor:
 
     The range gate is this project's addition: without it a receiver flying
     alongside 30,000 ft out at the tanker's speed (a calm, straight-tanker run of
-    the Table 2 circle start) met the note's closure rule and was declared."""
+    the Table 2 circle start) met the note's closure rule and was declared; with a
+    1,000 ft gate a receiver riding 300 ft off a turning tanker was (default 100 ft)."""
 
     def __init__(self, threshold: float, hold_time: float, standoff_behind: float,
                  range_max: float = math.inf):

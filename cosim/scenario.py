@@ -95,7 +95,7 @@ _SCHEMA = {
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
         "hold_s": Key(1.0, 0.0, 1e5, default=20.0),
-        "range_max_ft": Key(FT, 0.0, 1e7, low_open=True, default=1000.0),
+        "range_max_ft": Key(FT, 0.0, 1e7, low_open=True, default=100.0),
     },
 }
 _TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous"}

@@ -77,3 +77,21 @@ def test_head_on_pass_after_a_left_tanker_turn_still_meets(turn_dps, duration_s)
     assert result.final["distance"] / FT < 19.0
     # one record per second: after the first minute it had to reorient (mode 0) again
     assert 0 in result.columns["guidance.mode"][60:]
+
+
+@pytest.mark.parametrize("north_ft, east_ft, heading_deg", [
+    (20000.0, 0.0, 0.0),        # directly ahead of the tanker, same heading
+    (0.0, 15000.0, 0.0),        # beside it, same heading
+    (30000.0, 0.0, 180.0),      # ahead, head-on
+    (-2000.0, 0.0, 0.0),        # just behind, in trail from the start
+])
+def test_receiver_ahead_beside_or_behind_the_straight_tanker_meets(north_ft, east_ft,
+                                                                   heading_deg):
+    case = scenario.load("fig2_calm").case
+    case = dataclasses.replace(case, stop_time=3000.0, receiver=dict(
+        case.receiver, north=north_ft * FT, east=east_ft * FT,
+        heading=math.radians(heading_deg)))
+    result = simulate(case, record_every=800)
+    assert result.rendezvous, (north_ft, east_ft, heading_deg, result.final)
+    assert result.final["distance"] / FT < 19.0
+    assert math.degrees(result.final["heading_error"]) < 0.01
