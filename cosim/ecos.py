@@ -1,0 +1,390 @@
+"""Running an exported SSP in Ecos, an independent C++ co-simulation engine (PyPI ``ecospy``).
+
+Ecos steps every instance from t to t + h with the inputs it had at t and then
+transfers all connections: Jacobi coupling, like :class:`cosim.master.Master`'s
+default.  It keeps time as a running sum (``t += h``), which drifts from ``k * h``
+by about 1e-12 s per minute at 80 Hz; the FlightPlan FMU tolerates that (see
+``plant_models.flight_plan.TIME_TOLERANCE``).
+
+What this module takes care of, so that a test or a user can run Ecos on a fresh
+machine with pip alone:
+
+* **libtbb.so.12.** Ecos's library and its ``ecos`` executable need oneTBB's
+  ``libtbb.so.12``.  The PyPI package ``tbb`` installs it into ``<prefix>/lib``,
+  which is not on the loader's path: :func:`load_ecospy` loads it first (so that
+  ``libecosc.so`` finds it already loaded) and :func:`host_environment` puts its
+  folder on ``LD_LIBRARY_PATH`` for the executables.  Debian's ``libtbb12``
+  package works as well.
+* **Run bits.** The wheel installs the ``ecos`` and ``proxyfmu`` executables
+  without their run bit; :func:`executables` copies them into a folder of ours with
+  it.
+* **Python in a non-Python host.** The pythonfmu FMUs resolve the Python C API from
+  their host process.  ``ecos`` and ``proxyfmu`` are C++ programs: they need
+  libpython preloaded (``LD_PRELOAD``, :func:`libpython`).
+* **Threads and the GIL.** Ecos steps instances in parallel threads; the Python
+  FMUs then fight over the GIL (about 20 times slower on 2 cores).
+  :func:`simulate` runs Ecos in a worker process pinned to one core.
+* **Litter.** Ecos writes ``logs/`` into the working directory and extracts the
+  SSP and its FMUs into ``$TMPDIR/ecos_*``; every run here gets a temporary
+  working and temporary folder, removed afterwards.
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import importlib.util
+import os
+import pickle
+import shutil
+import site
+import stat
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from .master import MasterResult
+from .ssp import PARAMETER_SET, connector_types
+
+TBB_SONAME = "libtbb.so.12"
+EXECUTABLES = ("ecos", "proxyfmu")
+
+
+class EcosUnavailable(RuntimeError):
+    """ecospy, its binaries or the libraries they need cannot be found."""
+
+
+class EcosFailure(RuntimeError):
+    """An Ecos run failed (the worker or the executable exited with an error)."""
+
+
+# ----------------------------------------------------------------- installation
+def package_dir() -> Path:
+    """The installed ``ecospy`` package folder (found without importing it)."""
+    spec = importlib.util.find_spec("ecospy")
+    if spec is None or not spec.submodule_search_locations:
+        raise EcosUnavailable("the Python package 'ecospy' is not installed: pip install ecospy tbb")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def tbb_library() -> Path | None:
+    """``libtbb.so.12`` installed by the PyPI package ``tbb`` (into ``<prefix>/lib``),
+    or None when there is none (then the system's, e.g. Debian's ``libtbb12``, is
+    used if present)."""
+    for prefix in dict.fromkeys((sys.prefix, sys.base_prefix, site.getuserbase())):
+        candidate = Path(prefix) / "lib" / TBB_SONAME
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def load_ecospy():
+    """Import and return ``ecospy``, loading ``libtbb.so.12`` first."""
+    if "ecospy" in sys.modules:
+        return sys.modules["ecospy"]
+    lib = tbb_library()
+    try:
+        ctypes.CDLL(str(lib) if lib is not None else TBB_SONAME, mode=ctypes.RTLD_GLOBAL)
+    except OSError as exc:
+        raise EcosUnavailable(f"Ecos needs {TBB_SONAME}: {exc}; install it with 'pip install tbb' "
+                              f"(or Debian's libtbb12)") from None
+    try:
+        import ecospy
+    except OSError as exc:
+        raise EcosUnavailable(f"ecospy could not load its library: {exc}") from None
+    return ecospy
+
+
+def libpython() -> Path:
+    """The shared libpython of this interpreter, to preload into a non-Python host."""
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
+    for folder in (sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LIBPL"),
+                   str(Path(sys.base_prefix) / "lib")):
+        if folder and name and (Path(folder) / name).is_file():
+            return Path(folder) / name
+    raise EcosUnavailable(f"no shared libpython ({name}) found for {sys.executable}; a "
+                          f"non-Python host needs a Python built with --enable-shared")
+
+
+def executables(dest: Path) -> dict[str, Path]:
+    """Copy ``ecos`` and ``proxyfmu`` from the ecospy wheel into ``dest`` with their
+    run bit; returns name -> path."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    suffix = ".exe" if os.name == "nt" else ""
+    out = {}
+    for name in EXECUTABLES:
+        src = package_dir() / "binaries" / (name + suffix)
+        if not src.is_file():
+            raise EcosUnavailable(f"ecospy has no {src.name} in {src.parent}")
+        target = dest / src.name
+        shutil.copy2(src, target)
+        target.chmod(target.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        out[name] = target
+    return out
+
+
+def host_environment(tmp: Path, bin_dir: Path | None = None, preload: bool = True) -> dict:
+    """Environment for a non-Python Ecos process: ``TMPDIR`` in ``tmp``, the tbb
+    folder on ``LD_LIBRARY_PATH``, libpython in ``LD_PRELOAD`` (unless ``preload``
+    is false) and ``bin_dir`` first on ``PATH`` (where Ecos looks for ``proxyfmu``)."""
+    env = dict(os.environ)
+    env["TMPDIR"] = str(tmp)
+    lib = tbb_library()
+    if lib is not None:
+        env["LD_LIBRARY_PATH"] = os.pathsep.join(
+            p for p in (str(lib.parent), env.get("LD_LIBRARY_PATH")) if p)
+    if preload:
+        env["LD_PRELOAD"] = " ".join(p for p in (str(libpython()), env.get("LD_PRELOAD")) if p)
+    else:
+        env.pop("LD_PRELOAD", None)
+    if bin_dir is not None:
+        env["PATH"] = os.pathsep.join((str(bin_dir), env.get("PATH", "")))
+    return env
+
+
+# ------------------------------------------------------------- in-process runs
+class EcosMaster:
+    """An SSP in Ecos behind the run interface of :class:`cosim.master.Master`, so
+    that :func:`cosim.system.run` drives it with the same rendezvous monitor.
+
+    Variables are named ``instance.variable`` as in the master (Ecos's own form is
+    ``instance::variable``).  Time is reported as ``k * h``; Ecos's running sum is
+    within 1e-11 s of it."""
+
+    def __init__(self, ssp_path: str | Path, step: float, parameter_set: str | None = PARAMETER_SET):
+        self.ssp_path = Path(ssp_path)
+        self.step = step
+        self.parameter_set = parameter_set
+        self.types = connector_types(self.ssp_path)
+        self._sim = None
+
+    def _getter(self, ref: str) -> Callable[[], float]:
+        if ref not in self.types:
+            raise KeyError(f"{self.ssp_path.name} has no connector {ref!r}")
+        name = ref.replace(".", "::", 1)
+        kind = self.types[ref]
+        sim = self._sim
+        if kind == "Real":
+            return lambda: sim.get_real(name)
+        if kind == "Integer":
+            return lambda: float(sim.get_integer(name))
+        if kind == "Boolean":
+            return lambda: float(sim.get_bool(name))
+        raise KeyError(f"{ref}: {kind} variables cannot be recorded")
+
+    def start(self) -> None:
+        if self._sim is None:
+            ecospy = load_ecospy()
+            self._sim = ecospy.EcosSimulation(step_size=self.step, ssp_path=str(self.ssp_path))
+            if not self._sim.init(parameter_set=self.parameter_set):
+                raise EcosFailure(f"Ecos could not initialise {self.ssp_path}: "
+                                  f"{ecospy.EcosLib.get_last_error()}")
+
+    def close(self) -> None:
+        if self._sim is not None:
+            try:
+                self._sim.terminate()
+            finally:
+                self._sim.free()
+                self._sim = None
+
+    def __enter__(self) -> "EcosMaster":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
+            stop_condition=None, watch: Sequence[str] = (), progress=None) -> MasterResult:
+        import math
+
+        self.start()
+        rec = [(ref, self._getter(ref)) for ref in record]
+        wat = [(ref, self._getter(ref)) for ref in watch]
+        columns = {"time": []}
+        for ref in record:
+            columns[ref] = []
+
+        def snapshot(t):
+            columns["time"].append(t)
+            for ref, get in rec:
+                columns[ref].append(get())
+
+        h = self.step
+        n_steps = int(math.ceil(stop_time / h - 1e-9))
+        per_second = max(1, int(round(1.0 / h)))
+        n, stopped, error = 0, False, None
+        wall0 = time.perf_counter()
+        try:
+            snapshot(0.0)
+            step = self._sim.step
+            while n < n_steps:
+                step()
+                n += 1
+                t = n * h
+                watched = {ref: get() for ref, get in wat}
+                if stop_condition is not None and stop_condition(t, watched):
+                    stopped = True
+                if n % record_every == 0 or stopped or n == n_steps:
+                    snapshot(t)
+                if progress is not None and n % per_second == 0:
+                    progress(t, watched)
+                if stopped:
+                    break
+        except KeyboardInterrupt:
+            error = f"interrupted at t = {n * h:.4f} s"
+        except Exception as exc:    # Ecos reports failures as plain exceptions
+            error = f"Ecos failed at t = {n * h:.4f} s: {exc}"
+        return MasterResult(columns, n, n * h, time.perf_counter() - wall0, stopped, error)
+
+
+def _worker(job_path: str) -> int:
+    """Body of the worker process: pin to one core, run the job, write the result."""
+    job = pickle.loads(Path(job_path).read_bytes())
+    cpus = sorted(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpus[0]})    # before Ecos creates its thread pool
+    if job.get("bin_dir"):
+        os.environ["PATH"] = os.pathsep.join((job["bin_dir"], os.environ.get("PATH", "")))
+    if job.get("preload_children"):       # for proxyfmu processes only, not for this one
+        os.environ["LD_PRELOAD"] = str(libpython())
+    from . import system
+
+    case = job["case"]
+    with EcosMaster(job["ssp"], case.step) as master:
+        if job["mode"] == "rendezvous":
+            result = system.run(case, master, record_every=job["record_every"],
+                                extra_record=job["extra_record"])
+        else:
+            result = master.run(case.stop_time, record=job["record"],
+                                record_every=job["record_every"])
+    Path(job["out"]).write_bytes(pickle.dumps(result))
+    return 0
+
+
+def _run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
+    tmp = Path(tempfile.mkdtemp(prefix="rendezvous-ecos-"))
+    try:
+        job = dict(job, out=str(tmp / "result.pickle"))
+        if job.get("proxy"):
+            job["bin_dir"] = str(executables(tmp / "bin")["ecos"].parent)
+            job["preload_children"] = True
+        (tmp / "job.pickle").write_bytes(pickle.dumps(job))
+        env = dict(os.environ, TMPDIR=str(tmp))
+        env.pop("LD_PRELOAD", None)
+        root = str(Path(__file__).resolve().parent.parent)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+        proc = subprocess.run([sys.executable, "-m", "cosim.ecos", "--worker",
+                               str(tmp / "job.pickle")], cwd=tmp, env=env,
+                              capture_output=True, text=True, timeout=timeout)
+        if keep is not None and (tmp / "logs").is_dir():
+            shutil.copytree(tmp / "logs", keep, dirs_exist_ok=True)
+        if proc.returncode != 0 or not (tmp / "result.pickle").is_file():
+            raise EcosFailure(f"the Ecos worker exited with status {proc.returncode}:\n"
+                              f"{(proc.stdout + proc.stderr)[-4000:]}")
+        return pickle.loads((tmp / "result.pickle").read_bytes()), proc.stdout + proc.stderr
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def simulate(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
+             proxy: bool = False, logs: Path | None = None):
+    """Run ``case``'s exported SSP in Ecos to rendezvous (or the stop time), in a
+    worker process pinned to one core; returns a :class:`cosim.reference.Result`
+    like :func:`cosim.system.simulate`.
+
+    ``proxy``: the SSP names ``proxyfmu://`` sources; the proxy processes get
+    libpython preloaded.  ``logs``: copy Ecos's ``logs/`` folder there."""
+    result, _ = _run_worker({"mode": "rendezvous", "case": case, "ssp": str(Path(ssp_path).resolve()),
+                             "record_every": record_every, "extra_record": list(extra_record),
+                             "proxy": proxy}, keep=logs)
+    return result
+
+
+def trajectory(case, ssp_path: str | Path, record: Sequence[str], record_every: int = 1,
+               proxy: bool = False, logs: Path | None = None) -> MasterResult:
+    """Step ``case``'s SSP in Ecos to ``case.stop_time`` and return the recorded
+    variables (no stop condition), in a worker process pinned to one core."""
+    result, _ = _run_worker({"mode": "trajectory", "case": case,
+                             "ssp": str(Path(ssp_path).resolve()), "record": list(record),
+                             "record_every": record_every, "proxy": proxy}, keep=logs)
+    return result
+
+
+# ------------------------------------------------------------ the ecos program
+def csv_config(variables: Sequence[str]) -> str:
+    """An Ecos CSV configuration (``--csvConfig``) that logs ``instance.variable``s.
+
+    Ecos logs a listed variable name for every listed instance that has it."""
+    by_instance: dict[str, list[str]] = {}
+    for ref in variables:
+        inst, var = ref.split(".", 1)
+        by_instance.setdefault(inst, []).append(var)
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<ecos:CsvConfig xmlns:ecos="http://github.com/Ecos-platform/ecos">',
+             '  <ecos:components>']
+    for inst, names in by_instance.items():
+        lines.append(f'    <ecos:component name="{inst}">')
+        lines += [f'      <ecos:variable name="{n}"/>' for n in names]
+        lines.append('    </ecos:component>')
+    lines += ['  </ecos:components>', '</ecos:CsvConfig>', '']
+    return "\n".join(lines)
+
+
+def run_program(ssp_path: str | Path, step: float, stop_time: float,
+                variables: Sequence[str] = (), preload: bool = True,
+                timeout: float = 600.0) -> tuple[subprocess.CompletedProcess, dict | None]:
+    """Run the SSP with the ``ecos`` executable (a C++ program, not Python):
+    ``ecos simulate --path SSP --stepSize h --stopTime T --parameterSet scenario
+    --noParallel``, in a temporary folder, pinned to one core.
+
+    Returns the completed process and the CSV columns it wrote ({"iterations",
+    "time", "instance.variable": [...]}, values as Ecos printed them: 6 decimals),
+    or None when it wrote none.  ``stop_time`` is passed as T + h/2: the program
+    stops once ``t + h > T`` on its running-sum time."""
+    ssp_path = Path(ssp_path).resolve()
+    tmp = Path(tempfile.mkdtemp(prefix="rendezvous-ecos-"))
+    try:
+        exe = executables(tmp / "bin")["ecos"]
+        cmd = [str(exe), "simulate", "--path", str(ssp_path), "--stepSize", repr(step),
+               "--stopTime", repr(stop_time + step / 2), "--noParallel",
+               "--parameterSet", PARAMETER_SET]
+        if variables:
+            (tmp / "csv.xml").write_text(csv_config(variables))
+            cmd += ["--csvConfig", str(tmp / "csv.xml")]
+        cpus = sorted(os.sched_getaffinity(0))
+        proc = subprocess.run(cmd, cwd=tmp, env=host_environment(tmp, exe.parent, preload),
+                              capture_output=True, text=True, timeout=timeout,
+                              preexec_fn=lambda: os.sched_setaffinity(0, {cpus[0]}))
+        out = tmp / f"{ssp_path.stem}.csv"
+        columns = _read_ecos_csv(out) if out.is_file() else None
+        return proc, columns
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _read_ecos_csv(path: Path) -> dict:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f, skipinitialspace=True))
+    header = [h.split("[", 1)[0].replace("::", ".", 1) for h in rows[0]]
+    columns = {h: [] for h in header}
+    for row in rows[1:]:
+        for h, v in zip(header, row):
+            columns[h].append(float(v))
+    return columns
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) == 2 and argv[0] == "--worker":
+        return _worker(argv[1])
+    print("usage: python -m cosim.ecos --worker JOB (internal)", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
