@@ -23,36 +23,9 @@ except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
         raise
     from cosim.fmi_slave_base import FmuSlaveBase
 
+from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS as _STATE_INPUTS
+from guidance_fmu.interface import inputs as input_variables
 from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams, RendezvousGuidance
-
-#: (name, unit, description) of the aircraft-state inputs, per aircraft.
-_STATE_INPUTS = (
-    ("north", "m", "north position"),
-    ("east", "m", "east position"),
-    ("v_north", "m/s", "ground velocity, north component"),
-    ("v_east", "m/s", "ground velocity, east component"),
-    ("heading", "rad", "nose heading, clockwise from north"),
-    ("airspeed", "m/s", "true airspeed"),
-)
-
-#: (name, unit, description) of the Real outputs, in GuidanceOutput order.
-OUTPUTS = (
-    ("heading_rate_cmd", "rad/s", "heading-rate command for the receiver (+ = right)"),
-    ("acceleration_cmd", "m/s2", "longitudinal acceleration command for the receiver"),
-    ("gain", "1", "adaptive PN gain lambda in use (Eqs. 1, 8)"),
-    ("gain_required", "1", "PN gain Eq. (4) requires now (clipped to +/-1e9)"),
-    ("t_hat", "s", "estimated time to rendezvous (Eq. 9)"),
-    ("rz_north", "m", "predicted rendezvous point, north"),
-    ("rz_east", "m", "predicted rendezvous point, east"),
-    ("rz_heading", "rad", "final heading constraint Psi_f (Eq. 3)"),
-    ("aim_north", "m", "point PN steers at (rendezvous or look-ahead point), north"),
-    ("aim_east", "m", "point PN steers at (rendezvous or look-ahead point), east"),
-    ("los_angle", "rad", "line-of-sight angle phi from the PN target, CCW from east"),
-    ("los_final", "rad", "final line-of-sight constraint Phi_f (Eq. 5)"),
-    ("range", "m", "horizontal range from the receiver to the tanker aim point"),
-    ("closure_rate", "m/s", "closure rate to the tanker aim point (+ = closing)"),
-    ("target_speed", "m/s", "target airspeed of the velocity controller (Eq. 21)"),
-)
 
 
 class RendezvousGuidanceSlave(FmuSlaveBase):
@@ -66,13 +39,9 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
             self.add_parameter(spec.name, spec.default, spec.unit, spec.description,
                                min=spec.minimum, max=spec.maximum,
                                min_open=not spec.min_inclusive)
-        for who in ("receiver", "tanker"):
-            for name, unit, text in _STATE_INPUTS:
-                self.add_input(f"{who}_{name}", 0.0, unit, f"{who} {text}")
-        self.add_input("tanker_turn_rate", 0.0, "rad/s",
-                       "tanker heading rate (+ = clockwise, right turn)")
-        self.add_integer_output("mode", "0 = reorientation turn (Eq. 6), 1 = PN on the "
-                                "rendezvous point, 2 = PN on the look-ahead point")
+        for name, unit, text in input_variables():
+            self.add_input(name, 0.0, unit, text)
+        self.add_integer_output("mode", MODE_DESCRIPTION)
         for name, unit, text in OUTPUTS:
             self.add_output(name, unit, text)
 
