@@ -11,7 +11,9 @@ the model description inside the zip:
 * checks the start values (present for inputs and parameters, absent for
   calculated outputs);
 * checks that the bundled Python code imports nothing beyond the standard
-  library, pythonfmu (bundled by pythonfmu itself) and the bundled modules.
+  library, pythonfmu (bundled by pythonfmu itself) and the bundled modules;
+  the one exception is a third-party module a spec declares in ``requires``
+  (JSBSimAircraft needs ``jsbsim`` from the host's Python at run time).
 
 Staging layout of every FMU's ``resources/`` folder::
 
@@ -70,6 +72,7 @@ UNIT_EXPONENTS: Dict[str, Dict[str, int]] = {
     "rad/s": {"rad": 1, "s": -1},
     "rad/s2": {"rad": 1, "s": -2},
     "1/s": {"s": -1},
+    "1/s2": {"s": -2},
     "1/m": {"m": -1},
 }
 
@@ -89,12 +92,17 @@ class FmuSpec:
     packages:  importable project packages to bundle into ``resources/``.
     optional:  skipped by ``build_fmus(names=None)`` when the script does not
                exist (yet).
+    requires:  third-party modules the FMU imports at run time and does not
+               bundle (the host's Python must provide them).  Only
+               JSBSimAircraft has one: ``jsbsim``, a compiled flight-dynamics
+               library with its aircraft data.
     """
 
     name: str
     script: Path
     packages: tuple = ("plant_models",)
     optional: bool = False
+    requires: tuple = ()
 
 
 def _package_dir(package: str) -> Path:
@@ -117,6 +125,7 @@ FMU_SPECS: List[FmuSpec] = [
     FmuSpec("WindField", SCRIPTS / "wind_field_fmu.py"),
     FmuSpec("FlightPlan", SCRIPTS / "flight_plan_fmu.py"),
     FmuSpec("RendezvousGuidance", _guidance_script(), packages=("guidance_fmu",), optional=True),
+    FmuSpec("JSBSimAircraft", SCRIPTS / "jsbsim_aircraft_fmu.py", requires=("jsbsim",)),
 ]
 
 
@@ -326,8 +335,10 @@ def _top_level_imports(source: str, filename: str) -> set:
 
 def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
     """Every import in the bundled project code must be satisfiable from the
-    standard library or from the FMU's own resources."""
-    bundled = {BASE_MODULE_NAME, "pythonfmu", *spec.packages, Path(spec.script).stem}
+    standard library or from the FMU's own resources (or be one of the
+    spec's declared run-time requirements)."""
+    bundled = {BASE_MODULE_NAME, "pythonfmu", *spec.packages, Path(spec.script).stem,
+               *spec.requires}
     stdlib = set(sys.stdlib_module_names)
     offenders = []
     for info in zf.infolist():

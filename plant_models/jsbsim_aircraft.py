@@ -379,6 +379,9 @@ class JSBSimAircraft:
         self._accel = 0.0
         self._time = 0.0
         self._failed = None
+        self._steps = 0          # steps taken since the trim ...
+        self._log = []           # ... and their inputs: dt, heading_rate_cmd, accel_cmd, wind (5 each)
+        self._clean = True       # JSBSim's state is exactly that of replaying the log
         self._read()
 
     # ------------------------------------------------------------------ stepping
@@ -427,6 +430,7 @@ class JSBSimAircraft:
         n = self.substeps(dt)
         h = 1.0 / self.rate
         fdm = self._fdm
+        self._clean = False
         self._in["wind_north"].set_double_value(wn / FT)
         self._in["wind_east"].set_double_value(we / FT)
         psi_old = self._psi
@@ -459,6 +463,40 @@ class JSBSimAircraft:
                             f"(altitude {self._h / FT:.0f} ft, airspeed {self._vt / FT:.1f} ft/s, "
                             f"bank {math.degrees(self._phi):.1f} deg); reset the aircraft")
             raise ValueError(self._failed)
+        self._log.extend((dt, r_cmd, a_cmd, wn, we))
+        self._steps += 1
+        self._clean = True
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> dict:
+        """The state as the inputs that lead to it: initial wind, number of steps and
+        the inputs of every step (JSBSim has no state API).  The returned dict
+        shares the input list with this object; copy it to keep it."""
+        return {"initial_wind": list(self._wind0), "steps": self._steps, "inputs": self._log}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state of :meth:`get_state`, exactly: from the trim, JSBSim and
+        the autopilot are stepped again with the recorded inputs (runs are
+        deterministic), or, when the state lies ahead on the same inputs, only the
+        missing steps are flown."""
+        try:
+            wind0 = tuple(float(w) for w in state["initial_wind"])
+            n = int(state["steps"])
+            inputs = [float(v) for v in state["inputs"][:5 * n]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"not a state of a JSBSim aircraft: {exc}") from None
+        if len(wind0) != 2 or n < 0 or len(inputs) != 5 * n:
+            raise ValueError("not a state of a JSBSim aircraft: inconsistent step count")
+        k = self._steps
+        ahead = (self._clean and wind0 == self._wind0 and n >= k
+                 and inputs[:5 * k] == self._log[:5 * k])
+        if not ahead:
+            self._wind0 = wind0
+            self.reset()
+            k = 0
+        for i in range(5 * k, 5 * n, 5):
+            dt, r, a, wn, we = inputs[i:i + 5]
+            self.step(r, a, wn, we, dt)
 
     # ------------------------------------------------------------------ outputs
     @property

@@ -1,0 +1,163 @@
+"""JSBSimAircraft.fmu: thin FMI adapter over plant_models.jsbsim_aircraft.
+
+The same inputs and outputs as PointMassAircraft.fmu (names and units), plus
+altitude, bank, pitch, angle of attack, sideslip and throttle.  After
+doStep(t, h) the outputs are the aircraft's state at t + h; h must be a whole
+number of JSBSim steps (1/integration_rate s).
+
+This is the one FMU that needs a third-party package at run time: ``jsbsim``
+(PyPI), with its bundled aircraft.  It must be importable by the host's Python;
+the FMU bundles only the project code (plant_models) and pythonfmu.
+
+The aircraft is chosen by the Integer parameter ``aircraft``: 1 = f16,
+2 = 737 (``plant_models.jsbsim_aircraft.MODEL_CODES``); a String parameter
+would be awkward in pythonfmu.  The FMU state (get/set/serialize) is exact: it
+is the list of inputs since the trim, and restoring it flies them again from
+the trim (JSBSim runs are deterministic; it has no state API of its own).
+"""
+
+import math
+import os
+import sys
+
+_RESOURCES = os.path.dirname(os.path.abspath(__file__))
+if _RESOURCES not in sys.path:
+    sys.path.insert(0, _RESOURCES)
+
+try:  # inside the FMU: the bundled copy of cosim/fmi_slave_base.py
+    from rendezvous_fmu_base import FmuSlaveBase, ParameterError
+except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
+    if _exc.name != "rendezvous_fmu_base":
+        raise
+    from cosim.fmi_slave_base import FmuSlaveBase, ParameterError
+
+from plant_models.autopilot import AutopilotGains
+
+#: Autopilot gains offered as FMU parameters: name -> (unit, description).  The
+#: airframe-dependent inner gains come from plant_models.jsbsim_aircraft.DEFAULT_GAINS.
+_GAIN_PARAMETERS = {
+    "turn_ki": ("1/s", "Autopilot: integral correction of the heading rate feeding the "
+                       "coordinated-turn bank atan(V * psi_dot / g)"),
+    "bank_max": ("rad", "Autopilot: bank-command limit"),
+    "bank_rate_max": ("rad/s", "Autopilot: bank-command rate limit"),
+    "roll_time_constant": ("s", "Autopilot: bank error to roll-rate command time constant"),
+    "altitude_time_constant": ("s", "Autopilot: altitude error to climb-rate command time "
+                                    "constant"),
+    "altitude_ki": ("1/s2", "Autopilot: integral gain of the altitude error on the climb-rate "
+                            "command"),
+    "climb_rate_max": ("m/s", "Autopilot: climb-rate command limit"),
+    "pitch_time_constant": ("s", "Autopilot: pitch error to pitch-rate command time constant"),
+    "pitch_ki": ("1/s", "Autopilot: integral gain of the pitch loop"),
+    "speed_time_constant": ("s", "Autopilot: airspeed error to acceleration demand time "
+                                 "constant (throttle loop)"),
+    "speed_ki": ("1/s2", "Autopilot: integral gain of the airspeed error on the acceleration "
+                         "demand (throttle loop)"),
+}
+_POSITIVE = {"bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
+             "climb_rate_max", "pitch_time_constant", "speed_time_constant"}
+
+
+class JSBSimAircraftSlave(FmuSlaveBase):
+    model_name = "JSBSimAircraft"
+    model_description = (
+        "6-DOF aircraft on JSBSim (f16 or 737) with an inner-loop autopilot tracking the "
+        "heading-rate and acceleration commands at constant altitude, in wind (SI units)"
+    )
+
+    def define_variables(self):
+        from plant_models.jsbsim_aircraft import MODEL_CODES   # noqa: F401 (imports jsbsim)
+
+        codes = ", ".join(f"{k} = {v}" for k, v in sorted(MODEL_CODES.items()))
+        self.add_integer_parameter("aircraft", 1, f"JSBSim aircraft model: {codes}",
+                                   min=min(MODEL_CODES), max=max(MODEL_CODES))
+        p = self.add_parameter
+        p("initial_north", 0.0, "m", "Initial north position in the common frame")
+        p("initial_east", 0.0, "m", "Initial east position in the common frame")
+        p("initial_heading", 0.0, "rad", "Initial heading, clockwise from north")
+        p("initial_airspeed", 228.6, "m/s",
+          "Initial true airspeed (within airspeed_min..airspeed_max)", min=0.0, min_open=True)
+        p("initial_altitude", 7620.0, "m", "Initial altitude above sea level, held by the "
+          "autopilot", min=-300.0, max=25000.0)
+        p("turn_rate_max", math.radians(2.0), "rad/s", "Heading-rate command limit",
+          min=0.0, min_open=True)
+        p("accel_max", 0.6096, "m/s2", "Acceleration command limit", min=0.0, min_open=True)
+        p("airspeed_min", 182.88, "m/s", "Lowest airspeed the acceleration command may reach",
+          min=0.0, min_open=True)
+        p("airspeed_max", 243.84, "m/s",
+          "Highest airspeed the acceleration command may reach (> airspeed_min)",
+          min=0.0, min_open=True)
+        p("frame_altitude", 7620.0, "m", "Altitude at which the common north/east frame's map "
+          "scale is exact (give all aircraft the same)", min=-300.0, max=25000.0)
+        p("integration_rate", 160.0, "1/s", "JSBSim integration rate, Hz (every communication "
+          "step must be a whole number of JSBSim steps)", min=10.0, max=10000.0)
+        defaults = AutopilotGains()
+        for name, (unit, description) in _GAIN_PARAMETERS.items():
+            bounds = dict(min=0.0, min_open=True) if name in _POSITIVE else dict(min=0.0)
+            p(name, getattr(defaults, name), unit, description, **bounds)
+
+        i = self.add_input
+        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
+        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
+        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
+        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+
+        o = self.add_output
+        o("north", "m", "North position in the common frame")
+        o("east", "m", "East position in the common frame")
+        o("v_north", "m/s", "Ground velocity north")
+        o("v_east", "m/s", "Ground velocity east")
+        o("heading", "rad", "Heading (Euler psi, nose), clockwise from north, in [-pi, pi)")
+        o("airspeed", "m/s", "True airspeed", start=228.6)
+        o("groundspeed", "m/s", "Ground speed", start=228.6)
+        o("turn_rate", "rad/s", "Realized heading rate over the last step")
+        o("accel", "m/s2", "Realized airspeed rate over the last step")
+        o("altitude", "m", "Altitude above sea level", start=7620.0)
+        o("bank", "rad", "Bank angle phi (+ = right wing down)")
+        o("pitch", "rad", "Pitch angle theta (+ = nose up)")
+        o("alpha", "rad", "Angle of attack")
+        o("beta", "rad", "Sideslip angle")
+        o("throttle", "1", "Throttle command, the same on every engine (0..1)")
+
+    def create_model(self, params, inputs):
+        from plant_models import jsbsim_aircraft
+
+        vmin = params["airspeed_min"]
+        vmax = params["airspeed_max"]
+        if not vmin < vmax:
+            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
+        v0 = params["initial_airspeed"]
+        if not vmin <= v0 <= vmax:
+            raise ParameterError(
+                "initial_airspeed", v0,
+                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        model = jsbsim_aircraft.MODEL_CODES.get(params["aircraft"])
+        if model is None:
+            raise ParameterError("aircraft", params["aircraft"],
+                                 ", ".join(f"{k} ({v})" for k, v in
+                                           sorted(jsbsim_aircraft.MODEL_CODES.items())))
+        gains = {name: params[name] for name in _GAIN_PARAMETERS}
+        return jsbsim_aircraft.JSBSimAircraft(
+            model,
+            north=params["initial_north"],
+            east=params["initial_east"],
+            heading=params["initial_heading"],
+            airspeed=v0,
+            altitude=params["initial_altitude"],
+            turn_rate_max=params["turn_rate_max"],
+            accel_max=params["accel_max"],
+            airspeed_min=vmin,
+            airspeed_max=vmax,
+            wind_north=inputs["wind_north"],
+            wind_east=inputs["wind_east"],
+            gains=gains,
+            rate=params["integration_rate"],
+            frame_altitude=params["frame_altitude"],
+        )
+
+    def initial_outputs(self, model, start_time, inputs):
+        return model.outputs()
+
+    def advance(self, model, t, h, inputs):
+        model.step(inputs["heading_rate_cmd"], inputs["acceleration_cmd"],
+                   inputs["wind_north"], inputs["wind_east"], h)
+        return model.outputs()
