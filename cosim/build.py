@@ -96,6 +96,8 @@ class FmuSpec:
                bundle (the host's Python must provide them).  Only
                JSBSimAircraft has one: ``jsbsim``, a compiled flight-dynamics
                library with its aircraft data.
+    fmi:       FMI version: 2 (pythonfmu, over this module's base class) or 3
+               (pythonfmu3; built by :mod:`cosim.build_fmi3`).
     """
 
     name: str
@@ -103,6 +105,7 @@ class FmuSpec:
     packages: tuple = ("plant_models",)
     optional: bool = False
     requires: tuple = ()
+    fmi: int = 2
 
 
 def _package_dir(package: str) -> Path:
@@ -112,11 +115,11 @@ def _package_dir(package: str) -> Path:
     return Path(list(spec.submodule_search_locations)[0])
 
 
-def _guidance_script() -> Path:
+def _guidance_script(name: str = "rendezvous_guidance_fmu.py") -> Path:
     try:
-        return _package_dir("guidance_fmu") / "rendezvous_guidance_fmu.py"
+        return _package_dir("guidance_fmu") / name
     except BuildError:
-        return Path("guidance_fmu") / "rendezvous_guidance_fmu.py"
+        return Path("guidance_fmu") / name
 
 
 #: All known FMUs, in build order.
@@ -126,6 +129,8 @@ FMU_SPECS: List[FmuSpec] = [
     FmuSpec("FlightPlan", SCRIPTS / "flight_plan_fmu.py"),
     FmuSpec("RendezvousGuidance", _guidance_script(), packages=("guidance_fmu",), optional=True),
     FmuSpec("JSBSimAircraft", SCRIPTS / "jsbsim_aircraft_fmu.py", requires=("jsbsim",)),
+    FmuSpec("RendezvousGuidanceFmi3", _guidance_script("rendezvous_guidance_fmu3.py"),
+            packages=("guidance_fmu",), optional=True, fmi=3),
 ]
 
 
@@ -175,13 +180,22 @@ def _check_unique_modules(specs: Sequence[FmuSpec]) -> None:
     seen: Dict[str, str] = {}
     for s in specs:
         stem = Path(s.script).stem
-        reserved = {BASE_MODULE_NAME, "pythonfmu", *s.packages}
+        reserved = {BASE_MODULE_NAME, "pythonfmu", "pythonfmu3", *s.packages}
         if stem in reserved:
             raise BuildError(f"FMU {s.name}: script module name {stem!r} clashes with a bundled module")
         if stem in seen:
             raise BuildError(f"FMUs {seen[stem]} and {s.name} use the same script module name "
                              f"{stem!r}; every FMU script needs a unique file name")
         seen[stem] = s.name
+
+
+def _package_ignore(directory, names):
+    """shutil.copytree ignore for a bundled package: caches, and the FMU scripts that
+    live in it (each belongs to its own FMU's top level, e.g. the FMI 3.0 guidance
+    script imports pythonfmu3, which the FMI 2.0 FMU does not bundle)."""
+    scripts = {Path(s.script).name for s in FMU_SPECS}
+    return {n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))
+            or n in scripts}
 
 
 def _stage(spec: FmuSpec, root: Path) -> dict:
@@ -192,10 +206,9 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
     base = stage / f"{BASE_MODULE_NAME}.py"
     shutil.copy2(BASE_SOURCE, base)
     project_files = [str(base)]
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo")
     for pkg in spec.packages:
         dst = stage / pkg
-        shutil.copytree(_package_dir(pkg), dst, ignore=ignore)
+        shutil.copytree(_package_dir(pkg), dst, ignore=_package_ignore)
         project_files.append(str(dst))
     return {"script": str(script), "dest": str(root / "out"), "project_files": project_files}
 
@@ -212,6 +225,8 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     if not specs:
         return []
     _check_unique_modules(specs)
+    fmi3 = [s for s in specs if s.fmi == 3]   # built by cosim.build_fmi3
+    specs = [s for s in specs if s.fmi != 3]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results: List[Path] = []
@@ -238,6 +253,9 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
             _postprocess(built, partial, spec)
             os.replace(partial, final)
             results.append(final)
+        if fmi3:
+            from .build_fmi3 import build_fmi3_fmus
+            results += build_fmi3_fmus(fmi3, out_dir)
         t2 = time.perf_counter()
     _last_build_seconds.clear()
     _last_build_seconds.update(pythonfmu=t1 - t0, postprocess=t2 - t1,

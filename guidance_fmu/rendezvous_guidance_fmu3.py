@@ -1,0 +1,193 @@
+"""RendezvousGuidanceFmi3.fmu: FMI 3.0 co-simulation adapter over guidance_fmu.law.
+
+Built with pythonfmu3.  The same variables as the FMI 2.0 ``RendezvousGuidance.fmu``
+(names, units, descriptions and parameter ranges from :mod:`guidance_fmu.interface`
+and :data:`guidance_fmu.law.PARAMETERS`), declared natively: ``Float64`` variables
+with ``unit`` attributes and the ``UnitDefinitions`` they use; ``mode`` is an
+``Int32`` output.  The same step semantics: doStep(t, h) runs one guidance update on
+the inputs set for time t and advances the adaptive gain over h; the outputs after
+the step are the commands to hold over the next one.  Before the first step the
+outputs are zero (``gain``: gain_min).
+
+Problems are logged with status error and reported through fmi3DoStep's status, as
+FMI 3.0 allows (pythonfmu3 passes a step's status through):
+
+* a parameter out of range (checked at exitInitializationMode): every later doStep
+  returns **fmi3Error**, outputs keep their start values;
+* a non-finite input: that doStep returns **fmi3Discard**, the step is rejected and
+  state and outputs stay as they were, so the importer may fix the input and retry.
+
+No exception ever reaches the wrapper (pythonfmu3 would make it fmi3Fatal).
+
+The file name is the module name inside the host process: unique among the FMUs,
+and different from the FMI 2.0 script's, so both FMUs can run in one process.
+"""
+
+import math
+import os
+import sys
+
+_RESOURCES = os.path.dirname(os.path.abspath(__file__))
+if _RESOURCES not in sys.path:
+    sys.path.insert(0, _RESOURCES)
+
+from pythonfmu3 import (Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Status,  # noqa: E402
+                        Fmi3StepResult, Fmi3Variability, Float64, Int32, Unit)
+
+from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS  # noqa: E402
+from guidance_fmu.interface import inputs as input_variables  # noqa: E402
+from guidance_fmu.law import (PARAMETERS, AircraftState, GuidanceParams,  # noqa: E402
+                              RendezvousGuidance)
+
+#: SI base-unit exponents of every unit the variables use.
+UNITS = {
+    "1": {},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s": {"rad": 1, "s": -1},
+}
+
+
+class _Float64(Float64):
+    """Float64 with optional min/max and a start value that round-trips (repr)."""
+
+    def __init__(self, name, minimum=None, maximum=None, **kwargs):
+        super().__init__(name, **kwargs)
+        self._bounds = (minimum, maximum)
+
+    def to_xml(self):
+        node = super().to_xml()
+        if "start" in node.attrib and self.start is not None:
+            node.set("start", repr(float(self.start)))
+        lo, hi = self._bounds
+        if lo is not None:
+            node.set("min", repr(float(lo)))
+        if hi is not None:
+            node.set("max", repr(float(hi)))
+        return node
+
+
+class RendezvousGuidanceFmi3(Fmi3Slave):
+    """The guidance law as an FMI 3.0 co-simulation slave."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = "RendezvousGuidanceFmi3"
+        self.description = (
+            "Adaptive proportional-navigation rendezvous guidance with a rendezvous-point "
+            "estimator and a coupled velocity controller (SI units; FMI 3.0)")
+        self.author = "rendezvous-fmi"
+        self.license = "MIT"
+        self.register_units([Unit(name, **exps) for name, exps in UNITS.items()])
+        self._values = {}
+        self._law = None
+        self._error = None          # why the instance is unusable, or None
+        self._time = 0.0
+        self.register_variable(_Float64("time", unit="s", causality=Fmi3Causality.independent,
+                                        variability=Fmi3Variability.continuous,
+                                        description="simulation time",
+                                        getter=lambda: self._time), nested=False)
+        self._param_names = [spec.name for spec in PARAMETERS]
+        self._input_names = [name for name, _, _ in input_variables()]
+        for spec in PARAMETERS:
+            self._add(spec.name, spec.default, spec.unit, spec.description,
+                      Fmi3Causality.parameter, Fmi3Variability.fixed, Fmi3Initial.exact,
+                      minimum=spec.minimum if spec.min_inclusive else None,
+                      maximum=spec.maximum)
+        for name, unit, text in input_variables():
+            self._add(name, 0.0, unit, text, Fmi3Causality.input, Fmi3Variability.continuous)
+        self._values["mode"] = 0
+        self.register_variable(Int32("mode", causality=Fmi3Causality.output,
+                                     variability=Fmi3Variability.discrete,
+                                     description=MODE_DESCRIPTION,
+                                     getter=lambda: self._values["mode"]), nested=False)
+        for name, unit, text in OUTPUTS:
+            self._add(name, 0.0, unit, text, Fmi3Causality.output, Fmi3Variability.continuous)
+
+    def _add(self, name, start, unit, description, causality, variability, initial=None,
+             minimum=None, maximum=None):
+        self._values[name] = float(start)
+        settable = causality in (Fmi3Causality.parameter, Fmi3Causality.input)
+        var = _Float64(name, minimum=minimum, maximum=maximum,
+                       start=float(start) if settable else None, unit=unit,
+                       causality=causality, variability=variability, initial=initial,
+                       description=description,
+                       getter=lambda: self._values[name],
+                       setter=(lambda v: self._set(name, v)) if settable else None)
+        self.register_variable(var, nested=False)
+
+    def _set(self, name, value):
+        try:
+            self._values[name] = float(value)
+        except (TypeError, ValueError):
+            self.log(f"[{self.instance_name}] {name} = {value!r} is not a number; ignored",
+                     Fmi3Status.error)
+
+    # -------------------------------------------------------------- life cycle
+    def setup_experiment(self, start_time):
+        try:
+            self._time = float(start_time)
+        except (TypeError, ValueError):
+            pass
+
+    def exit_initialization_mode(self):
+        try:
+            params = {n: self._values[n] for n in self._param_names}
+            bad = [n for n, v in params.items() if not math.isfinite(v)]
+            if bad:
+                raise ValueError(f"parameter {bad[0]} = {params[bad[0]]!r} is not finite")
+            self._law = RendezvousGuidance(GuidanceParams(**params))
+            self._values["gain"] = self._law.gain
+            self._error = None
+        except Exception as exc:      # a bad parameter (ValueError) or anything else
+            self._law = None
+            self._error = f"initialization failed: {exc}"
+            self.log(f"[{self.instance_name}] {self._error}; every doStep will return "
+                     f"fmi3Error", Fmi3Status.error)
+
+    def do_step(self, current_time, step_size):
+        try:
+            return self._do_step(current_time, step_size)
+        except Exception as exc:      # never let an exception reach the wrapper
+            self.log(f"[{self.instance_name}] internal error in doStep at t = "
+                     f"{current_time!r} s: {type(exc).__name__}: {exc}", Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.error)
+
+    def _do_step(self, t, h):
+        if self._law is None:
+            self.log(f"[{self.instance_name}] doStep at t = {t!r} s rejected: "
+                     f"{self._error or 'not initialized'}", Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.error)
+        v = self._values
+        bad = [n for n in self._input_names if not math.isfinite(v[n])]
+        if bad:
+            for n in bad:
+                self.log(f"[{self.instance_name}] input {n} = {v[n]!r} is not finite; step "
+                         f"at t = {t!r} s rejected", Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.discard)
+        saved = self._law.get_state()
+        try:
+            out = self._law.update(self._state("receiver"), self._state("tanker"), h)
+        except ValueError as exc:     # e.g. a step size that is not positive
+            self._law.set_state(saved)
+            self.log(f"[{self.instance_name}] step at t = {t!r} s rejected: {exc}",
+                     Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.discard)
+        values = {name: float(getattr(out, name)) for name, _, _ in OUTPUTS}
+        if not all(math.isfinite(x) for x in values.values()):
+            self._law.set_state(saved)
+            self.log(f"[{self.instance_name}] step at t = {t!r} s gave a non-finite output; "
+                     f"rejected", Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.discard)
+        v.update(values)
+        v["mode"] = int(out.mode)
+        self._time = t + h
+        return Fmi3StepResult(status=Fmi3Status.ok)
+
+    def _state(self, who):
+        v = self._values
+        turn_rate = v["tanker_turn_rate"] if who == "tanker" else 0.0
+        return AircraftState(*(v[f"{who}_{n}"] for n, _, _ in STATE_INPUTS), turn_rate)
