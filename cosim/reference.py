@@ -39,6 +39,9 @@ class Case:
     hold_time: float = 20.0            #: ... for more than this declares rendezvous (s)
     range_max: float = 100.0 * FT      #: ... while within this range of the aim point (m)
     name: str = "case"
+    plant: str = "point-mass"          #: "point-mass" or "jsbsim" (6-DOF, both aircraft)
+    receiver_altitude: float = 24000.0 * FT   #: m, used by the 6-DOF plant
+    tanker_altitude: float = 25000.0 * FT     #: m, used by the 6-DOF plant
 
 
 class RendezvousMonitor:
@@ -111,6 +114,33 @@ GUIDANCE_RECORDED = ("heading_rate_cmd", "acceleration_cmd", "mode", "gain",
                      "gain_required", "t_hat", "rz_north", "rz_east", "range",
                      "closure_rate", "target_speed")
 AIRCRAFT_RECORDED = ("north", "east", "heading", "airspeed", "v_north", "v_east")
+#: Further outputs of the 6-DOF plant, recorded for both aircraft.
+SIX_DOF_RECORDED = ("altitude", "bank", "pitch", "alpha", "beta", "throttle")
+#: JSBSim models of the 6-DOF plant: the f16 stands in for the UAV, the 737 for the
+#: KC-135 (JSBSim ships no KC-135; see the README).
+SIX_DOF_MODELS = {"receiver": "f16", "tanker": "737"}
+
+
+def aircraft_recorded(case: Case) -> tuple:
+    """The aircraft outputs recorded for ``case``'s plant."""
+    return AIRCRAFT_RECORDED + (SIX_DOF_RECORDED if case.plant == "jsbsim" else ())
+
+
+def jsbsim_kwargs(case: Case, who: str) -> dict:
+    """JSBSimAircraft keyword arguments for ``who`` ("receiver" or "tanker").
+
+    The point-mass command lags (``turn_rate_tau``, ``accel_tau``) do not apply: the
+    6-DOF airframe and its autopilot have their own dynamics.  The aircraft is
+    trimmed in the wind at its start position, and both aircraft share one frame
+    whose map scale is exact at the tanker's altitude."""
+    kw = getattr(case, who)
+    out = {k: v for k, v in kw.items()
+           if k not in ("turn_rate_tau", "accel_tau", "wind_north", "wind_east")}
+    wind_north, wind_east = case.wind.at(kw["north"], kw["east"])
+    out.update(model=SIX_DOF_MODELS[who], altitude=getattr(case, f"{who}_altitude"),
+               frame_altitude=case.tanker_altitude, wind_north=wind_north,
+               wind_east=wind_east)
+    return out
 
 
 def _state(out: dict) -> AircraftState:
@@ -133,8 +163,16 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
     ``progress``, if given, is called as progress(t, range) about once per simulated
     second.
     """
-    receiver = PointMassAircraft(**case.receiver)
-    tanker = PointMassAircraft(**case.tanker)
+    if case.plant == "jsbsim":
+        from plant_models.jsbsim_aircraft import JSBSimAircraft
+        receiver = JSBSimAircraft(**jsbsim_kwargs(case, "receiver"))
+        tanker = JSBSimAircraft(**jsbsim_kwargs(case, "tanker"))
+    elif case.plant == "point-mass":
+        receiver = PointMassAircraft(**case.receiver)
+        tanker = PointMassAircraft(**case.tanker)
+    else:
+        raise ValueError(f"plant = {case.plant!r}; allowed: 'point-mass', 'jsbsim'")
+    recorded = aircraft_recorded(case)
     guidance = RendezvousGuidance(case.guidance)
     monitor = RendezvousMonitor(case.closure_threshold, case.hold_time,
                                 case.guidance.standoff_behind, case.range_max)
@@ -153,14 +191,14 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
 
     cols: dict[str, list] = {"time": []}
     for prefix in ("receiver", "tanker"):
-        for name in AIRCRAFT_RECORDED:
+        for name in recorded:
             cols[f"{prefix}.{name}"] = []
     for name in GUIDANCE_RECORDED:
         cols[f"guidance.{name}"] = []
 
     def record(t: float) -> None:
         cols["time"].append(t)
-        for name in AIRCRAFT_RECORDED:
+        for name in recorded:
             cols[f"receiver.{name}"].append(rec_out[name])
             cols[f"tanker.{name}"].append(tnk_out[name])
         for name in GUIDANCE_RECORDED:
@@ -204,6 +242,8 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
         error = f"interrupted at t = {n * h:.4f} s"
         if cols["time"][-1] != n * h:
             record(n * h)
+    except ValueError as exc:       # a 6-DOF aircraft left the envelope it can fly
+        error = f"aircraft model failed at t = {n * h:.4f} s: {exc}"
     wall = time.perf_counter() - wall0
     return Result(cols, monitor.declared_at is not None, monitor.declared_at, n * h, n,
                   wall, end_state(rec_out, tnk_out, monitor, min_distance), error)

@@ -20,8 +20,20 @@ latitude offset only).  ``north = (lat - lat0) * (M + h_f)`` and
 ``east = (lon - lon0) * (N + h_f)`` with the WGS84 radii of curvature M, N at
 the reference and the frame altitude ``h_f`` (default 25,000 ft; give both
 aircraft the same one).  The initial north/east place the aircraft in that
-frame.  Velocities are JSBSim's earth-relative north/east velocities; heading
-is the Euler heading psi (nose heading, clockwise from north).
+frame.  Velocities are JSBSim's earth-relative north/east velocities.
+
+Heading
+-------
+``heading`` is the direction of the horizontal air-relative velocity
+(clockwise from north), which is what a point mass's heading is: ground
+velocity = airspeed along the heading + wind.  It differs from the Euler yaw
+angle psi (output ``yaw``) by the sideslip and by about alpha * sin(bank).
+That matters: flying east through the wind profile's north-wind gradient the
+air mass accelerates sideways at ~1 ft/s^2, and holding a zero heading rate
+takes ~1.9 deg of bank; with the f16's 2.7 deg and the 737's 2.5 deg of angle
+of attack the two yaw angles then differ by ~0.015 deg while their velocities
+are aligned to 0.004 deg (measured on the Fig. 2 start).  ``turn_rate`` is the
+rate of ``heading`` over the last step.
 
 Clean behaviour as a component
 ------------------------------
@@ -67,7 +79,8 @@ REFERENCE_LATITUDE = 0.0
 REFERENCE_LONGITUDE = 0.0
 
 OUTPUT_KEYS = ("north", "east", "v_north", "v_east", "heading", "airspeed", "groundspeed",
-               "turn_rate", "accel", "altitude", "bank", "pitch", "alpha", "beta", "throttle")
+               "turn_rate", "accel", "altitude", "bank", "pitch", "alpha", "beta", "throttle",
+               "yaw")
 
 #: Integer codes of the aircraft models (the FMU's ``aircraft`` parameter).
 MODEL_CODES = {1: "f16", 2: "737"}
@@ -383,6 +396,7 @@ class JSBSimAircraft:
         self._log = []           # ... and their inputs: dt, heading_rate_cmd, accel_cmd, wind (5 each)
         self._clean = True       # JSBSim's state is exactly that of replaying the log
         self._read()
+        self._heading = self._air_course()
 
     # ------------------------------------------------------------------ stepping
     def _read(self) -> None:
@@ -403,6 +417,11 @@ class JSBSimAircraft:
         self._q = o["q"].get_double_value()
         self._r = o["r"].get_double_value()
         self._psidot = o["psidot"].get_double_value()
+
+    def _air_course(self) -> float:
+        """Direction of the horizontal air-relative velocity, clockwise from north."""
+        wn, we = self._wind
+        return math.atan2(self._ve - we, self._vn - wn)
 
     def substeps(self, dt: float) -> int:
         """Number of JSBSim steps in ``dt``; ValueError if ``dt`` is not a whole number
@@ -433,7 +452,7 @@ class JSBSimAircraft:
         self._clean = False
         self._in["wind_north"].set_double_value(wn / FT)
         self._in["wind_east"].set_double_value(we / FT)
-        psi_old = self._psi
+        heading_old = self._heading
         v_old = self._vt
         ap = self.autopilot
         ail, ele, rud = self._in["aileron"], self._in["elevator"], self._in["rudder"]
@@ -453,7 +472,8 @@ class JSBSimAircraft:
         self._controls = c
         self._time += n * h
         self._wind = (wn, we)
-        self._turn_rate = wrap_heading(self._psi - psi_old) / dt
+        self._heading = self._air_course()
+        self._turn_rate = wrap_heading(self._heading - heading_old) / dt
         self._accel = (self._vt - v_old) / dt
         values = (self._lat, self._lon, self._h, self._vn, self._ve, self._vt, self._phi,
                   self._theta, self._alpha, self._beta)
@@ -519,7 +539,7 @@ class JSBSimAircraft:
             "east": self.east,
             "v_north": self._vn,
             "v_east": self._ve,
-            "heading": self._psi,
+            "heading": self._heading,
             "airspeed": self._vt,
             "groundspeed": math.hypot(self._vn, self._ve),
             "turn_rate": self._turn_rate,
@@ -530,6 +550,7 @@ class JSBSimAircraft:
             "alpha": self._alpha,
             "beta": self._beta,
             "throttle": self._controls.throttle,
+            "yaw": self._psi,
         }
 
     def property(self, name: str) -> float:
