@@ -234,10 +234,15 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
         raise ScenarioError(f"'guidance': {exc}") from None
 
     rdv = _section(data.get("rendezvous", {}), "rendezvous.", _SCHEMA["rendezvous"])
+    if "altitude_ft" not in data["receiver"]:
+        # as in practice: the receiver 1,000 ft below the tanker unless told otherwise
+        rec["altitude_ft"] = tnk["altitude_ft"] - 1000.0
     case = Case(receiver=_aircraft(rec, "receiver."), tanker=_aircraft(tnk, "tanker."),
                 flight_plan=plan, wind=wind, guidance=guidance, step=sim["step_s"],
                 stop_time=sim["stop_time_s"], closure_threshold=rdv["closure_fps"] * FPS,
-                hold_time=rdv["hold_s"], range_max=rdv["range_max_ft"] * FT, name=name)
+                hold_time=rdv["hold_s"], range_max=rdv["range_max_ft"] * FT, name=name,
+                plant=sim["plant"], receiver_altitude=rec["altitude_ft"] * FT,
+                tanker_altitude=tnk["altitude_ft"] * FT)
     return Scenario(case, sim["plant"], rec["altitude_ft"], tnk["altitude_ft"], data)
 
 
