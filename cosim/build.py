@@ -198,6 +198,35 @@ def _package_ignore(directory, names):
             or n in scripts}
 
 
+def _needs_unbundled(path: Path, spec: FmuSpec) -> bool:
+    """True if the module at ``path`` imports a third-party module that ``spec``
+    neither bundles nor declares in ``requires`` (e.g. plant_models.jsbsim_aircraft,
+    which imports jsbsim, in the point-mass FMUs)."""
+    allowed = {BASE_MODULE_NAME, "pythonfmu", "cosim", *spec.packages, *spec.requires,
+               *sys.stdlib_module_names}
+    try:
+        imported = _top_level_imports(path.read_text(encoding="utf-8"), str(path))
+    except (OSError, SyntaxError, UnicodeDecodeError):
+        return False
+    return bool(imported - allowed)
+
+
+def _imported_modules(source: str, filename: str, package: str) -> set:
+    """Dotted names a module imports, relative imports resolved against ``package``
+    (``from a import b`` gives both ``a`` and ``a.b``)."""
+    names = set()
+    for node in ast.walk(ast.parse(source, filename=filename)):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join([package] + ([base] if base else []))
+            names.add(base)
+            names.update(f"{base}.{a.name}" for a in node.names)
+    return names
+
+
 def _stage(spec: FmuSpec, root: Path) -> dict:
     stage = root / f"stage_{spec.name}"
     stage.mkdir()
@@ -206,10 +235,29 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
     base = stage / f"{BASE_MODULE_NAME}.py"
     shutil.copy2(BASE_SOURCE, base)
     project_files = [str(base)]
+    left_out = set()
     for pkg in spec.packages:
         dst = stage / pkg
-        shutil.copytree(_package_dir(pkg), dst, ignore=_package_ignore)
+
+        def ignore(directory, names, pkg=pkg):
+            skip = set(_package_ignore(directory, names))
+            for n in names:
+                if n.endswith(".py") and n not in skip and _needs_unbundled(Path(directory) / n, spec):
+                    skip.add(n)
+                    left_out.add(f"{pkg}.{n[:-3]}")
+            return skip
+
+        shutil.copytree(_package_dir(pkg), dst, ignore=ignore)
         project_files.append(str(dst))
+    if left_out:   # nothing bundled may import what was left out
+        for f in [script, *stage.rglob("*.py")]:
+            rel = f.relative_to(stage)
+            package = ".".join(rel.parts[:-1])
+            hits = _imported_modules(f.read_text(encoding="utf-8"), str(f), package) & left_out
+            if hits:
+                raise BuildError(f"FMU {spec.name}: {rel} imports {', '.join(sorted(hits))}, "
+                                 f"which needs a third-party module the FMU does not declare "
+                                 f"(FmuSpec.requires)")
     return {"script": str(script), "dest": str(root / "out"), "project_files": project_files}
 
 

@@ -15,10 +15,12 @@ from pathlib import Path
 
 from .master import Component, Connection, Master, MasterResult
 from .reference import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, Case, RendezvousMonitor,
-                        Result, end_state)
+                        Result, aircraft_recorded, end_state, jsbsim_kwargs)
 
 DEFAULT_FMU_DIR = Path("fmus")
 FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
+#: The FMUs a 6-DOF (plant = "jsbsim") run needs.
+FMU_NAMES_6DOF = ("RendezvousGuidance", "JSBSimAircraft", "WindField", "FlightPlan")
 STATE_OUTPUTS = ("north", "east", "v_north", "v_east", "heading", "airspeed")
 AIRCRAFT_WATCHED = STATE_OUTPUTS + ("turn_rate",)
 
@@ -28,6 +30,20 @@ def aircraft_parameters(kw: dict) -> dict:
     names = {"north": "initial_north", "east": "initial_east",
              "heading": "initial_heading", "airspeed": "initial_airspeed"}
     return {names.get(k, k): v for k, v in kw.items() if k not in ("wind_north", "wind_east")}
+
+
+def jsbsim_parameters(case: Case, who: str) -> dict:
+    """JSBSimAircraft.fmu parameters (and initial wind inputs) of ``who``
+    ("receiver": the f16, "tanker": the 737; see :func:`cosim.reference.jsbsim_kwargs`)."""
+    from plant_models.jsbsim_aircraft import MODEL_CODES
+
+    kw = jsbsim_kwargs(case, who)
+    codes = {name: code for code, name in MODEL_CODES.items()}
+    names = {"north": "initial_north", "east": "initial_east", "heading": "initial_heading",
+             "airspeed": "initial_airspeed", "altitude": "initial_altitude"}
+    p = {names.get(k, k): v for k, v in kw.items() if k != "model"}
+    p["aircraft"] = codes[kw["model"]]
+    return p      # wind_north/wind_east: the inputs' values at initialization (the trim)
 
 
 def wind_parameters(wind) -> dict:
@@ -51,13 +67,25 @@ def flight_plan_parameters(plan) -> dict:
     return p
 
 
-def components(case: Case, fmu_dir: Path, aircraft_fmu: str = "PointMassAircraft",
-               aircraft_parameters_fn=aircraft_parameters) -> list[Component]:
+def components(case: Case, fmu_dir: Path, aircraft_fmu: str | None = None,
+               aircraft_parameters_fn=None) -> list[Component]:
+    """The system's FMU instances.  The aircraft FMU follows ``case.plant``
+    (PointMassAircraft, or JSBSimAircraft for "jsbsim") unless ``aircraft_fmu`` and
+    ``aircraft_parameters_fn`` (aircraft keyword arguments -> parameters) are given."""
     fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
+    if aircraft_fmu is None and aircraft_parameters_fn is None and case.plant == "jsbsim":
+        aircraft_fmu = "JSBSimAircraft"
+        rec_params = jsbsim_parameters(case, "receiver")
+        tnk_params = jsbsim_parameters(case, "tanker")
+    else:
+        aircraft_fmu = aircraft_fmu or "PointMassAircraft"
+        aircraft_parameters_fn = aircraft_parameters_fn or aircraft_parameters
+        rec_params = aircraft_parameters_fn(case.receiver)
+        tnk_params = aircraft_parameters_fn(case.tanker)
     return [
         Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
-        Component("receiver", fmu(aircraft_fmu), aircraft_parameters_fn(case.receiver)),
-        Component("tanker", fmu(aircraft_fmu), aircraft_parameters_fn(case.tanker)),
+        Component("receiver", fmu(aircraft_fmu), rec_params),
+        Component("tanker", fmu(aircraft_fmu), tnk_params),
         Component("wind_receiver", fmu("WindField"), wind_parameters(case.wind)),
         Component("wind_tanker", fmu("WindField"), wind_parameters(case.wind)),
         Component("flight_plan", fmu("FlightPlan"), flight_plan_parameters(case.flight_plan)),
@@ -82,6 +110,13 @@ RECORDED = (
     [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_RECORDED]
     + [f"guidance.{v}" for v in GUIDANCE_RECORDED]
 )
+
+
+def recorded(case: Case) -> list[str]:
+    """What a run of ``case`` records: :data:`RECORDED`, with the 6-DOF plant's
+    altitude, attitude, alpha, beta and throttle in the same order as the reference."""
+    return ([f"{who}.{v}" for who in ("receiver", "tanker") for v in aircraft_recorded(case)]
+            + [f"guidance.{v}" for v in GUIDANCE_RECORDED])
 
 
 def _aircraft(watched: dict, who: str) -> dict:
@@ -113,7 +148,7 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
         if progress is not None and state["last"] is not None:
             progress(t, state["last"][2])
 
-    res: MasterResult = master.run(case.stop_time, record=list(RECORDED) + list(extra_record),
+    res: MasterResult = master.run(case.stop_time, record=recorded(case) + list(extra_record),
                                    record_every=record_every, stop_condition=stop,
                                    watch=watch, progress=on_progress)
     cols = res.columns
