@@ -199,6 +199,56 @@ def bench(scenario: str, fmu_dir: Path) -> None:
     click.echo(f"  results identical: {'yes' if same else 'NO'}")
 
 
+def _export_setup(scenario: str, fmu_dir: Path):
+    """The scenario's case and up-to-date FMUs for an export command."""
+    from . import system
+    try:
+        sc = scenario_mod.load(scenario)
+    except scenario_mod.ScenarioError as exc:
+        _fail(str(exc))
+    try:
+        system.ensure_fmus(fmu_dir)
+    except Exception as exc:
+        _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
+    return sc.case
+
+
+@main.command("export-ssp")
+@click.argument("scenario")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+              required=True, help="the .ssp file to write")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True,
+              help="where the FMUs are (built there if missing or stale)")
+def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
+    """Write SCENARIO's system as an SSP 1.0 archive: the FMUs, components,
+    connectors with units, connections and the scenario's parameter values (SSV
+    parameter set 'scenario')."""
+    from . import ssp
+    case = _export_setup(scenario, fmu_dir)
+    path = ssp.export_ssp(case, fmu_dir, out_file)
+    click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): parameter set "
+               f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
+
+
+@main.command("export-fmu")
+@click.argument("scenario")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+              required=True, help="the .fmu file to write")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True,
+              help="where the FMUs are (built there if missing or stale)")
+def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
+    """Write SCENARIO's whole system as one FMU (fmpy's Container FMU, FMI 2.0
+    co-simulation, fixed internal step = the scenario's step)."""
+    from . import container
+    case = _export_setup(scenario, fmu_dir)
+    path = container.container_fmu(case, fmu_dir, out_file)
+    click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): internal step "
+               f"{case.step:g} s; run it with: fmpy simulate {out_file} --stop-time "
+               f"{case.stop_time:g} --output-interval {case.step:g}")
+
+
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
     report.write_csv(out_dir / "results.csv", columns)
     report.write_summary(out_dir / "summary.json", summary)
