@@ -259,5 +259,10 @@ def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
                              g.turn_rate_max / DEG, g.accel_max / FPS2)
 
 
+from .sweep_cli import sweep as _sweep   # noqa: E402  (campaigns: cosim/sweep_cli.py)
+
+main.add_command(_sweep)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

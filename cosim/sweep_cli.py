@@ -1,0 +1,94 @@
+"""``rendezvous sweep``: run a campaign locally or on a Dask cluster, then report."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+
+EXIT_ALL_RENDEZVOUS, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INFRASTRUCTURE = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
+
+
+def _slug(name: str) -> str:
+    keep = "".join(c if c.isalnum() else "_" for c in name.lower())
+    return "_".join(p for p in keep.split("_") if p) or "campaign"
+
+
+def _fail(message: str, code: int = EXIT_INVALID):
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+@click.command()
+@click.argument("campaign_file", metavar="CAMPAIGN")
+@click.option("--workers", type=click.IntRange(min=1),
+              help="local worker processes (default: one per core)")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="run on the Dask cluster whose scheduler is at ADDRESS "
+                   "(tcp://HOST:PORT) instead of locally")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="results folder (default results/<campaign name>/); a folder that "
+                   "holds some of the campaign's cases is resumed")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("fmus"), show_default=True,
+              help="where the FMUs are (built there if missing or stale)")
+@click.option("--worst", "n_worst", type=click.IntRange(min=0), default=10, show_default=True,
+              help="how many worst cases to list and write as scenario files")
+@click.option("--max-cases", type=click.IntRange(min=0),
+              help="run at most this many of the missing cases now (the rest on a later run)")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
+          out_dir: Path | None, fmu_dir: Path, n_worst: int, max_cases: int | None,
+          quiet: bool) -> None:
+    """Run every case of CAMPAIGN (a campaign TOML file or a shipped name, such as
+    envelope) and write cases.csv, map.png, histograms.png, summary.json and the worst
+    cases as scenario files.  Run it again on the same --out to resume.
+
+    Exit status: 0 every case reached rendezvous, 1 the campaign is done but some cases
+    did not, 2 invalid campaign or arguments, 3 the FMUs could not be built or the
+    scheduler could not be reached, 130 interrupted (finished cases are kept)."""
+    from . import campaign as campaign_mod, sweep as sweep_mod, sweep_report
+    try:
+        camp = campaign_mod.load(campaign_file)
+    except campaign_mod.CampaignError as exc:
+        _fail(str(exc))
+    if scheduler is not None and workers is not None:
+        _fail("--workers applies to the local pool; with --scheduler the cluster's workers "
+              "run the cases")
+    out_dir = out_dir or Path("results") / _slug(camp.name)
+    where = f"Dask scheduler {scheduler}" if scheduler else \
+        f"{workers or sweep_mod.default_workers()} local worker process(es)"
+    click.echo(f"campaign {camp.name}: {camp.n_cases} cases on {where}; results in {out_dir}/")
+    t0 = time.perf_counter()
+    try:
+        outcome = sweep_mod.sweep(camp, out_dir, workers=workers, scheduler=scheduler,
+                                  fmu_dir=fmu_dir, progress=not quiet, max_cases=max_cases)
+    except campaign_mod.CampaignError as exc:
+        _fail(str(exc))
+    except OSError as exc:   # the scheduler cannot be reached (timeouts are OSErrors)
+        _fail(f"{'scheduler ' + scheduler if scheduler else 'worker pool'}: "
+              f"{type(exc).__name__}: {exc}", EXIT_INFRASTRUCTURE)
+    except Exception as exc:   # pragma: no cover - FMU build failure and the like
+        from .build import BuildError
+        if isinstance(exc, BuildError):
+            _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_INFRASTRUCTURE)
+        raise
+    wall = time.perf_counter() - t0
+    click.echo(f"ran {outcome.ran} case(s) in {wall:.1f} s"
+               + (f"; {outcome.skipped} were already in {out_dir / 'cases.csv'}"
+                  if outcome.skipped else ""))
+    click.echo(sweep_report.write_report(camp, outcome.rows, out_dir, n_worst))
+    click.echo(f"  outputs in {out_dir}/: cases.csv, map.png, histograms.png, summary.json"
+               + (", worst/" if outcome.rows and n_worst else ""))
+    if outcome.interrupted:
+        click.echo(f"interrupted: {len(outcome.rows)} of {camp.n_cases} cases are in "
+                   f"cases.csv; run the same command again to resume", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    if len(outcome.rows) < camp.n_cases:
+        click.echo(f"{camp.n_cases - len(outcome.rows)} case(s) not run yet (--max-cases); "
+                   f"run the same command again to continue")
+    failed = [r for r in outcome.rows.values() if sweep_report.status(r) != "rendezvous"]
+    sys.exit(EXIT_SOME_FAILED if failed else EXIT_ALL_RENDEZVOUS)
