@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -116,8 +117,11 @@ def build(out_dir: Path, names: tuple) -> None:
               default=Path("fmus"), show_default=True,
               help="where the FMUs are (built there if missing or stale)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
+@click.option("--compare", is_flag=True,
+              help="also fly the other plant (point mass or 6-DOF) and write "
+                   "pointmass_vs_6dof.png overlaying both runs' tracks")
 def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, coupling: str,
-        fmu_dir: Path, quiet: bool) -> None:
+        fmu_dir: Path, quiet: bool, compare: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped name; default fig2) to rendezvous.
 
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
@@ -127,9 +131,7 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     except scenario_mod.ScenarioError as exc:
         _fail(str(exc))
     plant = plant or sc.plant
-    if plant != "point-mass":
-        _fail(f"--plant / simulation.plant = {plant!r}: only 'point-mass' is available "
-              f"in this version")
+    case = dataclasses.replace(sc.case, plant=plant)
     out_dir = out_dir or Path("results") / _slug(sc.case.name)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -137,17 +139,18 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     try:
         if engine == "reference":
             from .reference import simulate
-            result = simulate(sc.case, progress=progress)
+            result = simulate(case, progress=progress)
         else:
             from . import system
             from .master import MasterError
             try:
-                system.ensure_fmus(fmu_dir)
+                system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim"
+                                   else system.FMU_NAMES)
             except Exception as exc:   # a build failure is a broken installation
                 _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
             order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
             try:
-                result = system.simulate(sc.case, fmu_dir, order=order, progress=progress)
+                result = system.simulate(case, fmu_dir, order=order, progress=progress)
             except MasterError as exc:
                 _fail(str(exc))
     finally:
@@ -158,6 +161,14 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
                                   result.wall_time, result.error)
     _write_outputs(out_dir, result.columns, summary, sc)
     click.echo(_summary_table(summary))
+    if compare and not result.error:
+        from . import compare as compare_mod
+        other = "point-mass" if plant == "jsbsim" else "jsbsim"
+        results = {plant: result}
+        results[other] = _run_plant(case, other, engine, fmu_dir)
+        ordered = {p: results[p] for p in compare_mod.PLANTS}
+        compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered, sc.case.name)
+        click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
     click.echo(f"  outputs in {out_dir}/")
     if result.error:
         interrupted = result.error.startswith("interrupted")
@@ -165,6 +176,17 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
             click.echo(f"error: {result.error}", err=True)
         sys.exit(EXIT_INTERRUPTED if interrupted else EXIT_FMU_FAILED)
     sys.exit(EXIT_RENDEZVOUS if result.rendezvous else EXIT_NO_RENDEZVOUS)
+
+
+def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
+    """``case`` flown with ``plant`` (no progress bar), for --compare."""
+    case = dataclasses.replace(case, plant=plant)
+    if engine == "reference":
+        from .reference import simulate
+        return simulate(case)
+    from . import system
+    system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim" else system.FMU_NAMES)
+    return system.simulate(case, fmu_dir)
 
 
 @main.command()

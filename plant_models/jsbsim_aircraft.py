@@ -54,11 +54,13 @@ Clean behaviour as a component
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import math
 import os
 import shutil
 import tempfile
+import weakref
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -81,6 +83,10 @@ REFERENCE_LONGITUDE = 0.0
 OUTPUT_KEYS = ("north", "east", "v_north", "v_east", "heading", "airspeed", "groundspeed",
                "turn_rate", "accel", "altitude", "bank", "pitch", "alpha", "beta", "throttle",
                "yaw")
+
+#: Rate of the autopilot, Hz: it runs every round(rate / AUTOPILOT_RATE) JSBSim steps
+#: (every second step at JSBSim's 160 Hz) and holds its controls in between.
+AUTOPILOT_RATE = 80.0
 
 #: Integer codes of the aircraft models (the FMU's ``aircraft`` parameter).
 MODEL_CODES = {1: "f16", 2: "737"}
@@ -189,22 +195,45 @@ class _Collector(jsbsim.FGLogger):
             self._sink.append(text)
 
 
-class _Quiet:
-    """Route JSBSim's log to a collector for the duration of a block."""
+#: JSBSim's log records not yet handed to an instance (see _acquire_log).
+_PENDING: list = []
+_COLLECTOR = None
+_log_users = 0
+_previous_logger = None
 
-    def __init__(self, collector):
-        self._collector = collector
-        self._previous = None
 
-    def __enter__(self):
-        self._previous = jsbsim.get_logger()
-        jsbsim.set_logger(self._collector)
-        return self
+def _acquire_log() -> None:
+    """While any JSBSimAircraft lives, JSBSim's (process-wide) log goes to a
+    collector instead of stdout; the previous logger comes back after the last one.
+    (Installing it around every call instead cost 8 us per step.)"""
+    global _COLLECTOR, _log_users, _previous_logger
+    if _log_users == 0:
+        if _COLLECTOR is None:
+            _COLLECTOR = _Collector(_PENDING)
+        _previous_logger = jsbsim.get_logger()
+        jsbsim.set_logger(_COLLECTOR)
+    _log_users += 1
 
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            jsbsim.set_logger(self._previous)
-        return False
+
+def _release_log() -> None:
+    global _log_users, _previous_logger
+    _log_users -= 1
+    if _log_users == 0 and _previous_logger is not None:
+        jsbsim.set_logger(_previous_logger)
+        _previous_logger = None
+
+
+@atexit.register
+def _restore_log_at_exit() -> None:
+    """Hand the logger back while Python is still alive.  JSBSim keeps it in C++
+    thread-local storage, destroyed after the interpreter: a Python logger left
+    there crashed the process at exit.  This module imports jsbsim first, so this
+    runs before jsbsim's own exit hook, which then resets its logger."""
+    global _log_users, _previous_logger
+    if _previous_logger is not None:
+        jsbsim.set_logger(_previous_logger)
+        _previous_logger = None
+    _log_users = -(10 ** 9)      # later releases (finalizers at exit) do nothing
 
 
 def _finite(name: str, value) -> float:
@@ -294,9 +323,12 @@ class JSBSimAircraft:
             self.gains = dataclasses.replace(base, **gains)
         self.gains.validated()
         self._scale_north, self._scale_east = frame_scales(self.frame_altitude)
+        #: JSBSim's log messages during this instance's calls (not printed).
         self.messages: list = []
-        self._collector = _Collector(self.messages)
+        self._ap_every = max(1, round(self.rate / AUTOPILOT_RATE))
         self._fdm = None
+        _acquire_log()
+        self._release = weakref.finalize(self, _release_log)
         self.reset()
 
     # ------------------------------------------------------------------ set-up
@@ -304,8 +336,7 @@ class JSBSimAircraft:
         previous = os.environ.get("JSBSIM_DEBUG")
         os.environ["JSBSIM_DEBUG"] = "0"
         try:
-            with tempfile.TemporaryDirectory(prefix="jsbsim_aircraft_") as tmp, \
-                    _Quiet(self._collector):
+            with tempfile.TemporaryDirectory(prefix="jsbsim_aircraft_") as tmp:
                 aircraft_path = prepare_model(self.model, Path(tmp))
                 root = Path(jsbsim.get_default_root_dir())
                 fdm = jsbsim.FGFDMExec(str(tmp))
@@ -313,6 +344,7 @@ class JSBSimAircraft:
                 ok = fdm.load_model_with_paths(self.model, str(aircraft_path),
                                                str(root / "engine"), str(root / "systems"))
                 if not ok:
+                    self._harvest()
                     raise ValueError(f"JSBSim could not load the aircraft model {self.model!r}: "
                                      + "; ".join(self.messages[-3:]))
         finally:
@@ -350,32 +382,32 @@ class JSBSimAircraft:
         self._load()
         fdm = self._fdm
         dt = 1.0 / self.rate
-        with _Quiet(self._collector):
-            fdm.set_dt(dt)
-            fdm["propulsion/fuel_freeze"] = 1
-            self._in["wind_north"].set_double_value(self._wind0[0] / FT)
-            self._in["wind_east"].set_double_value(self._wind0[1] / FT)
-            lat = REFERENCE_LATITUDE + self._north0 / self._scale_north
-            lon = REFERENCE_LONGITUDE + self._east0 / self._scale_east
-            fdm["ic/lat-geod-rad"] = lat
-            fdm["ic/long-gc-rad"] = lon
-            fdm["ic/h-sl-ft"] = self._altitude0 / FT
-            fdm["ic/psi-true-rad"] = self._heading0 % (2.0 * math.pi)
-            fdm["ic/vt-fps"] = self._airspeed0 / FT
-            fdm["ic/gamma-rad"] = 0.0
-            fdm["ic/phi-rad"] = 0.0
-            fdm["ic/beta-rad"] = 0.0
-            for i in range(self._n_engines):
-                fdm[f"propulsion/engine[{i}]/set-running"] = 1
-            fdm.run_ic()
-            try:
-                fdm["simulation/do_simple_trim"] = 1
-            except jsbsim.TrimFailureError:
-                detail = "; ".join(m for m in self.messages[-4:]) or "no message"
-                raise ValueError(
-                    f"JSBSim trim failed for the {self.model} at altitude "
-                    f"{self._altitude0 / FT:.0f} ft, airspeed {self._airspeed0 / FT:.1f} ft/s: "
-                    f"{detail}") from None
+        fdm.set_dt(dt)
+        fdm["propulsion/fuel_freeze"] = 1
+        self._in["wind_north"].set_double_value(self._wind0[0] / FT)
+        self._in["wind_east"].set_double_value(self._wind0[1] / FT)
+        lat = REFERENCE_LATITUDE + self._north0 / self._scale_north
+        lon = REFERENCE_LONGITUDE + self._east0 / self._scale_east
+        fdm["ic/lat-geod-rad"] = lat
+        fdm["ic/long-gc-rad"] = lon
+        fdm["ic/h-sl-ft"] = self._altitude0 / FT
+        fdm["ic/psi-true-rad"] = self._heading0 % (2.0 * math.pi)
+        fdm["ic/vt-fps"] = self._airspeed0 / FT
+        fdm["ic/gamma-rad"] = 0.0
+        fdm["ic/phi-rad"] = 0.0
+        fdm["ic/beta-rad"] = 0.0
+        for i in range(self._n_engines):
+            fdm[f"propulsion/engine[{i}]/set-running"] = 1
+        fdm.run_ic()
+        try:
+            fdm["simulation/do_simple_trim"] = 1
+        except jsbsim.TrimFailureError:
+            self._harvest()
+            detail = "; ".join(m for m in self.messages[-4:]) or "no message"
+            raise ValueError(
+                f"JSBSim trim failed for the {self.model} at altitude "
+                f"{self._altitude0 / FT:.0f} ft, airspeed {self._airspeed0 / FT:.1f} ft/s: "
+                f"{detail}") from None
         self.trim = Trim(aileron=fdm["fcs/aileron-cmd-norm"],
                          elevator=fdm["fcs/elevator-cmd-norm"],
                          rudder=fdm["fcs/rudder-cmd-norm"],
@@ -395,6 +427,8 @@ class JSBSimAircraft:
         self._steps = 0          # steps taken since the trim ...
         self._log = []           # ... and their inputs: dt, heading_rate_cmd, accel_cmd, wind (5 each)
         self._clean = True       # JSBSim's state is exactly that of replaying the log
+        self._substep = 0        # JSBSim steps since the trim (the autopilot runs every few)
+        self._harvest()
         self._read()
         self._heading = self._air_course()
 
@@ -455,29 +489,37 @@ class JSBSimAircraft:
         heading_old = self._heading
         v_old = self._vt
         ap = self.autopilot
+        every = self._ap_every
         ail, ele, rud = self._in["aileron"], self._in["elevator"], self._in["rudder"]
         throttles = self._throttle
-        with _Quiet(self._collector):
-            for _ in range(n):
+        c = self._controls
+        for i in range(n):
+            if self._substep % every == 0:
+                if i:
+                    self._read()
                 m = Measurements(self._vt, self._h, self._hdot, self._phi, self._theta,
                                  self._p, self._q, self._r, self._psidot, self._beta)
-                c = ap.update(m, r_cmd, a_cmd, h)
+                c = ap.update(m, r_cmd, a_cmd, every * h)
                 ail.set_double_value(c.aileron)
                 ele.set_double_value(c.elevator)
                 rud.set_double_value(c.rudder)
                 for node in throttles:
                     node.set_double_value(c.throttle)
-                fdm.run()
-                self._read()
+            fdm.run()
+            self._substep += 1
+        self._read()
+        if _PENDING:
+            self._harvest()
         self._controls = c
         self._time += n * h
         self._wind = (wn, we)
         self._heading = self._air_course()
         self._turn_rate = wrap_heading(self._heading - heading_old) / dt
         self._accel = (self._vt - v_old) / dt
-        values = (self._lat, self._lon, self._h, self._vn, self._ve, self._vt, self._phi,
-                  self._theta, self._alpha, self._beta)
-        if not all(math.isfinite(v) for v in values) or abs(self._phi) > math.radians(80.0) \
+        # the sum is finite only if every term is (no term can overflow it here)
+        total = (self._lat + self._lon + self._h + self._vn + self._ve + self._vt + self._phi
+                 + self._theta + self._alpha + self._beta)
+        if not math.isfinite(total) or abs(self._phi) > math.radians(80.0) \
                 or not -1000.0 < self._h < 30000.0 or self._vt < 30.0:
             self._failed = (f"the {self.model} left the flyable envelope at t = {self._time:.3f} s "
                             f"(altitude {self._h / FT:.0f} ft, airspeed {self._vt / FT:.1f} ft/s, "
@@ -557,9 +599,17 @@ class JSBSimAircraft:
         """Any JSBSim property (for tests and diagnostics)."""
         return self._fdm[name]
 
+    def _harvest(self) -> None:
+        """Move JSBSim's log records since the last call into :attr:`messages`."""
+        if _PENDING:
+            self.messages.extend(_PENDING)
+            del _PENDING[:]
+            del self.messages[:-100]
+
     def close(self) -> None:
         """Release the JSBSim instance (idempotent)."""
         self._fdm = None
+        self._release()
 
     def __enter__(self):
         return self
