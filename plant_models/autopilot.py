@@ -266,11 +266,11 @@ class Autopilot:
 
         # ---- altitude -> climb rate -> pitch -> pitch rate -> elevator
         h_err = self.altitude_cmd - m.altitude
-        h_int = _clamp(self._altitude_integral + g.altitude_ki * h_err * dt,
-                       -g.climb_rate_max, g.climb_rate_max)
-        self._altitude_integral = h_int
-        climb_cmd = _clamp(h_err / g.altitude_time_constant + h_int,
-                           -g.climb_rate_max, g.climb_rate_max)
+        h_int = self._altitude_integral + g.altitude_ki * h_err * dt
+        climb_raw = h_err / g.altitude_time_constant + h_int
+        climb_cmd = _clamp(climb_raw, -g.climb_rate_max, g.climb_rate_max)
+        if climb_cmd == climb_raw:           # anti-windup: integrate only while unlimited
+            self._altitude_integral = h_int
         cos_bank = max(math.cos(m.bank), 0.2)
         pitch_cmd = (trim.pitch + trim.alpha * (1.0 / cos_bank - 1.0)
                      + g.climb_gain * (climb_cmd - m.climb_rate) / v)
