@@ -465,7 +465,7 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
     for key in fixed:
         check_key(key)
     specs = _flatten(data.get("vary", {}), "vary",
-                     leaf=lambda v: any(k in v for k in DISTRIBUTIONS))
+                     leaf=lambda v: not v or any(not isinstance(x, dict) for x in v.values()))
     vary = []
     for key, spec in specs.items():
         check_key(key)

@@ -157,7 +157,12 @@ class CaseRunner:
 def _worker_main(conn, bundle: dict, work_dir: str) -> None:
     """A local pool worker: run (index, scenario) messages until None or EOF."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
-    runner = CaseRunner(bundle, work_dir)
+    try:
+        runner = CaseRunner(bundle, work_dir)
+    except Exception as exc:
+        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", runner.worker))
     try:
         while True:
             try:
@@ -169,6 +174,10 @@ def _worker_main(conn, bundle: dict, work_dir: str) -> None:
             conn.send(runner.run(*msg))
     finally:
         runner.close()
+
+
+class WorkerStartError(RuntimeError):
+    """A worker process could not start (extract the FMUs, import the project)."""
 
 
 # --- local pool ------------------------------------------------------------------------
@@ -205,15 +214,38 @@ class LocalPool:
         child.close()
         return _Worker(proc, parent, work_dir)
 
+    @staticmethod
+    def _ready(w: _Worker) -> _Worker:
+        """Wait until ``w`` has extracted the FMUs; a worker that cannot start is a
+        broken installation, not a failed case."""
+        try:
+            kind, detail = w.conn.recv()
+        except (EOFError, OSError):
+            w.proc.join()
+            kind, detail = "failed", f"exit code {w.proc.exitcode}"
+        if kind != "ready":
+            raise WorkerStartError(f"a sweep worker process could not start: {detail}")
+        return w
+
     def run(self, specs: Iterable[CaseSpec], on_row: Callable[[dict], None]) -> None:
         pending = collections.deque(specs)
         try:
             self.workers = [self._start() for _ in range(min(self.n, len(pending)))]
+            for w in self.workers:
+                self._ready(w)
             while True:
                 for w in self.workers:
                     if w.spec is None and pending:
-                        w.spec = pending.popleft()
-                        w.conn.send((w.spec.index, w.spec.scenario))
+                        if not w.proc.is_alive():   # died between cases
+                            self._replace(w)
+                        spec = pending.popleft()
+                        try:
+                            w.conn.send((spec.index, spec.scenario))
+                        except OSError:             # died just now: the case never ran
+                            pending.appendleft(spec)
+                            self._replace(w)
+                            continue
+                        w.spec = spec
                 busy = [w for w in self.workers if w.spec is not None]
                 if not busy:
                     break
@@ -244,9 +276,14 @@ class LocalPool:
                 "rendezvous": False,
                 "error": f"worker process died (exit code {w.proc.exitcode}) while "
                          f"running this case"})
+        self._replace(w)
+
+    def _replace(self, w: _Worker) -> None:
+        """A fresh process in place of the dead worker ``w``."""
+        w.proc.join()
         w.conn.close()
         shutil.rmtree(w.work_dir, ignore_errors=True)
-        fresh = self._start()
+        fresh = self._ready(self._start())
         w.proc, w.conn, w.work_dir, w.spec = fresh.proc, fresh.conn, fresh.work_dir, None
 
     def close(self) -> None:

@@ -71,6 +71,8 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     except OSError as exc:   # the scheduler cannot be reached (timeouts are OSErrors)
         _fail(f"{'scheduler ' + scheduler if scheduler else 'worker pool'}: "
               f"{type(exc).__name__}: {exc}", EXIT_INFRASTRUCTURE)
+    except sweep_mod.WorkerStartError as exc:
+        _fail(str(exc), EXIT_INFRASTRUCTURE)
     except Exception as exc:   # pragma: no cover - FMU build failure and the like
         from .build import BuildError
         if isinstance(exc, BuildError):
