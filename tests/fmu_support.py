@@ -191,6 +191,21 @@ def run_actions(runner, actions, python=sys.executable, cwd=None, isolated=False
     return json.loads(lines[-2])
 
 
+def prebuilt_fmu_dir(fmus, dest: Path) -> Path:
+    """A copy of the session's FMUs (name -> BuiltFmu) in ``dest`` with the source
+    fingerprint, so that ``system.ensure_fmus`` (the export and run commands) uses
+    them as they are instead of building every FMU."""
+    import shutil
+
+    from cosim.system import source_fingerprint
+
+    dest.mkdir(parents=True)
+    for f in fmus.values():
+        shutil.copy2(f.path, dest / f.path.name)
+    (dest / ".source-fingerprint").write_text(source_fingerprint() + "\n")
+    return dest
+
+
 # ------------------------------------------------------- environment without the project
 def fmpy_only_env(root: Path) -> tuple[Path, str]:
     """A virtual environment without system site packages in which only fmpy
