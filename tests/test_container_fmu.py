@@ -18,12 +18,13 @@ from cosim.cli import main as cli_main
 FT = 0.3048
 
 
-def test_container_fmu_of_the_system_reaches_rendezvous_under_fmpy_simulate(tmp_path):
+def test_container_fmu_of_the_system_reaches_rendezvous_under_fmpy_simulate(fmus, tmp_path):
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
+    from fmu_support import prebuilt_fmu_dir
 
     case = scenario.load("fig2").case
-    fmu_dir = tmp_path / "fmus"
+    fmu_dir = prebuilt_fmu_dir(fmus, tmp_path / "fmus")
     out = tmp_path / "fig2_system.fmu"
     result = CliRunner().invoke(cli_main, ["export-fmu", "fig2", "--out", str(out),
                                            "--fmus", str(fmu_dir)])

@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from fmu_support import prebuilt_fmu_dir
+
 from cosim import ecos, scenario, ssp, system
 from cosim.cli import main as cli_main
 from plant_models import FlightPlan, Segment
@@ -134,12 +136,13 @@ def test_exported_ssp_passes_fmpy_schema_validation_and_carries_the_system(ssp_f
     assert {"m", "m/s", "m/s2", "rad", "rad/s", "s", "1"} <= units
 
 
-def test_export_ssp_command_writes_a_valid_archive(tmp_path):
+def test_export_ssp_command_writes_a_valid_archive(fmus, tmp_path):
     from fmpy.ssp.ssd import read_ssd
 
     out = tmp_path / "out" / "table2_square.ssp"
+    fmu_dir = prebuilt_fmu_dir(fmus, tmp_path / "fmus")
     result = CliRunner().invoke(cli_main, ["export-ssp", "table2_square", "--out", str(out),
-                                           "--fmus", str(tmp_path / "fmus")])
+                                           "--fmus", str(fmu_dir)])
     assert result.exit_code == 0, result.output
     assert f"wrote {out}" in result.output
     ssd = read_ssd(str(out), validate=True)
