@@ -384,18 +384,25 @@ class JSBSimAircraft:
         dt = 1.0 / self.rate
         fdm.set_dt(dt)
         fdm["propulsion/fuel_freeze"] = 1
-        self._in["wind_north"].set_double_value(self._wind0[0] / FT)
-        self._in["wind_east"].set_double_value(self._wind0[1] / FT)
         lat = REFERENCE_LATITUDE + self._north0 / self._scale_north
         lon = REFERENCE_LONGITUDE + self._east0 / self._scale_east
         fdm["ic/lat-geod-rad"] = lat
         fdm["ic/long-gc-rad"] = lon
         fdm["ic/h-sl-ft"] = self._altitude0 / FT
+        # In this order the initial condition is what it should be: the air mass
+        # moves with the wind (run_ic sets the atmosphere's wind from it), the nose
+        # points along the air-relative velocity (no sideslip) and the ground
+        # velocity is the airspeed along the heading plus the wind.  (Setting
+        # ic/vt-fps with a wind gave sideslip and a different airspeed.)
+        wn, we = self._wind0[0] / FT, self._wind0[1] / FT
+        fdm["ic/vw-mag-fps"] = math.hypot(wn, we)
+        fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn))
         fdm["ic/psi-true-rad"] = self._heading0 % (2.0 * math.pi)
-        fdm["ic/vt-fps"] = self._airspeed0 / FT
-        fdm["ic/gamma-rad"] = 0.0
         fdm["ic/phi-rad"] = 0.0
-        fdm["ic/beta-rad"] = 0.0
+        v = self._airspeed0 / FT
+        fdm["ic/vn-fps"] = v * math.cos(self._heading0) + wn
+        fdm["ic/ve-fps"] = v * math.sin(self._heading0) + we
+        fdm["ic/vd-fps"] = 0.0
         for i in range(self._n_engines):
             fdm[f"propulsion/engine[{i}]/set-running"] = 1
         fdm.run_ic()
@@ -403,7 +410,7 @@ class JSBSimAircraft:
             fdm["simulation/do_simple_trim"] = 1
         except jsbsim.TrimFailureError:
             self._harvest()
-            detail = "; ".join(m for m in self.messages[-4:]) or "no message"
+            detail = "; ".join(m for m in self.messages[-4:]) or "JSBSim gave no detail"
             raise ValueError(
                 f"JSBSim trim failed for the {self.model} at altitude "
                 f"{self._altitude0 / FT:.0f} ft, airspeed {self._airspeed0 / FT:.1f} ft/s: "
