@@ -378,11 +378,37 @@ def _read_ecos_csv(path: Path) -> dict:
     return columns
 
 
+def shell_environment(bin_dir: Path) -> str:
+    """Shell lines that make the ``ecos`` and ``proxyfmu`` programs usable from a
+    shell: copies them (with run bit) into ``bin_dir`` and exports ``PATH``,
+    ``LD_LIBRARY_PATH`` (libtbb.so.12) and ``LD_PRELOAD`` (libpython)."""
+    import shlex
+
+    exe = executables(Path(bin_dir).resolve())["ecos"]
+    lines = [f"export PATH={shlex.quote(str(exe.parent))}:\"$PATH\""]
+    lib = tbb_library()
+    if lib is not None:
+        lines.append(f"export LD_LIBRARY_PATH={shlex.quote(str(lib.parent))}"
+                     f"${{LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}}")
+    lines.append(f"export LD_PRELOAD={shlex.quote(str(libpython()))}")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m cosim.ecos --env DIR``: print the shell exports for the Ecos
+    programs (``eval "$(python -m cosim.ecos --env ~/.local/ecos-bin)"``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) == 2 and argv[0] == "--worker":
         return _worker(argv[1])
-    print("usage: python -m cosim.ecos --worker JOB (internal)", file=sys.stderr)
+    if len(argv) == 2 and argv[0] == "--env":
+        try:
+            sys.stdout.write(shell_environment(Path(argv[1])))
+        except EcosUnavailable as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        return 0
+    print("usage: python -m cosim.ecos --env DIR   (print the shell exports for the ecos "
+          "and proxyfmu programs, copied into DIR)", file=sys.stderr)
     return 2
 
 

@@ -265,3 +265,32 @@ def test_ecos_program_runs_the_ssp_with_libpython_preloaded(ssp_file, segment, m
     # instantiation (a segmentation fault) and writes nothing
     proc, cols = ecos.run_program(ssp_file, segment.step, 1.0, names, preload=False)
     assert proc.returncode != 0 and cols is None
+
+
+def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
+    """The README's shell steps: ``eval "$(python -m cosim.ecos --env DIR)"`` then
+    ``ecos simulate ...``.  libtbb.so.12 comes from the PyPI package tbb, installed
+    by pip with the project; nothing from the system's package manager."""
+    import shlex
+    import subprocess
+    import sys
+
+    lib = ecos.tbb_library()
+    import site
+
+    assert lib is not None and lib.name == "libtbb.so.12"     # <prefix>/lib, from pip
+    assert lib.parent.parent in {Path(sys.prefix), Path(sys.base_prefix),
+                                 Path(site.getuserbase())}
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    script = (f'eval "$({shlex.quote(sys.executable)} -m cosim.ecos --env {tmp_path / "bin"})"\n'
+              f'cd {shlex.quote(str(run_dir))}\n'
+              f'ecos simulate --path {shlex.quote(str(ssp_file))} --stepSize 0.0125 '
+              f'--stopTime 1 --parameterSet scenario --noParallel\n')
+    env = dict(__import__("os").environ, TMPDIR=str(run_dir))
+    proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    rows = (run_dir / "fig2.csv").read_text().splitlines()
+    assert rows[0].startswith("iterations, time, ") and len(rows) == 1 + 81   # t = 0 .. 1 s
+    assert "guidance::range[REAL]" in rows[0]
