@@ -359,7 +359,7 @@ def test_sweep_command_reports_and_its_worst_cases_reproduce_with_run(fmu_dir, t
     camp_file = write(tmp_path, MIX)
     out_dir = tmp_path / "out"
     res = CliRunner().invoke(cli.main, ["sweep", str(camp_file), "--out", str(out_dir),
-                                        "--fmus", str(fmu_dir), "--worst", "3"],
+                                        "--fmus", str(fmu_dir), "--worst", "6"],
                              catch_exceptions=False)
     assert res.exit_code == 1, res.output   # some cases reach no rendezvous
     _, ref_rows = mix_reference
@@ -373,13 +373,17 @@ def test_sweep_command_reports_and_its_worst_cases_reproduce_with_run(fmu_dir, t
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["success_rate"] == pytest.approx(n_ok / 6)
     worst = sorted((out_dir / "worst").glob("case_*.toml"))
-    assert len(worst) == 3
+    assert len(worst) == 6
     assert sorted(Path(w["file"]) for w in summary["worst"]) == worst
     rows = sweep.CasesFile(out_dir / "cases.csv", sweep.columns(campaign.load(camp_file))).read()
     first_failure = [r for r in sorted(rows.values(), key=lambda r: -r["final_distance_ft"])
                      if not r["rendezvous"]][0]
     assert summary["worst"][0]["case"] == first_failure["case"]
-    for entry in summary["worst"][:2]:
+    assert [w["result"] for w in summary["worst"]] == sorted(
+        (sweep_report.status(r) for r in rows.values()), key=lambda s: s == "rendezvous")
+    failure = summary["worst"][0]
+    success = next(w for w in summary["worst"] if w["result"] == "rendezvous")
+    for entry in (failure, success):
         row = rows[entry["case"]]
         run_out = tmp_path / f"run_{entry['case']}"
         r = CliRunner().invoke(cli.main, ["run", entry["file"], "--quiet", "--fmus",
