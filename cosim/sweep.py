@@ -477,6 +477,29 @@ def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     header = columns(campaign)
+    lock = _lock(out_dir)
+    try:
+        return _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress,
+                      max_cases, client)
+    finally:
+        lock.close()
+
+
+def _lock(out_dir: Path):
+    """An exclusive lock on ``out_dir``: two sweeps on one folder would run cases twice."""
+    import fcntl
+    fh = open(out_dir / ".sweep.lock", "w")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise CampaignError(f"another sweep is running on {out_dir}; wait for it or use "
+                            f"another --out") from None
+    return fh
+
+
+def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max_cases,
+           client) -> SweepOutcome:
     meta_path = out_dir / "campaign.json"
     meta = {"campaign": campaign.name, "source": str(campaign.source or ""),
             "fingerprint": campaign.fingerprint(), "cases": campaign.n_cases,

@@ -291,6 +291,12 @@ def test_resume_runs_only_the_missing_cases(mix_reference, fmu_dir, tmp_path):
     other = campaign.load(write(tmp_path, MIX.replace("seed = 3", "seed = 5")))
     with pytest.raises(CampaignError, match="another campaign"):
         sweep.sweep(other, out_dir, fmu_dir=fmu_dir, progress=False)
+    held = sweep._lock(out_dir)   # as while another sweep runs on the folder
+    try:
+        with pytest.raises(CampaignError, match="another sweep is running"):
+            sweep.sweep(camp, out_dir, fmu_dir=fmu_dir, progress=False)
+    finally:
+        held.close()
 
 
 def test_ctrl_c_keeps_finished_cases_and_the_same_command_resumes(fmu_dir, tmp_path):
