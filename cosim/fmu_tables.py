@@ -54,7 +54,8 @@ START_MARKER = "<!-- fmu-variables:start -->"
 END_MARKER = "<!-- fmu-variables:end -->"
 
 #: FMUs in the order the README lists them: the guidance first, then the plants.
-FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
+FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "JSBSimAircraft", "WindField",
+             "FlightPlan")
 
 _HEADER = ("| name | causality | unit | start | description |\n"
            "|---|---|---|---|---|\n")

@@ -32,7 +32,8 @@ from fmpy.fmi2 import (
 )
 
 #: Every FMU the project builds (cosim.build.FMU_SPECS names).
-FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance")
+FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
+             "JSBSimAircraft")
 FMI_DISCARD = 2
 FMI_ERROR = 3
 
