@@ -7,22 +7,28 @@ rudder and throttle commands, at a constant altitude:
 
 * **Coordinated turn.**  The bank angle that gives the commanded heading rate
   in a level coordinated turn is ``atan(V * psi_dot_cmd / g)``.  An integral
-  (and a small proportional) correction on the heading-rate error removes what
-  the feed-forward misses (sideslip, flight-path angle, the airframe's own
-  stability).  The bank command is limited in magnitude and rate (so the roll
-  into and out of a turn is smooth and the integrator cannot run away); a
-  roll-attitude loop with bank-rate feed-forward produces a roll-rate command,
-  and a roll-rate loop the aileron command.  The rudder holds zero sideslip
-  (integral on beta) and damps yaw about the yaw rate the turn needs.
-* **Altitude hold.**  Altitude error -> climb-rate command (limited) ->
+  correction on the heading-rate error (added to the commanded rate inside the
+  atan) removes what the feed-forward misses (sideslip, flight-path angle, the
+  airframe's own stability).  The bank command is limited in magnitude and
+  rate, so the roll into and out of a turn is smooth; the integrator holds
+  while a limit is active.  A roll-attitude loop with bank-rate feed-forward
+  produces a roll-rate command, and the aileron follows it (feed-forward plus
+  roll-rate feedback).  (A proportional term on the measured heading rate was
+  tried and dropped: through the bank-rate feed-forward it differentiated the
+  measurement and made the f16's aileron chatter.)  The rudder holds zero
+  sideslip (proportional and integral on beta) and can take out an
+  airframe's own yaw damper where it would fight the turn's yaw rate
+  ``g sin(phi) cos(theta) / V``.
+* **Altitude hold.**  Altitude error -> climb-rate command (PI, limited) ->
   flight-path correction -> pitch-attitude command -> pitch-rate command ->
   elevator, with an integrator on the pitch loop.  The extra angle of attack
   a banked turn needs (``1/cos(phi) - 1`` of the trim value) is fed forward.
 * **Speed.**  The acceleration command is integrated into an airspeed
   reference (kept inside the airspeed envelope; no acceleration past a limit,
-  as for the point mass).  The throttle, the same on every engine, follows a
-  PI law on the airspeed error plus a proportional term on the acceleration
-  error, about the trim throttle.
+  as for the point mass).  The throttle, the same on every engine, is the trim
+  throttle plus a gain times the acceleration demand: the clamped command fed
+  forward plus a PI law on the airspeed error (the integral holds while the
+  throttle is saturated).
 
 The autopilot is a plain discrete-time controller: :meth:`Autopilot.update`
 takes the measurements and the commands and returns the control deflections

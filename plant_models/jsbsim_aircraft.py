@@ -32,14 +32,16 @@ That matters: flying east through the wind profile's north-wind gradient the
 air mass accelerates sideways at ~1 ft/s^2, and holding a zero heading rate
 takes ~1.9 deg of bank; with the f16's 2.7 deg and the 737's 2.5 deg of angle
 of attack the two yaw angles then differ by ~0.015 deg while their velocities
-are aligned to 0.004 deg (measured on the Fig. 2 start).  ``turn_rate`` is the
-rate of ``heading`` over the last step.
+are aligned (the Fig. 2 start ends so: 0.0135 deg apart in yaw, 0.0010 deg in
+heading).  ``turn_rate`` is the rate of ``heading`` over the last step.
 
 Clean behaviour as a component
 ------------------------------
 * No banner and no log on stdout: ``JSBSIM_DEBUG=0`` while ``FGFDMExec`` is
-  constructed, debug level 0, and JSBSim's log records are routed to this
-  object (:attr:`JSBSimAircraft.messages`) while it calls into JSBSim.
+  constructed, debug level 0, and while any instance lives JSBSim's (process
+  wide) log goes to a collector; each instance keeps the records of its own
+  calls in :attr:`JSBSimAircraft.messages` and quotes them in its errors.  The
+  previous logger comes back after the last instance, or at exit.
 * No network port and no file: the model is loaded from a *copy* of the
   installed aircraft folder in a temporary directory, with every top-level
   ``<input>``/``<output>`` element (sockets, telnet, CSV logs) removed; the
@@ -47,7 +49,12 @@ Clean behaviour as a component
   patches (see :data:`MODEL_PATCHES`) are applied to the same copy; nothing is
   written into the installed package or the working directory.
 * Fuel is frozen (``propulsion/fuel_freeze``): the mass stays that of the trim.
-* Two instances are independent (each has its own ``FGFDMExec``).
+* Two instances are independent (each has its own ``FGFDMExec``), and runs
+  repeat bit for bit, which makes the state exact: :meth:`JSBSimAircraft.get_state`
+  is the list of inputs since the trim, and :meth:`JSBSimAircraft.set_state`
+  flies them again (JSBSim has no state API).
+* The autopilot runs at :data:`AUTOPILOT_RATE`; JSBSim integrates at ``rate``
+  (160 Hz by default: two steps per 80 Hz communication step).
 * A model that does not exist, an invalid parameter or a trim failure raises
   :class:`ValueError` naming the cause (JSBSim's own message included).
 """
