@@ -24,7 +24,7 @@ _UNITS = {
     "wind_north": ("fps", FPS), "wind_east": ("fps", FPS),
     "heading": ("deg", DEG), "rz_heading": ("deg", DEG), "los_angle": ("deg", DEG),
     "los_final": ("deg", DEG), "bank": ("deg", DEG), "pitch": ("deg", DEG),
-    "alpha": ("deg", DEG), "beta": ("deg", DEG),
+    "alpha": ("deg", DEG), "beta": ("deg", DEG), "yaw": ("deg", DEG),
     "heading_rate_cmd": ("dps", DEG), "turn_rate": ("dps", DEG),
     "acceleration_cmd": ("fps2", FPS2), "accel": ("fps2", FPS2),
     "t_hat": ("s", 1.0), "time": ("s", 1.0),

@@ -33,7 +33,7 @@ POINT_MASS_PORTS = {
     "accel": ("output", "m/s2"),
 }
 EXTRA = {"altitude": "m", "bank": "rad", "pitch": "rad", "alpha": "rad", "beta": "rad",
-         "throttle": "1"}
+         "throttle": "1", "yaw": "rad"}
 OUTS = list(POINT_MASS_PORTS)[4:] + list(EXTRA)
 F16 = {"aircraft": 1, "initial_north": 1000.0, "initial_east": -2000.0,
        "initial_heading": 0.5, "initial_airspeed": 228.6, "initial_altitude": 7315.2}

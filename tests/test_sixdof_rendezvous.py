@@ -81,7 +81,8 @@ def test_rendezvous_run_plant_jsbsim_with_compare(fmu_dir, tmp_path):
     with open(out / "results.csv") as fh:
         header = next(csv.reader(fh))
     for col in ("receiver_altitude_ft", "tanker_bank_deg", "receiver_beta_deg",
-                "tanker_throttle_nd", "receiver_alpha_deg", "receiver_pitch_deg"):
+                "tanker_throttle_nd", "receiver_alpha_deg", "receiver_pitch_deg",
+                "tanker_yaw_deg"):
         assert col in header
     assert (out / "pointmass_vs_6dof.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "compared with: point mass" in res.output

@@ -1,7 +1,7 @@
 """JSBSimAircraft.fmu: thin FMI adapter over plant_models.jsbsim_aircraft.
 
 The same inputs and outputs as PointMassAircraft.fmu (names and units), plus
-altitude, bank, pitch, angle of attack, sideslip and throttle.  After
+altitude, bank, pitch, angle of attack, sideslip, throttle and yaw.  After
 doStep(t, h) the outputs are the aircraft's state at t + h; h must be a whole
 number of JSBSim steps (1/integration_rate s).
 
@@ -106,7 +106,8 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         o("east", "m", "East position in the common frame")
         o("v_north", "m/s", "Ground velocity north")
         o("v_east", "m/s", "Ground velocity east")
-        o("heading", "rad", "Heading (Euler psi, nose), clockwise from north, in [-pi, pi)")
+        o("heading", "rad", "Heading: direction of the air-relative velocity, clockwise from "
+          "north, in [-pi, pi) (as the point mass's; see yaw)")
         o("airspeed", "m/s", "True airspeed", start=228.6)
         o("groundspeed", "m/s", "Ground speed", start=228.6)
         o("turn_rate", "rad/s", "Realized heading rate over the last step")
@@ -117,6 +118,7 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         o("alpha", "rad", "Angle of attack")
         o("beta", "rad", "Sideslip angle")
         o("throttle", "1", "Throttle command, the same on every engine (0..1)")
+        o("yaw", "rad", "Euler yaw angle psi (nose heading), clockwise from north, in [-pi, pi)")
 
     def create_model(self, params, inputs):
         from plant_models import jsbsim_aircraft
