@@ -285,11 +285,16 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
         env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
         env.pop("PYTHONPATH", None)  # the staged copies, not the source tree, must be used
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps(jobs)], cwd=root,
-                              env=env, capture_output=True, text=True)
+        # One interpreter per FMU: pythonfmu imports each script at build time, and a
+        # package imported for one FMU (from its staged, trimmed copy) must not be the
+        # one the next FMU's script finds in sys.modules.
+        for spec, job in zip(specs, jobs):
+            proc = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps([job])],
+                                  cwd=root, env=env, capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BuildError(f"pythonfmu build of {spec.name} failed (exit "
+                                 f"{proc.returncode}):\n{proc.stderr[-4000:]}")
         t1 = time.perf_counter()
-        if proc.returncode != 0:
-            raise BuildError(f"pythonfmu build failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
         for spec in specs:
             built = root / "out" / f"{spec.name}.fmu"
             if not built.is_file():
