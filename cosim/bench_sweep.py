@@ -1,6 +1,6 @@
 """Speedup of the local sweep pool: the same campaign on 1 and on 2 (or more) workers.
 
-    python -m cosim.bench_sweep [--cases 12] [--stop-time 300] [--workers 1,2] [--repeat 2]
+    python -m cosim.bench_sweep [--cases 12] [--stop-time 300] [--workers 1,2] [--repeat 3]
 
 Every case flies the Fig. 2 start with another receiver heading for exactly
 ``--stop-time`` simulated seconds (the rendezvous rule is switched off), so each case is
