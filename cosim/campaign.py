@@ -34,7 +34,6 @@ from __future__ import annotations
 import copy
 import difflib
 import hashlib
-import itertools
 import json
 import math
 import random
@@ -324,7 +323,7 @@ class Campaign:
     def case(self, index: int) -> CaseSpec:
         if not 0 <= index < self.n_cases:
             raise IndexError(index)
-        g, sample = index % self.n_grid, index // self.n_grid
+        g = index % self.n_grid   # grid point; index // n_grid is the sample
         grid_values = {}
         for d, v in zip(self.grid, _grid_point(self.grid, g)):
             grid_values[d.key] = v

@@ -19,7 +19,6 @@ import collections
 import csv
 import io
 import json
-import math
 import multiprocessing
 import multiprocessing.connection
 import multiprocessing.util
@@ -174,6 +173,11 @@ def _worker_main(conn, bundle: dict, work_dir: str) -> None:
             conn.send(runner.run(*msg))
     finally:
         runner.close()
+        shutil.rmtree(work_dir, ignore_errors=True)   # also when the parent was killed
+        try:
+            Path(work_dir).parent.rmdir()   # the pool's folder, once no worker uses it
+        except OSError:
+            pass
 
 
 class WorkerStartError(RuntimeError):
