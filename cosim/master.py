@@ -17,11 +17,17 @@ the outputs its sources have *after* their step, when they come earlier in the o
 
 from __future__ import annotations
 
+import atexit
 import collections
+import contextlib
+import ctypes
 import difflib
 import math
+import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
 from ctypes import byref, c_double, c_int, c_uint
 from dataclasses import dataclass, field
@@ -35,6 +41,120 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy import calloc, free
 
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+# --- Ctrl-C ----------------------------------------------------------------------------
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt now if a SIGINT is pending (one that arrived while an
+    FMU was running, or that an FMU passed on with ``_thread.interrupt_main()``)."""
+    ctypes.pythonapi.PyErr_CheckSignals()
+
+
+@contextlib.contextmanager
+def deferred_interrupt():
+    """Hold Ctrl-C back for the block; a SIGINT that arrives inside it is raised as
+    KeyboardInterrupt when the block ends (so a file or a cleanup is never left half
+    done).  Only in the main thread, and only while Python handles SIGINT."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is not signal.default_int_handler:
+        yield
+        return
+    caught = []
+    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _watch_interrupts():
+    """Note every SIGINT of the block (the list it yields gets an entry), then raise
+    KeyboardInterrupt as Python's own handler does.  An FMU whose Python code swallows
+    the KeyboardInterrupt (pythonfmu's wrapper turns it into fmi2Fatal) leaves the
+    entry behind, so its failed call can be told from a real failure."""
+    seen: list = []
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield seen
+        return
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _interrupted_in_fmu(log: Sequence[str]) -> bool:
+    """The FMU's last words say it stopped for Ctrl-C: the project's FMI wrapper logs
+    "interrupted"; pythonfmu's names the KeyboardInterrupt it caught."""
+    for line in list(log)[-3:]:
+        text = line.split("] ", 1)[-1].strip().lower()
+        if text == "interrupted" or text.startswith("interrupted") or \
+                "keyboardinterrupt" in text:
+            return True
+    return False
+
+
+# --- one logger per instance -----------------------------------------------------------
+# fmpy's native proxy (fmpy/logging/logging.c) formats the FMU's printf-style message and
+# its variadic arguments with vsnprintf into a 2048-byte buffer, then calls ONE logger held
+# in a C static: the last one registered wins, so with several instances every message
+# went to the last-created instance.  Each instance here gets a private copy of that
+# library (its own static, hence its own logger): the same formatting, no shared logger.
+# Copies are reused once their instance is freed.
+_PROXY_FREE: list = []
+_PROXY_LOCK = threading.Lock()
+
+
+def _load_private_proxy():
+    """A fresh copy of fmpy's logger proxy library, or None if it cannot be had."""
+    try:
+        import fmpy.logging as fl
+        source = fl.logging._name
+        folder = tempfile.mkdtemp(prefix="rendezvous-logproxy-")
+        try:
+            copy = os.path.join(folder, os.path.basename(source))
+            shutil.copyfile(source, copy)
+            lib = ctypes.CDLL(copy)
+        finally:   # the mapping outlives the file on POSIX; elsewhere, at exit
+            shutil.rmtree(folder, ignore_errors=True)
+            if os.path.exists(folder):
+                atexit.register(shutil.rmtree, folder, True)
+        fn = lib.addLoggerProxy
+        fn.argtypes = [ctypes.c_void_p]
+        fn.restype = None
+        return fn
+    except Exception:
+        return None
+
+
+def _acquire_proxy():
+    with _PROXY_LOCK:
+        if _PROXY_FREE:
+            return _PROXY_FREE.pop()
+    return _load_private_proxy()
+
+
+def _release_proxy(proxy) -> None:
+    if proxy is not None:
+        with _PROXY_LOCK:
+            _PROXY_FREE.append(proxy)
+
+
+def _unescape(message: str) -> str:
+    """A printf format without arguments, as text (used when no proxy is available)."""
+    return message.replace("%%", "%")
 
 
 class MasterError(ValueError):
@@ -108,20 +228,30 @@ class _Instance:
         self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=comp.name)
+        # this instance's own callbacks and logger (see _load_private_proxy)
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.logger = self._logger
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:   # let fmpy format printf-style messages, as its default logger does
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # pragma: no cover - fmpy without its logging helper
-            pass
+        self._proxy = _acquire_proxy()
+        if self._proxy is not None:
+            self._proxy(byref(self._callbacks))
+        self._formatted = self._proxy is not None
         self.alive = False
 
     def _on_log(self, env, instance_name, status, category, message) -> None:
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        self.log.append(f"[{label}] {message.decode('utf-8', 'replace')}")
+        try:
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            text = (message or b"").decode("utf-8", "replace")
+            if not self._formatted:
+                text = _unescape(text)
+            who = (instance_name or b"").decode("utf-8", "replace")
+            if who and who != self.name:
+                text = f"({who}) {text}"
+            self.log.append(f"[{label}] {text}")
+        except BaseException:   # never let an exception unwind into the FMU's C code
+            pass
 
     def call(self, what: str, fn, *args):
         try:
@@ -216,14 +346,18 @@ class _Instance:
             self._check(f"fmi2DoStep at t = {t:.6g} s", status)
 
     def stop(self) -> None:
-        if not self.alive:
-            return
-        self.alive = False
-        for fn in (self.slave.terminate, self.slave.freeInstance):
-            try:
-                fn()
-            except Exception:
-                pass
+        """Terminate and free the instance (once); Ctrl-C waits until it is done."""
+        with deferred_interrupt():
+            self.alive = False
+            if getattr(self.slave, "component", None) is not None:
+                for fn in (self.slave.terminate, self.slave.freeInstance):
+                    try:
+                        fn()
+                    except Exception:
+                        pass
+            self.slave.component = None
+            proxy, self._proxy = self._proxy, None
+            _release_proxy(proxy)
 
 
 class Master:
@@ -351,12 +485,14 @@ class Master:
             inst.restart(0.0)
 
     def close(self) -> None:
-        for inst in self._instances.values():
-            inst.stop()
-        self._instances.clear()
-        if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
+        """Free every instance and remove the extracted FMUs; Ctrl-C waits for it."""
+        with deferred_interrupt():
+            for inst in self._instances.values():
+                inst.stop()
+            self._instances.clear()
+            if self._tmp is not None:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp = None
 
     def __enter__(self) -> "Master":
         return self
@@ -422,60 +558,88 @@ class Master:
         true).  ``record`` names ``instance.variable`` outputs to keep as time series;
         ``watch`` names those passed to ``stop_condition`` and ``progress`` (called
         about once per simulated second).  An FMU failure or Ctrl-C ends the run with
-        what was recorded so far and ``error`` set."""
-        self.start()
-        self._plan(list(record) + list(watch))
-        rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in record]
-        watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref]) for ref in watch]
+        what was recorded so far and ``error`` set.
+
+        Ctrl-C is caught wherever it lands: while the instances start, in the master's
+        loop, in a callback, or inside an FMU (an FMI call that fails because of it
+        is reported as the interruption, not as an FMU failure).  ``self.columns`` holds
+        the series recorded so far also while the run is going."""
         columns = {"time": []}
         for ref in record:
             columns[ref] = []
+        self.columns = columns
         h = self.step
         n_steps = int(math.ceil(stop_time / h - 1e-9))
         per_second = max(1, int(round(1.0 / h)))
         names = [c.name for c in self.components]
         n = 0
-        error = None
         failure = None
+        interrupted = False
         stopped = False
         wall0 = time.perf_counter()
+        rec_idx: list = []
 
         def snapshot(values, t):
-            columns["time"].append(t)
             for ref, inst, i in rec_idx:
                 columns[ref].append(values[inst][i])
+            columns["time"].append(t)   # last: a row is complete once its time is there
 
         try:
-            values = {name: self._read(name) for name in names}
-            snapshot(values, 0.0)
-            while n < n_steps:
-                t = n * h
-                if self.order is None:
-                    for name in names:
-                        self._write(name, values)
-                    for name in names:
-                        self._instances[name].do_step(t, h)
+            with _watch_interrupts() as sigints:
+                try:
+                    self.start()
+                    self._plan(list(record) + list(watch))
+                    rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
+                               for ref in record]
+                    watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
+                                 for ref in watch]
                     values = {name: self._read(name) for name in names}
-                else:
-                    for name in self._sequence:
-                        self._write(name, values)
-                        self._instances[name].do_step(t, h)
-                        values[name] = self._read(name)
-                n += 1
-                t = n * h
-                watched = {ref: values[inst][i] for ref, inst, i in watch_idx}
-                if stop_condition is not None and stop_condition(t, watched):
-                    stopped = True
-                if n % record_every == 0 or stopped or n == n_steps:
-                    snapshot(values, t)
-                if progress is not None and n % per_second == 0:
-                    progress(t, watched)
-                if stopped:
-                    break
-        except FMUFailure as exc:
-            failure = exc
-            error = str(exc)
+                    snapshot(values, 0.0)
+                    while n < n_steps:
+                        t = n * h
+                        if self.order is None:
+                            for name in names:
+                                self._write(name, values)
+                            for name in names:
+                                self._instances[name].do_step(t, h)
+                            values = {name: self._read(name) for name in names}
+                        else:
+                            for name in self._sequence:
+                                self._write(name, values)
+                                self._instances[name].do_step(t, h)
+                                values[name] = self._read(name)
+                        n += 1
+                        t = n * h
+                        watched = {ref: values[inst][i] for ref, inst, i in watch_idx}
+                        if stop_condition is not None and stop_condition(t, watched):
+                            stopped = True
+                        if n % record_every == 0 or stopped or n == n_steps:
+                            snapshot(values, t)
+                        if progress is not None and n % per_second == 0:
+                            progress(t, watched)
+                        if stopped:
+                            break
+                except FMUFailure as exc:
+                    failure = exc
+                    check_interrupt()   # the call failed because of a pending Ctrl-C?
+                    if sigints or _interrupted_in_fmu(exc.log):
+                        raise KeyboardInterrupt from None
         except KeyboardInterrupt:
-            error = f"interrupted at t = {n * self.step:.4f} s"
+            interrupted = True
+        self._trim(columns)
+        if interrupted:
+            where = f" (in {failure.instance}'s {failure.call})" if failure else ""
+            error = f"interrupted at t = {n * h:.4f} s{where}"
+            failure = None
+        else:
+            error = None if failure is None else str(failure)
         return MasterResult(columns, n, n * h, time.perf_counter() - wall0, stopped,
                             error, failure)
+
+    @staticmethod
+    def _trim(columns: dict) -> None:
+        """Cut every series to the rows whose time was recorded (an interrupt can land
+        between appending a row's values and its time)."""
+        k = len(columns["time"])
+        for series in columns.values():
+            del series[k:]
