@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from . import report, scenario as scenario_mod
+from .master import deferred_interrupt
 from .units import DEG, FPS2
 
 EXIT_RENDEZVOUS, EXIT_NO_RENDEZVOUS, EXIT_INVALID, EXIT_FMU_FAILED = 0, 1, 2, 3
@@ -127,55 +128,107 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
     scenario or arguments, 3 an FMU failed, 130 interrupted (Ctrl-C)."""
     try:
-        sc = scenario_mod.load(scenario)
-    except scenario_mod.ScenarioError as exc:
-        _fail(str(exc))
-    plant = plant or sc.plant
-    case = dataclasses.replace(sc.case, plant=plant)
-    out_dir = out_dir or Path("results") / _slug(sc.case.name)
-    out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            sc = scenario_mod.load(scenario)
+        except scenario_mod.ScenarioError as exc:
+            _fail(str(exc))
+        plant = plant or sc.plant
+        case = dataclasses.replace(sc.case, plant=plant)
+        out_dir = out_dir or Path("results") / _slug(sc.case.name)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except KeyboardInterrupt:
+        click.echo("interrupted before the run started: nothing written", err=True)
+        sys.exit(EXIT_INTERRUPTED)
 
-    progress = None if quiet else _Progress(sc.case.stop_time)
+    progress = None
+    holder: dict = {}     # the master, once made: its series survive a Ctrl-C
+    result = None
+    t_start = time.perf_counter()
     try:
-        if engine == "reference":
-            from .reference import simulate
-            result = simulate(case, progress=progress)
-        else:
-            from . import system
-            from .master import MasterError
-            try:
-                system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim"
-                                   else system.FMU_NAMES)
-            except Exception as exc:   # a build failure is a broken installation
-                _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
-            order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
-            try:
-                result = system.simulate(case, fmu_dir, order=order, progress=progress)
-            except MasterError as exc:
-                _fail(str(exc))
-    finally:
-        if progress is not None:
-            progress.close()
+        try:
+            progress = None if quiet else _Progress(sc.case.stop_time)
+            result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder)
+        finally:
+            if progress is not None:
+                progress.close()
+    except KeyboardInterrupt:   # outside the master's loop: start-up, build, wrap-up
+        result = _interrupted_result(holder.get("master"), time.perf_counter() - t_start,
+                                     result)
+    interrupted = bool(result.error) and result.error.startswith("interrupted")
     summary = report.summary_dict(sc.case.name, plant, result.rendezvous, result.time,
                                   result.sim_time, result.final, result.steps,
                                   result.wall_time, result.error)
-    _write_outputs(out_dir, result.columns, summary, sc)
-    click.echo(_summary_table(summary))
-    if compare and not result.error:
-        from . import compare as compare_mod
-        other = "point-mass" if plant == "jsbsim" else "jsbsim"
-        results = {plant: result}
-        results[other] = _run_plant(case, other, engine, fmu_dir)
-        ordered = {p: results[p] for p in compare_mod.PLANTS}
-        compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered, sc.case.name)
-        click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
-    click.echo(f"  outputs in {out_dir}/")
-    if result.error:
-        interrupted = result.error.startswith("interrupted")
+    try:
+        _write_outputs(out_dir, result.columns, summary, sc)
+        click.echo(_summary_table(summary))
+        if compare and not result.error:
+            from . import compare as compare_mod
+            other = "point-mass" if plant == "jsbsim" else "jsbsim"
+            results = {plant: result}
+            results[other] = _run_plant(case, other, engine, fmu_dir)
+            if results[other].error and results[other].error.startswith("interrupted"):
+                raise KeyboardInterrupt
+            ordered = {p: results[p] for p in compare_mod.PLANTS}
+            compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered,
+                                        sc.case.name)
+            click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
+    except KeyboardInterrupt:
+        # after the run: results.csv and summary.json are complete (written with Ctrl-C
+        # held back); the summary now says the command was interrupted
         if not interrupted:
-            click.echo(f"error: {result.error}", err=True)
-        sys.exit(EXIT_INTERRUPTED if interrupted else EXIT_FMU_FAILED)
+            interrupted = True
+            summary["error"] = "interrupted while writing the outputs"
+            with deferred_interrupt():
+                report.write_summary(out_dir / "summary.json", summary)
+    click.echo(f"  outputs in {out_dir}/")
+    if interrupted:
+        click.echo(f"{summary['error']}: partial results in {out_dir}/", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    if result.error:
+        click.echo(f"error: {result.error}", err=True)
+        sys.exit(EXIT_FMU_FAILED)
     sys.exit(EXIT_RENDEZVOUS if result.rendezvous else EXIT_NO_RENDEZVOUS)
+
+
+def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
+              holder: dict):
+    """One run of ``case``; the master goes into ``holder`` as soon as it exists."""
+    if engine == "reference":
+        from .reference import simulate
+        return simulate(case, progress=progress)
+    from . import system
+    from .master import MasterError
+    try:
+        system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim"
+                           else system.FMU_NAMES)
+    except Exception as exc:   # a build failure is a broken installation
+        _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
+    order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
+    try:
+        master = system.build_master(case, fmu_dir, order=order)
+    except MasterError as exc:
+        _fail(str(exc))
+    holder["master"] = master
+    with master:
+        try:
+            return system.run(case, master, progress=progress)
+        except MasterError as exc:
+            _fail(str(exc))
+
+
+def _interrupted_result(master, wall_time: float, result=None):
+    """What a run interrupted outside the master's own loop leaves: the series the
+    master recorded (if it got that far), no end state."""
+    from .reference import Result
+    if result is not None:   # the run itself had finished
+        error = result.error if result.error and result.error.startswith("interrupted") \
+            else "interrupted after the run" + (f" ({result.error})" if result.error else "")
+        return dataclasses.replace(result, error=error)
+    columns = dict(getattr(master, "columns", None) or {"time": []})
+    t = columns["time"][-1] if columns["time"] else 0.0
+    steps = int(round(t / master.step)) if master is not None else 0
+    return Result(columns, False, None, t, steps, wall_time, {},
+                  f"interrupted at t = {t:.4f} s")
 
 
 def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
@@ -272,8 +325,11 @@ def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
 
 
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
-    report.write_csv(out_dir / "results.csv", columns)
-    report.write_summary(out_dir / "summary.json", summary)
+    """results.csv and summary.json (Ctrl-C held back until both are written), then
+    the figures."""
+    with deferred_interrupt():
+        report.write_csv(out_dir / "results.csv", columns)
+        report.write_summary(out_dir / "summary.json", summary)
     if len(columns.get("time", [])) > 1:
         g = sc.case.guidance
         report.plot_trajectory(out_dir / "trajectory.png", columns, sc.case.name)

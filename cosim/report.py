@@ -7,9 +7,12 @@ converted to ft, ft/s, deg, deg/s and ft/s^2, and every column name carries its 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
+import os
+import tempfile
 from pathlib import Path
 
 from .units import DEG, FPS, FPS2, FT
@@ -46,11 +49,34 @@ def write_csv(path: Path, columns: dict) -> None:
     names = list(columns)
     header, factors = zip(*(column_name(n) for n in names))
     data = [columns[n] for n in names]
-    with open(path, "w", newline="") as fh:
+    with _atomic(path, newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         for row in zip(*data):
             w.writerow([repr(v / f) for v, f in zip(row, factors)])
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def _atomic(path: Path, **kw):
+    """A text file written under a temporary name in the same folder and renamed
+    into place once complete: a reader never sees a half-written file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", **kw) as fh:
+            yield fh
+        os.chmod(tmp, 0o666 & ~_umask())   # as open() would have made it
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s: float,
@@ -78,7 +104,9 @@ def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s
 
 
 def write_summary(path: Path, summary: dict) -> None:
-    path.write_text(json.dumps(summary, indent=2) + "\n")
+    text = json.dumps(summary, indent=2) + "\n"
+    with _atomic(path) as fh:
+        fh.write(text)
 
 
 def _series(columns: dict, name: str, factor: float = 1.0) -> list[float]:
