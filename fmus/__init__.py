@@ -1,0 +1,11 @@
+"""The FMU side of the project: what is bundled into the FMUs and how their binary is made.
+
+* ``fmi2_bridge.py``: the Python half of the FMUs' FMI 2.0 binary (bundled into every
+  FMU as ``resources/rendezvous_fmi2_bridge.py``);
+* ``native/``: the C half (``fmi2_python.c``) and the Python runtime loader it shares;
+* :mod:`fmus.binary`: compiles the C half with the machine's C compiler and writes the
+  run-time configuration each FMU carries.
+
+Built ``.fmu`` files written into this folder by ``rendezvous build`` are output, not
+source.
+"""

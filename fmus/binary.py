@@ -1,0 +1,143 @@
+"""The FMUs' own binary: compile it, and describe the Python it should run.
+
+Every FMU carries ``binaries/linux64/<model>.so`` compiled from ``native/`` (the
+same library for every FMU; only the file name differs) and
+``resources/rendezvous_runtime.cfg``, which the binary reads at
+``fmi2Instantiate``:
+
+``guid``            the model description's guid (a mismatch fails instantiation)
+``module``          the FMU script's module name
+``python_library``  libpython of the Python that built the FMU (used by hosts
+                    without Python; the user may edit it, or set
+                    ``RENDEZVOUS_FMU_PYTHON_LIBRARY``)
+``python_home``     that Python's ``sys.base_prefix`` (its standard library)
+``python_version``  its ``major.minor``
+``site``            its site-packages folders, one per line (third-party
+                    modules an FMU imports, such as jsbsim)
+
+The C compiler is ``$CC`` if set, else the first of ``cc``, ``gcc``, ``clang`` on
+``PATH``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import site
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+NATIVE = Path(__file__).resolve().parent / "native"
+#: Sources of the FMI 2.0 binary, in compile order.
+FMI2_SOURCES = ("fmi2_python.c", "python_runtime.c")
+#: Headers the sources include.
+HEADERS = ("python_runtime.h",)
+#: Python half of the binary and its name inside an FMU's resources.
+BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi2_bridge.py"
+BRIDGE_MODULE = "rendezvous_fmi2_bridge"
+RUNTIME_CONFIG = "rendezvous_runtime.cfg"
+#: Platform folder of the binary inside an FMU (the only platform built here).
+PLATFORM = "linux64"
+CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
+          "-Wno-unused-parameter", "-Wno-format-truncation")
+LIBS = ("-ldl", "-lpthread")
+
+
+class CompilerMissing(RuntimeError):
+    """No C compiler on this machine."""
+
+
+def find_compiler() -> str:
+    """The C compiler to use, or :class:`CompilerMissing` saying what to install."""
+    cc = os.environ.get("CC")
+    if cc:
+        found = shutil.which(cc)
+        if found:
+            return found
+        raise CompilerMissing(f"CC={cc} is not an executable on PATH")
+    for name in ("cc", "gcc", "clang"):
+        found = shutil.which(name)
+        if found:
+            return found
+    raise CompilerMissing(
+        "building an FMU needs a C compiler for its binary (the FMU's own FMI 2.0 "
+        "library, fmus/native/), and none of cc, gcc, clang is on PATH: install one "
+        "(Debian/Ubuntu: apt-get install gcc) or set CC")
+
+
+def _digest() -> str:
+    h = hashlib.sha256()
+    for name in (*FMI2_SOURCES, *HEADERS):
+        h.update(name.encode())
+        h.update((NATIVE / name).read_bytes())
+    h.update(" ".join((*CFLAGS, *LIBS)).encode())
+    return h.hexdigest()[:16]
+
+
+def compile_fmi2(out_dir: Path, cc: Optional[str] = None) -> Path:
+    """Compile the FMI 2.0 binary into ``out_dir`` (``fmi2_python.so``); returns its path.
+
+    Raises :class:`CompilerMissing`, or :class:`RuntimeError` with the compiler's
+    output if the compilation fails.
+    """
+    cc = cc or find_compiler()
+    out = Path(out_dir) / f"fmi2_python_{_digest()}.so"
+    if out.is_file():
+        return out
+    partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
+    cmd = [cc, *CFLAGS, "-o", str(partial), *(str(NATIVE / s) for s in FMI2_SOURCES), *LIBS]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        partial.unlink(missing_ok=True)
+        raise RuntimeError(f"compiling the FMU binary failed ({' '.join(cmd)}):\n"
+                           f"{proc.stderr[-4000:]}")
+    os.replace(partial, out)   # concurrent builds never see a half-written library
+    return out
+
+
+def python_library() -> str:
+    """Path of this Python's shared libpython, or "" if it is linked statically."""
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        return ""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    path = Path(libdir) / name
+    return str(path) if path.is_file() else ""
+
+
+def site_folders() -> list:
+    """This Python's site-packages folders (the venv's first)."""
+    folders = []
+    for d in [*site.getsitepackages(), site.getusersitepackages()]:
+        if d and os.path.isdir(d) and d not in folders:
+            folders.append(d)
+    return folders
+
+
+def runtime_config(guid: str, module: str) -> str:
+    """Text of ``resources/rendezvous_runtime.cfg`` for an FMU built by this Python."""
+    lines = [
+        "# Read by the FMU's binary at fmi2Instantiate; written by 'rendezvous build'.",
+        "# python_library is the libpython a host without Python loads; edit it, or set",
+        "# RENDEZVOUS_FMU_PYTHON_LIBRARY, to use another Python (its site folders below",
+        "# must hold the FMU's third-party modules).",
+        f"guid={guid}",
+        f"module={module}",
+        f"python_library={python_library()}",
+        f"python_home={sys.base_prefix}",
+        f"python_version={sys.version_info.major}.{sys.version_info.minor}",
+        *(f"site={d}" for d in site_folders()),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def cache_dir() -> Path:
+    """Where compiled binaries are kept between builds of one process."""
+    d = Path(tempfile.gettempdir()) / f"rendezvous_fmu_binary_{os.getuid()}"
+    d.mkdir(exist_ok=True)
+    return d
