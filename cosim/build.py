@@ -44,6 +44,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Sequence
 
+from fmus import binary as fmu_binary
+
 __all__ = [
     "FmuSpec",
     "FMU_SPECS",
@@ -278,6 +280,10 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results: List[Path] = []
+    try:
+        binary = fmu_binary.compile_fmi2(fmu_binary.cache_dir()) if specs else None
+    except (fmu_binary.CompilerMissing, RuntimeError) as exc:
+        raise BuildError(str(exc)) from None
     with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_build_") as tmp:
         root = Path(tmp)
         (root / "out").mkdir()
@@ -303,7 +309,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
                                  f"the slave class's model_name must be {spec.name!r}")
             final = out_dir / f"{spec.name}.fmu"
             partial = out_dir / f".{spec.name}.fmu.partial"
-            _postprocess(built, partial, spec)
+            _postprocess(built, partial, spec, binary)
             os.replace(partial, final)
             results.append(final)
         if fmi3:
@@ -429,19 +435,31 @@ def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
                          + "\n  ".join(offenders))
 
 
-def _postprocess(src: Path, dst: Path, spec: FmuSpec) -> None:
+def _postprocess(src: Path, dst: Path, spec: FmuSpec, binary: Path) -> None:
+    """Write the finished FMU: completed model description, and the project's own
+    binary (:mod:`fmus.binary`) with its bridge and run-time configuration in place
+    of pythonfmu's wrappers."""
     with zipfile.ZipFile(src) as zin:
         _check_runtime_imports(zin, spec)
         try:
             xml = complete_model_description(zin.read("modelDescription.xml"))
         except BuildError as exc:
             raise BuildError(f"FMU {spec.name}: {exc}") from None
+        guid = ET.fromstring(xml).get("guid")
+        module = zin.read("resources/slavemodule.txt").decode("utf-8").strip()
         with zipfile.ZipFile(dst, "w", compression=zipfile.ZIP_DEFLATED) as zout:
             zout.writestr("modelDescription.xml", xml)
             for info in zin.infolist():
-                if info.filename == "modelDescription.xml" or info.is_dir():
+                if (info.filename == "modelDescription.xml" or info.is_dir()
+                        or info.filename.startswith("binaries/")):
                     continue
                 zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
+            zout.write(binary, f"binaries/{fmu_binary.PLATFORM}/{spec.name}.so")
+            zout.write(fmu_binary.BRIDGE_SOURCE, f"resources/{fmu_binary.BRIDGE_MODULE}.py")
+            zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
+                          fmu_binary.runtime_config(guid, module))
+            for name in (*fmu_binary.FMI2_SOURCES, *fmu_binary.HEADERS):
+                zout.write(fmu_binary.NATIVE / name, f"sources/{name}")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
