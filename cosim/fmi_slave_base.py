@@ -15,31 +15,50 @@ build and advance its plain-Python model.  This module takes care of the rest:
 * ``fmi2Reset`` (the pythonfmu wrapper re-creates the Python object, so the
   constructor must fully define the initial state, which it does here).
 
-Error handling and the pythonfmu 0.7 wrapper
---------------------------------------------
-The C++ wrapper shipped with pythonfmu maps a Python exception escaping from
-any callback to ``fmi2Fatal`` *and* drops its references to the Python slave
-while keeping the dangling pointers; a later ``fmi2Terminate`` or
-``fmi2FreeInstance`` can then crash the host.  The only non-OK status a
-Python slave can return without raising is ``fmi2Discard``, by returning
-False from ``do_step``; there is no Python-side route to ``fmi2Error``.
+Error handling: FMI statuses from Python
+----------------------------------------
+The FMUs run in the project's own binary (a C wrapper and the Python bridge
+``rendezvous_fmi_bridge``), which keeps pythonfmu's Python API and maps what a
+slave method does to an FMI status:
 
-Therefore no method called by the wrapper ever lets an exception escape.
-Problems are logged with status ``fmi2Error`` (category ``logStatusError``)
-and reported to the importer through the return status of the next
-``fmi2DoStep``, which is ``fmi2Discard``:
+* a method returns normally: ``fmi2OK``; ``do_step`` returning False:
+  ``fmi2Discard``;
+* a method raises :class:`FmuError` (any exception with an integer
+  ``fmi_status``): that status, ``fmi2Error`` for :class:`FmuError`, with the
+  exception's message logged by the bridge (so the slave logs nothing more);
+* any other exception: ``fmi2Error`` with the traceback logged;
+* ``KeyboardInterrupt``: ``fmi2Error``, and the interrupt is raised again in
+  the host's main thread.
+
+An ``fmi2Error`` from this base always means "this call failed and changed
+nothing": every method validates everything before it applies anything.
 
 * invalid parameters: logged at exitInitializationMode; the instance is then
   *invalid*: outputs keep their (finite) start values and every doStep logs
-  the problem again and returns discard;
-* a non-finite input, a bad step size or a model error during a step: logged,
-  the step is rejected (discard) and state and outputs stay at the last good
-  values, so the importer may fix the input and retry from the same time;
-* calls that cannot report a status (setReal on an output, a fixed parameter
-  after initialization, an unknown value reference): logged and ignored.
+  the problem again and returns discard (fmi2Reset to start again);
+* a rejected step returns discard, with state, outputs and clock left at the
+  last good values, so the importer may fix the cause and retry from the same
+  time: a non-finite or out-of-range input, a step size that is not finite
+  and > 0 or above the FMU's :attr:`FmuSlaveBase.max_step_size`, a
+  currentCommunicationPoint that does not continue the instance's own clock
+  (see :data:`TIME_TOLERANCE`), a model error (``ValueError``) or any other
+  exception during the step (logged as an internal error);
+* ``KeyboardInterrupt`` inside a step: the model state saved before the step
+  is restored (lazily, at the instance's next use, so that Ctrl-C returns at
+  once even from a 6-DOF model whose restore replays the run) and the
+  interrupt propagates;
+* calls that are errors by FMI 2.0 (set on an output, a fixed parameter after
+  initialization, an unknown value reference, a type mismatch, a String
+  access, a non-finite startTime): :class:`FmuError`, nothing set;
+* FMU states: getFMUstate/serialize failures, bytes that are not a state of
+  this FMU, and a state that does not pass the whole validation of
+  :meth:`FmuSlaveBase._set_fmu_state` raise :class:`FmuError`; the instance is
+  left exactly as it was.
 
 Outputs are never NaN: they only change when all newly computed values are
-finite.
+finite.  (Under pythonfmu 0.7's own binary, which this replaces, any exception
+became ``fmi2Fatal`` and left dangling pointers behind; that is why the base
+used to log and ignore such calls.)
 
 Writing an FMU script
 ---------------------
@@ -91,14 +110,28 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variab
 from pythonfmu.enums import Fmi2Status
 
 __all__ = [
+    "FmuError",
     "FmuSlaveBase",
     "ParameterError",
     "STATE_FORMAT",
+    "TIME_TOLERANCE",
     "format_value",
 ]
 
 #: Version tag stored in every FMU state.
 STATE_FORMAT = "rendezvous-fmu-state-1"
+
+#: Relative tolerance of the check that doStep's currentCommunicationPoint
+#: continues the instance's own clock (the end of the last successful step, the
+#: restored state's time, or the start time): |t - clock| <= TIME_TOLERANCE *
+#: max(1, |clock|), and never half a step or more.  The instance's clock is the
+#: master's own previous t + h, so the only mismatch a correct master produces
+#: is rounding: t = t0 + n*h (cosim.master, fmpy) against (t0 + (n-1)*h) + h
+#: differed by at most 1.14e-14 * max(1, |t|) over 10 step sizes (1/160 s to
+#: 1/3 s), 4 start times and up to 2e6 steps; a master with t += h gives no
+#: mismatch at all.  1e-9 is five orders of magnitude above that and, at the
+#: 2,000 s of a long run, 2 us: far below any step size.
+TIME_TOLERANCE = 1e-9
 
 # Life-cycle modes of an instance.
 _INSTANTIATED = "instantiated"
@@ -106,6 +139,20 @@ _INITIALIZATION = "initialization"
 _STEP = "step"
 _INVALID = "invalid"  # exitInitializationMode found bad parameters
 _TERMINATED = "terminated"
+_BROKEN = "broken"    # the model could not be restored after a failed step
+_MODES = (_INSTANTIATED, _INITIALIZATION, _STEP, _INVALID, _TERMINATED)  # valid in a state
+
+
+class FmuError(Exception):
+    """An FMI call failed and changed nothing.
+
+    Raised from a slave method, the project's FMU binary returns
+    :attr:`fmi_status` (``fmi2Error``) and logs the message (category
+    logStatusError), so the message must say everything: what was wrong, the
+    value and what is allowed."""
+
+    #: fmi2Error
+    fmi_status = 3
 
 
 class ParameterError(ValueError):
@@ -252,7 +299,12 @@ class FmuSlaveBase(Fmi2Slave):
 
     and optionally ``get_model_state``/``set_model_state`` (by default the
     model's own ``get_state``/``set_state`` are used if present; a model
-    without them is treated as stateless).
+    without them is treated as stateless; ``set_model_state`` must raise
+    ``ValueError`` for a state it does not accept) and ``state_outputs`` (the
+    outputs a model state implies, checked to be finite when a state is
+    restored; by default the model's own ``outputs()`` if it has one).
+
+    A model that substeps sets :attr:`max_step_size`.
     """
 
     #: FMU model identifier (also the .fmu file name); defaults to the class name.
@@ -261,6 +313,10 @@ class FmuSlaveBase(Fmi2Slave):
     model_description: Optional[str] = None
     author = "rendezvous-fmi"
     license = "MIT"
+    #: Largest communication step size accepted, s (None = no bound).  Set it
+    #: where the cost of a step grows with its size (a model that substeps):
+    #: a larger step is rejected (discard) with a message naming the bound.
+    max_step_size: Optional[float] = None
 
     # ------------------------------------------------------------------ setup
     def __init__(self, **kwargs) -> None:
@@ -283,6 +339,9 @@ class FmuSlaveBase(Fmi2Slave):
         self._model = None
         self._model_params: Optional[Dict[str, Any]] = None
         self._config_errors: List[str] = []
+        # model state to restore before the model is used again (set when a
+        # step was interrupted, see _do_step); None = the model is up to date
+        self._pending_restore: Optional[list] = None
         _dedupe_sys_path(self.resources)
         self.define_variables()
 
@@ -308,10 +367,16 @@ class FmuSlaveBase(Fmi2Slave):
             return
         model.set_state(state)
 
+    def state_outputs(self, model) -> Optional[Mapping[str, Any]]:
+        """Outputs implied by the model's current state (checked to be finite
+        when an FMU state is restored), or None if the model does not say."""
+        outputs = getattr(model, "outputs", None)
+        return outputs() if callable(outputs) else None
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             return self._do_step(current_time, step_size)
-        except Exception as exc:  # never let an exception reach the wrapper
+        except Exception as exc:  # a bug, not a misuse: log it and reject the step
             self._error(f"internal error in doStep at t = {format_value(current_time)} s: "
                         f"{type(exc).__name__}: {exc}; step rejected")
             return False
@@ -411,6 +476,7 @@ class FmuSlaveBase(Fmi2Slave):
     @property
     def model(self):
         """The plain model (None before a successful initialization)."""
+        self._settle()
         return self._model
 
     @property
@@ -446,14 +512,14 @@ class FmuSlaveBase(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         try:
             t0 = float(start_time)
-            if math.isfinite(t0):
-                self._start_time = t0
-                self._time = t0
-            else:
-                self._error(f"setupExperiment: startTime = {format_value(t0)} s is not finite; "
-                            f"allowed range is any finite value; keeping {self._start_time!r} s")
-        except Exception as exc:
-            self._error(f"setupExperiment failed: {type(exc).__name__}: {exc}")
+        except (TypeError, ValueError):
+            t0 = None
+        if t0 is None or not math.isfinite(t0):
+            raise FmuError(f"startTime = {format_value(start_time)} s is not a finite number; "
+                           f"allowed range is any finite value; start time unchanged "
+                           f"({self._start_time!r} s)")
+        self._start_time = t0
+        self._time = t0
 
     def enter_initialization_mode(self):
         try:
@@ -569,6 +635,11 @@ class FmuSlaveBase(Fmi2Slave):
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
                             f"initialized with invalid parameters or initial inputs (see above; "
                             f"fmi2Reset to start again)")
+            elif mode == _BROKEN:
+                for msg in self._config_errors:
+                    self._error(msg)
+                self._error(f"doStep at t = {format_value(t)} s rejected: the instance's model "
+                            f"state is lost (see above; fmi2SetFMUstate or fmi2Reset to go on)")
             else:
                 self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
                             f"{mode!r} (call exitInitializationMode first)")
@@ -577,6 +648,23 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"doStep rejected: communicationStepSize = {format_value(h)} s at "
                         f"currentCommunicationPoint = {format_value(t)} s; allowed range is a "
                         f"finite step size > 0 s at a finite time")
+            return False
+        clock = self._time
+        if t != clock:
+            tol = min(TIME_TOLERANCE * max(1.0, abs(clock)), 0.5 * h)
+            if not abs(t - clock) <= tol:
+                self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
+                            f"does not continue this instance's time {format_value(clock)} s "
+                            f"(the end of its last successful step, its restored state or its "
+                            f"start time); allowed is {format_value(clock)} s within "
+                            f"{_num(tol)} s; state, outputs and time kept")
+                return False
+        max_h = self.max_step_size
+        if max_h is not None and h > max_h:
+            self._error(f"doStep at t = {format_value(t)} s rejected: communicationStepSize = "
+                        f"{format_value(h)} s is above this FMU's maximum step size "
+                        f"max_step_size = {_num(max_h)} s; allowed range is (0, {_num(max_h)}] s "
+                        f"(take several steps); state and outputs kept at their last values")
             return False
         values = self._values
         inputs = {}
@@ -598,18 +686,27 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
                         f"their last values")
             return False
+        if self._pending_restore is not None:
+            self._settle()
         model = self._model
         saved = self.get_model_state(model)
         try:
             outs = self.advance(model, t, h, inputs)
+            converted, problems = self._convert_outputs(outs)
         except ValueError as exc:
-            self.set_model_state(model, saved)
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
             self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
                         f"{exc}; state and outputs kept at their last values")
             return False
-        converted, problems = self._convert_outputs(outs)
+        except Exception:
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
+            raise                           # do_step logs it as an internal error
+        except BaseException:
+            # KeyboardInterrupt (or SystemExit): restore at the next use, return now
+            self._pending_restore = [saved]
+            raise
         if problems:
-            self.set_model_state(model, saved)
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
             for msg in problems:
                 self._error(msg)
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
@@ -619,76 +716,109 @@ class FmuSlaveBase(Fmi2Slave):
         self._time = t + h
         return True
 
-    # variable access (no exception may escape) -------------------------------------
-    def _lookup(self, vr, kind: str, action: str) -> Optional[_Meta]:
+    def _rollback(self, model, saved, what: str) -> None:
+        """Restore the model state saved before a failed call; if even that fails
+        the instance is *broken* (every doStep rejected until a state is set or
+        fmi2Reset)."""
+        try:
+            self.set_model_state(model, saved)
+        except Exception as exc:
+            self._mode = _BROKEN
+            self._config_errors = [f"{what}: the model state saved before the call could not "
+                                   f"be restored: {type(exc).__name__}: {exc}"]
+            self._error(self._config_errors[0])
+        except BaseException:
+            self._pending_restore = [saved]
+            raise
+
+    def _settle(self) -> None:
+        """Carry out a restore left pending by an interrupted step."""
+        pending = self._pending_restore
+        if pending is None:
+            return
+        model = self._model
+        try:
+            self.set_model_state(model, pending[0])
+        except Exception as exc:
+            self._pending_restore = None
+            self._mode = _BROKEN
+            self._config_errors = [f"the model state saved before an interrupted step could not "
+                                   f"be restored: {type(exc).__name__}: {exc}"]
+            self._error(self._config_errors[0])
+            return
+        self._pending_restore = None
+
+    # variable access ------------------------------------------------------------
+    # get_real/set_real have a fast path (the 80 Hz loop); anything it cannot
+    # handle goes to the checked path, which raises FmuError (fmi2Error) for an
+    # unknown value reference, a type mismatch, an output or a fixed parameter,
+    # and then sets nothing.
+    def _lookup(self, vr, kind: str, action: str) -> _Meta:
         meta = self._by_vr.get(vr)
         if meta is None:
-            self._error(f"{action}: unknown value reference {vr!r}")
-            return None
+            raise FmuError(f"{action}: unknown value reference {vr!r}")
         if meta.kind != kind:
-            self._error(f"{action}: variable {meta.name} (value reference {vr}) is of type "
-                        f"{meta.kind}, not {kind}")
-            return None
+            raise FmuError(f"{action}: variable {meta.name} (value reference {vr}) is of type "
+                           f"{meta.kind}, not {kind}")
         return meta
 
-    def _get(self, vrs, kind: str, default):
-        try:
-            out = []
-            for vr in vrs:
-                meta = self._lookup(vr, kind, f"get{kind.capitalize()}")
-                out.append(default if meta is None else self._values[meta.name])
-            return out
-        except Exception as exc:
-            self._error(f"get{kind.capitalize()} failed: {type(exc).__name__}: {exc}")
-            return [default] * len(list(vrs))
+    def _get(self, vrs, kind: str):
+        action = f"get{kind.capitalize()}"
+        values = self._values
+        return [values[self._lookup(vr, kind, action).name] for vr in vrs]
 
     def get_real(self, vrs):
         values = self._values
         names = self._real_names
         try:
             return [values[names[vr]] for vr in vrs]
-        except Exception:  # unknown or non-Real value reference: slow path logs it
-            return self._get(vrs, "real", 0.0)
+        except Exception:  # unknown or non-Real value reference: the checked path says which
+            return self._get(vrs, "real")
 
     def get_integer(self, vrs):
-        return self._get(vrs, "integer", 0)
+        return self._get(vrs, "integer")
 
     def get_boolean(self, vrs):
-        return self._get(vrs, "boolean", False)
+        return self._get(vrs, "boolean")
 
     def get_string(self, vrs):
-        try:
-            for vr in vrs:
-                self._error(f"getString: value reference {vr!r} is not a String variable")
-            return [""] * len(vrs)
-        except Exception:
-            return []
+        vrs = list(vrs)
+        if vrs:
+            raise FmuError(f"getString: value reference {vrs[0]!r} is not a String variable "
+                           f"(this FMU has none)")
+        return []
 
     def _set(self, vrs, values, kind: str, convert) -> None:
         action = f"set{kind.capitalize()}"
-        try:
-            for vr, value in zip(vrs, values):
-                meta = self._lookup(vr, kind, action)
-                if meta is None:
-                    continue
-                if meta.causality == "output":
-                    self._error(f"{action}: {meta.name} is an output and cannot be set; "
-                                f"value {format_value(value)} ignored")
-                    continue
-                if meta.causality == "parameter" and self._mode not in (_INSTANTIATED, _INITIALIZATION):
-                    self._error(f"{action}: parameter {meta.name} is fixed and cannot be changed "
-                                f"after initialization (mode {self._mode!r}); value "
-                                f"{format_value(value)} ignored (use fmi2Reset)")
-                    continue
-                self._values[meta.name] = convert(value)
-        except Exception as exc:
-            self._error(f"{action} failed: {type(exc).__name__}: {exc}")
+        vrs = list(vrs)
+        values = list(values)
+        if len(vrs) != len(values):
+            raise FmuError(f"{action}: {len(vrs)} value reference(s) but {len(values)} value(s); "
+                           f"nothing set")
+        updates = []
+        for vr, value in zip(vrs, values):
+            meta = self._lookup(vr, kind, action)
+            if meta.causality == "output":
+                raise FmuError(f"{action}: {meta.name} is an output and cannot be set; value "
+                               f"{format_value(value)} not set (nothing set)")
+            if meta.causality == "parameter" and self._mode not in (_INSTANTIATED, _INITIALIZATION):
+                raise FmuError(f"{action}: parameter {meta.name} is fixed and cannot be changed "
+                               f"after initialization (mode {self._mode!r}); value "
+                               f"{format_value(value)} not set (nothing set; use fmi2Reset)")
+            try:
+                updates.append((meta.name, convert(value)))
+            except (TypeError, ValueError, OverflowError):
+                raise FmuError(f"{action}: {meta.name} = {value!r} is not a {kind} value; "
+                               f"nothing set") from None
+        store = self._values
+        for name, v in updates:
+            store[name] = v
 
     def set_real(self, vrs, values):
         names = self._real_inputs
         try:
             targets = [names[vr] for vr in vrs]
-        except Exception:  # not all Real inputs: the checked path logs what is wrong
+        except Exception:  # not all Real inputs: the checked path says what is wrong
             self._set(vrs, values, "real", float)
             return
         store = self._values
@@ -702,14 +832,20 @@ class FmuSlaveBase(Fmi2Slave):
         self._set(vrs, values, "boolean", bool)
 
     def set_string(self, vrs, values):
-        try:
-            for vr in vrs:
-                self._error(f"setString: value reference {vr!r} is not a String variable; ignored")
-        except Exception:
-            pass
+        vrs = list(vrs)
+        if vrs:
+            raise FmuError(f"setString: value reference {vrs[0]!r} is not a String variable "
+                           f"(this FMU has none); nothing set")
 
     # FMU state -----------------------------------------------------------------------
+    # A state is a JSON-like dict; _set_fmu_state validates all of it (and tries
+    # the model state on the model, undoing that on failure) before it changes
+    # anything, and raises FmuError naming the first problem.
     def _get_fmu_state(self):
+        if self._mode == _BROKEN:
+            raise FmuError(f"getFMUstate: the instance's model state is lost "
+                           f"({'; '.join(self._config_errors)}); set a state or fmi2Reset first")
+        self._settle()
         try:
             model_state = None
             if self._model is not None:
@@ -726,61 +862,211 @@ class FmuSlaveBase(Fmi2Slave):
                 "config_errors": list(self._config_errors),
             }
         except Exception as exc:
-            self._error(f"getFMUstate failed: {type(exc).__name__}: {exc}")
-            return {"format": "invalid", "reason": f"{type(exc).__name__}: {exc}"}
+            raise FmuError(f"getFMUstate failed: {type(exc).__name__}: {exc}") from None
 
     def _set_fmu_state(self, state):
+        where = "setFMUstate"
+        self._check_identity(state, where)
         try:
-            self._restore(state)
+            checked = self._check_state(state, where)
+        except FmuError:
+            raise
         except Exception as exc:
-            self._error(f"setFMUstate failed, state unchanged: {type(exc).__name__}: {exc}")
-
-    def _restore(self, state) -> None:
-        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
-            reason = state.get("reason") if isinstance(state, dict) else None
-            self._error(f"setFMUstate: not a state of this FMU ({reason or 'unknown format'}); ignored")
-            return
-        if state.get("model_name") != self.modelName:
-            self._error(f"setFMUstate: state belongs to FMU {state.get('model_name')!r}, not "
-                        f"{self.modelName!r}; ignored")
-            return
-        values = state["values"]
-        if set(values) != set(self._values):
-            self._error("setFMUstate: the state's variables do not match this FMU; ignored")
-            return
+            raise FmuError(f"{where}: not a valid state of {self.modelName} "
+                           f"({type(exc).__name__}: {exc}); state unchanged") from None
+        values, mode, start_time, time, model_params, model_state, config_errors = checked
+        # the model: the state must be accepted by the model and imply finite outputs
         model = None
-        model_params = state.get("model_params")
-        if state.get("model_state") is not None or model_params is not None:
-            if (self._model is not None and self._model_params is not None
-                    and self._model_params == model_params):
-                model = self._model
+        undo = None
+        if model_params is not None:
+            current = None if self._mode == _BROKEN else self._model
+            if current is not None and self._model_params == model_params:
+                model = current
+                if self._pending_restore is not None:
+                    undo = self._pending_restore[0]     # where the model should be
+                else:
+                    undo = _plain_copy(self.get_model_state(current))
             else:
-                model = self.create_model(dict(model_params), {n: values[n] for n in self._input_names})
-            self.set_model_state(model, _plain_copy(state.get("model_state")))
-        # commit only once everything above succeeded
-        for name, v in values.items():
-            kind = self._meta[name].kind
-            self._values[name] = float(v) if kind == "real" else (int(v) if kind == "integer" else bool(v))
+                try:
+                    model = self.create_model(dict(model_params),
+                                              {n: values[n] for n in self._input_names})
+                except ValueError as exc:
+                    raise FmuError(f"{where}: the state's parameters are rejected by the model: "
+                                   f"{exc}; state unchanged") from None
+            try:
+                self.set_model_state(model, _plain_copy(model_state))
+                implied = self.state_outputs(model)
+                if implied is not None:
+                    for name, v in implied.items():
+                        if name in self._meta and self._meta[name].kind == "real" \
+                                and not _finite_number(v):
+                            raise ValueError(f"the model state implies output {name} = "
+                                             f"{v!r}, not a finite number")
+            except Exception as exc:
+                if undo is not None:
+                    self._rollback(model, undo, where)
+                    if self._mode != _BROKEN:
+                        self._pending_restore = None
+                raise FmuError(f"{where}: the state's model state is rejected: "
+                               f"{type(exc).__name__}: {exc}; state unchanged") from None
+            except BaseException:
+                if undo is not None:
+                    self._pending_restore = [undo]
+                raise
+        # commit: nothing below can fail
+        self._values.update(values)
         self._model = model
-        self._model_params = dict(model_params) if model_params is not None else None
-        self._mode = state["mode"]
-        self._start_time = float(state["start_time"])
-        self._time = float(state["time"])
-        self._config_errors = list(state.get("config_errors") or [])
+        self._model_params = model_params
+        self._mode = mode
+        self._start_time = start_time
+        self._time = time
+        self._config_errors = config_errors
+        self._pending_restore = None
+
+    def _check_identity(self, state, where: str) -> None:
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            raise FmuError(f"{where}: not a state of an FMU of this project (format "
+                           f"{state.get('format') if isinstance(state, dict) else type(state).__name__!r}, "
+                           f"expected {STATE_FORMAT!r}); state unchanged")
+        if state.get("model_name") != self.modelName:
+            raise FmuError(f"{where}: the state belongs to FMU {state.get('model_name')!r}, not "
+                           f"{self.modelName!r}; state unchanged")
+
+    def _check_state(self, state, where: str):
+        """Everything in ``state`` but the model state itself, checked and
+        converted: (values, mode, start_time, time, model_params, model_state,
+        config_errors).  FmuError naming the first problem."""
+        tail = "; state unchanged" if where == "setFMUstate" else ""
+
+        def bad(what):
+            return FmuError(f"{where}: invalid state of {self.modelName}: {what}{tail}")
+
+        keys = ("values", "mode", "start_time", "time", "model_params", "model_state",
+                "config_errors")
+        missing = [k for k in keys if k not in state]
+        if missing:
+            raise bad(f"missing field(s) {', '.join(missing)}")
+        mode = state["mode"]
+        if mode not in _MODES:
+            raise bad(f"mode {mode!r} is not one of {', '.join(_MODES)}")
+        times = {}
+        for key in ("start_time", "time"):
+            v = state[key]
+            if not _finite_number(v):
+                raise bad(f"{key} = {v!r} is not a finite number")
+            times[key] = float(v)
+        if times["time"] < times["start_time"]:
+            raise bad(f"time = {times['time']!r} s is before start_time = "
+                      f"{times['start_time']!r} s")
+        raw = state["values"]
+        if not isinstance(raw, dict):
+            raise bad("values is not a mapping")
+        names = set(self._values)
+        if set(raw) != names:
+            extra = sorted(set(raw) - names)
+            lost = sorted(names - set(raw))
+            raise bad("the variables do not match this FMU's"
+                      + (f"; unknown: {', '.join(map(str, extra[:5]))}" if extra else "")
+                      + (f"; missing: {', '.join(lost[:5])}" if lost else ""))
+        values = {}
+        for name, v in raw.items():
+            meta = self._meta[name]
+            # outputs are finite always; inputs and parameters as set by the
+            # importer (checked where they are used: at initialization and doStep)
+            values[name] = self._checked_value(meta, v, bad, finite=meta.causality == "output")
+        params = state["model_params"]
+        if params is None:
+            if mode == _STEP:
+                raise bad("mode 'step' without model parameters")
+            if state["model_state"] is not None:
+                raise bad("a model state without model parameters")
+        else:
+            if mode in (_INSTANTIATED, _INITIALIZATION, _INVALID):
+                raise bad(f"model parameters in mode {mode!r}")
+            if not isinstance(params, dict) or set(params) != set(self._param_names):
+                raise bad("model_params do not match this FMU's parameters")
+            checked = {}
+            for name in self._param_names:
+                meta = self._meta[name]
+                v = self._checked_value(meta, params[name], bad, finite=True)
+                reason = meta.check(v)
+                if reason is not None:
+                    raise bad(f"parameter {name} = {format_value(v)} {reason}")
+                if v != values[name]:
+                    raise bad(f"parameter {name} = {format_value(values[name])} differs from the "
+                              f"value the model was built with, {format_value(v)}")
+                checked[name] = v
+            params = checked
+        bad_number = _non_finite_leaf(state["model_state"])
+        if bad_number is not None:
+            raise bad(f"model state entry {bad_number}")
+        errors = state["config_errors"]
+        if not isinstance(errors, list) or not all(isinstance(e, str) for e in errors):
+            raise bad("config_errors is not a list of strings")
+        return (values, mode, times["start_time"], times["time"], params,
+                state["model_state"], list(errors))
 
     @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
+    def _checked_value(meta: _Meta, v, bad, finite: bool):
+        kind = meta.kind
+        if kind == "real":
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise bad(f"{meta.name} = {v!r} is not a Real")
+            if finite and not math.isfinite(v):
+                raise bad(f"{meta.causality} {meta.name} = {v!r} is not finite")
+            return float(v)
+        if kind == "integer":
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise bad(f"{meta.name} = {v!r} is not an Integer")
+            return v
+        if not isinstance(v, bool):
+            raise bad(f"{meta.name} = {v!r} is not a Boolean")
+        return v
+
+    def _fmu_state_to_bytes(self, state) -> bytes:
         try:
             return json.dumps(state, sort_keys=True, separators=(",", ":")).encode("utf-8")
         except Exception as exc:
-            return json.dumps({"format": "invalid", "reason": f"serialization failed: {exc}"}).encode("utf-8")
+            raise FmuError(f"serializeFMUstate failed: {type(exc).__name__}: {exc}") from None
 
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes):
+    def _fmu_state_from_bytes(self, data: bytes):
+        where = "deSerializeFMUstate"
         try:
-            return json.loads(bytes(data).decode("utf-8"))
+            state = json.loads(bytes(data).decode("utf-8"))
         except Exception as exc:
-            return {"format": "invalid", "reason": f"deserialization failed: {type(exc).__name__}: {exc}"}
+            raise FmuError(f"{where}: the bytes are not a serialized state of {self.modelName} "
+                           f"({type(exc).__name__}: {exc})") from None
+        self._check_identity(state, where)
+        try:
+            self._check_state(state, where)
+        except FmuError:
+            raise
+        except Exception as exc:
+            raise FmuError(f"{where}: not a valid state of {self.modelName} "
+                           f"({type(exc).__name__}: {exc})") from None
+        return state
+
+
+def _finite_number(v) -> bool:
+    return (not isinstance(v, bool) and isinstance(v, (int, float))
+            and math.isfinite(v))
+
+
+def _non_finite_leaf(obj, path="") -> Optional[str]:
+    """Where ``obj`` (JSON-like data) holds a non-finite float, else None."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else f"{path or 'value'} = {obj!r}"
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            found = _non_finite_leaf(v, f"{path}[{k!r}]")
+            if found is not None:
+                return found
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            found = _non_finite_leaf(v, f"{path}[{i}]")
+            if found is not None:
+                return found
+    return None
 
 
 def _dedupe_sys_path(entry) -> None:
