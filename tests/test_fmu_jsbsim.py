@@ -216,3 +216,90 @@ def test_the_fmu_prints_nothing_and_writes_nothing_into_the_working_directory(
     assert list(tmp_path.iterdir()) == []
     result = json.loads(lines[0])
     assert all(r["status"] == "ok" for r in result["results"])
+
+
+# ------------------------------------------ limits, at the Python level (no FMU build)
+def _slave_class():
+    """JSBSimAircraftSlave imported from its script (which puts its own folder
+    on sys.path, as inside an FMU; undone here)."""
+    import importlib
+
+    saved = list(sys.path)
+    try:
+        module = importlib.import_module("cosim.fmu_scripts.jsbsim_aircraft_fmu")
+    finally:
+        sys.path[:] = saved
+    return module
+
+
+def _slave(tmp_path, params):
+    module = _slave_class()
+    s = module.JSBSimAircraftSlave(instance_name="t", resources=str(tmp_path))
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    for name, v in params.items():
+        meta = s._meta[name]
+        (s.set_integer if meta.kind == "integer" else s.set_real)([meta.vr], [v])
+    s.exit_initialization_mode()
+    return s
+
+
+def _messages(s):
+    return [m.msg for m in s.log_queue]
+
+
+@pytest.mark.parametrize("name, value, allowed", [
+    ("initial_north", 2e7, "[-9900000, 9900000] m"),
+    ("initial_north", -9.95e6, "[-9900000, 9900000] m"),
+    ("initial_east", 2.01e7, "[-20000000, 20000000] m"),
+])
+def test_positions_where_the_frame_wraps_are_rejected_parameters(tmp_path, name, value, allowed):
+    s = _slave(tmp_path, {"aircraft": 1, name: value})
+    assert any(f"parameter {name} = {value!r} m is out of range; allowed range is {allowed}"
+               in m for m in _messages(s)), _messages(s)
+    assert s.do_step(0.0, H) is False
+
+
+def test_the_largest_positions_come_back_unwrapped(tmp_path):
+    module = _slave_class()
+    s = _slave(tmp_path, {"aircraft": 1, "initial_north": module.NORTH_RANGE,
+                          "initial_east": -module.EAST_RANGE, "frame_altitude": -300.0})
+    names = ["north", "east"]
+    assert s.get_real([s._meta[n].vr for n in names]) == [module.NORTH_RANGE,
+                                                         -module.EAST_RANGE]
+
+
+@pytest.mark.parametrize("start, heading, what", [
+    ({"initial_north": 9.9e6 - 100.0}, 0.0, "north position"),
+    ({"initial_east": 2.0e7 - 100.0}, math.pi / 2, "east position"),
+])
+def test_a_step_that_leaves_the_frame_is_discarded_and_the_state_kept(tmp_path, start, heading,
+                                                                      what):
+    s = _slave(tmp_path, dict(start, aircraft=1, initial_heading=heading))
+    before = json.dumps(s._get_fmu_state(), sort_keys=True)
+    outputs = s.get_real([s._meta[n].vr for n in OUTS])
+    assert s.do_step(0.0, 1.0) is False
+    assert any(f"the aircraft's {what}" in m and "left the frame's range" in m
+               for m in _messages(s)), _messages(s)
+    assert s.get_real([s._meta[n].vr for n in OUTS]) == outputs
+    assert json.dumps(s._get_fmu_state(), sort_keys=True) == before
+    assert s.do_step(0.0, 0.25) is True          # 57 m: still inside
+
+
+def test_a_wrap_within_one_step_is_detected():
+    module = _slave_class()
+    module.check_position(9.0e6, 1.99e7, 1.99e7 - 500.0)
+    with pytest.raises(ValueError, match="jumped"):
+        module.check_position(0.0, -1.99e7, 1.99e7)
+
+
+def test_a_step_above_the_maximum_step_size_is_discarded_at_once(tmp_path):
+    import time
+
+    s = _slave(tmp_path, {"aircraft": 1})
+    t0 = time.perf_counter()
+    assert s.do_step(0.0, 1e9) is False
+    assert time.perf_counter() - t0 < 0.5
+    assert any("communicationStepSize = 1000000000.0 s is above this FMU's maximum step size "
+               "max_step_size = 10 s" in m for m in _messages(s)), _messages(s)
+    assert s.do_step(0.0, 10.0) is True

@@ -14,6 +14,15 @@ The aircraft is chosen by the Integer parameter ``aircraft``: 1 = f16,
 would be awkward in pythonfmu.  The FMU state (get/set/serialize) is exact: it
 is the list of inputs since the trim, and restoring it flies them again from
 the trim (JSBSim runs are deterministic; it has no state API of its own).
+
+Limits (each rejected with a message naming it):
+
+* the communication step size is at most :data:`MAX_STEP_SIZE` (the model
+  substeps: its cost grows with the step);
+* the north/east position, as parameters and as outputs after every step, stays
+  within :data:`NORTH_RANGE` and :data:`EAST_RANGE`, where the latitude/longitude
+  frame under the common north/east frame does not wrap.  A step whose position
+  leaves them, or jumps (a wrap), is rejected (discard, state kept).
 """
 
 import math
@@ -53,6 +62,21 @@ _GAIN_PARAMETERS = {
     "speed_ki": ("1/s2", "Autopilot: integral gain of the airspeed error on the acceleration "
                          "demand (throttle loop)"),
 }
+#: Largest communication step, s.  Measured (f16): a 10 s step takes 0.019 s at the
+#: default 160 Hz and 1.1 s at the highest integration_rate, 10,000 Hz; a 1e9 s step
+#: ran for minutes.  The project's scenarios step at most 1 s.
+MAX_STEP_SIZE = 10.0
+
+#: Allowed |north| and |east|, m.  The frame maps north to latitude and east to
+#: longitude (plant_models.jsbsim_aircraft.frame_scales): latitude wraps at the pole,
+#: pi/2 * (M + frame_altitude) = 9,951,214 m at the lowest frame_altitude (-300 m),
+#: 9,963,654 m at the default (initial_north = 9.97e6 m came back as 9,957,309 m,
+#: 2e7 m as -72,691 m), and longitude at pi * (N + frame_altitude) = 20,036,566 m
+#: (initial_east = 2.01e7 m came back as -20,022,895 m).  The bounds keep 51 km and
+#: 36 km from those, more than any aircraft flies in one MAX_STEP_SIZE step.
+NORTH_RANGE = 9.9e6
+EAST_RANGE = 2.0e7
+
 _POSITIVE = {"bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
              "climb_rate_max", "pitch_time_constant", "speed_time_constant"}
 
@@ -63,6 +87,7 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         "6-DOF aircraft on JSBSim (f16 or 737) with an inner-loop autopilot tracking the "
         "heading-rate and acceleration commands at constant altitude, in wind (SI units)"
     )
+    max_step_size = MAX_STEP_SIZE
 
     def define_variables(self):
         from plant_models.jsbsim_aircraft import MODEL_CODES   # noqa: F401 (imports jsbsim)
@@ -71,8 +96,10 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         self.add_integer_parameter("aircraft", 1, f"JSBSim aircraft model: {codes}",
                                    min=min(MODEL_CODES), max=max(MODEL_CODES))
         p = self.add_parameter
-        p("initial_north", 0.0, "m", "Initial north position in the common frame")
-        p("initial_east", 0.0, "m", "Initial east position in the common frame")
+        p("initial_north", 0.0, "m", "Initial north position in the common frame",
+          min=-NORTH_RANGE, max=NORTH_RANGE)
+        p("initial_east", 0.0, "m", "Initial east position in the common frame",
+          min=-EAST_RANGE, max=EAST_RANGE)
         p("initial_heading", 0.0, "rad", "Initial heading, clockwise from north")
         p("initial_airspeed", 228.6, "m/s",
           "Initial true airspeed (within airspeed_min..airspeed_max)", min=0.0, min_open=True)
@@ -160,6 +187,25 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         return model.outputs()
 
     def advance(self, model, t, h, inputs):
+        east_before = model.east
         model.step(inputs["heading_rate_cmd"], inputs["acceleration_cmd"],
                    inputs["wind_north"], inputs["wind_east"], h)
-        return model.outputs()
+        out = model.outputs()
+        check_position(out["north"], out["east"], east_before)
+        return out
+
+
+def check_position(north, east, east_before=None):
+    """ValueError unless the position is inside the frame's range (and, given the
+    east position before the step, did not jump by half the frame: a longitude wrap,
+    or a crossing of the pole, which adds pi to the longitude)."""
+    if not -NORTH_RANGE <= north <= NORTH_RANGE:
+        raise ValueError(f"the aircraft's north position {north!r} m left the frame's range "
+                         f"[{-NORTH_RANGE:.12g}, {NORTH_RANGE:.12g}] m (beyond it latitude wraps "
+                         f"at the pole)")
+    if not -EAST_RANGE <= east <= EAST_RANGE:
+        raise ValueError(f"the aircraft's east position {east!r} m left the frame's range "
+                         f"[{-EAST_RANGE:.12g}, {EAST_RANGE:.12g}] m (beyond it longitude wraps)")
+    if east_before is not None and abs(east - east_before) > EAST_RANGE / 2:
+        raise ValueError(f"the aircraft's east position jumped from {east_before!r} m to "
+                         f"{east!r} m in one step: the latitude/longitude frame wrapped")
