@@ -6,6 +6,11 @@ the commands it returns are the outputs after the step, to be held over the next
 one (sample and hold; in a Jacobi master that is one step of delay).  Before the
 first step the outputs are zero.
 
+The airspeed inputs must be > 0 (:data:`AIRSPEED_INPUTS`): a step with a zero or
+negative airspeed is rejected (discard) naming the input.  Their start value is
+:data:`AIRSPEED_START` instead of 0 (the base checks the inputs at initialization
+too, and a master may connect them only after it).
+
 Not imported by ``guidance_fmu/__init__``: only the FMU (and its build) load it.
 """
 
@@ -27,6 +32,11 @@ from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS as _S
 from guidance_fmu.interface import inputs as input_variables
 from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams, RendezvousGuidance
 
+#: Inputs that must be > 0 m/s.
+AIRSPEED_INPUTS = ("receiver_airspeed", "tanker_airspeed")
+#: Their start value, m/s (670 ft/s, the Fig. 2 tanker's airspeed).
+AIRSPEED_START = 204.216
+
 
 class RendezvousGuidanceSlave(FmuSlaveBase):
     model_name = "RendezvousGuidance"
@@ -40,13 +50,34 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
                                min=spec.minimum, max=spec.maximum,
                                min_open=not spec.min_inclusive)
         for name, unit, text in input_variables():
-            self.add_input(name, 0.0, unit, text)
+            if name in AIRSPEED_INPUTS:
+                self.add_input(name, AIRSPEED_START, unit, text, min=0.0, min_open=True)
+            else:
+                self.add_input(name, 0.0, unit, text)
         self.add_integer_output("mode", MODE_DESCRIPTION)
         for name, unit, text in OUTPUTS:
             self.add_output(name, unit, text)
 
     def create_model(self, params, inputs):
         return RendezvousGuidance(GuidanceParams(**params))
+
+    def set_model_state(self, model, state):
+        """The law's state, checked first: ``engaged`` a boolean, ``gain`` finite
+        within [gain_min, gain_max] (the law keeps it there)."""
+        if not isinstance(state, dict) or set(state) != {"engaged", "gain"}:
+            raise ValueError(f"not a guidance law state: {state!r}")
+        engaged, gain = state["engaged"], state["gain"]
+        p = model.params
+        if not isinstance(engaged, bool):
+            raise ValueError(f"engaged = {engaged!r} is not a boolean")
+        if isinstance(gain, bool) or not isinstance(gain, (int, float)) \
+                or not p.gain_min <= gain <= p.gain_max:
+            raise ValueError(f"gain = {gain!r} is out of range; allowed range is "
+                             f"[{p.gain_min!r}, {p.gain_max!r}] (gain_min..gain_max)")
+        model.set_state(state)
+
+    def state_outputs(self, model):
+        return {"gain": model.gain}
 
     def initial_outputs(self, model, start_time, inputs):
         out = {name: 0.0 for name, _, _ in OUTPUTS}

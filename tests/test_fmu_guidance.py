@@ -573,3 +573,50 @@ def test_fmu_tables_command_line_check(fmus, tmp_path, capsys):
     readme.write_text("no markers\n")
     assert fmu_tables.main(["--fmu-dir", str(fmu_dir), "--readme", str(readme)]) == 2
     assert "fmu-variables:start" in capsys.readouterr().err
+
+
+# --------------------------------- airspeed inputs and states, at the Python level
+def _guidance_slave(tmp_path):
+    from guidance_fmu.rendezvous_guidance_fmu import RendezvousGuidanceSlave
+
+    s = RendezvousGuidanceSlave(instance_name="g", resources=str(tmp_path))
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()      # with the start values: the airspeeds are > 0
+    assert [m.msg for m in s.log_queue] == []
+    return s
+
+
+@pytest.mark.parametrize("name", ["receiver_airspeed", "tanker_airspeed"])
+@pytest.mark.parametrize("value", [0.0, -204.0])
+def test_zero_or_negative_airspeed_inputs_are_rejected(tmp_path, trajectory, name, value):
+    s = _guidance_slave(tmp_path)
+    vr = {n: s._meta[n].vr for n in INPUTS}
+    row = trajectory[0]
+    s.set_real([vr[n] for n in INPUTS], [row[n] for n in INPUTS])
+    assert s.do_step(0.0, REC_STEP) is True
+    before = s.get_real([s._meta[n].vr for n in REAL_OUTPUTS])
+    s.set_real([vr[name]], [value])
+    assert s.do_step(REC_STEP, REC_STEP) is False
+    assert any(f"input {name} = {value!r} m/s is out of range; allowed range is > 0 m/s" in m.msg
+               for m in s.log_queue), [m.msg for m in s.log_queue]
+    assert s.get_real([s._meta[n].vr for n in REAL_OUTPUTS]) == before
+    s.set_real([vr[name]], [trajectory[1][name]])
+    assert s.do_step(REC_STEP, REC_STEP) is True
+
+
+@pytest.mark.parametrize("model_state, message", [
+    ({"engaged": True, "gain": 1e6}, "gain = 1000000.0 is out of range"),
+    ({"engaged": 1, "gain": 3.0}, "engaged = 1 is not a boolean"),
+    ({"gain": 3.0}, "not a guidance law state"),
+])
+def test_a_guidance_state_out_of_the_laws_range_is_rejected(tmp_path, model_state, message):
+    from cosim.fmi_slave_base import FmuError
+
+    s = _guidance_slave(tmp_path)
+    state = s._get_fmu_state()
+    state["model_state"] = model_state
+    before = s._get_fmu_state()
+    with pytest.raises(FmuError, match=message):
+        s._set_fmu_state(state)
+    assert s._get_fmu_state() == before
