@@ -49,6 +49,7 @@ STEP = "step mode"
 TERMINATED = "terminated"
 
 _ALL = frozenset({INSTANTIATED, INITIALIZATION, STEP, TERMINATED})
+_CANONICAL = {s: s for s in _ALL}
 
 #: FMI function -> the states in which it may be called.  Deviations from the
 #: standard's table, each on the permissive side: getters are also allowed in
@@ -231,13 +232,13 @@ class Instance:
         return OK
 
     def do_step(self, t, h):
-        if self.state is not STEP:
+        if self.state != STEP:
             return self._refuse("fmi2DoStep")
         try:
             ok = self.slave.do_step(t, h)
         except BaseException as exc:
             return self._failed("fmi2DoStep", exc)
-        if ok is False:
+        if not ok:
             return DISCARD
         self.time = t + h
         return OK
@@ -276,7 +277,7 @@ class Instance:
         return OK
 
     def set_real(self, vrs, values):
-        if self.state is TERMINATED:
+        if self.state == TERMINATED:
             return self._refuse("fmi2SetReal")
         try:
             self.slave.set_real(vrs, values)
@@ -331,9 +332,7 @@ class Instance:
     def deserialize(self, data):
         try:
             state, time, body = bytes(data).split(b"\n", 2)
-            state = state.decode("utf-8")
-            if state not in _ALL:
-                raise ValueError(f"unknown life-cycle state {state!r}")
+            state = _CANONICAL[state.decode("utf-8")]
             time = float(time) if time else None
         except Exception:
             self.log(ERROR, "fmi2DeSerializeFMUstate: the bytes are not a serialized state "

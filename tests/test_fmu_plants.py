@@ -490,15 +490,17 @@ def test_bad_step_size_and_wrong_calls_are_logged_not_fatal(fmus, runner):
             ["terminate", "x"], ["step", "x", 1.0, 1.0], ["free", "x"]]
     out = run_actions(runner, acts)
     st = [x["status"] for x in out["results"] if x["op"] == "step"]
-    assert st == [FMI_DISCARD, FMI_DISCARD, FMI_DISCARD, FMI_DISCARD, "ok", "ok", FMI_DISCARD]
+    # out-of-life-cycle calls are errors (the FMU binary's life-cycle table); bad step
+    # sizes are discards (the step is rejected, the instance goes on)
+    assert st == [FMI_ERROR, FMI_DISCARD, FMI_DISCARD, FMI_DISCARD, "ok", "ok", FMI_ERROR]
     north = out["results"][10]["value"][0]
     assert north == pytest.approx(204.216)  # the output was not overwritten
     text = "\n".join(m for s, m in out["messages"] if s == FMI_ERROR)
-    assert "not allowed in mode 'instantiated'" in text
+    assert "fmi2DoStep is not allowed in state 'instantiated'" in text
     assert "communicationStepSize = 0.0 s" in text and "communicationStepSize = -1.0 s" in text
     assert "parameter turn_rate_max is fixed" in text
     assert "north is an output and cannot be set" in text
-    assert "not allowed in mode 'terminated'" in text
+    assert "fmi2DoStep is not allowed in state 'terminated'" in text
 
 
 def test_fmu_recovers_after_reset_from_bad_parameters(fmus, runner):
@@ -582,12 +584,13 @@ def test_corrupt_serialized_state_is_rejected_and_logged(fmus, open_instances):
     inst.initialize(AIRCRAFT_PARAMS)
     inst.step(0.0, 1.0)
     before = inst.get(AIRCRAFT_OUTPUTS)
-    bad = inst.slave.deSerializeFMUstate(b"this is not a state")
-    inst.slave.setFMUstate(bad)  # status OK (nothing else is possible), but logged and ignored
+    with pytest.raises(FMICallException) as failed:
+        inst.slave.deSerializeFMUstate(b"this is not a state")
+    assert failed.value.status == FMI_ERROR
     assert inst.get(AIRCRAFT_OUTPUTS) == before
-    assert any("setFMUstate" in m and "ignored" in m for m in inst.errors())
+    assert any("fmi2DeSerializeFMUstate" in m and "not a serialized state" in m
+               for m in inst.errors())
     inst.step(1.0, 1.0)  # still usable
-    inst.slave.freeFMUstate(bad)
 
 
 def test_many_instances_do_not_grow_sys_path(fmus, open_instances):
