@@ -2,7 +2,8 @@
  *
  * Where the Python comes from, first match wins:
  *   1. the host process already has the Python C API (a Python host): use it;
- *   2. the environment variable RENDEZVOUS_FMU_PYTHON_LIBRARY (a libpython path);
+ *   2. the environment variable RENDEZVOUS_FMU_PYTHON_LIBRARY (a libpython path); when
+ *      it is set, it is the only candidate (the user chose; no silent fallback);
  *   3. python_library in resources/rendezvous_runtime.cfg (recorded at build time,
  *      editable by the user);
  *   4. libpython3.X.so.1.0 by the dynamic linker's search, X the build-time minor
@@ -124,14 +125,17 @@ static void *open_library(const RuntimeConfig *cfg, char *tried, size_t len, int
     char names[6][64];
     int n = 0;
     const char *env = getenv("RENDEZVOUS_FMU_PYTHON_LIBRARY");
-    if (env && *env) candidates[n++] = env;
-    if (cfg->python_library[0]) candidates[n++] = cfg->python_library;
-    int k = 0;
-    if (cfg->python_version[0])
-        snprintf(names[k++], sizeof names[0], "libpython%s.so.1.0", cfg->python_version);
-    for (int minor = 13; minor >= 10; --minor)
-        snprintf(names[k++], sizeof names[0], "libpython3.%d.so.1.0", minor);
-    for (int i = 0; i < k; ++i) candidates[n++] = names[i];
+    if (env && *env) {
+        candidates[n++] = env;   /* the user's explicit choice: that one or none */
+    } else {
+        if (cfg->python_library[0]) candidates[n++] = cfg->python_library;
+        int k = 0;
+        if (cfg->python_version[0])
+            snprintf(names[k++], sizeof names[0], "libpython%s.so.1.0", cfg->python_version);
+        for (int minor = 13; minor >= 10; --minor)
+            snprintf(names[k++], sizeof names[0], "libpython3.%d.so.1.0", minor);
+        for (int i = 0; i < k; ++i) candidates[n++] = names[i];
+    }
 
     size_t used = 0;
     tried[0] = 0;
