@@ -158,10 +158,12 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     summary = report.summary_dict(sc.case.name, plant, result.rendezvous, result.time,
                                   result.sim_time, result.final, result.steps,
                                   result.wall_time, result.error)
+    phase = "output writing"
     try:
         _write_outputs(out_dir, result.columns, summary, sc)
         click.echo(_summary_table(summary))
         if compare and not result.error:
+            phase = "the --compare run"
             from . import compare as compare_mod
             other = "point-mass" if plant == "jsbsim" else "jsbsim"
             results = {plant: result}
@@ -177,7 +179,7 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
         # held back); the summary now says the command was interrupted
         if not interrupted:
             interrupted = True
-            summary["error"] = "interrupted while writing the outputs"
+            summary["error"] = f"interrupted during {phase}"
             with deferred_interrupt():
                 report.write_summary(out_dir / "summary.json", summary)
     click.echo(f"  outputs in {out_dir}/")
