@@ -124,3 +124,177 @@ def test_bench_prints_both_timings(fmu_dir):
     assert res.exit_code == 0
     assert "in-process (no FMI)" in res.output and "FMUs + fmpy master" in res.output
     assert "results identical: yes" in res.output
+
+
+def test_an_fmu_error_in_a_step_reaches_the_output_and_summary_with_its_own_text(
+        fmu_dir, tmp_path):
+    """The receiver (6-DOF) rejects a step that is not a whole number of JSBSim steps:
+    its own explanation is printed and stored, not only the status."""
+    text = (system.Path(cli.scenario_mod.SCENARIO_DIR) / "fig2.toml").read_text()
+    for old, new in (('plant = "point-mass"', 'plant = "jsbsim"'),
+                     ("step_s = 0.0125", "step_s = 0.01"),
+                     ("stop_time_s = 2000.0", "stop_time_s = 5.0")):
+        assert old in text
+        text = text.replace(old, new)
+    scen = tmp_path / "step.toml"
+    scen.write_text(text)
+    out = tmp_path / "step"
+    res = CliRunner().invoke(cli.main, ["run", str(scen), "--quiet", "--fmus", str(fmu_dir),
+                                        "--out", str(out)])
+    assert res.exit_code == 3, res.output
+    assert "FMU instance 'receiver' failed in fmi2DoStep at t = 0 s" in res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"].startswith("FMU instance 'receiver' failed")
+    for text in (res.output, summary["error"]):   # the receiver's own words
+        assert "JSBSim steps" in text and "0.00625" in text, text
+
+
+# --- Ctrl-C: a real SIGINT sent to a `rendezvous run` process --------------------------
+# The driver runs the command line in its own process and sends itself SIGINT at one
+# chosen point, so each point is hit every time (no timing).
+SIGINT_DRIVER = r'''
+import gc, os, signal, sys
+from cosim import cli, master, report, system
+
+mode = sys.argv[1]
+
+
+def kill():
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+def before(module, name, when=lambda *a: True):
+    real = getattr(module, name)
+    def wrapper(*a, **kw):
+        if when(*a):
+            kill()
+        return real(*a, **kw)
+    setattr(module, name, wrapper)
+
+
+if mode == "construct":        # while the master reads the model descriptions
+    before(master, "read_model_description")
+elif mode == "start":          # as the third instance starts
+    count = []
+    before(master._Instance, "start", lambda *a: count.append(1) or len(count) == 3)
+elif mode == "loop":           # in the master's loop (its stop condition), at t = 5 s
+    real_run = master.Master.run
+    def run(self, *a, stop_condition=None, **kw):
+        def cond(t, watched):
+            if t >= 5.0:
+                kill()
+            return stop_condition(t, watched)
+        return real_run(self, *a, stop_condition=cond, **kw)
+    master.Master.run = run
+elif mode == "fmu":            # inside the guidance FMU's Python do_step, at t = 5 s
+    real_start = master.Master.start
+    def start(self, *a, **kw):
+        real_start(self, *a, **kw)
+        for obj in gc.get_objects():
+            if isinstance(getattr(type(obj), "do_step", None), type(start)) and \
+                    getattr(obj, "instance_name", None) == "guidance":
+                def do_step(t, h, _real=obj.do_step):
+                    if t >= 5.0:
+                        kill()
+                        sum(range(1000))   # the FMU's own Python code: it lands here
+                    return _real(t, h)
+                obj.do_step = do_step
+    master.Master.start = start
+elif mode == "wrapup":         # after the master's run, in the system's end state
+    before(system, "end_state")
+elif mode == "write":          # as results.csv is written
+    before(report, "write_csv")
+elif mode == "plot":           # as the figures are drawn
+    before(report, "plot_trajectory")
+sys.argv = ["rendezvous", "run", *sys.argv[2:]]
+cli.main()
+'''
+
+
+def _short_scenario(tmp_path, stop_time="20.0"):
+    text = (system.Path(cli.scenario_mod.SCENARIO_DIR) / "fig2.toml").read_text()
+    scen = tmp_path / "short.toml"
+    scen.write_text(text.replace("stop_time_s = 2000.0", f"stop_time_s = {stop_time}"))
+    return scen
+
+
+def _check_partial_outputs(out, header_only=False):
+    """results.csv and summary.json present, parseable and consistent; returns the
+    summary and the results' rows (without the header)."""
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"].startswith("interrupted"), summary["error"]
+    with open(out / "results.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, data = rows[0], rows[1:]
+    assert header[0] == "time_s"
+    assert all(len(r) == len(header) for r in data)
+    times = [float(r[0]) for r in data]
+    assert times == sorted(times)
+    if header_only:
+        assert data == []
+    else:
+        assert times and times[-1] <= summary["sim_time_s"] + 1e-9
+    assert not list(out.glob(".*.tmp"))
+    return summary, data
+
+
+@pytest.mark.parametrize("mode, rows, error", [
+    ("construct", 0, "interrupted at t = 0.0000 s"),
+    ("start", 0, "interrupted at t = 0.0000 s"),
+    ("loop", 400, "interrupted at t = 5.0000 s"),
+    ("fmu", 401, "interrupted at t = 5.0000 s (in guidance's fmi2DoStep at t = 5 s)"),
+    ("wrapup", 1601, "interrupted at t = 20.0000 s"),
+    ("write", 1601, "interrupted during output writing"),
+    ("plot", 1601, "interrupted during output writing"),
+])
+def test_sigint_anywhere_in_run_exits_130_with_partial_results(fmu_dir, tmp_path, mode,
+                                                                rows, error):
+    import subprocess
+    import sys
+    driver = tmp_path / "driver.py"
+    driver.write_text(SIGINT_DRIVER)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(driver), mode, str(_short_scenario(tmp_path)),
+                           "--quiet", "--fmus", str(fmu_dir), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr and "Aborted" not in proc.stderr, proc.stderr
+    summary, data = _check_partial_outputs(out, header_only=rows == 0)
+    assert len(data) == rows
+    assert summary["error"] == error
+    assert f"{error}: partial results in" in proc.stderr
+
+
+def test_sigint_from_outside_during_the_run_exits_130_with_partial_results(fmu_dir,
+                                                                           tmp_path):
+    """The real thing: `rendezvous run` in its own process, SIGINT sent once its
+    progress bar shows at least 20 s simulated (wherever that lands)."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "table2_square",
+                             "--fmus", str(fmu_dir), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen = b""
+    try:
+        while True:
+            chunk = os.read(proc.stderr.fileno(), 4096)
+            assert chunk, f"the run ended before 20 s were simulated: {seen[-500:]!r}"
+            seen += chunk
+            done = [int(x) for x in re.findall(rb"\| (\d+)/\d+ s", seen)]
+            if done and max(done) >= 20:
+                break
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    stderr = (seen + stderr).decode("utf-8", "replace")
+    assert proc.returncode == 130, stdout.decode() + stderr
+    assert "Traceback" not in stderr
+    summary, data = _check_partial_outputs(out)
+    assert summary["sim_time_s"] >= 20.0 and len(data) >= 1601

@@ -123,3 +123,50 @@ def test_reset_reuses_instances_and_reproduces_the_run(fmu_dir):
         m.reset()
         second = system.run(case, m)
     assert first.columns == second.columns
+
+
+def test_each_instance_gets_its_own_messages_also_while_stepping(fmu_dir):
+    """A 6-DOF step that is not a whole number of JSBSim steps: the receiver rejects
+    it in fmi2DoStep, and its own explanation (not another instance's log) is in the
+    failure (one global logger used to send every message to the last instance)."""
+    case = dataclasses.replace(scenario.load("fig2").case, plant="jsbsim", step=0.01,
+                               stop_time=1.0)
+    with system.build_master(case, fmu_dir) as m:
+        res = system.run(case, m)
+        logs = {name: list(inst.log) for name, inst in m._instances.items()}
+    assert res.error.startswith("FMU instance 'receiver' failed in fmi2DoStep")
+    assert "DISCARD" in res.error
+    assert "not a whole number of JSBSim steps" in res.error and "0.00625" in res.error
+    assert any("0.00625" in line for line in logs["receiver"])
+    assert not any("0.00625" in line for name, log in logs.items() if name != "receiver"
+                   for line in log)
+
+
+def test_logger_proxies_are_per_instance_and_format_like_fmpy():
+    """Two callback structs, each with its own copy of fmpy's printf proxy: a message
+    is formatted (``%%`` -> ``%``) and reaches only the logger it was sent to."""
+    from ctypes import byref
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from cosim import master as master_mod
+    got = {"a": [], "b": []}
+    keep = []
+    proxies = []
+    for name in ("a", "b"):
+        cb = fmi2CallbackFunctions()
+        fn = fmi2CallbackLoggerTYPE(
+            lambda env, inst, status, cat, msg, _n=name: got[_n].append((inst, msg)))
+        cb.logger = fn
+        proxy = master_mod._acquire_proxy()
+        assert proxy is not None
+        proxy(byref(cb))
+        keep.append((cb, fn))
+        proxies.append(proxy)
+    try:
+        assert proxies[0] is not proxies[1]
+        keep[0][0].logger(None, b"a", 0, b"logStatusError", b"100%% of 2")
+        keep[1][0].logger(None, b"b", 3, b"logStatusError", b"from b")
+        keep[0][0].logger(None, b"a", 0, b"logStatusError", b"again a")
+    finally:
+        for p in proxies:
+            master_mod._release_proxy(p)
+    assert got == {"a": [(b"a", b"100% of 2"), (b"a", b"again a")], "b": [(b"b", b"from b")]}

@@ -428,3 +428,35 @@ def test_shipped_envelope_campaign_spans_the_required_envelope():
     assert turns.count(1.0) == turns.count(-1.0) == len(cases) // 2
     for c in cases[:20]:
         scenario.parse(c.scenario)
+
+
+def test_a_failing_case_row_has_the_failing_instances_own_message(fmu_dir, monkeypatch):
+    """A case whose guidance rejects a parameter, run on a worker's reused master (the
+    instances reset, not rebuilt): its row names the instance and carries the
+    instance's own explanation, not only the status."""
+    real = system.components
+    bad = {"on": False}
+
+    def components(case, fmu_dir_, **kw):
+        comps = real(case, fmu_dir_, **kw)
+        if bad["on"]:
+            comps[0].parameters["accel_max"] = 0.0
+        return comps
+
+    monkeypatch.setattr(system, "components", components)
+    base = tomllib.loads((Path(scenario.SCENARIO_DIR) / "fig2.toml").read_text())
+    base["simulation"]["stop_time_s"] = 2.0
+    runner = sweep.CaseRunner(sweep.fmu_bundle(fmu_dir))
+    try:
+        assert runner.run(0, base)["error"] is None
+        bad["on"] = True
+        row = runner.run(1, base)
+        assert runner.masters_built == 1          # the failing case ran on reset instances
+        bad["on"] = False
+        after = runner.run(2, base)
+    finally:
+        runner.close()
+    assert row["error"].startswith("FMU instance 'guidance' failed")
+    assert "accel_max = 0.0" in row["error"]     # the guidance's own words
+    assert "\n" not in row["error"]
+    assert after["error"] is None and runner.masters_built == 2
