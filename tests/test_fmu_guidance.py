@@ -173,8 +173,9 @@ def test_guidance_model_description(fmus):
         v = fmu.vars[spec.name]
         assert float(v.start) == spec.default, spec.name   # exact round trip of the default
         assert v.unit == spec.unit and v.description == spec.description, spec.name
-    for name in INPUTS:
-        assert float(fmu.vars[name].start) == 0.0
+    for name in INPUTS:   # the airspeeds must be > 0, also at initialization
+        want = 204.216 if name.endswith("_airspeed") else 0.0
+        assert float(fmu.vars[name].start) == want, name
     outputs = set(by_causality["output"])
     assert {u.variable.name for u in md.outputs} == outputs
     assert {u.variable.name for u in md.initialUnknowns} == outputs
@@ -221,7 +222,7 @@ def test_save_at_100s_restore_and_serialize_give_bit_identical_runs(fmus, open_i
 
     # without the state, the same inputs give other commands (gain re-initialized)
     fresh = open_instances(fmus["RendezvousGuidance"], "fresh")
-    fresh.initialize()
+    fresh.initialize(start=k_save * h)      # its clock must start where the steps do
     unrestored = _run(fresh, trajectory[k_save:k_save + 10], k_save, h)
     assert [r[0] for r in unrestored] != [r[0] for r in first[:10]]
 
@@ -611,12 +612,13 @@ def test_zero_or_negative_airspeed_inputs_are_rejected(tmp_path, trajectory, nam
     ({"gain": 3.0}, "not a guidance law state"),
 ])
 def test_a_guidance_state_out_of_the_laws_range_is_rejected(tmp_path, model_state, message):
-    from cosim.fmi_slave_base import FmuError
-
     s = _guidance_slave(tmp_path)
     state = s._get_fmu_state()
     state["model_state"] = model_state
     before = s._get_fmu_state()
-    with pytest.raises(FmuError, match=message):
+    # FmuError of whichever copy of the base the slave uses (after an in-process FMU
+    # load that is the FMU's bundled rendezvous_fmu_base)
+    with pytest.raises(Exception, match=message) as failed:
         s._set_fmu_state(state)
+    assert type(failed.value).__name__ == "FmuError" and failed.value.fmi_status == 3
     assert s._get_fmu_state() == before
