@@ -11,6 +11,8 @@ same library for every FMU; only the file name differs) and
                     without Python; the user may edit it, or set
                     ``RENDEZVOUS_FMU_PYTHON_LIBRARY``)
 ``python_home``     that Python's ``sys.base_prefix`` (its standard library)
+``python_executable`` its ``sys.executable``: the embedded interpreter starts as
+                    if it were that program, so a venv's packages are found
 ``python_version``  its ``major.minor``
 ``site``            its site-packages folders, one per line (third-party
                     modules an FMU imports, such as jsbsim)
@@ -130,6 +132,7 @@ def runtime_config(guid: str, module: str) -> str:
         f"module={module}",
         f"python_library={python_library()}",
         f"python_home={sys.base_prefix}",
+        f"python_executable={sys.executable}",
         f"python_version={sys.version_info.major}.{sys.version_info.minor}",
         *(f"site={d}" for d in site_folders()),
     ]

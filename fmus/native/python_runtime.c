@@ -60,6 +60,8 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
             copy_str(cfg->python_library, sizeof cfg->python_library, val);
         else if (!strcmp(key, "python_home"))
             copy_str(cfg->python_home, sizeof cfg->python_home, val);
+        else if (!strcmp(key, "python_executable"))
+            copy_str(cfg->python_executable, sizeof cfg->python_executable, val);
         else if (!strcmp(key, "python_version"))
             copy_str(cfg->python_version, sizeof cfg->python_version, val);
         else if (!strcmp(key, "site") && cfg->n_sites < RT_MAX_SITES)
@@ -95,6 +97,10 @@ static int resolve(void *handle, char *missing, size_t len) {
     NEED(PyLong_FromLong);
     NEED(PyLong_FromUnsignedLong);
     NEED(PyLong_AsLong);
+    NEED(PyLong_FromLongLong);
+    NEED(PyLong_AsLongLong);
+    NEED(PyLong_FromUnsignedLongLong);
+    NEED(PyLong_AsUnsignedLongLong);
     NEED(PyFloat_FromDouble);
     NEED(PyFloat_AsDouble);
     NEED(PyBool_FromLong);
@@ -115,6 +121,7 @@ static int resolve(void *handle, char *missing, size_t len) {
     NEED(Py_DecodeLocale);
 #undef NEED
     *(void **)(&py.Py_SetPythonHome) = dlsym(handle, "Py_SetPythonHome");
+    *(void **)(&py.Py_SetProgramName) = dlsym(handle, "Py_SetProgramName");
     py.none = (PyObj *)dlsym(handle, "_Py_NoneStruct");
     if (!py.none) { copy_str(missing, len, "_Py_NoneStruct"); return -1; }
     return 0;
@@ -191,7 +198,12 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
         /* A host without Python: start the interpreter, without signal handlers
          * (the host owns its signals), and release the GIL for PyGILState_Ensure.
          * It is never finalized: the process exit ends it. */
-        if (is_build_lib && cfg->python_home[0] && py.Py_SetPythonHome) {
+        if (is_build_lib && cfg->python_executable[0] && py.Py_SetProgramName) {
+            /* As if started as the building Python: a venv's python makes the
+             * interpreter find the venv (pyvenv.cfg), its sys.prefix and packages. */
+            void *exe = py.Py_DecodeLocale(cfg->python_executable, NULL); /* kept for life */
+            if (exe) py.Py_SetProgramName(exe);
+        } else if (is_build_lib && cfg->python_home[0] && py.Py_SetPythonHome) {
             void *home = py.Py_DecodeLocale(cfg->python_home, NULL); /* kept for life */
             if (home) py.Py_SetPythonHome(home);
         }

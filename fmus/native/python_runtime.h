@@ -25,6 +25,7 @@ typedef struct {
     char module[256];          /* the FMU script's module name */
     char python_library[1024]; /* libpython of the Python the FMU was built with */
     char python_home[1024];    /* that Python's sys.base_prefix */
+    char python_executable[1024]; /* its sys.executable (a venv's python: the venv) */
     char python_version[16];   /* "3.11" */
     int n_sites;
     char sites[RT_MAX_SITES][1024]; /* its site-packages folders (third-party modules) */
@@ -47,6 +48,10 @@ typedef struct {
     PyObj *(*PyLong_FromLong)(long);
     PyObj *(*PyLong_FromUnsignedLong)(unsigned long);
     long (*PyLong_AsLong)(PyObj *);
+    PyObj *(*PyLong_FromLongLong)(long long);
+    long long (*PyLong_AsLongLong)(PyObj *);
+    PyObj *(*PyLong_FromUnsignedLongLong)(unsigned long long);
+    unsigned long long (*PyLong_AsUnsignedLongLong)(PyObj *);
     PyObj *(*PyFloat_FromDouble)(double);
     double (*PyFloat_AsDouble)(PyObj *);
     PyObj *(*PyBool_FromLong)(long);
@@ -65,6 +70,7 @@ typedef struct {
     void (*PyErr_Fetch)(PyObj **, PyObj **, PyObj **);
     void (*PyErr_Clear)(void);
     void (*Py_SetPythonHome)(const void *);          /* optional (deprecated API) */
+    void (*Py_SetProgramName)(const void *);         /* optional (deprecated API) */
     void *(*Py_DecodeLocale)(const char *, size_t *);
     PyObj *none;                                      /* &_Py_NoneStruct */
 } PythonApi;
