@@ -234,3 +234,70 @@ def fmpy_only_env(root: Path) -> tuple[Path, str]:
         if libs.is_dir():
             (site / libs.name).symlink_to(libs, target_is_directory=True)
     return py, f"pip install failed ({proc.stderr.strip()[-200:]}); linked the installed fmpy instead"
+
+
+# ----------------------------------------------- batches of checks in a subprocess
+#: stderr text that means the C heap or the interpreter was damaged, even when the
+#: process still exited 0
+HEAP_DAMAGE_MARKERS = ("corrupted", "double free", "free(): invalid", "malloc(): ",
+                       "Segmentation fault", "Fatal Python error", "Aborted")
+
+
+def run_check_batch(script, spec, checks, python=sys.executable, timeout=180):
+    """Run the named checks of ``script`` (a file that, run as
+    ``python script --child``, reads ``dict(spec, checks=[...])`` as JSON from stdin
+    and prints ``@@start NAME``, ``@@call TEXT`` (before every FMI call),
+    ``@@result JSON`` per check and ``@@survived`` at the end) in child processes.
+
+    A crash (any exit other than a clean 0 after ``@@survived``) during a check is
+    recorded as that check's result ``{"crashed": ...}`` with the exit code, the tail of
+    stderr and the last FMI calls, and the checks after it run in a new process, so that
+    every check is attributed.  Returns ``(results, processes)``: check name -> result
+    dict, and one ``{"returncode", "stderr", "survived", "after"}`` per process (``after``:
+    the last check started)."""
+    results, processes = {}, []
+    remaining = list(checks)
+    while remaining:
+        try:
+            proc = subprocess.run([python, str(script), "--child"], capture_output=True,
+                                  text=True, timeout=timeout,
+                                  input=json.dumps(dict(spec, checks=remaining)))
+            rc, out, err = proc.returncode, proc.stdout, proc.stderr
+        except subprocess.TimeoutExpired as exc:
+            rc = "timeout"
+            out = exc.stdout.decode("utf-8", "replace") if isinstance(exc.stdout, bytes) else (exc.stdout or "")
+            err = exc.stderr.decode("utf-8", "replace") if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+        started, calls, survived = None, [], False
+        for line in out.splitlines():
+            if line.startswith("@@start "):
+                started, calls = line[8:].strip(), []
+            elif line.startswith("@@call "):
+                calls.append(line[7:])
+            elif line.startswith("@@result "):
+                res = json.loads(line[9:])
+                results[res["check"]] = res
+                started = None
+            elif line.strip() == "@@survived":
+                survived = True
+        processes.append({"returncode": rc, "stderr": err[-3000:], "survived": survived,
+                          "after": started or (list(results)[-1] if results else None)})
+        if started is not None:          # died inside a check
+            results[started] = {"check": started, "crashed": True, "returncode": rc,
+                                "stderr": err[-3000:], "calls": calls[-12:]}
+            remaining = remaining[remaining.index(started) + 1:]
+        else:
+            remaining = [c for c in remaining if c not in results]
+            if remaining and not survived:   # died between checks: attribute to the next
+                results[remaining[0]] = {"check": remaining[0], "crashed": True,
+                                         "returncode": rc, "stderr": err[-3000:], "calls": []}
+                remaining = remaining[1:]
+            elif remaining:
+                raise RuntimeError(f"the child skipped checks {remaining}")
+    return results, processes
+
+
+def describe_crash(result) -> str:
+    calls = "\n    ".join(result.get("calls") or ["(none)"])
+    return (f"host process died during check {result['check']!r} (exit "
+            f"{result['returncode']}); last FMI calls:\n    {calls}\nstderr tail:\n"
+            f"{result['stderr'][-2000:]}")
