@@ -13,6 +13,17 @@ build.  What is done here:
   with a unit that ``UnitDefinitions`` defines;
 * check that the bundled code imports nothing beyond the standard library,
   pythonfmu3 (bundled by pythonfmu3 itself) and the bundled packages;
+* replace pythonfmu3's binaries and C++ sources with the project's own FMI 3.0
+  binary (``fmus/native/fmi3_python.c`` over the shared Python runtime, compiled
+  with the machine's C compiler by :func:`fmus.binary.compile_fmi3`), its Python
+  bridge (``resources/rendezvous_fmi3_bridge.py`` with the shared
+  ``resources/rendezvous_fmi_bridge_common.py``), the run-time configuration
+  (``resources/rendezvous_runtime.cfg``: the instantiationToken, the module, the
+  building Python) and the C sources (``sources/``).  The FMU then has one
+  binary, ``binaries/x86_64-linux/<model>.so``; pythonfmu3's Windows binary is
+  dropped with the rest (it is the C++ wrapper this replaces);
+* declare ``canGetAndSetFMUState`` and ``canSerializeFMUState`` (the script
+  implements them);
 * write the FMU atomically (``.partial`` then rename).
 """
 
@@ -29,6 +40,8 @@ import zipfile
 from pathlib import Path
 from typing import List, Sequence
 
+from fmus import binary as fmu_binary
+
 from .build import BuildError, FmuSpec, _package_dir, _package_ignore, _top_level_imports
 
 _DRIVER = r"""
@@ -36,7 +49,8 @@ import json, sys
 from pythonfmu3.builder import FmuBuilder
 for job in json.loads(sys.argv[1]):
     FmuBuilder.build_FMU(job["script"], dest=job["dest"], project_files=job["project_files"],
-                         canHandleVariableCommunicationStepSize=True)
+                         canHandleVariableCommunicationStepSize=True,
+                         canGetAndSetFMUState=True, canSerializeFMUState=True)
 """
 
 
@@ -103,6 +117,10 @@ def build_fmi3_fmus(specs: Sequence[FmuSpec], out_dir) -> List[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results: List[Path] = []
+    try:
+        binary = fmu_binary.compile_fmi3(fmu_binary.cache_dir())
+    except (fmu_binary.CompilerMissing, RuntimeError) as exc:
+        raise BuildError(str(exc)) from None
     with tempfile.TemporaryDirectory(prefix="rendezvous_fmu3_build_") as tmp:
         root = Path(tmp)
         (root / "out").mkdir()
@@ -128,7 +146,36 @@ def build_fmi3_fmus(specs: Sequence[FmuSpec], out_dir) -> List[Path]:
                     raise BuildError(f"FMU {spec.name}: {exc}") from None
             final = out_dir / f"{spec.name}.fmu"
             partial = out_dir / f".{spec.name}.fmu.partial"
-            shutil.copyfile(built, partial)
+            _postprocess(built, partial, spec, binary)
             os.replace(partial, final)
             results.append(final)
     return results
+
+
+def _postprocess(src: Path, dst: Path, spec: FmuSpec, binary: Path) -> None:
+    """Write the finished FMU: pythonfmu3's model description and Python files, and
+    the project's own binary with its bridge, run-time configuration and sources in
+    place of pythonfmu3's binaries and C++ sources."""
+    with zipfile.ZipFile(src) as zin:
+        xml = zin.read("modelDescription.xml")
+        root = ET.fromstring(xml)
+        token = root.get("instantiationToken")
+        cs = root.find("CoSimulation")
+        if not token or cs is None or cs.get("modelIdentifier") != spec.name:
+            raise BuildError(f"FMU {spec.name}: the model description has no "
+                             f"instantiationToken or no CoSimulation {spec.name!r}")
+        module = zin.read("resources/slavemodule.txt").decode("utf-8").strip()
+        with zipfile.ZipFile(dst, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                if info.is_dir() or info.filename.startswith(("binaries/", "sources/")):
+                    continue
+                zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
+            zout.write(binary, f"binaries/{fmu_binary.FMI3_PLATFORM}/{spec.name}.so")
+            zout.write(fmu_binary.FMI3_BRIDGE_SOURCE,
+                       f"resources/{fmu_binary.FMI3_BRIDGE_MODULE}.py")
+            zout.write(fmu_binary.BRIDGE_COMMON_SOURCE,
+                       f"resources/{fmu_binary.BRIDGE_COMMON_MODULE}.py")
+            zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
+                          fmu_binary.runtime_config(token, module))
+            for name in (*fmu_binary.FMI3_SOURCES, *fmu_binary.HEADERS):
+                zout.write(fmu_binary.NATIVE / name, f"sources/{name}")

@@ -37,14 +37,24 @@ from typing import Optional
 NATIVE = Path(__file__).resolve().parent / "native"
 #: Sources of the FMI 2.0 binary, in compile order.
 FMI2_SOURCES = ("fmi2_python.c", "python_runtime.c")
+#: Sources of the FMI 3.0 binary (the FMI 3.0 guidance FMU), in compile order.
+FMI3_SOURCES = ("fmi3_python.c", "python_runtime.c")
 #: Headers the sources include.
 HEADERS = ("python_runtime.h",)
 #: Python half of the binary and its name inside an FMU's resources.
 BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi2_bridge.py"
 BRIDGE_MODULE = "rendezvous_fmi2_bridge"
 RUNTIME_CONFIG = "rendezvous_runtime.cfg"
+#: Python half of the FMI 3.0 binary, the module both bridges share, and their names
+#: inside an FMU's resources (the FMI 3.0 bridge loads the shared one from there).
+FMI3_BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi3_bridge.py"
+FMI3_BRIDGE_MODULE = "rendezvous_fmi3_bridge"
+BRIDGE_COMMON_SOURCE = Path(__file__).resolve().parent / "fmi_bridge_common.py"
+BRIDGE_COMMON_MODULE = "rendezvous_fmi_bridge_common"
 #: Platform folder of the binary inside an FMU (the only platform built here).
 PLATFORM = "linux64"
+#: The same platform in FMI 3.0's naming (binaries/<arch>-<os>/).
+FMI3_PLATFORM = "x86_64-linux"
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter", "-Wno-format-truncation")
 LIBS = ("-ldl", "-lpthread")
@@ -72,9 +82,9 @@ def find_compiler() -> str:
         "(Debian/Ubuntu: apt-get install gcc) or set CC")
 
 
-def _digest() -> str:
+def _digest(sources=FMI2_SOURCES) -> str:
     h = hashlib.sha256()
-    for name in (*FMI2_SOURCES, *HEADERS):
+    for name in (*sources, *HEADERS):
         h.update(name.encode())
         h.update((NATIVE / name).read_bytes())
     h.update(" ".join((*CFLAGS, *LIBS)).encode())
@@ -87,12 +97,22 @@ def compile_fmi2(out_dir: Path, cc: Optional[str] = None) -> Path:
     Raises :class:`CompilerMissing`, or :class:`RuntimeError` with the compiler's
     output if the compilation fails.
     """
+    return _compile(FMI2_SOURCES, "fmi2_python", out_dir, cc)
+
+
+def compile_fmi3(out_dir: Path, cc: Optional[str] = None) -> Path:
+    """Compile the FMI 3.0 co-simulation binary (``fmi3_python.c``) into ``out_dir``;
+    returns its path.  Raises as :func:`compile_fmi2`."""
+    return _compile(FMI3_SOURCES, "fmi3_python", out_dir, cc)
+
+
+def _compile(sources, stem: str, out_dir: Path, cc: Optional[str]) -> Path:
     cc = cc or find_compiler()
-    out = Path(out_dir) / f"fmi2_python_{_digest()}.so"
+    out = Path(out_dir) / f"{stem}_{_digest(sources)}.so"
     if out.is_file():
         return out
     partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
-    cmd = [cc, *CFLAGS, "-o", str(partial), *(str(NATIVE / s) for s in FMI2_SOURCES), *LIBS]
+    cmd = [cc, *CFLAGS, "-o", str(partial), *(str(NATIVE / s) for s in sources), *LIBS]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         partial.unlink(missing_ok=True)

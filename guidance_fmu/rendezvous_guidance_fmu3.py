@@ -10,19 +10,26 @@ the step are the commands to hold over the next one.  Before the first step the
 outputs are zero (``gain``: gain_min).
 
 Problems are logged with status error and reported through fmi3DoStep's status, as
-FMI 3.0 allows (pythonfmu3 passes a step's status through):
+FMI 3.0 allows (the FMU's bridge, ``fmus/fmi3_bridge.py``, passes a step's status
+through):
 
 * a parameter out of range (checked at exitInitializationMode): every later doStep
   returns **fmi3Error**, outputs keep their start values;
 * a non-finite input: that doStep returns **fmi3Discard**, the step is rejected and
   state and outputs stay as they were, so the importer may fix the input and retry.
 
-No exception ever reaches the wrapper (pythonfmu3 would make it fmi3Fatal).
+The FMU state (``canGetAndSetFMUState``, ``canSerializeFMUState``) is everything:
+every variable's value, the clock, the initialization error, and the law's
+parameters and internal state (engaged latch, adaptive gain); a restore is
+bit-identical.  A state is checked completely before anything is applied: one that
+is not a state of this FMU, or is corrupt, raises :class:`FmuError` (fmi3Error,
+the instance unchanged).  The serialized form is JSON (floats round-trip exactly).
 
 The file name is the module name inside the host process: unique among the FMUs,
 and different from the FMI 2.0 script's, so both FMUs can run in one process.
 """
 
+import json
 import math
 import os
 import sys
@@ -38,6 +45,17 @@ from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS  # no
 from guidance_fmu.interface import inputs as input_variables  # noqa: E402
 from guidance_fmu.law import (PARAMETERS, AircraftState, GuidanceParams,  # noqa: E402
                               RendezvousGuidance)
+
+#: Version tag stored in every FMU state.
+STATE_FORMAT = "rendezvous-fmu3-state-1"
+
+
+class FmuError(Exception):
+    """A call that fails with fmi3Error and changes nothing (the bridge's status
+    contract: the integer ``fmi_status`` is the FMI status returned)."""
+
+    fmi_status = 3
+
 
 #: SI base-unit exponents of every unit the variables use.
 UNITS = {
@@ -176,6 +194,9 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
             self.log(f"[{self.instance_name}] step at t = {t!r} s rejected: {exc}",
                      Fmi3Status.error)
             return Fmi3StepResult(status=Fmi3Status.discard)
+        except BaseException:         # Ctrl-C inside the law: the step did not happen
+            self._law.set_state(saved)
+            raise
         values = {name: float(getattr(out, name)) for name, _, _ in OUTPUTS}
         if not all(math.isfinite(x) for x in values.values()):
             self._law.set_state(saved)
@@ -191,3 +212,102 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         v = self._values
         turn_rate = v["tanker_turn_rate"] if who == "tanker" else 0.0
         return AircraftState(*(v[f"{who}_{n}"] for n, _, _ in STATE_INPUTS), turn_rate)
+
+    # -------------------------------------------------------------- FMU state
+    def _get_fmu_state(self):
+        law = None
+        if self._law is not None:
+            law = {"params": {n: float(getattr(self._law.params, n)) for n in self._param_names},
+                   "state": dict(self._law.get_state())}
+        return {"format": STATE_FORMAT, "model_name": "RendezvousGuidanceFmi3",
+                "time": self._time, "values": dict(self._values), "error": self._error,
+                "law": law}
+
+    def _set_fmu_state(self, state):
+        time, values, error, law = self._checked_state(state, "fmi3SetFMUState")
+        # commit: nothing below can fail
+        self._values.update(values)
+        self._time = time
+        self._error = error
+        self._law = law
+
+    def _fmu_state_to_bytes(self, state):
+        return json.dumps(state, sort_keys=True).encode("utf-8")
+
+    def _fmu_state_from_bytes(self, data):
+        where = "fmi3DeserializeFMUState"
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise FmuError(f"{where}: the bytes are not a serialized state of this FMU "
+                           f"({type(exc).__name__})") from None
+        self._checked_state(state, where)
+        return state
+
+    def _checked_state(self, state, where):
+        """(time, values, error, law) of ``state``, every part checked; the law is a
+        new object.  FmuError naming the first problem; nothing is changed."""
+        def bad(what):
+            return FmuError(f"{where}: not a valid state of RendezvousGuidanceFmi3: {what}; "
+                            f"state unchanged")
+
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT \
+                or state.get("model_name") != "RendezvousGuidanceFmi3":
+            raise bad("not a state of this FMU (format / model_name)")
+        keys = {"format", "model_name", "time", "values", "error", "law"}
+        if set(state) != keys:
+            raise bad(f"fields {sorted(map(str, state))} are not {sorted(keys)}")
+        time = state["time"]
+        if not _real(time) or not math.isfinite(time):
+            raise bad(f"time = {time!r} is not a finite number")
+        raw = state["values"]
+        if not isinstance(raw, dict) or set(raw) != set(self._values):
+            raise bad("the variables do not match this FMU's")
+        outputs = {name for name, _, _ in OUTPUTS}
+        values = {}
+        for name, v in raw.items():
+            if name == "mode":
+                if isinstance(v, bool) or not isinstance(v, int) or v not in (0, 1, 2):
+                    raise bad(f"mode = {v!r} is not 0, 1 or 2")
+                values[name] = v
+                continue
+            if not _real(v):
+                raise bad(f"{name} = {v!r} is not a number")
+            if name in outputs and not math.isfinite(v):
+                raise bad(f"output {name} = {v!r} is not finite")
+            values[name] = float(v)
+        error = state["error"]
+        if error is not None and not isinstance(error, str):
+            raise bad(f"error = {error!r} is not a message")
+        law = state["law"]
+        if law is not None:
+            if error is not None:
+                raise bad("a law state together with an initialization error")
+            if not isinstance(law, dict) or set(law) != {"params", "state"}:
+                raise bad("law is not {params, state}")
+            params = law["params"]
+            if not isinstance(params, dict) or set(params) != set(self._param_names) \
+                    or not all(_real(p) for p in params.values()):
+                raise bad("the law's parameters do not match this FMU's")
+            try:
+                model = RendezvousGuidance(GuidanceParams(**{n: float(p)
+                                                             for n, p in params.items()}))
+            except ValueError as exc:
+                raise bad(f"the law's parameters are rejected: {exc}") from None
+            ls = law["state"]
+            if not isinstance(ls, dict) or set(ls) != {"engaged", "gain"}:
+                raise bad(f"{ls!r} is not a guidance law state")
+            engaged, gain = ls["engaged"], ls["gain"]
+            p = model.params
+            if not isinstance(engaged, bool):
+                raise bad(f"engaged = {engaged!r} is not a boolean")
+            if not _real(gain) or not p.gain_min <= gain <= p.gain_max:
+                raise bad(f"gain = {gain!r} is out of range; allowed range is "
+                          f"[{p.gain_min!r}, {p.gain_max!r}] (gain_min..gain_max)")
+            model.set_state({"engaged": engaged, "gain": float(gain)})
+            law = model
+        return float(time), values, error, law
+
+
+def _real(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool)

@@ -1,0 +1,221 @@
+"""What the Python halves of the FMUs' binaries share, written once.
+
+Bundled into an FMU as ``resources/rendezvous_fmi_bridge_common.py`` next to its
+bridge (``fmi3_bridge.py`` loads it from its own folder by path, so two FMUs of
+different builds in one process never share one copy).  It holds what does not
+depend on the FMI version:
+
+* the status codes (the same numbers in FMI 2.0 and 3.0) and the log message
+  the C side drains (:class:`LogMessage`, :attr:`InstanceBase.pending`);
+* making the FMU's resources and, in an interpreter an FMU binary started, the
+  build-time Python's site folders importable (:func:`prepare_runtime`);
+* finding the slave class of the FMU script (:func:`find_slave_class`);
+* the status contract (:meth:`InstanceBase.failed`): an exception with an integer
+  ``fmi_status`` is that status with its message logged, ``KeyboardInterrupt`` is
+  an error and the interrupt is raised again in the host's main thread, any other
+  exception is an error with its traceback logged;
+* the life-cycle check against a table of allowed states (:meth:`InstanceBase.allowed`);
+* the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
+  and its serialisation: ``<state>\\n<repr(time) or empty>\\n<slave bytes>``, each
+  part checked before anything is applied.
+
+A version's bridge derives its ``Instance`` from :class:`InstanceBase` and adds
+its FMI functions, its table and its function names.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import math
+import sys
+import traceback
+
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+
+CATEGORY = {OK: "logAll", WARNING: "logStatusWarning", DISCARD: "logStatusDiscard",
+            ERROR: "logStatusError", FATAL: "logStatusFatal"}
+
+
+class LogMessage:
+    """One message for the host's logger (the attributes pythonfmu's LogMsg has)."""
+
+    __slots__ = ("status", "category", "msg", "debug")
+
+    def __init__(self, status, category, msg, debug=False):
+        self.status = status
+        self.category = category
+        self.msg = msg
+        self.debug = debug
+
+
+def prepare_runtime(resources, site_dirs, own_interpreter):
+    """Make the FMU's resources folder importable.  In an interpreter that an FMU
+    binary started (a host without Python), also add the site folders of the
+    Python the FMU was built with (third-party packages)."""
+    if own_interpreter:
+        sys._rendezvous_fmu_embedded = True
+    if getattr(sys, "_rendezvous_fmu_embedded", False):
+        import site
+
+        for d in site_dirs:
+            if d not in sys.path:
+                site.addsitedir(d)
+    if resources and resources not in sys.path:
+        sys.path.insert(0, resources)
+
+
+def find_slave_class(module_name, base, base_label):
+    """The most derived subclass of ``base`` defined in the FMU's script."""
+    module = importlib.import_module(module_name)
+    found = [c for c in vars(module).values()
+             if inspect.isclass(c) and issubclass(c, base) and c is not base
+             and c.__module__ == module.__name__]
+    if not found:
+        raise LookupError(f"the FMU script {module_name}.py defines no {base_label} subclass")
+    found.sort(key=lambda c: len(c.__mro__), reverse=True)
+    return found[0]
+
+
+def describe_failure(module_name, exc):
+    """The message of an instantiation that failed with ``exc``, with its traceback."""
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return f"cannot create the slave of {module_name}.py: {type(exc).__name__}: {exc}\n{tb}"
+
+
+def finite(x):
+    """True for a real number (not bool) that is finite."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+class InstanceBase:
+    """One FMU instance: the slave object, its log and its life cycle.
+
+    A subclass sets :attr:`STATES` (the life-cycle states, the first one the state
+    after instantiation and reset), :attr:`ALLOWED` (function key -> states) and
+    :attr:`STATE_FUNCTIONS` (the names of get/set/serialize/deserialize FMU state
+    for messages), and creates the slave with :meth:`create`.
+    """
+
+    STATES: tuple = ()
+    ALLOWED: dict = {}
+    STATE_FUNCTIONS = ("GetFMUState", "SetFMUState", "SerializeFMUState",
+                       "DeserializeFMUState")
+
+    def __init__(self, slave_class, instance_name, resources, logging_on, visible):
+        self.slave_class = slave_class
+        self.instance_name = instance_name
+        self.resources = resources
+        self.visible = bool(visible)
+        self.logging_on = bool(logging_on)
+        #: messages for the host's logger, drained by the C side after every call
+        self.pending = []
+        self.state = self.STATES[0]
+        self.time = None
+        self.slave = None
+
+    # ---------------------------------------------------------------- helpers
+    def create(self, **kwargs):
+        """A new slave object; its log queue becomes :attr:`pending`."""
+        slave = self.slave_class(instance_name=self.instance_name, resources=self.resources,
+                                 visible=self.visible, **kwargs)
+        self.pending.extend(slave.log_queue)
+        slave.log_queue = self.pending
+        self.slave = slave
+        return slave
+
+    def log(self, status, msg):
+        self.pending.append(LogMessage(status, CATEGORY[status], msg))
+
+    def refuse(self, function):
+        self.log(ERROR, f"{function} is not allowed in state '{self.state}'; call ignored")
+        return ERROR
+
+    def allowed(self, key):
+        return self.state in self.ALLOWED[key]
+
+    def failed(self, function, exc):
+        """Status for an exception escaping the slave in ``function``."""
+        if isinstance(exc, KeyboardInterrupt):
+            self.log(ERROR, f"{function} interrupted (KeyboardInterrupt); the call failed")
+            try:
+                import _thread
+
+                _thread.interrupt_main()
+            except Exception:  # pragma: no cover - no main thread to tell
+                pass
+            return ERROR
+        status = getattr(exc, "fmi_status", None)
+        if isinstance(status, int) and WARNING <= status <= ERROR:
+            self.log(status, f"{function}: {exc}")
+            return status
+        tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        self.log(ERROR, f"{function}: internal error {type(exc).__name__}: {exc}\n{tb}")
+        return ERROR
+
+    def call(self, function, key, method, *args):
+        """``method(*args)`` if ``function`` is allowed now: its status."""
+        if self.state not in self.ALLOWED[key]:
+            return self.refuse(function)
+        try:
+            method(*args)
+        except BaseException as exc:
+            return self.failed(function, exc)
+        return OK
+
+    # ------------------------------------------------------------ FMU state
+    def get_state(self):
+        """(life-cycle state, time, slave state), or None (logged)."""
+        try:
+            return (self.state, self.time, self.slave._get_fmu_state())
+        except BaseException as exc:
+            self.failed(self.STATE_FUNCTIONS[0], exc)
+            return None
+
+    def _checked_head(self, state, time):
+        if state not in self.STATES:
+            raise ValueError(f"unknown life-cycle state {state!r}")
+        if time is not None and not finite(time):
+            raise ValueError(f"time {time!r} is not a finite number")
+        return self.STATES[self.STATES.index(state)], (None if time is None else float(time))
+
+    def set_state(self, saved):
+        function = self.STATE_FUNCTIONS[1]
+        try:
+            state, time, slave_state = saved
+            state, time = self._checked_head(state, time)
+        except BaseException:
+            self.log(ERROR, f"{function}: not a state of this FMU; state unchanged")
+            return ERROR
+        try:
+            self.slave._set_fmu_state(slave_state)
+        except BaseException as exc:
+            return self.failed(function, exc)
+        self.state = state
+        self.time = time
+        return OK
+
+    def serialize(self, saved):
+        try:
+            state, time, slave_state = saved
+            body = self.slave._fmu_state_to_bytes(slave_state)
+            head = f"{state}\n{'' if time is None else repr(float(time))}\n".encode("utf-8")
+            return head + bytes(body)
+        except BaseException as exc:
+            self.failed(self.STATE_FUNCTIONS[2], exc)
+            return None
+
+    def deserialize(self, data):
+        function = self.STATE_FUNCTIONS[3]
+        try:
+            state, time, body = bytes(data).split(b"\n", 2)
+            state, time = self._checked_head(state.decode("utf-8"),
+                                             float(time) if time else None)
+        except Exception:
+            self.log(ERROR, f"{function}: the bytes are not a serialized state of this FMU")
+            return None
+        try:
+            return (state, time, self.slave._fmu_state_from_bytes(body))
+        except BaseException as exc:
+            self.failed(function, exc)
+            return None
