@@ -218,6 +218,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
              "and the binary come from different builds)", fmuGUID ? fmuGUID : "(null)", cfg.guid);
     int own = 0;
     if (rt_start_python(&cfg, &own, err, sizeof err) != 0) FAIL("fmi2Instantiate: %s", err);
+    rt_pin_library((const void *)&fmi2Instantiate);
 
     int gil = py.PyGILState_Ensure();
     Component *comp = calloc(1, sizeof *comp);

@@ -221,6 +221,13 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
     return 0;
 }
 
+void rt_pin_library(const void *address) {
+    static int pinned = 0;
+    Dl_info info;
+    if (pinned || !dladdr(address, &info) || !info.dli_fname) return;
+    if (dlopen(info.dli_fname, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE)) pinned = 1;
+}
+
 void rt_exception_text(char *buf, size_t len) {
     PyObj *type = NULL, *value = NULL, *tb = NULL;
     buf[0] = 0;

@@ -85,6 +85,12 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
  * saying what was looked for and how to point the FMU at a Python. */
 int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen);
 
+/* Keep the FMU binary that contains `address` loaded for the life of the process
+ * (dlopen RTLD_NODELETE): its instances and the Python objects they refer to must
+ * outlive a host that unloads and reloads the library while instances exist (Ecos
+ * does).  Idempotent. */
+void rt_pin_library(const void *address);
+
 /* Describe the pending Python exception (type and message) into buf, clearing it. */
 void rt_exception_text(char *buf, size_t len);
 
