@@ -566,10 +566,13 @@ class FmuSlaveBase(Fmi2Slave):
             return
         errors = self._check_parameters()
         inputs = self._inputs()
+        # Inputs need only be finite here: an importer may pass on outputs that are
+        # not computed yet (Ecos transfers every connection before its sources
+        # initialise, e.g. an airspeed of 0), so declared input ranges are checked
+        # at every doStep, where the values are the ones the step uses.
         for name, v in inputs.items():
-            reason = self._meta[name].check(v)
-            if reason is not None:
-                errors.append(f"input {name} = {format_value(v)} {reason}")
+            if self._meta[name].kind == "real" and not math.isfinite(v):
+                errors.append(f"input {name} = {format_value(v)} {self._meta[name].check(v)}")
         model = None
         if not errors:
             params = self._params()
