@@ -18,9 +18,9 @@ machine with pip alone:
 * **Run bits.** The wheel installs the ``ecos`` and ``proxyfmu`` executables
   without their run bit; :func:`executables` copies them into a folder of ours with
   it.
-* **Python in a non-Python host.** The pythonfmu FMUs resolve the Python C API from
-  their host process.  ``ecos`` and ``proxyfmu`` are C++ programs: they need
-  libpython preloaded (``LD_PRELOAD``, :func:`libpython`).
+* **Python in a non-Python host.** ``ecos`` and ``proxyfmu`` are C++ programs with
+  no Python.  Nothing is needed for that: the FMUs' own binary (``fmus/native/``)
+  loads the Python it was built with and starts it (no ``LD_PRELOAD``).
 * **Threads and the GIL.** Ecos steps instances in parallel threads; the Python
   FMUs then fight over the GIL (about 20 times slower on 2 cores).
   :func:`simulate` runs Ecos in a worker process pinned to one core.
@@ -41,7 +41,6 @@ import site
 import stat
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 from pathlib import Path
@@ -99,17 +98,6 @@ def load_ecospy():
     return ecospy
 
 
-def libpython() -> Path:
-    """The shared libpython of this interpreter, to preload into a non-Python host."""
-    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
-    for folder in (sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LIBPL"),
-                   str(Path(sys.base_prefix) / "lib")):
-        if folder and name and (Path(folder) / name).is_file():
-            return Path(folder) / name
-    raise EcosUnavailable(f"no shared libpython ({name}) found for {sys.executable}; a "
-                          f"non-Python host needs a Python built with --enable-shared")
-
-
 def executables(dest: Path) -> dict[str, Path]:
     """Copy ``ecos`` and ``proxyfmu`` from the ecospy wheel into ``dest`` with their
     run bit; returns name -> path."""
@@ -128,20 +116,17 @@ def executables(dest: Path) -> dict[str, Path]:
     return out
 
 
-def host_environment(tmp: Path, bin_dir: Path | None = None, preload: bool = True) -> dict:
+def host_environment(tmp: Path, bin_dir: Path | None = None) -> dict:
     """Environment for a non-Python Ecos process: ``TMPDIR`` in ``tmp``, the tbb
-    folder on ``LD_LIBRARY_PATH``, libpython in ``LD_PRELOAD`` (unless ``preload``
-    is false) and ``bin_dir`` first on ``PATH`` (where Ecos looks for ``proxyfmu``)."""
+    folder on ``LD_LIBRARY_PATH`` and ``bin_dir`` first on ``PATH`` (where Ecos looks
+    for ``proxyfmu``).  No libpython preload: the FMUs load their Python."""
     env = dict(os.environ)
     env["TMPDIR"] = str(tmp)
     lib = tbb_library()
     if lib is not None:
         env["LD_LIBRARY_PATH"] = os.pathsep.join(
             p for p in (str(lib.parent), env.get("LD_LIBRARY_PATH")) if p)
-    if preload:
-        env["LD_PRELOAD"] = " ".join(p for p in (str(libpython()), env.get("LD_PRELOAD")) if p)
-    else:
-        env.pop("LD_PRELOAD", None)
+    env.pop("LD_PRELOAD", None)
     if bin_dir is not None:
         env["PATH"] = os.pathsep.join((str(bin_dir), env.get("PATH", "")))
     return env
@@ -250,8 +235,6 @@ def _worker(job_path: str) -> int:
     os.sched_setaffinity(0, {cpus[0]})    # before Ecos creates its thread pool
     if job.get("bin_dir"):
         os.environ["PATH"] = os.pathsep.join((job["bin_dir"], os.environ.get("PATH", "")))
-    if job.get("preload_children"):       # for proxyfmu processes only, not for this one
-        os.environ["LD_PRELOAD"] = str(libpython())
     from . import system
 
     case = job["case"]
@@ -272,7 +255,6 @@ def _run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
         job = dict(job, out=str(tmp / "result.pickle"))
         if job.get("proxy"):
             job["bin_dir"] = str(executables(tmp / "bin")["ecos"].parent)
-            job["preload_children"] = True
         (tmp / "job.pickle").write_bytes(pickle.dumps(job))
         env = dict(os.environ, TMPDIR=str(tmp))
         env.pop("LD_PRELOAD", None)
@@ -297,8 +279,8 @@ def simulate(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
     worker process pinned to one core; returns a :class:`cosim.reference.Result`
     like :func:`cosim.system.simulate`.
 
-    ``proxy``: the SSP names ``proxyfmu://`` sources; the proxy processes get
-    libpython preloaded.  ``logs``: copy Ecos's ``logs/`` folder there."""
+    ``proxy``: the SSP names ``proxyfmu://`` sources (``proxyfmu`` is put on the
+    worker's ``PATH``).  ``logs``: copy Ecos's ``logs/`` folder there."""
     result, _ = _run_worker({"mode": "rendezvous", "case": case, "ssp": str(Path(ssp_path).resolve()),
                              "record_every": record_every, "extra_record": list(extra_record),
                              "proxy": proxy}, keep=logs)
@@ -336,8 +318,7 @@ def csv_config(variables: Sequence[str]) -> str:
 
 
 def run_program(ssp_path: str | Path, step: float, stop_time: float,
-                variables: Sequence[str] = (), preload: bool = True,
-                timeout: float = 600.0) -> tuple[subprocess.CompletedProcess, dict | None]:
+                variables: Sequence[str] = (), timeout: float = 600.0) -> tuple[subprocess.CompletedProcess, dict | None]:
     """Run the SSP with the ``ecos`` executable (a C++ program, not Python):
     ``ecos simulate --path SSP --stepSize h --stopTime T --parameterSet scenario
     --noParallel``, in a temporary folder, pinned to one core.
@@ -357,7 +338,7 @@ def run_program(ssp_path: str | Path, step: float, stop_time: float,
             (tmp / "csv.xml").write_text(csv_config(variables))
             cmd += ["--csvConfig", str(tmp / "csv.xml")]
         cpus = sorted(os.sched_getaffinity(0))
-        proc = subprocess.run(cmd, cwd=tmp, env=host_environment(tmp, exe.parent, preload),
+        proc = subprocess.run(cmd, cwd=tmp, env=host_environment(tmp, exe.parent),
                               capture_output=True, text=True, timeout=timeout,
                               preexec_fn=lambda: os.sched_setaffinity(0, {cpus[0]}))
         out = tmp / f"{ssp_path.stem}.csv"
@@ -380,8 +361,8 @@ def _read_ecos_csv(path: Path) -> dict:
 
 def shell_environment(bin_dir: Path) -> str:
     """Shell lines that make the ``ecos`` and ``proxyfmu`` programs usable from a
-    shell: copies them (with run bit) into ``bin_dir`` and exports ``PATH``,
-    ``LD_LIBRARY_PATH`` (libtbb.so.12) and ``LD_PRELOAD`` (libpython)."""
+    shell: copies them (with run bit) into ``bin_dir`` and exports ``PATH`` and
+    ``LD_LIBRARY_PATH`` (libtbb.so.12)."""
     import shlex
 
     exe = executables(Path(bin_dir).resolve())["ecos"]
@@ -390,7 +371,6 @@ def shell_environment(bin_dir: Path) -> str:
     if lib is not None:
         lines.append(f"export LD_LIBRARY_PATH={shlex.quote(str(lib.parent))}"
                      f"${{LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}}")
-    lines.append(f"export LD_PRELOAD={shlex.quote(str(libpython()))}")
     return "\n".join(lines) + "\n"
 
 

@@ -229,11 +229,11 @@ def test_ecos_worker_leaves_no_temporary_folders(ssp_file, segment, tmp_path, mo
 
 
 # --------------------------------------------------------------- non-Python hosts
-def test_guidance_fmu_runs_in_ecos_proxy_process_with_libpython_preloaded(
+def test_guidance_fmu_runs_in_ecos_proxy_process_without_preload(
         case, segment, fmu_dir, master_segment, tmp_path):
     """The guidance instance runs out of process, in Ecos's proxyfmu: a C++ program,
-    not Python.  It works because libpython is preloaded into it; the results are
-    the master's."""
+    not Python, with no libpython preloaded (the FMU's binary loads its Python); the
+    results are the master's."""
     proxy_ssp = ssp.export_ssp(case, fmu_dir, tmp_path / "fig2_proxy.ssp", sources={
         "guidance": "proxyfmu://localhost?file=resources/RendezvousGuidance.fmu"})
     logs = tmp_path / "logs"
@@ -248,9 +248,10 @@ def test_guidance_fmu_runs_in_ecos_proxy_process_with_libpython_preloaded(
     assert exe.read_bytes()[:4] == b"\x7fELF"          # a native program
 
 
-def test_ecos_program_runs_the_ssp_with_libpython_preloaded(ssp_file, segment, master_segment):
+def test_ecos_program_runs_the_ssp_without_preload(ssp_file, segment, master_segment):
     """``ecos simulate`` (a C++ executable) runs the whole SSP: every FMU in a process
-    that is not Python.  Its CSV has 6 decimals, so the match is to 1e-6 absolute."""
+    that is not Python, with no libpython preloaded and LD_PRELOAD removed from its
+    environment.  Its CSV has 6 decimals, so the match is to 1e-6 absolute."""
     names = ["receiver.north", "receiver.east", "tanker.north", "tanker.east",
              "guidance.range", "guidance.t_hat", "receiver.heading", "tanker.heading"]
     proc, cols = ecos.run_program(ssp_file, segment.step, segment.stop_time, names)
@@ -261,10 +262,7 @@ def test_ecos_program_runs_the_ssp_with_libpython_preloaded(ssp_file, segment, m
         assert len(cols[name]) == len(master_segment[name])
         err = max(abs(a - b) for a, b in zip(cols[name], master_segment[name]))
         assert err <= 1e-6, (name, err)
-    # without libpython the FMUs cannot resolve the Python C API: ecos 0.7.2 dies at
-    # instantiation (a segmentation fault) and writes nothing
-    proc, cols = ecos.run_program(ssp_file, segment.step, 1.0, names, preload=False)
-    assert proc.returncode != 0 and cols is None
+    assert "LD_PRELOAD" not in ecos.host_environment(Path("/tmp"))
 
 
 def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
