@@ -12,6 +12,7 @@ import dataclasses
 import math
 import zipfile
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -224,3 +225,290 @@ def test_rendezvous_build_builds_the_fmi3_fmu(tmp_path):
     assert result.exit_code == 0, result.output
     assert validate_fmu(str(tmp_path / f"{NAME}.fmu")) == []
     assert [p.name for p in tmp_path.iterdir()] == [f"{NAME}.fmu"]
+
+
+# ------------------------------------------------------------------ the project's binary
+def _extract(fmu3):
+    from fmpy import extract
+
+    unzipped = fmu3.parent / f"{fmu3.stem}_unzipped"
+    if not unzipped.is_dir():
+        extract(str(fmu3), unzipdir=str(unzipped))
+    return unzipped
+
+
+def _call_error(fn, *args):
+    """FMICallException's status of fn(*args) (None if it succeeds)."""
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        fn(*args)
+    except FMICallException as exc:
+        return exc.status
+    return None
+
+
+def _run(g3, rows, k0):
+    """Step g3 over ``rows`` from step k0; every step's outputs and mode."""
+    out = []
+    for k, row in enumerate(rows, start=k0):
+        g3.set(**row)
+        g3.step(k * H)
+        out.append((g3.get(REAL_OUTPUTS), g3.mode()))
+    return out
+
+
+def test_fmi3_binary_is_the_projects_own_and_exports_every_fmi3_function(fmu3):
+    import inspect
+    import subprocess
+
+    from fmpy.fmi3 import FMU3Slave
+
+    with zipfile.ZipFile(fmu3) as zf:
+        files = set(zf.namelist())
+        md = ET.fromstring(zf.read("modelDescription.xml"))
+        cfg = zf.read("resources/rendezvous_runtime.cfg").decode()
+    assert [f for f in files if f.startswith("binaries/")] == [f"binaries/x86_64-linux/{NAME}.so"]
+    assert {"resources/rendezvous_fmi3_bridge.py", "resources/rendezvous_fmi_bridge_common.py",
+            "sources/fmi3_python.c", "sources/python_runtime.c",
+            "sources/python_runtime.h"} <= files
+    assert not any(f.endswith((".cpp", ".hpp", "CMakeLists.txt")) for f in files)
+    cs = md.find("CoSimulation")
+    assert cs.get("canGetAndSetFMUState") == "true" and cs.get("canSerializeFMUState") == "true"
+    assert f"guid={md.get('instantiationToken')}\n" in cfg
+    assert "module=rendezvous_guidance_fmu3\n" in cfg
+    unzipped = fmu3.parent / f"{fmu3.stem}_unzipped"
+    _extract(fmu3)
+    so = unzipped / "binaries" / "x86_64-linux" / f"{NAME}.so"
+    nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True,
+                        check=True).stdout
+    exported = {line.split()[-1] for line in nm.splitlines() if line.split()[-1].startswith("fmi")}
+    wanted = {n for n, _ in inspect.getmembers(FMU3Slave) if n.startswith("fmi3")}
+    assert len(wanted) == 75 and exported == wanted
+    ldd = subprocess.run(["ldd", str(so)], capture_output=True, text=True).stdout
+    assert "python" not in ldd.lower(), ldd
+
+
+def test_fmi3_state_restore_is_bit_identical_in_the_same_and_a_second_instance(fmu3, recorded):
+    """Save at 100 s, go on 30 s, restore, go on again: the same outputs bit for bit;
+    the serialized state restored into a second instance: the same again."""
+    k_save, n = 8000, 2400
+    g3 = _Fmu3(fmu3)
+    g3b = _Fmu3(fmu3, "g3b")
+    try:
+        g3.init(kappa=1.5)
+        _run(g3, recorded[:k_save], 0)
+        state = g3.slave.getFMUState()
+        data = g3.slave.serializeFMUState(state)
+        first = _run(g3, recorded[k_save:k_save + n], k_save)
+        assert {m for _, m in first} >= {1, 2}       # the law state matters over this span
+        g3.slave.setFMUState(state)
+        again = _run(g3, recorded[k_save:k_save + n], k_save)
+        assert again == first
+        # into a second instance, fresh from instantiation (default parameters)
+        restored = g3b.slave.deserializeFMUState(data)
+        g3b.slave.setFMUState(restored)
+        assert g3b.get(["kappa", "time"]) == [1.5, (k_save - 1) * H + H]
+        assert _run(g3b, recorded[k_save:k_save + n], k_save) == first
+        # a state set over a terminated instance brings it back to step mode
+        g3b.slave.terminate()
+        g3b.slave.setFMUState(restored)
+        assert _run(g3b, recorded[k_save:k_save + 10], k_save) == first[:10]
+        g3.slave.freeFMUState(state)
+        assert state.value is None                   # fmi3FreeFMUState sets *FMUState = NULL
+        g3b.slave.freeFMUState(restored)
+        assert not [m for s, m in g3.messages + g3b.messages if s >= 2]
+    finally:
+        g3.close()
+        g3b.close()
+
+
+def _corrupt(data, edit):
+    import json
+
+    head, time, body = data.split(b"\n", 2)
+    state = json.loads(body)
+    edit(state)
+    return b"\n".join([head, time, json.dumps(state).encode()])
+
+
+def test_fmi3_garbage_and_foreign_states_are_errors_and_change_nothing(fmu3, recorded):
+    from ctypes import byref, c_void_p
+
+    g3 = _Fmu3(fmu3)
+    other = _Fmu3(fmu3, "other")
+    ref = _Fmu3(fmu3, "ref")      # the same inputs, never touched by a bad state
+    try:
+        for g in (g3, other, ref):
+            g.init()
+        _run(g3, recorded[:400], 0)
+        _run(ref, recorded[:400], 0)
+        good = g3.slave.serializeFMUState(g3.slave.getFMUState())
+
+        def edit(key, value):
+            return lambda s: s.__setitem__(key, value) if key != "gain" else \
+                s["law"]["state"].__setitem__("gain", value)
+
+        def values(name, value):
+            return lambda s: s["values"].__setitem__(name, value)
+
+        garbage = [
+            b"", b"\x00" * 64, b"step mode\n1.0\n{not json", b"nonsense\n\n{}",
+            good.replace(b"step mode", b"flying", 1),
+            b"\n".join([good.split(b"\n", 2)[0], b"nan", good.split(b"\n", 2)[2]]),
+            b"\n".join([good.split(b"\n", 2)[0], b"-inf", good.split(b"\n", 2)[2]]),
+            _corrupt(good, edit("format", "rendezvous-fmu-state-1")),
+            _corrupt(good, edit("model_name", "RendezvousGuidance")),
+            _corrupt(good, edit("time", float("nan"))),
+            _corrupt(good, edit("gain", 1e9)),
+            _corrupt(good, edit("gain", float("nan"))),
+            _corrupt(good, lambda s: s["law"]["state"].__setitem__("engaged", 1)),
+            _corrupt(good, lambda s: s["law"]["params"].__setitem__("gain_min", 60.0)),
+            _corrupt(good, values("heading_rate_cmd", float("inf"))),
+            _corrupt(good, values("mode", 7)),
+            _corrupt(good, values("receiver_north", "north")),
+            _corrupt(good, lambda s: s["values"].pop("kappa")),
+            _corrupt(good, lambda s: s.pop("law")),
+        ]
+        for data in garbage:
+            n = len(g3.messages)
+            assert _call_error(g3.slave.deserializeFMUState, data) == 3, data[:60]
+            assert any(s == 3 for s, _ in g3.messages[n:]), data[:60]
+        # handles: freed, foreign, garbage
+        mine = g3.slave.getFMUState()
+        foreign = other.slave.getFMUState()
+        assert _call_error(g3.slave.setFMUState, foreign) == 3
+        assert _call_error(g3.slave.freeFMUState, foreign) == 3
+        assert _call_error(g3.slave.setFMUState, c_void_p(0x1234)) == 3
+        assert _call_error(g3.slave.setFMUState, c_void_p(None)) == 3
+        freed = c_void_p(mine.value)
+        g3.slave.freeFMUState(mine)
+        assert mine.value is None
+        g3.slave.freeFMUState(mine)                  # NULL: a no-op
+        assert _call_error(g3.slave.setFMUState, freed) == 3
+        assert _call_error(g3.slave.fmi3FreeFMUState, g3.slave.component, byref(freed)) == 3
+        assert _call_error(g3.slave.serializeFMUState, freed) == 3
+        assert any("not a state of this instance" in m for _, m in g3.messages)
+        # nothing changed: g3 goes on exactly as the untouched instance
+        assert g3.get(REAL_OUTPUTS) == ref.get(REAL_OUTPUTS)
+        assert _run(g3, recorded[400:800], 400) == _run(ref, recorded[400:800], 400)
+        other.slave.freeFMUState(foreign)
+    finally:
+        g3.close()
+        other.close()
+        ref.close()
+
+
+def test_fmi3_rejects_bad_step_times_and_calls_out_of_its_life_cycle(fmu3, recorded):
+    g3 = _Fmu3(fmu3)
+    try:
+        assert _call_error(g3.step, 0.0) == 3                        # not initialized
+        g3.init()
+        g3.set(**recorded[100])
+        g3.step(0.0)
+        before = g3.get(REAL_OUTPUTS + ["time"])
+        for t, h in ((float("nan"), H), (H, float("nan")), (float("inf"), H), (H, 0.0),
+                     (H, -H), (H, float("inf")), (-5.0, H), (10.0, H)):
+            n = len(g3.messages)
+            assert _call_error(g3.step, t, h) == 3, (t, h)
+            assert any(s == 3 and "fmi3DoStep rejected" in m for s, m in g3.messages[n:]), (t, h)
+            assert g3.get(REAL_OUTPUTS + ["time"]) == before
+        assert _call_error(g3.slave.enterInitializationMode) == 3   # already in step mode
+        g3.step(H)                                                   # still fine
+        g3.slave.terminate()
+        n = len(g3.messages)
+        assert _call_error(g3.step, 2 * H) == 3                      # after terminate
+        assert any("fmi3DoStep is not allowed in state 'terminated'" in m
+                   for _, m in g3.messages[n:])
+        assert _call_error(lambda: g3.set(receiver_north=1.0)) == 3
+        assert _call_error(g3.slave.enterEventMode) == 3
+        g3.slave.reset()                                             # and back
+        g3.init()
+        g3.set(**recorded[100])
+        g3.step(0.0)
+        assert g3.get(REAL_OUTPUTS + ["time"]) == before
+    finally:
+        g3.slave.freeInstance()
+
+
+def test_fmi3_wrong_instantiation_token_and_other_interfaces_instantiate_to_null(fmu3):
+    from ctypes import CDLL, c_void_p
+
+    from fmpy import read_model_description
+    from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+    md = read_model_description(str(fmu3))
+    unzipped = fmu3.parent / f"{fmu3.stem}_unzipped"
+    _extract(fmu3)
+    messages = []
+    slave = FMU3Slave(guid="{00000000-0000-0000-0000-000000000000}",
+                      unzipDirectory=str(unzipped), modelIdentifier=NAME, instanceName="bad")
+    with pytest.raises(Exception, match="[Ff]ailed to instantiate"):
+        slave.instantiate(logMessage=lambda env, s, c, m: messages.append(m.decode()))
+    assert any("instantiationToken {00000000" in m and md.guid in m for m in messages), messages
+    cb = fmi3LogMessageCallback(lambda env, s, c, m: messages.append(m.decode()))
+    res = (str(unzipped / "resources") + "/").encode()
+    dll = CDLL(str(unzipped / "binaries" / "x86_64-linux" / f"{NAME}.so"))  # own prototypes
+    for name in ("fmi3InstantiateModelExchange", "fmi3InstantiateScheduledExecution"):
+        getattr(dll, name).restype = c_void_p
+    assert dll.fmi3InstantiateModelExchange(b"me", md.guid.encode(), res, False, False,
+                                            None, cb) is None
+    assert dll.fmi3InstantiateScheduledExecution(b"se", md.guid.encode(), res, False,
+                                                 False, None, cb, None, None, None) is None
+    assert sum("co-simulation only" in m for m in messages) == 2
+    # a freed or garbage instance is an error, never a crash
+    assert dll.fmi3Terminate(c_void_p(0x1234)) == 3
+    dll.fmi3FreeInstance(c_void_p(0x1234))
+
+
+HOST_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
+
+
+def test_fmi3_fmu_runs_in_a_native_host_without_python_as_under_fmpy(fmu3, recorded, tmp_path):
+    """A C program that dlopens the binary with RTLD_NOW | RTLD_LOCAL, run with an
+    empty environment: the same outputs as fmpy for the same inputs."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc, "a C compiler is needed to build FMUs; none found"
+    exe = tmp_path / "fmi3_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    assert "python" not in subprocess.run(["ldd", str(exe)], capture_output=True,
+                                          text=True).stdout.lower()
+    g3 = _Fmu3(fmu3)     # extracts, and is the fmpy reference
+    unzipped = fmu3.parent / f"{fmu3.stem}_unzipped"
+    inputs = dict(recorded[3000])
+    steps = 40
+    try:
+        g3.init()
+        ref = []
+        for k in range(steps):
+            g3.set(**inputs)
+            g3.step(k * H)
+            ref.append([k * H + H, *g3.get(REAL_OUTPUTS), g3.mode()])
+    finally:
+        g3.close()
+    args = [str(exe), str(unzipped / "binaries" / "x86_64-linux" / f"{NAME}.so"), g3.md.guid,
+            str(unzipped / "resources") + "/", repr(H), str(steps),
+            ",".join(str(g3.vr[n]) for n in REAL_OUTPUTS), str(g3.vr["mode"]),
+            *(f"{g3.vr[n]}={v!r}" for n, v in inputs.items())]
+    proc = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rows = [[float(x) for x in line.split("\t")[1:]] for line in proc.stdout.splitlines()
+            if line.startswith("row")]
+    assert rows == ref
+    assert all(math.isfinite(x) for row in rows for x in row)
+    assert {row[-1] for row in rows} == {float(ref[-1][-1])}
+    assert proc.stdout.rstrip().endswith("done")
+
+    # no usable Python: instantiation fails cleanly with the message, the host exits normally
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300,
+                          env={"RENDEZVOUS_FMU_PYTHON_LIBRARY": "/nonexistent/libpython3.so"})
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "failed\tfmi3InstantiateCoSimulation" in proc.stdout
+    assert "no usable Python runtime" in proc.stdout and "/nonexistent/libpython3.so" in proc.stdout
+    # a wrong token: the same, before any Python is looked for
+    args[2] = "wrong-token"
+    proc = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
+    assert proc.returncode == 2 and "instantiationToken wrong-token" in proc.stdout
