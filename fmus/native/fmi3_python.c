@@ -303,6 +303,8 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     int own = 0;
     if (rt_start_python(&cfg, &own, err, sizeof err) != 0)
         FAIL("fmi3InstantiateCoSimulation: %s", err);
+    /* a host that unloads and reloads the library must not lose the registry */
+    rt_pin_library((const void *)&fmi3InstantiateCoSimulation);
 
     int gil = py.PyGILState_Ensure();
     Instance *comp = calloc(1, sizeof *comp);
