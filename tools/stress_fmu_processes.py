@@ -47,6 +47,8 @@ CASES = [
     ("JSBSimAircraft", "initial_airspeed = 260", {"aircraft": 1, "initial_airspeed": 260.0}),
     ("FlightPlan", "seg_1_duration = 0", {"n_segments": 1, "seg_1_duration": 0.0}),
     ("RendezvousGuidance", "kappa = 5000", {"kappa": 5000.0}),
+    ("JSBSimAircraft", "737 trim fails at 20 km", {"aircraft": 2, "initial_altitude": 20000.0,
+                                                  "initial_airspeed": 200.0, "airspeed_min": 150.0}),
     ("JSBSimAircraft", "bank_rate_max = 0", {"aircraft": 1, "bank_rate_max": 0.0}),
     ("PointMassAircraft", "turn_rate_tau = -1", {"turn_rate_tau": -1.0}),
     ("WindField", "breakpoints decreasing", {"n_points": 2, "east_bp_1": 5.0, "east_bp_2": 1.0}),
