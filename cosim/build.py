@@ -456,6 +456,8 @@ def _postprocess(src: Path, dst: Path, spec: FmuSpec, binary: Path) -> None:
                 zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
             zout.write(binary, f"binaries/{fmu_binary.PLATFORM}/{spec.name}.so")
             zout.write(fmu_binary.BRIDGE_SOURCE, f"resources/{fmu_binary.BRIDGE_MODULE}.py")
+            zout.write(fmu_binary.BRIDGE_COMMON_SOURCE,
+                       f"resources/{fmu_binary.BRIDGE_COMMON_MODULE}.py")
             zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
                           fmu_binary.runtime_config(guid, module))
             for name in (*fmu_binary.FMI2_SOURCES, *fmu_binary.HEADERS):

@@ -16,8 +16,11 @@ depend on the FMI version:
   exception is an error with its traceback logged;
 * the life-cycle check against a table of allowed states (:meth:`InstanceBase.allowed`);
 * the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
-  and its serialisation: ``<state>\\n<repr(time) or empty>\\n<slave bytes>``, each
-  part checked before anything is applied.
+  and its serialisation: a first line ``rendezvous-fmu-state <SHA-256 of the
+  rest>``, then ``<state>\\n<repr(time) or empty>\\n<slave bytes>``.  The digest
+  makes a state that was altered after serialisation (a flipped digit still
+  parses as a valid, different state) an error instead of a silent change; every
+  part is then checked before anything is applied.
 
 A version's bridge derives its ``Instance`` from :class:`InstanceBase` and adds
 its FMI functions, its table and its function names.
@@ -25,6 +28,7 @@ its FMI functions, its table and its function names.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import inspect
 import math
@@ -32,6 +36,9 @@ import sys
 import traceback
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+
+#: First word of a serialized FMU state (the digest follows it).
+STATE_MAGIC = b"rendezvous-fmu-state"
 
 CATEGORY = {OK: "logAll", WARNING: "logStatusWarning", DISCARD: "logStatusDiscard",
             ERROR: "logStatusError", FATAL: "logStatusFatal"}
@@ -200,7 +207,8 @@ class InstanceBase:
             state, time, slave_state = saved
             body = self.slave._fmu_state_to_bytes(slave_state)
             head = f"{state}\n{'' if time is None else repr(float(time))}\n".encode("utf-8")
-            return head + bytes(body)
+            rest = head + bytes(body)
+            return STATE_MAGIC + b" " + hashlib.sha256(rest).hexdigest().encode() + b"\n" + rest
         except BaseException as exc:
             self.failed(self.STATE_FUNCTIONS[2], exc)
             return None
@@ -208,7 +216,19 @@ class InstanceBase:
     def deserialize(self, data):
         function = self.STATE_FUNCTIONS[3]
         try:
-            state, time, body = bytes(data).split(b"\n", 2)
+            first, rest = bytes(data).split(b"\n", 1)
+            magic, digest = first.split(b" ")
+        except Exception:
+            magic = digest = rest = None
+        if magic != STATE_MAGIC:
+            self.log(ERROR, f"{function}: the bytes are not a serialized state of this FMU")
+            return None
+        if digest != hashlib.sha256(rest).hexdigest().encode():
+            self.log(ERROR, f"{function}: the serialized state was altered after it was "
+                            f"written (its SHA-256 does not match); state unchanged")
+            return None
+        try:
+            state, time, body = rest.split(b"\n", 2)
             state, time = self._checked_head(state.decode("utf-8"),
                                              float(time) if time else None)
         except Exception:

@@ -323,13 +323,26 @@ def test_fmi3_state_restore_is_bit_identical_in_the_same_and_a_second_instance(f
         g3b.close()
 
 
+def _seal(rest):
+    """A serialized state with a correct digest line over ``rest`` (a forged state
+    that passes the integrity check, so the validation behind it is tested)."""
+    import hashlib
+
+    return b"rendezvous-fmu-state " + hashlib.sha256(rest).hexdigest().encode() + b"\n" + rest
+
+
+def _parts(data):
+    """(life-cycle state, time, body) of a serialized state, past its digest line."""
+    return data.split(b"\n", 1)[1].split(b"\n", 2)
+
+
 def _corrupt(data, edit):
     import json
 
-    head, time, body = data.split(b"\n", 2)
+    head, time, body = _parts(data)
     state = json.loads(body)
     edit(state)
-    return b"\n".join([head, time, json.dumps(state).encode()])
+    return _seal(b"\n".join([head, time, json.dumps(state).encode()]))
 
 
 def test_fmi3_garbage_and_foreign_states_are_errors_and_change_nothing(fmu3, recorded):
@@ -354,9 +367,12 @@ def test_fmi3_garbage_and_foreign_states_are_errors_and_change_nothing(fmu3, rec
 
         garbage = [
             b"", b"\x00" * 64, b"step mode\n1.0\n{not json", b"nonsense\n\n{}",
-            good.replace(b"step mode", b"flying", 1),
-            b"\n".join([good.split(b"\n", 2)[0], b"nan", good.split(b"\n", 2)[2]]),
-            b"\n".join([good.split(b"\n", 2)[0], b"-inf", good.split(b"\n", 2)[2]]),
+            _seal(b"step mode\n1.0\n{not json"),
+            good.replace(b"step mode", b"flying", 1),            # altered: digest mismatch
+            good[:-2] + bytes([good[-2] ^ 1]) + good[-1:],       # one bit flipped
+            _seal(b"\n".join([b"flying", *_parts(good)[1:]])),
+            _seal(b"\n".join([_parts(good)[0], b"nan", _parts(good)[2]])),
+            _seal(b"\n".join([_parts(good)[0], b"-inf", _parts(good)[2]])),
             _corrupt(good, edit("format", "rendezvous-fmu-state-1")),
             _corrupt(good, edit("model_name", "RendezvousGuidance")),
             _corrupt(good, edit("time", float("nan"))),
