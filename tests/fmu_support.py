@@ -23,6 +23,7 @@ import venv
 from pathlib import Path
 
 from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -101,7 +102,10 @@ class Instance:
 
     def close(self):
         if not self.closed:
-            self.slave.terminate()
+            try:   # an instance that is not in step mode cannot terminate: free it anyway
+                self.slave.terminate()
+            except FMICallException:
+                pass
             self.slave.freeInstance()
             self.closed = True
 
