@@ -17,6 +17,12 @@ STATE_INPUTS = (
     ("airspeed", "m/s", "true airspeed"),
 )
 
+#: Inputs that must be > 0 m/s: a step with a zero or negative airspeed is rejected.
+AIRSPEED_INPUTS = ("receiver_airspeed", "tanker_airspeed")
+#: Their start value, m/s (670 ft/s, the Fig. 2 tanker's airspeed), so that an instance
+#: stepped before its inputs are connected is not rejected for its start values.
+AIRSPEED_START = 204.216
+
 #: (name, unit, description) of the tanker's extra input.
 TANKER_TURN_RATE = ("tanker_turn_rate", "rad/s",
                     "tanker heading rate (+ = clockwise, right turn)")

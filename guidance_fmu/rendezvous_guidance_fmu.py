@@ -6,10 +6,9 @@ the commands it returns are the outputs after the step, to be held over the next
 one (sample and hold; in a Jacobi master that is one step of delay).  Before the
 first step the outputs are zero.
 
-The airspeed inputs must be > 0 (:data:`AIRSPEED_INPUTS`): a step with a zero or
-negative airspeed is rejected (discard) naming the input.  Their start value is
-:data:`AIRSPEED_START` instead of 0 (the base checks the inputs at initialization
-too, and a master may connect them only after it).
+The airspeed inputs must be > 0 (``interface.AIRSPEED_INPUTS``): a step with a zero
+or negative airspeed is rejected (discard) naming the input.  Their start value is
+``interface.AIRSPEED_START`` instead of 0.
 
 Not imported by ``guidance_fmu/__init__``: only the FMU (and its build) load it.
 """
@@ -28,14 +27,10 @@ except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
         raise
     from cosim.fmi_slave_base import FmuSlaveBase
 
-from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS as _STATE_INPUTS
+from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START, MODE_DESCRIPTION, OUTPUTS
+from guidance_fmu.interface import STATE_INPUTS as _STATE_INPUTS
 from guidance_fmu.interface import inputs as input_variables
 from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams, RendezvousGuidance
-
-#: Inputs that must be > 0 m/s.
-AIRSPEED_INPUTS = ("receiver_airspeed", "tanker_airspeed")
-#: Their start value, m/s (670 ft/s, the Fig. 2 tanker's airspeed).
-AIRSPEED_START = 204.216
 
 
 class RendezvousGuidanceSlave(FmuSlaveBase):

@@ -41,6 +41,7 @@ if _RESOURCES not in sys.path:
 from pythonfmu3 import (Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Status,  # noqa: E402
                         Fmi3StepResult, Fmi3Variability, Float64, Int32, Unit)
 
+from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START  # noqa: E402
 from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS  # noqa: E402
 from guidance_fmu.interface import inputs as input_variables  # noqa: E402
 from guidance_fmu.law import (PARAMETERS, AircraftState, GuidanceParams,  # noqa: E402
@@ -116,7 +117,8 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
                       minimum=spec.minimum if spec.min_inclusive else None,
                       maximum=spec.maximum)
         for name, unit, text in input_variables():
-            self._add(name, 0.0, unit, text, Fmi3Causality.input, Fmi3Variability.continuous)
+            start = AIRSPEED_START if name in AIRSPEED_INPUTS else 0.0
+            self._add(name, start, unit, text, Fmi3Causality.input, Fmi3Variability.continuous)
         self._values["mode"] = 0
         self.register_variable(Int32("mode", causality=Fmi3Causality.output,
                                      variability=Fmi3Variability.discrete,
@@ -180,11 +182,14 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
                      f"{self._error or 'not initialized'}", Fmi3Status.error)
             return Fmi3StepResult(status=Fmi3Status.error)
         v = self._values
-        bad = [n for n in self._input_names if not math.isfinite(v[n])]
+        bad = [f"input {n} = {v[n]!r} is not finite" for n in self._input_names
+               if not math.isfinite(v[n])]
+        bad += [f"input {n} = {v[n]!r} m/s is out of range; allowed range is > 0 m/s"
+                for n in AIRSPEED_INPUTS if math.isfinite(v[n]) and not v[n] > 0.0]
         if bad:
-            for n in bad:
-                self.log(f"[{self.instance_name}] input {n} = {v[n]!r} is not finite; step "
-                         f"at t = {t!r} s rejected", Fmi3Status.error)
+            for text in bad:
+                self.log(f"[{self.instance_name}] {text}; step at t = {t!r} s rejected",
+                         Fmi3Status.error)
             return Fmi3StepResult(status=Fmi3Status.discard)
         saved = self._law.get_state()
         try:

@@ -528,3 +528,26 @@ def test_fmi3_fmu_runs_in_a_native_host_without_python_as_under_fmpy(fmu3, recor
     args[2] = "wrong-token"
     proc = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
     assert proc.returncode == 2 and "instantiationToken wrong-token" in proc.stdout
+
+
+def test_fmi3_zero_or_negative_airspeed_discards_the_step_and_changes_nothing(fmu3):
+    """As the FMI 2.0 FMU: the airspeed inputs must be > 0 (their start value is the
+    Fig. 2 tanker's 204.216 m/s); a bad one discards the step, naming the input."""
+    g3 = _Fmu3(fmu3)
+    try:
+        g3.init()
+        assert g3.get(["receiver_airspeed", "tanker_airspeed"]) == [204.216, 204.216]
+        g3.set(receiver_v_east=220.0, tanker_v_north=204.0, receiver_east=-9000.0)
+        g3.step(0.0)
+        before = g3.get(REAL_OUTPUTS)
+        for name, bad in (("receiver_airspeed", 0.0), ("tanker_airspeed", -5.0)):
+            g3.set(**{name: bad})
+            n = len(g3.messages)
+            assert _call_error(g3.slave.doStep, H, H) == 2            # fmi3Discard
+            assert any(name in m and "allowed range is > 0 m/s" in m
+                       for _, m in g3.messages[n:]), g3.messages[n:]
+            assert g3.get(REAL_OUTPUTS) == before
+            g3.set(**{name: 204.216})
+        g3.step(H)                                                   # goes on at its time
+    finally:
+        g3.close()
