@@ -26,6 +26,7 @@ initialization mode) stepped ``N_REF`` times with ``doStep(k * H, H)``.
 from __future__ import annotations
 
 import faulthandler
+import hashlib
 import json
 import math
 import os
@@ -585,7 +586,7 @@ def _apply_garbage(ctx, a, data, what):
     ctx.notes["last_message"] = logged[-1][:300] if logged else None
 
 
-def _garbage_check(name, make, needs_json=False):
+def _garbage_check(name, make, needs_json=False, fmus=None):
     def run(ctx):
         a = ctx.ready(GARBAGE_AT)
         status, h = a.get_state()
@@ -601,7 +602,7 @@ def _garbage_check(name, make, needs_json=False):
         ctx.expect_continues(a, GARBAGE_AT, name.replace("_", " "))
 
     run.__name__ = f"deserialize_{name}"
-    check("garbage")(run)
+    check("garbage", fmus)(run)
 
 
 def _random(n):
@@ -651,8 +652,19 @@ def _json_part(blob):
     return None
 
 
+#: First word of the digest line of the FMUs' serialized states (fmi_bridge_common).
+STATE_MAGIC = b"rendezvous-fmu-state "
+
+
 def _dump(prefix, obj, suffix):
-    return prefix + json.dumps(obj, sort_keys=True, separators=(",", ":")).encode() + suffix
+    """The serialized state with ``obj`` as its JSON.  A semantic corruption must
+    reach the FMU's validation, not only its integrity check: the digest line the
+    bridge writes (SHA-256 of what follows it) is recomputed, as a forger would."""
+    data = prefix + json.dumps(obj, sort_keys=True, separators=(",", ":")).encode() + suffix
+    if data.startswith(STATE_MAGIC):
+        rest = data.split(b"\n", 1)[1]
+        data = STATE_MAGIC + hashlib.sha256(rest).hexdigest().encode() + b"\n" + rest
+    return data
 
 
 def _mutate(obj, fn, key=None):
@@ -673,7 +685,7 @@ def _is_float(v):
     return isinstance(v, float)
 
 
-def _json_garbage(name, transform):
+def _json_garbage(name, transform, fmus=None):
     """A semantic corruption of a well-formed serialized state: transform(ctx, obj)
     returns the corrupted JSON object, or None if the state has no such field."""
     def make(ctx, blob):
@@ -696,7 +708,7 @@ def _json_garbage(name, transform):
             return f"the serialized state has no field that {name} can corrupt"
         return _dump(prefix, bad, suffix)
 
-    _garbage_check(f"json_{name}", make)
+    _garbage_check(f"json_{name}", make, fmus=fmus)
 
 
 def _outputs_nan(ctx, obj):
@@ -752,7 +764,9 @@ def _output_missing(ctx, obj):
 _json_garbage("outputs_nan", _outputs_nan)
 _json_garbage("all_numbers_nan", _all_numbers(math.nan))
 _json_garbage("all_numbers_inf", _all_numbers(math.inf))
-_json_garbage("model_state_nan", _under("model_state", math.nan))
+#: The FMUs whose state has a model part (WindField and FlightPlan are stateless).
+STATEFUL = ("PointMassAircraft", "JSBSimAircraft", "RendezvousGuidance")
+_json_garbage("model_state_nan", _under("model_state", math.nan), fmus=STATEFUL)
 _json_garbage("time_nan", _key("time", math.nan, _is_float))
 _json_garbage("bogus_mode", _key("mode", "bogus", lambda v: isinstance(v, str)))
 _json_garbage("other_model_name", _key("model_name", lambda ctx: ctx.other,
