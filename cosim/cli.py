@@ -87,16 +87,14 @@ def main() -> None:
               default=Path("fmus"), show_default=True, help="folder for the .fmu files")
 @click.argument("names", nargs=-1)
 def build(out_dir: Path, names: tuple) -> None:
-    """Build the FMUs (all, or the NAMES given) with pythonfmu."""
-    from . import build as build_mod
-    from .system import source_fingerprint
+    """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
+    project's own binary, compiled with the machine's C compiler."""
+    from fmus import build as build_mod
     t0 = time.perf_counter()
     try:
         paths = build_mod.build_fmus(out_dir, list(names) or None)
     except build_mod.BuildError as exc:
         _fail(str(exc))
-    if not names:
-        (Path(out_dir) / ".source-fingerprint").write_text(source_fingerprint() + "\n")
     for p in paths:
         click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")
     click.echo(f"built {len(paths)} FMU(s) in {time.perf_counter() - t0:.2f} s")

@@ -74,7 +74,7 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     except sweep_mod.WorkerStartError as exc:
         _fail(str(exc), EXIT_INFRASTRUCTURE)
     except Exception as exc:   # pragma: no cover - FMU build failure and the like
-        from .build import BuildError
+        from fmus.build import BuildError
         if isinstance(exc, BuildError):
             _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_INFRASTRUCTURE)
         raise

@@ -176,30 +176,14 @@ def simulate(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_eve
         return run(case, master, record_every=record_every, progress=progress)
 
 
-def source_fingerprint() -> str:
-    """Hash of every source file the FMUs bundle: a changed file means a rebuild."""
-    import hashlib
-    from . import build
-    h = hashlib.sha256()
-    files = {build.BASE_SOURCE}
-    for spec in build.FMU_SPECS:
-        if Path(spec.script).is_file():
-            files.add(Path(spec.script))
-        for pkg in spec.packages:
-            files.update(build._package_dir(pkg).rglob("*.py"))
-    for f in sorted(files):
-        h.update(str(f.name).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES) -> list[Path]:
     """Build the FMUs into ``fmu_dir`` if any is missing or was built from other
     sources than the installed ones; returns the paths of the FMUs built."""
-    from . import build
+    from fmus import build
+
     fmu_dir = Path(fmu_dir)
-    stamp = fmu_dir / ".source-fingerprint"
-    fingerprint = source_fingerprint()
+    stamp = fmu_dir / build.FINGERPRINT_FILE
+    fingerprint = build.source_fingerprint()
     missing = [n for n in names if not (fmu_dir / f"{n}.fmu").is_file()]
     stale = not stamp.is_file() or stamp.read_text().strip() != fingerprint
     if not missing and not stale:

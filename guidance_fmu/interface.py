@@ -1,6 +1,6 @@
 """The guidance FMUs' variables: names, units and descriptions, shared by the FMI 2.0
-(``rendezvous_guidance_fmu.py``) and the FMI 3.0 (``rendezvous_guidance_fmu3.py``)
-adapters, so that both expose the same interface over :mod:`guidance_fmu.law`.
+and the FMI 3.0 adapters (``fmus/scripts/rendezvous_guidance_fmu.py`` and
+``rendezvous_guidance_fmu3.py``), so that both expose the same interface over :mod:`guidance_fmu.law`.
 
 Standard library only.  The parameters are :data:`guidance_fmu.law.PARAMETERS`.
 """

@@ -15,14 +15,14 @@ def fmus(tmp_path_factory):
     """All project FMUs, built once per session: name -> BuiltFmu."""
     from fmpy import extract
 
-    from cosim.build import build_fmus, last_build_seconds
+    from fmus.build import build_fmus
     from fmu_support import FMU_NAMES, BuiltFmu
 
     out = tmp_path_factory.mktemp("fmus")
     t0 = time.perf_counter()
     paths = build_fmus(out, FMU_NAMES)
     elapsed = time.perf_counter() - t0
-    print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s ({last_build_seconds()})")
+    print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s")
     assert [p.name for p in paths] == [f"{n}.fmu" for n in FMU_NAMES]
     built = {}
     for p in paths:

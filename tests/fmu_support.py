@@ -32,11 +32,24 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-#: Every FMU the project builds (cosim.build.FMU_SPECS names).
+#: Every FMU the project builds (fmus.build.FMU_SPECS names).
 FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
              "JSBSimAircraft")
 FMI_DISCARD = 2
 FMI_ERROR = 3
+
+
+def fmu_script(module: str):
+    """An FMU script (or the FMU base) of ``fmus/scripts/`` imported in this process,
+    as the FMU's bridge imports it: with that folder on ``sys.path``, so that the
+    modules beside it (``rendezvous_fmu_base``) are found."""
+    import importlib
+
+    from fmus.build import SCRIPTS
+
+    if str(SCRIPTS) not in sys.path:
+        sys.path.insert(0, str(SCRIPTS))
+    return importlib.import_module(module)
 
 
 class BuiltFmu:
@@ -202,12 +215,12 @@ def prebuilt_fmu_dir(fmus, dest: Path) -> Path:
     them as they are instead of building every FMU."""
     import shutil
 
-    from cosim.system import source_fingerprint
+    from fmus.build import FINGERPRINT_FILE, source_fingerprint
 
     dest.mkdir(parents=True)
     for f in fmus.values():
         shutil.copy2(f.path, dest / f.path.name)
-    (dest / ".source-fingerprint").write_text(source_fingerprint() + "\n")
+    (dest / FINGERPRINT_FILE).write_text(source_fingerprint() + "\n")
     return dest
 
 

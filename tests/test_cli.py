@@ -108,14 +108,14 @@ def test_ctrl_c_writes_partial_results(fmu_dir, tmp_path, monkeypatch):
 
 
 def test_missing_or_stale_fmus_are_built(tmp_path):
-    from cosim import build
-    every = len(build._select(None))      # a stale folder gets every FMU rebuilt
+    from fmus import build
+    every = len(build.FMU_SPECS)          # a stale folder gets every FMU rebuilt
     d = tmp_path / "f"
     assert len(system.ensure_fmus(d)) == every >= 4
     assert system.ensure_fmus(d) == []
     (d / "WindField.fmu").unlink()
     assert [p.name for p in system.ensure_fmus(d)] == ["WindField.fmu"]
-    (d / ".source-fingerprint").write_text("old\n")
+    (d / build.FINGERPRINT_FILE).write_text("old\n")
     assert len(system.ensure_fmus(d)) == every
 
 

@@ -18,7 +18,7 @@ import pytest
 from click.testing import CliRunner
 
 from cosim import reference, scenario
-from cosim.build import build_fmus
+from fmus.build import build_fmus
 from cosim.cli import main as cli_main
 from guidance_fmu import PARAMETERS, GuidanceOutput
 from guidance_fmu.interface import OUTPUTS, inputs

@@ -1,4 +1,4 @@
-"""The FMU base's status contract (cosim.fmi_slave_base), at the Python level.
+"""The FMU base's status contract (fmus/scripts/rendezvous_fmu_base.py), at the Python level.
 
 A small toy slave (no law, no JSBSim) is driven by calling its Python methods
 as the FMU binary's bridge does.  What is checked is what the bridge turns into
@@ -15,8 +15,11 @@ import math
 
 import pytest
 
-from cosim import fmi_slave_base
-from cosim.fmi_slave_base import STATE_FORMAT, FmuError, FmuSlaveBase, ParameterError
+from fmu_support import fmu_script
+
+fmi_slave_base = fmu_script("rendezvous_fmu_base")
+STATE_FORMAT, FmuError = fmi_slave_base.STATE_FORMAT, fmi_slave_base.FmuError
+FmuSlaveBase, ParameterError = fmi_slave_base.FmuSlaveBase, fmi_slave_base.ParameterError
 
 # inputs that make the toy model misbehave during a step (after it has changed)
 U_VALUE_ERROR = 666.0      # ValueError: the step is rejected (model error)

@@ -27,8 +27,9 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noqa: E402
 
-from cosim import fmu_tables, reference, scenario  # noqa: E402
-from cosim.build import UNIT_EXPONENTS  # noqa: E402
+from cosim import reference, scenario  # noqa: E402
+from fmus import tables as fmu_tables  # noqa: E402
+from fmus.build import UNIT_EXPONENTS  # noqa: E402
 from guidance_fmu import (MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, PARAMETERS,  # noqa: E402
                           AircraftState, GuidanceOutput, GuidanceParams, RendezvousGuidance)
 from plant_models import FlightPlan, WindProfile  # noqa: E402
@@ -578,7 +579,9 @@ def test_fmu_tables_command_line_check(fmus, tmp_path, capsys):
 
 # --------------------------------- airspeed inputs and states, at the Python level
 def _guidance_slave(tmp_path):
-    from guidance_fmu.rendezvous_guidance_fmu import RendezvousGuidanceSlave
+    from fmu_support import fmu_script
+
+    RendezvousGuidanceSlave = fmu_script("rendezvous_guidance_fmu").RendezvousGuidanceSlave
 
     s = RendezvousGuidanceSlave(instance_name="g", resources=str(tmp_path))
     s.setup_experiment(0.0)

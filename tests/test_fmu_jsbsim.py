@@ -17,9 +17,9 @@ pytest.importorskip("jsbsim")
 
 from fmpy import extract  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR, BuiltFmu, Instance, run_actions  # noqa: E402
+from fmu_support import FMI_DISCARD, FMI_ERROR, BuiltFmu, Instance, fmu_script, run_actions  # noqa: E402
 
-from cosim.build import build_fmus  # noqa: E402
+from fmus.build import build_fmus  # noqa: E402
 from plant_models.jsbsim_aircraft import OUTPUT_KEYS, JSBSimAircraft  # noqa: E402
 
 H = 1.0 / 80.0
@@ -220,16 +220,8 @@ def test_the_fmu_prints_nothing_and_writes_nothing_into_the_working_directory(
 
 # ------------------------------------------ limits, at the Python level (no FMU build)
 def _slave_class():
-    """JSBSimAircraftSlave imported from its script (which puts its own folder
-    on sys.path, as inside an FMU; undone here)."""
-    import importlib
-
-    saved = list(sys.path)
-    try:
-        module = importlib.import_module("cosim.fmu_scripts.jsbsim_aircraft_fmu")
-    finally:
-        sys.path[:] = saved
-    return module
+    """The JSBSimAircraft FMU script's module, imported as its bridge does."""
+    return fmu_script("jsbsim_aircraft_fmu")
 
 
 def _slave(tmp_path, params):

@@ -25,7 +25,7 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noqa: E402
 
-from cosim.build import complete_model_description, BuildError  # noqa: E402
+from fmus.build import complete_model_description, BuildError  # noqa: E402
 from plant_models import FlightPlan, PointMassAircraft, Segment, WindProfile  # noqa: E402
 
 NAMES = ("PointMassAircraft", "WindField", "FlightPlan")
@@ -565,7 +565,7 @@ def test_fmus_run_in_a_clean_environment_without_the_project(fmus, runner, clean
 
 
 def test_variables_table_is_generated_from_the_model_description(fmus):
-    from cosim.fmu_tables import variables_table
+    from fmus.tables import variables_table
 
     md = variables_table(fmus["WindField"].path)
     lines = md.strip().splitlines()

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from cosim import reference, scenario, system
-from cosim.build import build_fmus
+from fmus.build import build_fmus
 from cosim.master import Component, Connection, Master, MasterError
 from cosim.units import FPS, FT
 

@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.fmus
         if folder is None:
-            from cosim.build import build_fmus
+            from fmus.build import build_fmus
 
             folder = Path(tmp)
             build_fmus(folder, [args.name])

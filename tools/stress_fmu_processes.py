@@ -150,7 +150,7 @@ def run_one(python: str, child: Path, fmu_dir: str, params: dict, timeout: float
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--fmus", type=Path, help="folder with the built FMUs (default: build "
-                        "them into a temporary folder with cosim.build.build_fmus)")
+                        "them into a temporary folder with fmus.build.build_fmus)")
     parser.add_argument("-n", type=int, default=500, help="number of processes (default 500)")
     parser.add_argument("--workers", type=int, default=2, help="processes at a time (default 2)")
     parser.add_argument("--python", default=sys.executable,
@@ -166,7 +166,7 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         fmu_dir = args.fmus
         if fmu_dir is None:
-            from cosim.build import build_fmus
+            from fmus.build import build_fmus
 
             fmu_dir = tmp / "fmus"
             t0 = time.perf_counter()

@@ -31,20 +31,16 @@ and different from the FMI 2.0 script's, so both FMUs can run in one process.
 
 import json
 import math
-import os
-import sys
 
-_RESOURCES = os.path.dirname(os.path.abspath(__file__))
-if _RESOURCES not in sys.path:
-    sys.path.insert(0, _RESOURCES)
-
-from pythonfmu3 import (Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Status,  # noqa: E402
+from pythonfmu3 import (Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Status,
                         Fmi3StepResult, Fmi3Variability, Float64, Int32, Unit)
 
-from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START  # noqa: E402
-from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS  # noqa: E402
-from guidance_fmu.interface import inputs as input_variables  # noqa: E402
-from guidance_fmu.law import (PARAMETERS, AircraftState, GuidanceParams,  # noqa: E402
+from rendezvous_units import UNIT_EXPONENTS
+
+from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START
+from guidance_fmu.interface import MODE_DESCRIPTION, OUTPUTS, STATE_INPUTS
+from guidance_fmu.interface import inputs as input_variables
+from guidance_fmu.law import (PARAMETERS, AircraftState, GuidanceParams,
                               RendezvousGuidance)
 
 #: Version tag stored in every FMU state.
@@ -58,16 +54,11 @@ class FmuError(Exception):
     fmi_status = 3
 
 
-#: SI base-unit exponents of every unit the variables use.
-UNITS = {
-    "1": {},
-    "m": {"m": 1},
-    "s": {"s": 1},
-    "rad": {"rad": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "rad/s": {"rad": 1, "s": -1},
-}
+#: The units the variables use, with their SI base-unit exponents (from the table
+#: every FMU bundles, in its order).
+UNITS = {u: e for u, e in UNIT_EXPONENTS.items()
+         if u in {spec.unit for spec in PARAMETERS} | {unit for _, unit, _ in input_variables()}
+         | {unit for _, unit, _ in OUTPUTS} | {"s"}}
 
 
 class _Float64(Float64):

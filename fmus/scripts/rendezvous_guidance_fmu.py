@@ -13,19 +13,9 @@ or negative airspeed is rejected (discard) naming the input.  Their start value 
 Not imported by ``guidance_fmu/__init__``: only the FMU (and its build) load it.
 """
 
-import os
-import sys
-
-_RESOURCES = os.path.dirname(os.path.abspath(__file__))
-if _RESOURCES not in sys.path:
-    sys.path.insert(0, _RESOURCES)
-
-try:  # inside the FMU: the bundled copy of cosim/fmi_slave_base.py
-    from rendezvous_fmu_base import FmuSlaveBase
-except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
-    if _exc.name != "rendezvous_fmu_base":
-        raise
-    from cosim.fmi_slave_base import FmuSlaveBase
+# rendezvous_fmu_base: the FMU base, beside this script in the FMU\'s resources/ (and
+# in fmus/scripts/); the bridge puts that folder on sys.path before it imports us.
+from rendezvous_fmu_base import FmuSlaveBase
 
 from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START, MODE_DESCRIPTION, OUTPUTS
 from guidance_fmu.interface import STATE_INPUTS as _STATE_INPUTS

@@ -8,19 +8,9 @@ inputs set for that step; the initial outputs use the inputs set during
 initialization.
 """
 
-import os
-import sys
-
-_RESOURCES = os.path.dirname(os.path.abspath(__file__))
-if _RESOURCES not in sys.path:
-    sys.path.insert(0, _RESOURCES)
-
-try:  # inside the FMU: the bundled copy of cosim/fmi_slave_base.py
-    from rendezvous_fmu_base import FmuSlaveBase, ParameterError
-except ModuleNotFoundError as _exc:  # pragma: no cover - source tree
-    if _exc.name != "rendezvous_fmu_base":
-        raise
-    from cosim.fmi_slave_base import FmuSlaveBase, ParameterError
+# rendezvous_fmu_base: the FMU base, beside this script in the FMU\'s resources/ (and
+# in fmus/scripts/); the bridge puts that folder on sys.path before it imports us.
+from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
 from plant_models import wind
 

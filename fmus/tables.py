@@ -16,10 +16,10 @@ compares.  Numbered families of variables (the wind field's ``east_bp_1`` ..
 
 Command line::
 
-    python -m cosim.fmu_tables                 # print the section (FMUs built afresh)
-    python -m cosim.fmu_tables --readme README.md          # rewrite the README's section
-    python -m cosim.fmu_tables --readme README.md --check  # exit 1 if it is stale
-    python -m cosim.fmu_tables --fmu-dir fmus  # use already built FMUs instead
+    python -m fmus.tables                 # print the section (FMUs built afresh)
+    python -m fmus.tables --readme README.md          # rewrite the README's section
+    python -m fmus.tables --readme README.md --check  # exit 1 if it is stale
+    python -m fmus.tables --fmu-dir fmus  # use already built FMUs instead
 
 Standard library only (the build itself needs pythonfmu).
 """
@@ -156,7 +156,7 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
     """
     fmu_dir = Path(fmu_dir)
     parts = [
-        "Generated from the FMUs' model descriptions by `python -m cosim.fmu_tables "
+        "Generated from the FMUs' model descriptions by `python -m fmus.tables "
         "--readme README.md`; do not edit by hand (a test checks that this section "
         "matches freshly built FMUs). Units are SI; \"start\" is the default value "
         "of a parameter.\n",
@@ -226,7 +226,7 @@ def update_readme(readme_path, fmu_dir) -> bool:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m cosim.fmu_tables",
+    parser = argparse.ArgumentParser(prog="python -m fmus.tables",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--fmu-dir", help="directory with the built FMUs "
                                           "(default: build them afresh in a temporary directory)")
@@ -239,7 +239,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_tables_") as tmp:
         fmu_dir = args.fmu_dir
         if fmu_dir is None:
-            from .build import build_fmus
+            from fmus.build import build_fmus
 
             build_fmus(tmp, FMU_ORDER)
             fmu_dir = tmp
@@ -253,7 +253,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if args.check:
                 if stale:
                     print(f"{args.readme}: the FMU variables section is stale; run "
-                          f"python -m cosim.fmu_tables --readme {args.readme}", file=sys.stderr)
+                          f"python -m fmus.tables --readme {args.readme}", file=sys.stderr)
                 return 1 if stale else 0
             changed = update_readme(args.readme, fmu_dir)
         except MarkerError as exc:

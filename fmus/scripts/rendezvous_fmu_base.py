@@ -64,11 +64,7 @@ Writing an FMU script
 ---------------------
 ::
 
-    # <unique_name>_fmu.py  (the file name is the module name in the host)
-    import os, sys
-    _RESOURCES = os.path.dirname(os.path.abspath(__file__))
-    if _RESOURCES not in sys.path:
-        sys.path.insert(0, _RESOURCES)
+    # fmus/scripts/<unique_name>_fmu.py  (the file name is the module name in the host)
     from rendezvous_fmu_base import FmuSlaveBase, ParameterError
     from my_package import MyModel            # bundled through FmuSpec.packages
 
@@ -91,13 +87,14 @@ Writing an FMU script
             model.step(inputs["x"], h)
             return {"y": model.y}      # outputs at t + h
 
-Then register it in :data:`cosim.build.FMU_SPECS` (script path and the
-packages to bundle) and build with ``cosim.build.build_fmus``.
+Then add a line for it to :data:`fmus.build.FMU_SPECS` (the packages to bundle)
+and build with ``rendezvous build``.
 
 This module must stay importable with only the standard library and
 pythonfmu, and must not import any other project module: the build copies it
-into each FMU's ``resources/`` folder as the top-level module
-``rendezvous_fmu_base`` (see :mod:`cosim.build`).
+into each FMU's ``resources/`` folder under its own name, the top-level module
+``rendezvous_fmu_base`` (see :mod:`fmus.build`), beside the script, as it sits
+beside the scripts in ``fmus/scripts/``.
 """
 
 from __future__ import annotations
@@ -342,7 +339,6 @@ class FmuSlaveBase(Fmi2Slave):
         # model state to restore before the model is used again (set when a
         # step was interrupted, see _do_step); None = the model is up to date
         self._pending_restore: Optional[list] = None
-        _dedupe_sys_path(self.resources)
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -1070,28 +1066,6 @@ def _non_finite_leaf(obj, path="") -> Optional[str]:
             if found is not None:
                 return found
     return None
-
-
-def _dedupe_sys_path(entry) -> None:
-    """The pythonfmu wrapper prepends the resources folder to ``sys.path`` at
-    every instantiation (and every fmi2Reset); keep only its first occurrence
-    so long runs with many instances do not grow ``sys.path`` without bound."""
-    try:
-        if not entry:
-            return
-        import sys
-
-        seen = False
-        i = 0
-        while i < len(sys.path):
-            if sys.path[i] == entry:
-                if seen:
-                    del sys.path[i]
-                    continue
-                seen = True
-            i += 1
-    except Exception:  # pragma: no cover - defensive
-        pass
 
 
 def _plain_copy(obj):

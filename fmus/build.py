@@ -1,0 +1,500 @@
+"""Build the project's FMUs: FMI 2.0 with pythonfmu, FMI 3.0 with pythonfmu3.
+
+Every FMU is one script in ``fmus/scripts/`` and one line in :data:`FMU_SPECS`
+(its name, the project packages it bundles, the third-party modules it needs
+from the host's Python, its FMI version).  ``build_fmus(out_dir, names)`` builds
+each the same way:
+
+1. **stage** the script, the modules that sit beside every script
+   (:data:`SHARED_MODULES`: the FMI 2.0 base ``rendezvous_fmu_base`` and the unit
+   table ``rendezvous_units``) and its packages into a temporary folder, leaving
+   out package modules that need a third-party module the FMU does not declare;
+2. run the framework's builder on it in a **fresh Python subprocess** (the
+   calling process never imports the script, and no package imported for one FMU
+   is in ``sys.modules`` for the next);
+3. **check** the model description: FMI 2.0 descriptions are completed
+   (``UnitDefinitions``, ``ModelStructure``; :func:`complete_model_description`),
+   FMI 3.0 ones only checked (pythonfmu3 writes units itself;
+   :func:`check_model_description`); every variable has a description and every
+   real a defined unit; the bundled code imports nothing beyond the standard
+   library, the framework and what the FMU bundles or declares;
+4. put in the project's **own binary** (compiled once per build by
+   :mod:`fmus.binary`), its Python bridge, the run-time configuration and the C
+   sources, in place of the framework's binaries;
+5. **write** the ``.fmu`` atomically (``.partial``, then rename).
+
+Nothing is written for an FMU whose build fails; :class:`BuildError` says why.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Dict, Iterable, List, Optional, Sequence
+
+from fmus import binary as fmu_binary
+
+__all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
+           "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
+           "complete_model_description", "check_model_description"]
+
+#: The FMU scripts and the modules every script finds beside it.
+SCRIPTS = Path(__file__).resolve().parent / "scripts"
+#: Module name of the FMI 2.0 base class inside every FMU (and in ``SCRIPTS``).
+BASE_MODULE_NAME = "rendezvous_fmu_base"
+#: Modules of ``SCRIPTS`` bundled beside every script of an FMI version.
+SHARED_MODULES = {2: (BASE_MODULE_NAME, "rendezvous_units"), 3: ("rendezvous_units",)}
+
+
+def _units() -> Dict[str, Dict[str, int]]:
+    spec = importlib.util.spec_from_file_location("rendezvous_units", SCRIPTS / "rendezvous_units.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.UNIT_EXPONENTS
+
+
+#: SI base-unit exponents of the units the FMUs may use (``scripts/rendezvous_units.py``).
+UNIT_EXPONENTS: Dict[str, Dict[str, int]] = _units()
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built or its model description is incomplete."""
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """How to build one FMU.
+
+    name:      model identifier, i.e. the ``.fmu`` file stem; must equal the
+               slave class's model name.
+    script:    file name of the FMU script in :data:`SCRIPTS` (its stem is the
+               module name inside the host process, so it must be unique).
+    packages:  importable project packages to bundle into ``resources/``.
+    requires:  third-party modules the FMU imports at run time and does not
+               bundle (the host's Python must provide them).  Only
+               JSBSimAircraft has one: ``jsbsim``, a compiled flight-dynamics
+               library with its aircraft data.
+    fmi:       FMI version: 2 (pythonfmu, over ``rendezvous_fmu_base``) or 3
+               (pythonfmu3).
+    """
+
+    name: str
+    script: str
+    packages: tuple = ("plant_models",)
+    requires: tuple = ()
+    fmi: int = 2
+
+    @property
+    def path(self) -> Path:
+        return SCRIPTS / self.script
+
+    @property
+    def module(self) -> str:
+        return Path(self.script).stem
+
+
+#: All FMUs, in build order.
+FMU_SPECS: List[FmuSpec] = [
+    FmuSpec("PointMassAircraft", "point_mass_aircraft_fmu.py"),
+    FmuSpec("WindField", "wind_field_fmu.py"),
+    FmuSpec("FlightPlan", "flight_plan_fmu.py"),
+    FmuSpec("RendezvousGuidance", "rendezvous_guidance_fmu.py", packages=("guidance_fmu",)),
+    FmuSpec("JSBSimAircraft", "jsbsim_aircraft_fmu.py", requires=("jsbsim",)),
+    FmuSpec("RendezvousGuidanceFmi3", "rendezvous_guidance_fmu3.py",
+            packages=("guidance_fmu",), fmi=3),
+]
+
+
+@dataclass(frozen=True)
+class _Flavour:
+    """What differs between an FMI 2.0 and an FMI 3.0 build."""
+
+    framework: str                 # the Python package the slaves subclass
+    builder_options: str           # keyword arguments of its FmuBuilder.build_FMU
+    token: str                     # model-description attribute the binary checks
+    platform: str                  # binaries/<platform>/
+    compile: Callable[[Path], Path]
+    bridge: tuple                  # (source, module name in resources/) of its bridge
+    sources: tuple                 # C sources copied into sources/
+    finish_description: Callable[[bytes], bytes]
+
+
+def check_model_description(xml: bytes) -> bytes:
+    """An FMI 3.0 model description, unchanged, or :class:`BuildError` listing every
+    problem: wrong version, a variable without description, a Float64 without unit
+    or with a unit that UnitDefinitions lacks."""
+    root = ET.fromstring(xml)
+    problems = []
+    if root.get("fmiVersion") != "3.0":
+        problems.append(f"fmiVersion is {root.get('fmiVersion')!r}, not '3.0'")
+    defined = {u.get("name") for u in root.iterfind("UnitDefinitions/Unit")}
+    variables = root.find("ModelVariables")
+    for var in (variables if variables is not None else []):
+        name = var.get("name")
+        if not var.get("description"):
+            problems.append(f"{name}: no description")
+        if var.tag in ("Float64", "Float32"):
+            unit = var.get("unit")
+            if not unit:
+                problems.append(f"{name}: {var.tag} without unit")
+            elif unit not in defined:
+                problems.append(f"{name}: unit {unit!r} is not in UnitDefinitions")
+    if problems:
+        raise BuildError("incomplete model description:\n  " + "\n  ".join(problems))
+    return xml
+
+
+def complete_model_description(xml: bytes) -> bytes:
+    """Return a completed copy of a pythonfmu (FMI 2.0) ``modelDescription.xml``.
+
+    Adds ``UnitDefinitions`` and rebuilds ``ModelStructure`` (Outputs and
+    InitialUnknowns).  Raises :class:`BuildError` listing every variable that
+    lacks a description, a unit (Real) or a required start value, or that
+    uses an unknown unit.
+    """
+    root = ET.fromstring(xml)
+    variables = root.find("ModelVariables")
+    if variables is None:
+        raise BuildError("modelDescription.xml has no ModelVariables")
+    problems = []
+    units_used = set()
+    outputs, initial_unknowns = [], []
+    for index, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+        name = sv.get("name")
+        causality = sv.get("causality", "local")
+        initial = sv.get("initial")
+        if not sv.get("description"):
+            problems.append(f"{name}: no description")
+        type_elem = next(iter(sv), None)
+        if type_elem is None:
+            problems.append(f"{name}: no type element")
+            continue
+        if type_elem.tag == "Real":
+            unit = type_elem.get("unit")
+            if not unit:
+                problems.append(f"{name}: Real without unit")
+            elif unit not in UNIT_EXPONENTS:
+                problems.append(f"{name}: unit {unit!r} has no definition (known: {sorted(UNIT_EXPONENTS)})")
+            else:
+                units_used.add(unit)
+        needs_start = causality in ("parameter", "input") or initial in ("exact", "approx")
+        has_start = "start" in type_elem.attrib
+        if needs_start and not has_start:
+            problems.append(f"{name}: {causality} without start value")
+        if causality == "output":
+            outputs.append(index)
+            if initial in (None, "calculated", "approx"):
+                initial_unknowns.append(index)
+                if initial in (None, "calculated") and has_start:
+                    problems.append(f"{name}: calculated output must not have a start value")
+    if problems:
+        raise BuildError("incomplete model description:\n  " + "\n  ".join(problems))
+
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    if units_used:
+        unit_defs = ET.Element("UnitDefinitions")
+        for unit in sorted(units_used):
+            u = ET.SubElement(unit_defs, "Unit", name=unit)
+            ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNIT_EXPONENTS[unit].items()})
+        # schema order: ModelExchange?, CoSimulation?, UnitDefinitions?, TypeDefinitions?, ...
+        children = list(root)
+        pos = 0
+        for i, child in enumerate(children):
+            if child.tag in ("ModelExchange", "CoSimulation"):
+                pos = i + 1
+        root.insert(pos, unit_defs)
+
+    for old in root.findall("ModelStructure"):
+        root.remove(old)
+    structure = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        node = ET.SubElement(structure, "Outputs")
+        for i in outputs:
+            ET.SubElement(node, "Unknown", index=str(i))
+    if initial_unknowns:
+        node = ET.SubElement(structure, "InitialUnknowns")
+        for i in initial_unknowns:
+            ET.SubElement(node, "Unknown", index=str(i))
+
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+_FLAVOURS = {
+    2: _Flavour("pythonfmu", "canGetAndSetFMUstate=True, canSerializeFMUstate=True", "guid",
+                fmu_binary.PLATFORM, fmu_binary.compile_fmi2,
+                (fmu_binary.BRIDGE_SOURCE, fmu_binary.BRIDGE_MODULE), fmu_binary.FMI2_SOURCES,
+                complete_model_description),
+    3: _Flavour("pythonfmu3", "canHandleVariableCommunicationStepSize=True, "
+                "canGetAndSetFMUState=True, canSerializeFMUState=True", "instantiationToken",
+                fmu_binary.FMI3_PLATFORM, fmu_binary.compile_fmi3,
+                (fmu_binary.FMI3_BRIDGE_SOURCE, fmu_binary.FMI3_BRIDGE_MODULE),
+                fmu_binary.FMI3_SOURCES, check_model_description),
+}
+
+# The builder, run in a fresh interpreter per FMU; the stage folder is on sys.path
+# so that the script finds the modules beside it, as it does inside the FMU.
+_DRIVER = r"""
+import json, sys
+job = json.loads(sys.argv[1])
+sys.path.insert(0, job["stage"])
+from {framework}.builder import FmuBuilder
+FmuBuilder.build_FMU(job["script"], dest=job["dest"], project_files=job["project_files"],
+                     {options})
+"""
+
+
+#: File in an output folder that records the sources its FMUs were built from.
+FINGERPRINT_FILE = ".source-fingerprint"
+
+
+def source_fingerprint() -> str:
+    """Hash of every file that goes into the FMUs (scripts, bridges, the binary's
+    sources, the bundled packages): a changed file means a rebuild."""
+    import hashlib
+
+    here = Path(__file__).resolve().parent
+    files = {*SCRIPTS.glob("*.py"), *here.glob("fmi*_bridge*.py"), *fmu_binary.NATIVE.iterdir()}
+    for spec in FMU_SPECS:
+        for pkg in spec.packages:
+            files.update(_package_dir(pkg).rglob("*.py"))
+    h = hashlib.sha256()
+    for f in sorted(files):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- staging
+def _package_dir(package: str) -> Path:
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise BuildError(f"cannot find the package {package!r} to bundle")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def _select(names: Optional[Iterable[str]]) -> List[FmuSpec]:
+    if names is None:
+        return list(FMU_SPECS)
+    by_name = {s.name: s for s in FMU_SPECS}
+    selected = []
+    for n in names:
+        if n not in by_name:
+            raise BuildError(f"unknown FMU {n!r}; known: {sorted(by_name)}")
+        selected.append(by_name[n])
+    return selected
+
+
+def _check_unique_modules(specs: Sequence[FmuSpec]) -> None:
+    seen: Dict[str, str] = {}
+    for s in specs:
+        reserved = {*SHARED_MODULES[2], *SHARED_MODULES[3], "pythonfmu", "pythonfmu3",
+                    *s.packages}
+        if s.module in reserved:
+            raise BuildError(f"FMU {s.name}: script module name {s.module!r} clashes with a "
+                             f"bundled module")
+        if s.module in seen:
+            raise BuildError(f"FMUs {seen[s.module]} and {s.name} use the same script module "
+                             f"name {s.module!r}; every FMU script needs a unique file name")
+        seen[s.module] = s.name
+
+
+def _top_level_imports(source: str, filename: str) -> set:
+    names = set()
+    for node in ast.walk(ast.parse(source, filename=filename)):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def _imported_modules(source: str, filename: str, package: str) -> set:
+    """Dotted names a module imports, relative imports resolved against ``package``
+    (``from a import b`` gives both ``a`` and ``a.b``)."""
+    names = set()
+    for node in ast.walk(ast.parse(source, filename=filename)):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join([package] + ([base] if base else []))
+            names.add(base)
+            names.update(f"{base}.{a.name}" for a in node.names)
+    return names
+
+
+def _allowed_imports(spec: FmuSpec) -> set:
+    """Top-level modules the bundled code of ``spec`` may import."""
+    return {_FLAVOURS[spec.fmi].framework, *SHARED_MODULES[spec.fmi], spec.module,
+            *spec.packages, *spec.requires, *sys.stdlib_module_names}
+
+
+def _needs_unbundled(path: Path, spec: FmuSpec) -> bool:
+    """True if the module at ``path`` imports a third-party module that ``spec``
+    neither bundles nor declares in ``requires`` (e.g. plant_models.jsbsim_aircraft,
+    which imports jsbsim, in the point-mass FMUs)."""
+    try:
+        imported = _top_level_imports(path.read_text(encoding="utf-8"), str(path))
+    except (OSError, SyntaxError, UnicodeDecodeError):
+        return False
+    return bool(imported - _allowed_imports(spec))
+
+
+def _stage(spec: FmuSpec, root: Path) -> dict:
+    stage = root / f"stage_{spec.name}"
+    stage.mkdir()
+    script = stage / spec.script
+    shutil.copy2(spec.path, script)
+    project_files = []
+    for module in SHARED_MODULES[spec.fmi]:
+        shutil.copy2(SCRIPTS / f"{module}.py", stage / f"{module}.py")
+        project_files.append(str(stage / f"{module}.py"))
+    left_out = set()
+    for pkg in spec.packages:
+        dst = stage / pkg
+
+        def ignore(directory, names, pkg=pkg):
+            skip = {n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))}
+            for n in names:
+                if n.endswith(".py") and n not in skip and _needs_unbundled(Path(directory) / n, spec):
+                    skip.add(n)
+                    left_out.add(f"{pkg}.{n[:-3]}")
+            return skip
+
+        shutil.copytree(_package_dir(pkg), dst, ignore=ignore)
+        project_files.append(str(dst))
+    if left_out:   # nothing bundled may import what was left out
+        for f in [script, *stage.rglob("*.py")]:
+            rel = f.relative_to(stage)
+            package = ".".join(rel.parts[:-1])
+            hits = _imported_modules(f.read_text(encoding="utf-8"), str(f), package) & left_out
+            if hits:
+                raise BuildError(f"FMU {spec.name}: {rel} imports {', '.join(sorted(hits))}, "
+                                 f"which needs a third-party module the FMU does not declare "
+                                 f"(FmuSpec.requires)")
+    return {"stage": str(stage), "script": str(script), "dest": str(root / "out"),
+            "project_files": project_files}
+
+
+# ----------------------------------------------------------------------------- build
+def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
+    """Build the FMUs ``names`` (default: all of :data:`FMU_SPECS`) into ``out_dir``.
+
+    Returns the paths of the written ``.fmu`` files, in build order.  Raises
+    :class:`BuildError` on any failure (nothing is written for a failed FMU).
+    The temporary staging folder is always removed.  A build of all FMUs records
+    :func:`source_fingerprint` in ``out_dir``/:data:`FINGERPRINT_FILE`.
+    """
+    specs = _select(names)
+    if not specs:
+        return []
+    _check_unique_modules(specs)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    binaries: Dict[int, Path] = {}
+    try:
+        for version in sorted({s.fmi for s in specs}):
+            binaries[version] = _FLAVOURS[version].compile(fmu_binary.cache_dir())
+    except (fmu_binary.CompilerMissing, RuntimeError) as exc:
+        raise BuildError(str(exc)) from None
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    env.pop("PYTHONPATH", None)  # the staged copies, not the source tree, must be used
+    results: List[Path] = []
+    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_build_") as tmp:
+        root = Path(tmp)
+        (root / "out").mkdir()
+        for spec in specs:
+            flavour = _FLAVOURS[spec.fmi]
+            job = _stage(spec, root)
+            driver = _DRIVER.format(framework=flavour.framework, options=flavour.builder_options)
+            proc = subprocess.run([sys.executable, "-c", driver, json.dumps(job)], cwd=root,
+                                  env=env, capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BuildError(f"{flavour.framework} build of {spec.name} failed (exit "
+                                 f"{proc.returncode}):\n{proc.stderr[-4000:]}")
+            built = root / "out" / f"{spec.name}.fmu"
+            if not built.is_file():
+                produced = sorted(p.name for p in (root / "out").iterdir())
+                raise BuildError(f"FMU {spec.name}: {flavour.framework} produced {produced}, "
+                                 f"not {built.name}; the slave class's model name must be "
+                                 f"{spec.name!r}")
+            final = out_dir / f"{spec.name}.fmu"
+            partial = out_dir / f".{spec.name}.fmu.partial"
+            try:
+                _finish(built, partial, spec, binaries[spec.fmi])
+            except BaseException:
+                partial.unlink(missing_ok=True)
+                raise
+            os.replace(partial, final)
+            results.append(final)
+    if names is None:
+        (out_dir / FINGERPRINT_FILE).write_text(source_fingerprint() + "\n")
+    return results
+
+
+def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
+    """Every import in the bundled project code must be satisfiable from the
+    standard library or from the FMU's own resources (or be one of the spec's
+    declared run-time requirements)."""
+    framework = _FLAVOURS[spec.fmi].framework
+    allowed = _allowed_imports(spec)
+    offenders = []
+    for info in zf.infolist():
+        name = info.filename
+        if not (name.startswith("resources/") and name.endswith(".py")):
+            continue
+        if name.startswith(f"resources/{framework}/"):
+            continue  # the framework's own copy (it imports only the standard library)
+        imported = _top_level_imports(zf.read(info).decode("utf-8"), name)
+        missing = sorted(imported - allowed)
+        if missing:
+            offenders.append(f"{name}: {', '.join(missing)}")
+    if offenders:
+        raise BuildError(f"FMU {spec.name} would need modules it does not bundle:\n  "
+                         + "\n  ".join(offenders))
+
+
+def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path) -> None:
+    """Write the finished FMU: the checked (FMI 2.0: completed) model description,
+    the framework's Python files, and the project's own binary with its bridge,
+    run-time configuration and sources in place of the framework's binaries."""
+    flavour = _FLAVOURS[spec.fmi]
+    with zipfile.ZipFile(src) as zin:
+        _check_runtime_imports(zin, spec)
+        try:
+            xml = flavour.finish_description(zin.read("modelDescription.xml"))
+        except BuildError as exc:
+            raise BuildError(f"FMU {spec.name}: {exc}") from None
+        token = ET.fromstring(xml).get(flavour.token)
+        if not token:
+            raise BuildError(f"FMU {spec.name}: the model description has no {flavour.token}")
+        module = zin.read("resources/slavemodule.txt").decode("utf-8").strip()
+        with zipfile.ZipFile(dst, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+            zout.writestr("modelDescription.xml", xml)
+            for info in zin.infolist():
+                if (info.filename == "modelDescription.xml" or info.is_dir()
+                        or info.filename.startswith(("binaries/", "sources/"))):
+                    continue
+                zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
+            zout.write(binary, f"binaries/{flavour.platform}/{spec.name}.so")
+            bridge_source, bridge_module = flavour.bridge
+            zout.write(bridge_source, f"resources/{bridge_module}.py")
+            zout.write(fmu_binary.BRIDGE_COMMON_SOURCE,
+                       f"resources/{fmu_binary.BRIDGE_COMMON_MODULE}.py")
+            zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
+                          fmu_binary.runtime_config(token, module))
+            for name in (*flavour.sources, *fmu_binary.HEADERS):
+                zout.write(fmu_binary.NATIVE / name, f"sources/{name}")
