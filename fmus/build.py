@@ -7,8 +7,9 @@ each the same way:
 
 1. **stage** the script, the modules that sit beside every script
    (:data:`SHARED_MODULES`: the FMI 2.0 base ``rendezvous_fmu_base`` and the unit
-   table ``rendezvous_units``) and its packages into a temporary folder, leaving
-   out package modules that need a third-party module the FMU does not declare;
+   table ``rendezvous_units``) and its packages, whole, into a temporary folder; a
+   package module that needs a third-party module the FMU does not declare is
+   bundled but must not be imported by anything the FMU runs;
 2. run the framework's builder on it in a **fresh Python subprocess** (the
    calling process never imports the script, and no package imported for one FMU
    is in ``sys.modules`` for the next);
@@ -353,6 +354,32 @@ def _needs_unbundled(path: Path, spec: FmuSpec) -> bool:
     return bool(imported - _allowed_imports(spec))
 
 
+def _inert_modules(stage: Path, script: Path, spec: FmuSpec) -> set:
+    """Bundled package modules (resources-relative paths) that import a third-party
+    module the FMU does not declare, e.g. plant_models/jsbsim_aircraft.py (jsbsim) in
+    the point-mass FMUs.  They are bundled all the same, so that every FMU carries
+    the whole package (in one process the first FMU's copy of a package serves all
+    FMUs), but nothing the FMU runs may import them: :class:`BuildError` otherwise."""
+    inert = {}
+    for pkg in spec.packages:
+        for f in (stage / pkg).rglob("*.py"):
+            if _needs_unbundled(f, spec):
+                rel = f.relative_to(stage)
+                inert[".".join(rel.with_suffix("").parts)] = rel.as_posix()
+    if inert:
+        for f in [script, *stage.rglob("*.py")]:
+            rel = f.relative_to(stage)
+            if rel.as_posix() in inert.values():
+                continue
+            hits = _imported_modules(f.read_text(encoding="utf-8"), str(f),
+                                     ".".join(rel.parts[:-1])) & set(inert)
+            if hits:
+                raise BuildError(f"FMU {spec.name}: {rel} imports {', '.join(sorted(hits))}, "
+                                 f"which needs a third-party module the FMU does not declare "
+                                 f"(FmuSpec.requires)")
+    return set(inert.values())
+
+
 def _stage(spec: FmuSpec, root: Path) -> dict:
     stage = root / f"stage_{spec.name}"
     stage.mkdir()
@@ -362,31 +389,12 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
     for module in SHARED_MODULES[spec.fmi]:
         shutil.copy2(SCRIPTS / f"{module}.py", stage / f"{module}.py")
         project_files.append(str(stage / f"{module}.py"))
-    left_out = set()
     for pkg in spec.packages:
-        dst = stage / pkg
-
-        def ignore(directory, names, pkg=pkg):
-            skip = {n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))}
-            for n in names:
-                if n.endswith(".py") and n not in skip and _needs_unbundled(Path(directory) / n, spec):
-                    skip.add(n)
-                    left_out.add(f"{pkg}.{n[:-3]}")
-            return skip
-
-        shutil.copytree(_package_dir(pkg), dst, ignore=ignore)
-        project_files.append(str(dst))
-    if left_out:   # nothing bundled may import what was left out
-        for f in [script, *stage.rglob("*.py")]:
-            rel = f.relative_to(stage)
-            package = ".".join(rel.parts[:-1])
-            hits = _imported_modules(f.read_text(encoding="utf-8"), str(f), package) & left_out
-            if hits:
-                raise BuildError(f"FMU {spec.name}: {rel} imports {', '.join(sorted(hits))}, "
-                                 f"which needs a third-party module the FMU does not declare "
-                                 f"(FmuSpec.requires)")
+        shutil.copytree(_package_dir(pkg), stage / pkg,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo"))
+        project_files.append(str(stage / pkg))
     return {"stage": str(stage), "script": str(script), "dest": str(root / "out"),
-            "project_files": project_files}
+            "project_files": project_files, "inert": sorted(_inert_modules(stage, script, spec))}
 
 
 # ----------------------------------------------------------------------------- build
@@ -434,7 +442,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
             final = out_dir / f"{spec.name}.fmu"
             partial = out_dir / f".{spec.name}.fmu.partial"
             try:
-                _finish(built, partial, spec, binaries[spec.fmi])
+                _finish(built, partial, spec, binaries[spec.fmi], set(job["inert"]))
             except BaseException:
                 partial.unlink(missing_ok=True)
                 raise
@@ -445,10 +453,11 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     return results
 
 
-def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
+def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec, inert: set) -> None:
     """Every import in the bundled project code must be satisfiable from the
     standard library or from the FMU's own resources (or be one of the spec's
-    declared run-time requirements)."""
+    declared run-time requirements); ``inert`` modules (resources-relative paths,
+    see :func:`_inert_modules`) are never imported by the FMU."""
     framework = _FLAVOURS[spec.fmi].framework
     allowed = _allowed_imports(spec)
     offenders = []
@@ -456,8 +465,8 @@ def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
         name = info.filename
         if not (name.startswith("resources/") and name.endswith(".py")):
             continue
-        if name.startswith(f"resources/{framework}/"):
-            continue  # the framework's own copy (it imports only the standard library)
+        if name.startswith(f"resources/{framework}/") or name[len("resources/"):] in inert:
+            continue  # the framework's own copy (standard library only), or never imported
         imported = _top_level_imports(zf.read(info).decode("utf-8"), name)
         missing = sorted(imported - allowed)
         if missing:
@@ -467,13 +476,13 @@ def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec) -> None:
                          + "\n  ".join(offenders))
 
 
-def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path) -> None:
+def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path, inert: set) -> None:
     """Write the finished FMU: the checked (FMI 2.0: completed) model description,
     the framework's Python files, and the project's own binary with its bridge,
     run-time configuration and sources in place of the framework's binaries."""
     flavour = _FLAVOURS[spec.fmi]
     with zipfile.ZipFile(src) as zin:
-        _check_runtime_imports(zin, spec)
+        _check_runtime_imports(zin, spec, inert)
         try:
             xml = flavour.finish_description(zin.read("modelDescription.xml"))
         except BuildError as exc:

@@ -39,6 +39,15 @@ FMI_DISCARD = 2
 FMI_ERROR = 3
 
 
+def sigint_default():
+    """``preexec_fn`` for a child that a test sends SIGINT to: Ctrl-C at its default
+    disposition, so that Python installs its KeyboardInterrupt handler even when this
+    process was started with SIGINT ignored (a background job of a shell, nohup)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def fmu_script(module: str):
     """An FMU script (or the FMU base) of ``fmus/scripts/`` imported in this process,
     as the FMU's bridge imports it: with that folder on ``sys.path``, so that the

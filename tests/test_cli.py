@@ -7,6 +7,8 @@ import shutil
 import pytest
 from click.testing import CliRunner
 
+from fmu_support import sigint_default
+
 from cosim import cli, system
 
 
@@ -256,7 +258,8 @@ def test_sigint_anywhere_in_run_exits_130_with_partial_results(fmu_dir, tmp_path
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, str(driver), mode, str(_short_scenario(tmp_path)),
                            "--quiet", "--fmus", str(fmu_dir), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300,
+                          preexec_fn=sigint_default)
     assert proc.returncode == 130, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr and "Aborted" not in proc.stderr, proc.stderr
     summary, data = _check_partial_outputs(out, header_only=rows == 0)
@@ -277,7 +280,8 @@ def test_sigint_from_outside_during_the_run_exits_130_with_partial_results(fmu_d
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "table2_square",
                              "--fmus", str(fmu_dir), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=sigint_default)
     seen = b""
     try:
         while True:

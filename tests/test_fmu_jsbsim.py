@@ -108,15 +108,33 @@ def test_validation_is_clean_and_the_interface_is_the_point_mass_one_plus_6dof(j
     assert jsb.md.coSimulation.canSerializeFMUstate
 
 
-def test_only_the_jsbsim_fmu_bundles_the_jsbsim_wrapper(jsb, built):
+def test_every_fmu_bundles_plant_models_whole_and_only_the_jsbsim_fmu_imports_jsbsim(
+        jsb, built, tmp_path):
+    """In one process the first FMU's copy of a bundled package serves every FMU (a
+    regular install puts the FMU's resources first on sys.path): so the point-mass
+    FMU carries the whole plant_models, JSBSim wrapper included, and the build makes
+    sure nothing it runs imports that wrapper (which needs jsbsim)."""
+    from fmus import build
+
     def bundled(fmu):
         with zipfile.ZipFile(fmu.path) as zf:
             return {n for n in zf.namelist() if n.startswith("resources/plant_models/")}
-    assert "resources/plant_models/jsbsim_aircraft.py" in bundled(jsb)
-    assert "resources/plant_models/autopilot.py" in bundled(jsb)
     pm = bundled(built["PointMassAircraft"])
-    assert "resources/plant_models/point_mass.py" in pm
-    assert "resources/plant_models/jsbsim_aircraft.py" not in pm
+    assert "resources/plant_models/jsbsim_aircraft.py" in pm
+    assert pm == bundled(jsb)
+    # a point-mass script that imported the wrapper would not build
+    spec = build.FmuSpec("PointMassAircraft", "point_mass_aircraft_fmu.py")
+    stage = tmp_path / "stage"
+    (stage / "plant_models").mkdir(parents=True)
+    for f in ("__init__.py", "jsbsim_aircraft.py", "point_mass.py"):
+        (stage / "plant_models" / f).write_text(
+            (build._package_dir("plant_models") / f).read_text())
+    script = stage / "bad_fmu.py"
+    script.write_text("from plant_models.jsbsim_aircraft import MODEL_CODES\n")
+    with pytest.raises(build.BuildError, match="plant_models.jsbsim_aircraft"):
+        build._inert_modules(stage, script, spec)
+    script.write_text("from plant_models import point_mass\n")
+    assert build._inert_modules(stage, script, spec) == {"plant_models/jsbsim_aircraft.py"}
 
 
 # ------------------------------------------------------------------ behaviour

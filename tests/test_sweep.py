@@ -21,6 +21,7 @@ from click.testing import CliRunner
 
 from cosim import campaign, cli, scenario, sweep, sweep_report, system
 from cosim.campaign import CampaignError
+from fmu_support import sigint_default
 
 # A short campaign whose cases run ~30 s of simulated time each.  The rendezvous rule
 # is loosened (|closure rate| < 300 ft/s for 2 s anywhere) so that some cases meet it
@@ -307,7 +308,7 @@ def test_ctrl_c_keeps_finished_cases_and_the_same_command_resumes(fmu_dir, tmp_p
            "--fmus", str(fmu_dir), "--workers", "2", "--quiet"]
     env = dict(os.environ, TMPDIR=str(tmp_path))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
+                            env=env, preexec_fn=sigint_default)
     csv_path = out_dir / "cases.csv"
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:
