@@ -157,11 +157,13 @@ def end_state(rec: dict, tnk: dict, monitor: RendezvousMonitor, min_distance: fl
             "min_distance": min_distance}
 
 
-def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
+def simulate(case: Case, record_every: int = 1, progress=None,
+             guidance_factory=RendezvousGuidance) -> Result:
     """Run one case to rendezvous (or stop time) with Jacobi coupling at ``case.step``.
 
     ``progress``, if given, is called as progress(t, range) about once per simulated
-    second.
+    second.  ``guidance_factory(params)`` makes the guidance law (a variant of
+    :class:`RendezvousGuidance`, e.g. the ablation study's).
     """
     if case.plant == "jsbsim":
         from plant_models.jsbsim_aircraft import JSBSimAircraft
@@ -173,7 +175,7 @@ def simulate(case: Case, record_every: int = 1, progress=None) -> Result:
     else:
         raise ValueError(f"plant = {case.plant!r}; allowed: 'point-mass', 'jsbsim'")
     recorded = aircraft_recorded(case)
-    guidance = RendezvousGuidance(case.guidance)
+    guidance = guidance_factory(case.guidance)
     monitor = RendezvousMonitor(case.closure_threshold, case.hold_time,
                                 case.guidance.standoff_behind, case.range_max)
     h = case.step

@@ -58,13 +58,17 @@ def estimate_rendezvous(rec_east: float, rec_north: float, rec_heading: float,
                         rec_groundspeed: float,
                         tgt_east: float, tgt_north: float, tgt_heading: float,
                         tgt_course: float, tgt_groundspeed: float,
-                        tgt_turn_rate: float) -> RendezvousEstimate:
+                        tgt_turn_rate: float,
+                        time_to_go=None) -> RendezvousEstimate:
     """Predict the rendezvous point of a receiver with a (possibly turning) target.
 
     The target (the tanker, or its stand-off aim point) is propagated over t_hat along
     a circular arc at its current groundspeed and turn rate, starting on its ground
     course; its heading at the rendezvous point is psi_T + r t_hat (Eq. 3) and the
     final line of sight follows from Eq. (5).
+
+    ``time_to_go`` replaces :func:`time_to_rendezvous` (Eq. 9) when given, with the
+    same arguments (the law passes its own, see ``RendezvousGuidance``).
     """
     de = tgt_east - rec_east
     dn = tgt_north - rec_north
@@ -72,7 +76,8 @@ def estimate_rendezvous(rec_east: float, rec_north: float, rec_heading: float,
     ue, un = heading_unit(tgt_heading)
     along_track = de * ue + dn * un                           # signed dy_RFE
     heading_diff = wrap_angle(rec_heading - tgt_heading)      # Eq. (11)
-    t_hat = time_to_rendezvous(range_tr, along_track, heading_diff, rec_groundspeed)
+    t_hat = (time_to_go or time_to_rendezvous)(range_tr, along_track, heading_diff,
+                                                rec_groundspeed)
     rz_east, rz_north, rz_course = propagate(tgt_east, tgt_north, tgt_course,
                                              tgt_groundspeed, tgt_turn_rate, t_hat)
     psi_f = wrap_angle(tgt_heading + tgt_turn_rate * t_hat)   # Eq. (3)

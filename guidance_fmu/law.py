@@ -171,7 +171,21 @@ class RendezvousGuidance:
     Call :meth:`update` once per guidance step with the current receiver and tanker
     states; it returns the commands for that instant and advances the internal state
     (engaged latch, adaptive gain) over ``dt``.
+
+    The equations the law is assembled from that have variants (the ablation study,
+    ``tools/ablation.py``, reverts them to the note's printed forms) are class
+    attributes: a subclass replaces one by assigning another function with the same
+    arguments.  The defaults are the functions of :mod:`estimator` and :mod:`pn`.
     """
+
+    #: Eq. (9): estimated time to rendezvous.
+    time_to_rendezvous = staticmethod(estimator.time_to_rendezvous)
+    #: Eq. (4): the PN gain the geometry requires.
+    required_gain = staticmethod(pn.required_gain)
+    #: Eq. (8): adaptation of the PN gain.
+    adapt_gain = staticmethod(pn.adapt_gain)
+    #: When PN lets go of the target (head-on pass).
+    should_disengage = staticmethod(pn.should_disengage)
 
     def __init__(self, params: GuidanceParams | None = None) -> None:
         self.params = params if params is not None else GuidanceParams()
@@ -226,7 +240,8 @@ class RendezvousGuidance:
         # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5).
         est = estimator.estimate_rendezvous(
             receiver.east, receiver.north, receiver.heading, rec_vg,
-            aim_e, aim_n, tanker.heading, tgt_course, tgt_vg, tanker.turn_rate)
+            aim_e, aim_n, tanker.heading, tgt_course, tgt_vg, tanker.turn_rate,
+            self.time_to_rendezvous)
 
         # PN target: the rendezvous point, or a look-ahead point on the tanker's path.
         rel_e = receiver.east - est.east
@@ -243,9 +258,9 @@ class RendezvousGuidance:
         s_pn = math.hypot(pe, pnn)
         phi = line_of_sight(receiver.east, receiver.north, pt_e, pt_n)
         phi_dot = pn.los_rate(pe, pnn, receiver.v_east, receiver.v_north)   # Eq. (2)
-        gain_req = pn.required_gain(receiver.heading, phi, est.los)        # Eq. (4)
+        gain_req = self.required_gain(receiver.heading, phi, est.los)      # Eq. (4)
 
-        if self.engaged and pn.should_disengage(gain_req, receiver.heading, phi):
+        if self.engaged and self.should_disengage(gain_req, receiver.heading, phi):
             self.engaged = False
         if not self.engaged and gain_req > 2.0:
             self.engaged = True
@@ -255,8 +270,8 @@ class RendezvousGuidance:
             gain_used = self.gain
             range_rate = ((pe * receiver.v_east + pnn * receiver.v_north) / s_pn
                           if s_pn > 0.0 else 0.0)
-            self.gain = pn.adapt_gain(self.gain, gain_req, p.kappa, range_rate,
-                                      s_pn, dt, p.gain_min, p.gain_max)  # Eq. (8)
+            self.gain = self.adapt_gain(self.gain, gain_req, p.kappa, range_rate,
+                                        s_pn, dt, p.gain_min, p.gain_max)  # Eq. (8)
         else:
             cmd = pn.reorientation_command(p.turn_rate_max, phi, est.los)  # Eq. (6)
             gain_used = self.gain

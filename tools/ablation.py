@@ -9,9 +9,9 @@ shipped scenario with the in-process reference simulation
 2000 s).  It is a measurement script, not a test: it prints what happens and asserts
 nothing about it.
 
-    python -m cosim.ablation                      # every variant, every shipped case
-    python -m cosim.ablation --cases fig2 table2_square --variants baseline no_lookahead
-    python -m cosim.ablation --markdown --json /tmp/ablation.json
+    python tools/ablation.py                      # every variant, every shipped case
+    python tools/ablation.py --cases fig2 table2_square --variants baseline no_lookahead
+    python tools/ablation.py --markdown --json /tmp/ablation.json
 
 Variants (``--variants`` keys; see :data:`VARIANTS`):
 
@@ -41,7 +41,7 @@ by default runs only the variants of :data:`MANEUVER_VARIANTS` (baseline, 12, 13
 12+13): the shipped scenarios all turn right, and left turns are where the
 deviations 12 and 13 matter.
 
-    python -m cosim.ablation --maneuvers --markdown --json /tmp/maneuvers.json
+    python tools/ablation.py --maneuvers --markdown --json /tmp/maneuvers.json
 
 How a deviation is reverted, without touching guidance_fmu:
 
@@ -68,13 +68,14 @@ and from the recorded tracks only.
 
 Each run is bounded by the stop time (2000 s; 3000 s with ``--maneuvers``): a
 diverging case simply ends there.  Runs go to a pool of worker processes (2 by
-default); every patch is applied and removed inside the worker that makes the run.
+default).  A variant is a subclass of the law with some of its replaceable equations
+(class attributes of ``RendezvousGuidance``) swapped, handed to the reference engine
+as its ``guidance_factory``: nothing in the project is patched.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import math
@@ -82,15 +83,14 @@ import multiprocessing
 import sys
 import time
 from dataclasses import dataclass, field
-from unittest import mock
 
 import guidance_fmu
 import plant_models
 from guidance_fmu import RendezvousGuidance, estimator, pn
 from guidance_fmu.geometry import bearing_of_los, wrap_angle
 
-from . import reference, scenario
-from .units import DEG, FPS, FT
+from cosim import reference, scenario
+from cosim.units import DEG, FPS, FT
 
 STOP_TIME = 2000.0      #: s, upper bound of every run
 RECORD_EVERY = 80       #: record one sample per simulated second (80 Hz step)
@@ -234,7 +234,7 @@ class ObservedGuidance(RendezvousGuidance):
     """The guidance law, unchanged, that also counts at the full 80 Hz rate what the
     1 Hz records cannot show: sign reversals of the heading-rate command (both sides
     beyond half the turn-rate limit) and switches of the PN mode.  Installed as
-    ``cosim.reference.RendezvousGuidance`` for every run."""
+    the reference engine's guidance (``guidance_factory``) for every run."""
 
     last = None     #: the instance of the most recent run
 
@@ -289,16 +289,18 @@ class GroundspeedVTGuidance(ObservedGuidance):
 
 @dataclass(frozen=True)
 class Patch:
-    """Replace ``target.attribute`` by ``replacement`` during a run."""
+    """A part of the law replaced for a run: ``attribute`` of RendezvousGuidance (one
+    of its replaceable equations, defined in module ``target``) by ``replacement``,
+    or, with ``attribute`` None, the law's class by ``replacement`` (a subclass)."""
 
     target: object
-    attribute: str
+    attribute: str | None
     replacement: object
 
     @property
     def name(self) -> str:
-        if self.replacement is GroundspeedVTGuidance:
-            return "cosim.reference.RendezvousGuidance"
+        if self.attribute is None:
+            return f"guidance_fmu.RendezvousGuidance -> {self.replacement.__name__}"
         return f"{self.target.__name__}.{self.attribute}"
 
 
@@ -323,7 +325,7 @@ P_EULER_PRINTED = Patch(pn, "adapt_gain", adapt_gain_euler_printed)
 P_SIGNED_RATE = Patch(pn, "adapt_gain", adapt_gain_signed_rate)
 P_GAIN_FREE = Patch(pn, "adapt_gain", adapt_gain_unbounded)
 P_LATCHED = Patch(pn, "should_disengage", never_disengage)
-P_VT_GROUND = Patch(reference, "RendezvousGuidance", GroundspeedVTGuidance)
+P_VT_GROUND = Patch(guidance_fmu, None, GroundspeedVTGuidance)
 
 NO_LOOKAHEAD = {"lookahead_distance": 0.0}
 NO_GAIN_CLAMP = {"gain_min": 1e-6, "gain_max": 1e4}
@@ -429,26 +431,24 @@ def make_case(variant: Variant, case_name: str,
     return case
 
 
-@contextlib.contextmanager
-def applied(variant: Variant):
-    """Install the variant's patches (and the observing guidance class); yields
-    {patch name: counter with .calls (and .differs for functions)}."""
+def guidance_class(variant: Variant):
+    """(the variant's guidance class, {patch name: counter with .calls (and .differs
+    for functions)}): ObservedGuidance (or the variant's subclass of it) with the
+    variant's equations in place of the law's, each wrapped in a call counter.  The
+    reference engine makes its guidance with it (its ``guidance_factory``)."""
+    base = ObservedGuidance
     counters = {}
-    with contextlib.ExitStack() as stack:
-        if not any(p.target is reference and p.attribute == "RendezvousGuidance"
-                   for p in variant.patches):
-            stack.enter_context(mock.patch.object(reference, "RendezvousGuidance",
-                                                  ObservedGuidance))
-        for p in variant.patches:
-            if isinstance(p.replacement, type):
-                p.replacement.calls = 0
-                counters[p.name] = p.replacement
-                replacement = p.replacement
-            else:
-                replacement = _CallCounter(p.replacement, getattr(p.target, p.attribute))
-                counters[p.name] = replacement
-            stack.enter_context(mock.patch.object(p.target, p.attribute, replacement))
-        yield counters
+    attributes = {}
+    for p in variant.patches:
+        if p.attribute is None:
+            base = p.replacement
+            base.calls = 0
+            counters[p.name] = base
+        else:
+            counter = _CallCounter(p.replacement, getattr(RendezvousGuidance, p.attribute))
+            counters[p.name] = counter
+            attributes[p.attribute] = staticmethod(counter)
+    return type(f"{base.__name__}_{variant.key}", (base,), attributes), counters
 
 
 def simulate_variant(variant: Variant, case_name: str,
@@ -461,11 +461,10 @@ def simulate_variant(variant: Variant, case_name: str,
     ``simulate_variant(VARIANT_BY_KEY['signed_rate'], 'fig2', 'L1.5x120')``.
     """
     case = make_case(variant, case_name, maneuver)
-    with applied(variant) as counters:
-        result = reference.simulate(case, record_every=RECORD_EVERY)
-        calls = {name: c.calls for name, c in counters.items()}
-        differs = {name: c.differs for name, c in counters.items()
-                   if hasattr(c, "differs")}
+    guidance, counters = guidance_class(variant)
+    result = reference.simulate(case, record_every=RECORD_EVERY, guidance_factory=guidance)
+    calls = {name: c.calls for name, c in counters.items()}
+    differs = {name: c.differs for name, c in counters.items() if hasattr(c, "differs")}
     unused = [name for name, n in calls.items() if n == 0]
     if unused:
         raise RuntimeError(f"variant {variant.key}: patch of {', '.join(unused)} "
@@ -774,7 +773,7 @@ FAILURE_HEADERS = ("case", "final distance (ft)", "min distance (ft)",
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m cosim.ablation",
+        prog="python tools/ablation.py",
         description="Revert each deviation from the note's printed equations, one at a "
                     "time and all together, and measure the effect on the shipped "
                     "scenarios (point mass, 80 Hz, stop time 2000 s), or with "
