@@ -219,7 +219,7 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
 def _interrupted_result(master, wall_time: float, result=None):
     """What a run interrupted outside the master's own loop leaves: the series the
     master recorded (if it got that far), no end state."""
-    from .reference import Result
+    from .case import Result
     if result is not None:   # the run itself had finished
         error = result.error if result.error and result.error.startswith("interrupted") \
             else "interrupted after the run" + (f" ({result.error})" if result.error else "")

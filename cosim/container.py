@@ -26,7 +26,8 @@ import tempfile
 import uuid
 from pathlib import Path
 
-from .reference import Case
+from .case import Case
+
 
 def _outputs():
     """Outputs the container exposes: the recorded variables of the system and the
@@ -37,15 +38,14 @@ def _outputs():
 
 
 def rendezvous(case: Case, columns) -> tuple[float | None, dict]:
-    """Apply the note's rendezvous rule (:class:`cosim.reference.RendezvousMonitor`,
+    """Apply the note's rendezvous rule (:class:`cosim.case.RendezvousMonitor`,
     the one :func:`cosim.system.run` uses) to the container's output time series
     ``columns`` (a mapping name -> sequence, with "time").  Returns (time of
     declaration or None, end state at that time or at the last sample)."""
-    from .reference import RendezvousMonitor, end_state
+    from .case import RendezvousMonitor, end_state
     from .system import AIRCRAFT_WATCHED
 
-    monitor = RendezvousMonitor(case.closure_threshold, case.hold_time,
-                                case.guidance.standoff_behind, case.range_max)
+    monitor = RendezvousMonitor.for_case(case)
     times = list(columns["time"])
     min_range = float("inf")
     rec = tnk = None

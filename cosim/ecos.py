@@ -276,7 +276,7 @@ def _run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
 def simulate(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
              proxy: bool = False, logs: Path | None = None):
     """Run ``case``'s exported SSP in Ecos to rendezvous (or the stop time), in a
-    worker process pinned to one core; returns a :class:`cosim.reference.Result`
+    worker process pinned to one core; returns a :class:`cosim.case.Result`
     like :func:`cosim.system.simulate`.
 
     ``proxy``: the SSP names ``proxyfmu://`` sources (``proxyfmu`` is put on the

@@ -370,7 +370,7 @@ class Master:
     """
 
     def __init__(self, components: Sequence[Component], connections: Iterable[Connection],
-                 step: float = 1.0 / 80.0, order: Sequence[str] | None = None,
+                 step: float, order: Sequence[str] | None = None,
                  extracted: dict | None = None):
         if not (math.isfinite(step) and step > 0.0):
             raise MasterError(f"communication step = {step!r} s must be a positive number")

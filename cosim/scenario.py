@@ -1,5 +1,5 @@
 """Scenario files: TOML in the note's units (ft, ft/s, deg, deg/s, s), validated and
-converted to an SI :class:`~cosim.reference.Case`.
+converted to an SI :class:`~cosim.case.Case`.
 
 Every key carries its unit in its name.  Unknown keys, wrong types and values out of
 range raise :class:`ScenarioError`, whose message names the key, the value and what is
@@ -17,7 +17,7 @@ from pathlib import Path
 from guidance_fmu import GuidanceParams
 from plant_models import FlightPlan, Segment, WindProfile
 
-from .reference import Case
+from .case import DEFAULT_STEP, Case
 from .units import DEG, FPS, FPS2, FT
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
@@ -60,7 +60,7 @@ _AIRCRAFT = {
 _SCHEMA = {
     "simulation": {
         "plant": Key(None, default="point-mass"),
-        "step_s": Key(1.0, 0.0, 1.0, low_open=True, default=0.0125),
+        "step_s": Key(1.0, 0.0, 1.0, low_open=True, default=DEFAULT_STEP),
         "stop_time_s": Key(1.0, 0.0, 1e6, low_open=True, default=1500.0),
     },
     "receiver": _AIRCRAFT,

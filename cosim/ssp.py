@@ -28,7 +28,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from .master import Connection
-from .reference import Case
+from .case import Case
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",

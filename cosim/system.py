@@ -14,8 +14,8 @@ import math
 from pathlib import Path
 
 from .master import Component, Connection, Master, MasterResult
-from .reference import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, Case, RendezvousMonitor,
-                        Result, aircraft_recorded, end_state, jsbsim_kwargs)
+from .case import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, Case, RendezvousMonitor, Result,
+                   aircraft_recorded, end_state, jsbsim_kwargs)
 
 DEFAULT_FMU_DIR = Path("fmus")
 FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
@@ -34,7 +34,7 @@ def aircraft_parameters(kw: dict) -> dict:
 
 def jsbsim_parameters(case: Case, who: str) -> dict:
     """JSBSimAircraft.fmu parameters (and initial wind inputs) of ``who``
-    ("receiver": the f16, "tanker": the 737; see :func:`cosim.reference.jsbsim_kwargs`)."""
+    ("receiver": the f16, "tanker": the 737; see :func:`cosim.case.jsbsim_kwargs`)."""
     from plant_models.jsbsim_aircraft import MODEL_CODES
 
     kw = jsbsim_kwargs(case, who)
@@ -129,11 +129,10 @@ def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, **kw) 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,
         extra_record=()) -> Result:
-    """Run ``case`` on a started or fresh master; returns the reference's Result type.
+    """Run ``case`` on a started or fresh master; returns a :class:`cosim.case.Result`.
 
     ``progress(t, range_m)`` is called about once per simulated second."""
-    monitor = RendezvousMonitor(case.closure_threshold, case.hold_time,
-                                case.guidance.standoff_behind, case.range_max)
+    monitor = RendezvousMonitor.for_case(case)
     watch = [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_WATCHED]
     state = {"min": math.inf, "last": None}
 

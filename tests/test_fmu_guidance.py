@@ -27,7 +27,7 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noqa: E402
 
-from cosim import reference, scenario  # noqa: E402
+from cosim import case as case_mod, reference, scenario  # noqa: E402
 from fmus import tables as fmu_tables  # noqa: E402
 from fmus.build import UNIT_EXPONENTS  # noqa: E402
 from guidance_fmu import (MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, PARAMETERS,  # noqa: E402
@@ -328,7 +328,7 @@ def test_all_four_fmus_in_one_process_reproduce_the_reference_run(fmus, open_ins
     w_tnk.initialize(_wind_parameters(case.wind))
     plan.initialize(_plan_parameters(case.flight_plan))
     state = list(STATE_FIELDS) + ["turn_rate"]
-    guidance_cols = [c for c in reference.GUIDANCE_RECORDED if c != "mode"]
+    guidance_cols = [c for c in case_mod.GUIDANCE_RECORDED if c != "mode"]
     modes = set()
     for k in range(n):
         t = k * h
@@ -346,8 +346,8 @@ def test_all_four_fmus_in_one_process_reproduce_the_reference_run(fmus, open_ins
             inst.step(t, h)
         j = k + 1
         for who, inst in (("receiver", rec), ("tanker", tnk)):
-            assert_close(inst.get(list(reference.AIRCRAFT_RECORDED)),
-                         [ref[f"{who}.{c}"][j] for c in reference.AIRCRAFT_RECORDED],
+            assert_close(inst.get(list(case_mod.AIRCRAFT_RECORDED)),
+                         [ref[f"{who}.{c}"][j] for c in case_mod.AIRCRAFT_RECORDED],
                          what=f"{who} step {k}")
         assert_close(g.get(guidance_cols), [ref[f"guidance.{c}"][j] for c in guidance_cols],
                      what=f"guidance step {k}")

@@ -9,6 +9,7 @@ import pytest
 from cosim import reference, scenario, system
 from fmus.build import build_fmus
 from cosim.master import Component, Connection, Master, MasterError
+from cosim.case import DEFAULT_STEP
 from cosim.units import FPS, FT
 
 
@@ -19,6 +20,10 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
+def _master(comps, conns):
+    return Master(comps, conns, step=DEFAULT_STEP)
+
+
 def _system(fmu_dir, conns):
     case = scenario.load("fig2").case
     return system.components(case, fmu_dir), conns
@@ -27,26 +32,26 @@ def _system(fmu_dir, conns):
 def test_unknown_names_are_errors_with_suggestions(fmu_dir):
     comps, conns = _system(fmu_dir, system.connections())
     with pytest.raises(MasterError, match=r"unknown instance 'recever'.*did you mean 'receiver'"):
-        Master(comps, conns + [Connection("recever.north", "wind_receiver.north")])
+        _master(comps, conns + [Connection("recever.north", "wind_receiver.north")])
     with pytest.raises(MasterError, match=r"no variable 'heading_rate'.*'heading_rate_cmd'"):
-        Master(comps, [Connection("guidance.heading_rate", "receiver.heading_rate_cmd")])
+        _master(comps, [Connection("guidance.heading_rate", "receiver.heading_rate_cmd")])
     bad = [dataclasses.replace(comps[0], parameters={"kapa": 1.0})] + comps[1:]
     with pytest.raises(MasterError, match=r"kapa.*did you mean 'kappa'"):
-        Master(bad, conns)
+        _master(bad, conns)
 
 
 def test_causality_type_and_unit_mismatches_are_errors(fmu_dir):
     comps, _ = _system(fmu_dir, [])
     with pytest.raises(MasterError, match="causality input; it must be an output"):
-        Master(comps, [Connection("guidance.receiver_north", "receiver.wind_north")])
+        _master(comps, [Connection("guidance.receiver_north", "receiver.wind_north")])
     with pytest.raises(MasterError, match="must be an input"):
-        Master(comps, [Connection("receiver.north", "guidance.range")])
+        _master(comps, [Connection("receiver.north", "guidance.range")])
     with pytest.raises(MasterError, match="unit rad/s does not match m/s2"):
-        Master(comps, [Connection("guidance.heading_rate_cmd", "receiver.acceleration_cmd")])
+        _master(comps, [Connection("guidance.heading_rate_cmd", "receiver.acceleration_cmd")])
     with pytest.raises(MasterError, match="type Integer does not match Real"):
-        Master(comps, [Connection("guidance.mode", "receiver.wind_north")])
+        _master(comps, [Connection("guidance.mode", "receiver.wind_north")])
     with pytest.raises(MasterError, match="connected twice"):
-        Master(comps, [Connection("receiver.north", "wind_receiver.north"),
+        _master(comps, [Connection("receiver.north", "wind_receiver.north"),
                        Connection("tanker.north", "wind_receiver.north")])
 
 

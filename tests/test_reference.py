@@ -6,7 +6,8 @@ import math
 import pytest
 
 from cosim import scenario
-from cosim.reference import RendezvousMonitor, simulate
+from cosim.case import RendezvousMonitor
+from cosim.reference import simulate
 from cosim.units import FPS, FT
 
 PAPER = ["fig2", "table2_square", "table2_diamond", "table2_circle"]
