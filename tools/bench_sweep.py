@@ -1,6 +1,6 @@
 """Speedup of the local sweep pool: the same campaign on 1 and on 2 (or more) workers.
 
-    python -m cosim.bench_sweep [--cases 12] [--stop-time 300] [--workers 1,2] [--repeat 3]
+    python tools/bench_sweep.py [--cases 12] [--stop-time 300] [--workers 1,2] [--repeat 3]
 
 Every case flies the Fig. 2 start with another receiver heading for exactly
 ``--stop-time`` simulated seconds (the rendezvous rule is switched off), so each case is
@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import campaign as campaign_mod, sweep as sweep_mod, system
+from cosim import campaign as campaign_mod, sweep as sweep_mod, system
 
 
 def _cpu_counters() -> tuple[float, float] | None:

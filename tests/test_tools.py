@@ -1,0 +1,77 @@
+"""Smoke tests of the measurement and research scripts in ``tools/`` (not installed,
+not imported by anything installed): each runs on a small case and its output is
+checked, so that a change in the product that breaks a tool fails here."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fmpy")
+
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
+SCRIPT = TOOLS / "stress_fmu_processes.py"
+
+
+def run_tool(name, *args, timeout=600):
+    proc = subprocess.run([sys.executable, str(TOOLS / name), *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_ten_stress_processes_on_the_built_fmus_do_not_abort(fmus, tmp_path):
+    fmu_dir = next(iter(fmus.values())).path.parent
+    out = tmp_path / "stress.json"
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--fmus", str(fmu_dir), "-n", "10",
+                           "--no-progress", "--json", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert out.is_file(), proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads(out.read_text())
+    assert summary["processes"] == 10
+    assert summary["total"].get("abort", 0) == 0, proc.stdout[-3000:]
+    # every case's bad parameter was reported, and every process exited 0
+    assert summary["total"]["rejected"] == 10, proc.stdout[-3000:]
+    assert summary["exit_codes"] == {"0": 10}, proc.stdout[-3000:]
+    assert proc.returncode == 0
+    assert "total" in proc.stdout and "abort" in proc.stdout
+
+
+def test_ablation_baseline_and_one_revert_on_fig2(tmp_path):
+    out = tmp_path / "ablation.json"
+    text = run_tool("ablation.py", "--cases", "fig2", "--variants", "baseline", "euler_adaptation",
+                    "--processes", "1", "--json", out)
+    data = json.loads(out.read_text())
+    by_key = {v["key"]: v for v in data["variants"]}
+    assert set(by_key) == {"baseline", "euler_adaptation"}
+    base = by_key["baseline"]["results"][0]
+    assert base["case"] == "fig2" and base["rendezvous"]
+    # the revert took effect: its replaced equation was called, and changed results
+    rev = by_key["euler_adaptation"]["results"][0]
+    assert sum(rev["patch_calls"].values()) > 0
+    assert rev["final_distance_ft"] != base["final_distance_ft"]
+    assert "baseline" in text
+
+
+def test_bench_fmu_step_prints_a_per_step_cost(fmus):
+    fmu_dir = next(iter(fmus.values())).path.parent
+    text = run_tool("bench_fmu_step.py", "--fmus", fmu_dir, "--steps", 200)
+    assert "RendezvousGuidance: 200 steps x 5 repeats" in text and " us, median " in text
+
+
+def test_paper_results_draws_the_plants_figure(tmp_path):
+    png = tmp_path / "fig.png"
+    text = run_tool("paper_results.py", "--figure", "fig2", "--out", png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "point mass" in text and "6-DOF" in text and "rendezvous" in text
+
+
+def test_bench_sweep_runs_a_tiny_campaign(fmus):
+    fmu_dir = next(iter(fmus.values())).path.parent
+    text = run_tool("bench_sweep.py", "--cases", 2, "--stop-time", 5, "--workers", "1",
+                    "--repeat", 1, "--fmus", fmu_dir)
+    assert "speedup" in text.lower() or "workers" in text.lower(), text
