@@ -9,48 +9,29 @@ from pathlib import Path
 
 import click
 
-from . import report, scenario as scenario_mod
+from . import engines, report, scenario as scenario_mod
 from .master import deferred_interrupt
 from .units import DEG, FPS2
 
-EXIT_RENDEZVOUS, EXIT_NO_RENDEZVOUS, EXIT_INVALID, EXIT_FMU_FAILED = 0, 1, 2, 3
-EXIT_INTERRUPTED = 130
-
-
-def _slug(name: str) -> str:
-    keep = "".join(c if c.isalnum() else "_" for c in name.lower())
-    return "_".join(p for p in keep.split("_") if p) or "scenario"
-
-
-def _fail(message: str, code: int = EXIT_INVALID):
-    click.echo(f"error: {message}", err=True)
-    sys.exit(code)
+from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_INVALID,
+                         EXIT_NOT_MET as EXIT_NO_RENDEZVOUS, EXIT_OK as EXIT_RENDEZVOUS,
+                         ensure_fmus, fail as _fail, fmus_option, load_scenario, slug)
 
 
 def _summary_table(summary: dict) -> str:
-    rows = [
-        ("scenario", summary["scenario"]),
-        ("plant", summary["plant"]),
-        ("rendezvous", "yes" if summary["rendezvous"] else "no"),
-        ("time to rendezvous, s", summary["time_s"]),
-        ("simulated time, s", summary["sim_time_s"]),
-        ("final distance, ft", summary["final_distance_ft"]),
-        ("final heading error, deg", summary["final_heading_error_deg"]),
-        ("final airspeed error, ft/s", summary["final_airspeed_error_fps"]),
-        ("minimum distance, ft", summary["min_distance_ft"]),
-        ("steps", summary["steps"]),
-        ("wall time, s", summary["wall_time_s"]),
-        ("real-time factor", summary["real_time_factor"]),
-        ("error", summary["error"] or "none"),
-    ]
-    def fmt(v):
+    def fmt(key, v):
+        if key == "rendezvous":
+            return "yes" if v else "no"
+        if key == "error":
+            return v or "none"
         if v is None:
             return "-"
         if isinstance(v, float):
             return f"{v:.6g}"
         return str(v)
-    width = max(len(k) for k, _ in rows)
-    return "\n".join(f"  {k:<{width}}  {fmt(v)}" for k, v in rows)
+    width = max(len(label) for _, label in report.SUMMARY)
+    return "\n".join(f"  {label:<{width}}  {fmt(key, summary[key])}"
+                     for key, label in report.SUMMARY)
 
 
 class _Progress:
@@ -106,15 +87,13 @@ def build(out_dir: Path, names: tuple) -> None:
               help="output folder (default results/<scenario name>/)")
 @click.option("--plant", type=click.Choice(scenario_mod.PLANTS),
               help="aircraft model for both aircraft (overrides the scenario)")
-@click.option("--engine", type=click.Choice(["fmi", "reference"]), default="fmi",
+@click.option("--engine", type=click.Choice(engines.ENGINES), default="fmi",
               show_default=True,
               help="fmi: the FMUs under the fmpy master; reference: the in-process "
                    "simulation of the same models (no FMI)")
 @click.option("--coupling", type=click.Choice(["jacobi", "gauss-seidel"]), default="jacobi",
               show_default=True, help="master coupling (fmi engine)")
-@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True,
-              help="where the FMUs are (built there if missing or stale)")
+@fmus_option()
 @click.option("--quiet", is_flag=True, help="no progress bar")
 @click.option("--compare", is_flag=True,
               help="also fly the other plant (point mass or 6-DOF) and write "
@@ -126,13 +105,10 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
     scenario or arguments, 3 an FMU failed, 130 interrupted (Ctrl-C)."""
     try:
-        try:
-            sc = scenario_mod.load(scenario)
-        except scenario_mod.ScenarioError as exc:
-            _fail(str(exc))
+        sc = load_scenario(scenario)
         plant = plant or sc.plant
         case = dataclasses.replace(sc.case, plant=plant)
-        out_dir = out_dir or Path("results") / _slug(sc.case.name)
+        out_dir = out_dir or Path("results") / slug(sc.case.name)
         out_dir.mkdir(parents=True, exist_ok=True)
     except KeyboardInterrupt:
         click.echo("interrupted before the run started: nothing written", err=True)
@@ -153,9 +129,7 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
         result = _interrupted_result(holder.get("master"), time.perf_counter() - t_start,
                                      result)
     interrupted = bool(result.error) and result.error.startswith("interrupted")
-    summary = report.summary_dict(sc.case.name, plant, result.rendezvous, result.time,
-                                  result.sim_time, result.final, result.steps,
-                                  result.wall_time, result.error)
+    summary = report.result_summary(sc.case.name, plant, result)
     phase = "output writing"
     try:
         _write_outputs(out_dir, result.columns, summary, sc)
@@ -193,27 +167,17 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
 def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
               holder: dict):
     """One run of ``case``; the master goes into ``holder`` as soon as it exists."""
-    if engine == "reference":
-        from .reference import simulate
-        return simulate(case, progress=progress)
     from . import system
     from .master import MasterError
-    try:
-        system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim"
-                           else system.FMU_NAMES)
-    except Exception as exc:   # a build failure is a broken installation
-        _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
+    if engine == "fmi":
+        ensure_fmus(fmu_dir, system.fmu_names(case))
     order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
     try:
-        master = system.build_master(case, fmu_dir, order=order)
+        return engines.simulate(case, engine, fmu_dir, order=order, progress=progress,
+                                on_master=lambda m: holder.__setitem__("master", m),
+                                build=False)
     except MasterError as exc:
         _fail(str(exc))
-    holder["master"] = master
-    with master:
-        try:
-            return system.run(case, master, progress=progress)
-        except MasterError as exc:
-            _fail(str(exc))
 
 
 def _interrupted_result(master, wall_time: float, result=None):
@@ -233,27 +197,17 @@ def _interrupted_result(master, wall_time: float, result=None):
 
 def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
     """``case`` flown with ``plant`` (no progress bar), for --compare."""
-    case = dataclasses.replace(case, plant=plant)
-    if engine == "reference":
-        from .reference import simulate
-        return simulate(case)
-    from . import system
-    system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim" else system.FMU_NAMES)
-    return system.simulate(case, fmu_dir)
+    return engines.simulate(dataclasses.replace(case, plant=plant), engine, fmu_dir)
 
 
 @main.command()
 @click.argument("scenario", required=False, default="fig2")
-@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True)
+@fmus_option("where the FMUs are (built there if missing or stale)")
 def bench(scenario: str, fmu_dir: Path) -> None:
     """Time SCENARIO (default fig2) through the FMUs and the master, and the same
     models in-process, in one run; print both and what FMI costs."""
     from . import reference, system
-    try:
-        sc = scenario_mod.load(scenario)
-    except scenario_mod.ScenarioError as exc:
-        _fail(str(exc))
+    sc = load_scenario(scenario)
     system.ensure_fmus(fmu_dir)
     ref = reference.simulate(sc.case)
     fmi = system.simulate(sc.case, fmu_dir)
@@ -274,56 +228,6 @@ def bench(scenario: str, fmu_dir: Path) -> None:
     click.echo(f"  results identical: {'yes' if same else 'NO'}")
 
 
-def _export_setup(scenario: str, fmu_dir: Path):
-    """The scenario's case and up-to-date FMUs for an export command."""
-    from . import system
-    try:
-        sc = scenario_mod.load(scenario)
-    except scenario_mod.ScenarioError as exc:
-        _fail(str(exc))
-    try:
-        system.ensure_fmus(fmu_dir)
-    except Exception as exc:
-        _fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FMU_FAILED)
-    return sc.case
-
-
-@main.command("export-ssp")
-@click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
-              required=True, help="the .ssp file to write")
-@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True,
-              help="where the FMUs are (built there if missing or stale)")
-def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
-    """Write SCENARIO's system as an SSP 1.0 archive: the FMUs, components,
-    connectors with units, connections and the scenario's parameter values (SSV
-    parameter set 'scenario')."""
-    from . import ssp
-    case = _export_setup(scenario, fmu_dir)
-    path = ssp.export_ssp(case, fmu_dir, out_file)
-    click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): parameter set "
-               f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
-
-
-@main.command("export-fmu")
-@click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
-              required=True, help="the .fmu file to write")
-@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True,
-              help="where the FMUs are (built there if missing or stale)")
-def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
-    """Write SCENARIO's whole system as one FMU (fmpy's Container FMU, FMI 2.0
-    co-simulation, fixed internal step = the scenario's step)."""
-    from . import container
-    case = _export_setup(scenario, fmu_dir)
-    path = container.container_fmu(case, fmu_dir, out_file)
-    click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): internal step "
-               f"{case.step:g} s; run it with: fmpy simulate {out_file} --stop-time "
-               f"{case.stop_time:g} --output-interval {case.step:g}")
-
-
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
     """results.csv and summary.json (Ctrl-C held back until both are written), then
     the figures."""
@@ -337,9 +241,49 @@ def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
                              g.turn_rate_max / DEG, g.accel_max / FPS2)
 
 
-from .sweep_cli import sweep as _sweep   # noqa: E402  (campaigns: cosim/sweep_cli.py)
+@main.command("fmu-tables")
+@click.option("--readme", type=click.Path(dir_okay=False, path_type=Path),
+              help="README to update between the marker comments (default: print the section)")
+@click.option("--check", is_flag=True,
+              help="with --readme: do not write, exit 1 if the section is stale")
+@click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path),
+              help="folder with the built FMUs (default: build them afresh in a temporary folder)")
+def fmu_tables(readme: Path | None, check: bool, fmu_dir: Path | None) -> None:
+    """Print the tables of the FMUs' variables generated from their model descriptions,
+    or write them into README between its marker comments.
 
-main.add_command(_sweep)
+    Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the README's
+    markers are missing or out of order."""
+    import tempfile
+    from fmus import tables
+    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_tables_") as tmp:
+        if fmu_dir is None:
+            from fmus.build import build_fmus
+            build_fmus(tmp, tables.FMU_ORDER)
+            fmu_dir = Path(tmp)
+        section = tables.fmu_variables_section(fmu_dir)
+        if readme is None:
+            click.echo(section, nl=False)
+            return
+        try:
+            stale = tables.current_section(readme.read_text(encoding="utf-8")) != section
+            if check:
+                if stale:
+                    _fail(f"{readme}: the FMU variables section is stale; run "
+                          f"rendezvous fmu-tables --readme {readme}", EXIT_NO_RENDEZVOUS)
+                return
+            changed = tables.update_readme(readme, fmu_dir)
+        except tables.MarkerError as exc:
+            _fail(f"{readme}: {exc}", EXIT_INVALID)
+    click.echo(f"{readme}: {'updated' if changed else 'already up to date'}")
+
+
+# The wings' commands (the only import of a wing from the core).
+from .campaigns.cli import COMMANDS as _CAMPAIGN_COMMANDS   # noqa: E402
+from .interop.cli import COMMANDS as _INTEROP_COMMANDS      # noqa: E402
+
+for _command in _CAMPAIGN_COMMANDS + _INTEROP_COMMANDS:
+    main.add_command(_command)
 
 
 if __name__ == "__main__":  # pragma: no cover

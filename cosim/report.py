@@ -79,6 +79,25 @@ def _atomic(path: Path, **kw):
         raise
 
 
+#: summary.json's fields, in its order, with their labels in the printed summary table
+SUMMARY = (
+    ("scenario", "scenario"),
+    ("plant", "plant"),
+    ("rendezvous", "rendezvous"),
+    ("time_s", "time to rendezvous, s"),
+    ("sim_time_s", "simulated time, s"),
+    ("final_distance_ft", "final distance, ft"),
+    ("final_heading_error_deg", "final heading error, deg"),
+    ("final_airspeed_error_fps", "final airspeed error, ft/s"),
+    ("min_distance_ft", "minimum distance, ft"),
+    ("steps", "steps"),
+    ("wall_time_s", "wall time, s"),
+    ("real_time_factor", "real-time factor"),
+    ("error", "error"),
+)
+SUMMARY_FIELDS = tuple(key for key, _ in SUMMARY)
+
+
 def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s: float,
                  final: dict, steps: int, wall_time_s: float, error) -> dict:
     """The summary.json fields, in the note's units."""
@@ -86,21 +105,16 @@ def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s
     def opt(key, factor):
         v = final.get(key)
         return None if v is None or not math.isfinite(v) else v / factor
-    return {
-        "scenario": scenario,
-        "plant": plant,
-        "rendezvous": bool(rendezvous),
-        "time_s": time_s,
-        "sim_time_s": sim_time_s,
-        "final_distance_ft": opt("distance", FT),
-        "final_heading_error_deg": opt("heading_error", DEG),
-        "final_airspeed_error_fps": opt("airspeed_error", FPS),
-        "min_distance_ft": opt("min_distance", FT),
-        "steps": steps,
-        "wall_time_s": wall_time_s,
-        "real_time_factor": rtf,
-        "error": error,
-    }
+    return dict(zip(SUMMARY_FIELDS, (       # in the order of SUMMARY
+        scenario, plant, bool(rendezvous), time_s, sim_time_s,
+        opt("distance", FT), opt("heading_error", DEG), opt("airspeed_error", FPS),
+        opt("min_distance", FT), steps, wall_time_s, rtf, error), strict=True))
+
+
+def result_summary(scenario: str, plant: str, result) -> dict:
+    """The summary fields of a :class:`cosim.case.Result` of ``scenario`` on ``plant``."""
+    return summary_dict(scenario, plant, result.rendezvous, result.time, result.sim_time,
+                        result.final, result.steps, result.wall_time, result.error)
 
 
 def write_summary(path: Path, summary: dict) -> None:

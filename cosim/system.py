@@ -21,6 +21,13 @@ DEFAULT_FMU_DIR = Path("fmus")
 FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
 #: The FMUs a 6-DOF (plant = "jsbsim") run needs.
 FMU_NAMES_6DOF = ("RendezvousGuidance", "JSBSimAircraft", "WindField", "FlightPlan")
+
+
+def fmu_names(case: Case) -> tuple:
+    """The FMUs a run of ``case`` needs (its plant's)."""
+    return FMU_NAMES_6DOF if case.plant == "jsbsim" else FMU_NAMES
+
+
 STATE_OUTPUTS = ("north", "east", "v_north", "v_east", "heading", "airspeed")
 AIRCRAFT_WATCHED = STATE_OUTPUTS + ("turn_rate",)
 
@@ -67,21 +74,18 @@ def flight_plan_parameters(plan) -> dict:
     return p
 
 
-def components(case: Case, fmu_dir: Path, aircraft_fmu: str | None = None,
-               aircraft_parameters_fn=None) -> list[Component]:
-    """The system's FMU instances.  The aircraft FMU follows ``case.plant``
-    (PointMassAircraft, or JSBSimAircraft for "jsbsim") unless ``aircraft_fmu`` and
-    ``aircraft_parameters_fn`` (aircraft keyword arguments -> parameters) are given."""
+def components(case: Case, fmu_dir: Path) -> list[Component]:
+    """The system's FMU instances; the aircraft FMU follows ``case.plant``
+    (PointMassAircraft, or JSBSimAircraft for "jsbsim")."""
     fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
-    if aircraft_fmu is None and aircraft_parameters_fn is None and case.plant == "jsbsim":
+    if case.plant == "jsbsim":
         aircraft_fmu = "JSBSimAircraft"
         rec_params = jsbsim_parameters(case, "receiver")
         tnk_params = jsbsim_parameters(case, "tanker")
     else:
-        aircraft_fmu = aircraft_fmu or "PointMassAircraft"
-        aircraft_parameters_fn = aircraft_parameters_fn or aircraft_parameters
-        rec_params = aircraft_parameters_fn(case.receiver)
-        tnk_params = aircraft_parameters_fn(case.tanker)
+        aircraft_fmu = "PointMassAircraft"
+        rec_params = aircraft_parameters(case.receiver)
+        tnk_params = aircraft_parameters(case.tanker)
     return [
         Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
         Component("receiver", fmu(aircraft_fmu), rec_params),
@@ -123,8 +127,8 @@ def _aircraft(watched: dict, who: str) -> dict:
     return {v: watched[f"{who}.{v}"] for v in AIRCRAFT_WATCHED}
 
 
-def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, **kw) -> Master:
-    return Master(components(case, fmu_dir, **kw), connections(), step=case.step, order=order)
+def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None) -> Master:
+    return Master(components(case, fmu_dir), connections(), step=case.step, order=order)
 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,

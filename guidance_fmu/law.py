@@ -316,8 +316,3 @@ class RendezvousGuidance:
             closure_rate=closure,
             target_speed=v_target,
         )
-
-
-def output_dict(out: GuidanceOutput) -> dict:
-    """A GuidanceOutput as a plain dict."""
-    return asdict(out)

@@ -12,7 +12,8 @@ import zipfile
 
 from click.testing import CliRunner
 
-from cosim import container, scenario, system
+from cosim import scenario, system
+from cosim.interop import container
 from cosim.cli import main as cli_main
 
 FT = 0.3048

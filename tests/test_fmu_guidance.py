@@ -555,26 +555,32 @@ def test_update_readme_replaces_only_the_marked_section(fmus, tmp_path):
 
 def test_readme_fmu_variables_section_matches_the_built_fmus(fmus):
     """The README's FMU tables are exactly what the current FMUs generate; refresh
-    them with ``python -m cosim.fmu_tables --readme README.md``."""
+    them with ``rendezvous fmu-tables --readme README.md``."""
     readme = REPO / "README.md"
     assert readme.is_file(), "README.md is missing at the repository root"
     text = readme.read_text(encoding="utf-8")
     assert "## FMU variables" in text
     assert text.index("## FMU variables") < text.index(fmu_tables.START_MARKER)
     assert fmu_tables.current_section(text) == fmu_tables.fmu_variables_section(_fmu_dir(fmus)), \
-        "README.md's FMU tables are stale: run python -m cosim.fmu_tables --readme README.md"
+        "README.md's FMU tables are stale: run rendezvous fmu-tables --readme README.md"
 
 
-def test_fmu_tables_command_line_check(fmus, tmp_path, capsys):
+def test_fmu_tables_command_line_check(fmus, tmp_path):
+    from click.testing import CliRunner
+    from cosim.cli import main as cli_main
+
     fmu_dir = _fmu_dir(fmus)
     readme = tmp_path / "README.md"
     readme.write_text(f"## FMU variables\n\n{fmu_tables.START_MARKER}\n{fmu_tables.END_MARKER}\n")
-    assert fmu_tables.main(["--fmu-dir", str(fmu_dir), "--readme", str(readme), "--check"]) == 1
-    assert fmu_tables.main(["--fmu-dir", str(fmu_dir), "--readme", str(readme)]) == 0
-    assert fmu_tables.main(["--fmu-dir", str(fmu_dir), "--readme", str(readme), "--check"]) == 0
+    args = ["fmu-tables", "--fmu-dir", str(fmu_dir), "--readme", str(readme)]
+    run = lambda *extra: CliRunner().invoke(cli_main, args + list(extra))  # noqa: E731
+    assert run("--check").exit_code == 1
+    assert run().exit_code == 0
+    assert run("--check").exit_code == 0
     readme.write_text("no markers\n")
-    assert fmu_tables.main(["--fmu-dir", str(fmu_dir), "--readme", str(readme)]) == 2
-    assert "fmu-variables:start" in capsys.readouterr().err
+    res = run()
+    assert res.exit_code == 2
+    assert "fmu-variables:start" in res.output
 
 
 # --------------------------------- airspeed inputs and states, at the Python level

@@ -17,9 +17,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+import ecos_support
 from fmu_support import prebuilt_fmu_dir
 
-from cosim import ecos, scenario, ssp, system
+from cosim import scenario, system
+from cosim.interop import ecos, ssp
 from cosim.cli import main as cli_main
 from plant_models import FlightPlan, Segment
 
@@ -177,7 +179,7 @@ def test_flight_plan_switches_on_the_same_step_with_accumulated_time():
 # ------------------------------------------------------------------- Ecos in-process
 def test_ecos_runs_the_ssp_like_the_master_with_jacobi_coupling(ssp_file, segment, fmu_dir,
                                                                  master_segment):
-    res = ecos.trajectory(segment, ssp_file, system.RECORDED)
+    res = ecos_support.trajectory(segment, ssp_file, system.RECORDED)
     assert res.error is None and res.steps == round(SEGMENT_S / STEP)
     assert res.columns["time"] == master_segment["time"]
     worst, where = _max_relative_error(res.columns, master_segment, system.RECORDED)
@@ -221,7 +223,7 @@ def test_ecos_worker_leaves_no_temporary_folders(ssp_file, segment, tmp_path, mo
     monkeypatch.setattr(tempfile, "tempdir", None)     # re-read TMPDIR
     try:
         short = dataclasses.replace(segment, stop_time=1.0)
-        res = ecos.trajectory(short, ssp_file, ["receiver.north"])
+        res = ecos_support.trajectory(short, ssp_file, ["receiver.north"])
         assert res.steps == 80
     finally:
         monkeypatch.setattr(tempfile, "tempdir", None)
@@ -237,7 +239,7 @@ def test_guidance_fmu_runs_in_ecos_proxy_process_without_preload(
     proxy_ssp = ssp.export_ssp(case, fmu_dir, tmp_path / "fig2_proxy.ssp", sources={
         "guidance": "proxyfmu://localhost?file=resources/RendezvousGuidance.fmu"})
     logs = tmp_path / "logs"
-    res = ecos.trajectory(segment, proxy_ssp, system.RECORDED, proxy=True, logs=logs)
+    res = ecos_support.trajectory(segment, proxy_ssp, system.RECORDED, proxy=True, logs=logs)
     assert res.error is None
     worst, where = _max_relative_error(res.columns, master_segment, system.RECORDED)
     assert worst <= 1e-6, where
@@ -254,7 +256,7 @@ def test_ecos_program_runs_the_ssp_without_preload(ssp_file, segment, master_seg
     environment.  Its CSV has 6 decimals, so the match is to 1e-6 absolute."""
     names = ["receiver.north", "receiver.east", "tanker.north", "tanker.east",
              "guidance.range", "guidance.t_hat", "receiver.heading", "tanker.heading"]
-    proc, cols = ecos.run_program(ssp_file, segment.step, segment.stop_time, names)
+    proc, cols = ecos_support.run_program(ssp_file, segment.step, segment.stop_time, names)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert cols is not None
     assert cols["iterations"] == [float(k) for k in range(len(master_segment["time"]))]
@@ -266,7 +268,7 @@ def test_ecos_program_runs_the_ssp_without_preload(ssp_file, segment, master_seg
 
 
 def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
-    """The README's shell steps: ``eval "$(python -m cosim.ecos --env DIR)"`` then
+    """The README's shell steps: ``eval "$(rendezvous ecos-env DIR)"`` then
     ``ecos simulate ...``.  libtbb.so.12 comes from the PyPI package tbb, installed
     by pip with the project; nothing from the system's package manager."""
     import shlex
@@ -281,7 +283,7 @@ def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file,
                                  Path(site.getuserbase())}
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    script = (f'eval "$({shlex.quote(sys.executable)} -m cosim.ecos --env {tmp_path / "bin"})"\n'
+    script = (f'eval "$({shlex.quote(sys.executable)} -m cosim.cli ecos-env {tmp_path / "bin"})"\n'
               f'cd {shlex.quote(str(run_dir))}\n'
               f'ecos simulate --path {shlex.quote(str(ssp_file))} --stepSize 0.0125 '
               f'--stopTime 1 --parameterSet scenario --noParallel\n')

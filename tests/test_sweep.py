@@ -19,8 +19,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from cosim import campaign, cli, scenario, sweep, sweep_report, system
-from cosim.campaign import CampaignError
+from cosim import cli, report, scenario, system
+from cosim.campaigns import campaign, store, sweep
+from cosim.campaigns import pool as local_pool
+from cosim.campaigns import runner as case_runner
+from cosim.campaigns import report as sweep_report
+from cosim.campaigns.campaign import CampaignError
 from fmu_support import sigint_default
 
 # A short campaign whose cases run ~30 s of simulated time each.  The rendezvous rule
@@ -49,8 +53,12 @@ def write(tmp_path: Path, text: str, name: str = "camp.toml") -> Path:
     return p
 
 
+#: cases.csv fields that differ from one run of the same case to the next
+TIMING_FIELDS = ("wall_time_s", "real_time_factor", "cpu_time_s", "worker")
+
+
 def without_timing(rows: dict) -> dict:
-    return {i: {k: v for k, v in r.items() if k not in sweep.TIMING_FIELDS}
+    return {i: {k: v for k, v in r.items() if k not in TIMING_FIELDS}
             for i, r in rows.items()}
 
 
@@ -81,7 +89,7 @@ def test_the_same_file_gives_the_same_cases_and_the_seed_changes_them(tmp_path):
     assert all(x.inputs["receiver.heading_deg"] != y.inputs["receiver.heading_deg"]
                for x, y in zip(a.cases(), other.cases()))
     # the same cases in a fresh interpreter (no state carried between processes)
-    code = ("import json; from cosim import campaign; c = campaign.load(%r); "
+    code = ("import json; from cosim.campaigns import campaign; c = campaign.load(%r); "
             "print(json.dumps([s.inputs for s in c.cases()]))" % str(tmp_path / "camp.toml"))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
@@ -213,7 +221,7 @@ def test_scenario_files_written_out_read_back_identically():
 def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_dir, tmp_path):
     camp = campaign.load(write(tmp_path, MIX))
     a, b = camp.case(0), camp.case(3)
-    runner = sweep.CaseRunner(sweep.fmu_bundle(fmu_dir))
+    runner = case_runner.CaseRunner(case_runner.fmu_bundle(fmu_dir))
     try:
         rows = [runner.run(s.index, s.scenario) for s in (a, b, a)]
         master = runner.master
@@ -224,7 +232,7 @@ def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_di
         runner.close()
     assert not runner.dir.exists()
     assert master is not None
-    strip = lambda r: {k: v for k, v in r.items() if k not in sweep.TIMING_FIELDS}  # noqa: E731
+    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING_FIELDS}  # noqa: E731
     assert strip(rows[0]) == strip(rows[2])
     assert rows[0]["final_distance_ft"] != rows[1]["final_distance_ft"]
     for spec, row in ((a, rows[0]), (b, rows[1])):
@@ -326,7 +334,7 @@ def test_ctrl_c_keeps_finished_cases_and_the_same_command_resumes(fmu_dir, tmp_p
     assert res.returncode in (0, 1), res.stdout + res.stderr
     assert f"ran {8 - done} case(s)" in res.stdout
     assert f"{done} were already in" in res.stdout
-    rows = sweep.CasesFile(csv_path, sweep.columns(campaign.load(camp_file))).read()
+    rows = store.CasesFile(csv_path, store.columns(campaign.load(camp_file))).read()
     assert sorted(rows) == list(range(8))
 
 
@@ -337,7 +345,7 @@ def test_invalid_cases_and_a_dead_worker_become_rows(fmu_dir, tmp_path):
     invalid = {s.index for s in specs if s.inputs["receiver.turn_rate_max_dps"] < 0}
     assert invalid and len(invalid) < len(specs)
     rows = {}
-    pool = sweep.LocalPool(sweep.fmu_bundle(fmu_dir), 2)
+    pool = local_pool.LocalPool(case_runner.fmu_bundle(fmu_dir), 2)
     killed = []
 
     def on_row(row):
@@ -382,7 +390,7 @@ def test_sweep_command_reports_and_its_worst_cases_reproduce_with_run(fmu_dir, t
     worst = sorted((out_dir / "worst").glob("case_*.toml"))
     assert len(worst) == 6
     assert sorted(Path(w["file"]) for w in summary["worst"]) == worst
-    rows = sweep.CasesFile(out_dir / "cases.csv", sweep.columns(campaign.load(camp_file))).read()
+    rows = store.CasesFile(out_dir / "cases.csv", store.columns(campaign.load(camp_file))).read()
     first_failure = [r for r in sorted(rows.values(), key=lambda r: -r["final_distance_ft"])
                      if not r["rendezvous"]][0]
     assert summary["worst"][0]["case"] == first_failure["case"]
@@ -398,8 +406,8 @@ def test_sweep_command_reports_and_its_worst_cases_reproduce_with_run(fmu_dir, t
                                catch_exceptions=False)
         assert r.exit_code == (0 if row["rendezvous"] else 1), r.output
         s = json.loads((run_out / "summary.json").read_text())
-        for k in sweep.SUMMARY_FIELDS:
-            if k not in sweep.TIMING_FIELDS:
+        for k in report.SUMMARY_FIELDS:
+            if k not in TIMING_FIELDS:
                 assert s[k] == row[k], k
 
 
@@ -447,7 +455,7 @@ def test_a_failing_case_row_has_the_failing_instances_own_message(fmu_dir, monke
     monkeypatch.setattr(system, "components", components)
     base = tomllib.loads((Path(scenario.SCENARIO_DIR) / "fig2.toml").read_text())
     base["simulation"]["stop_time_s"] = 2.0
-    runner = sweep.CaseRunner(sweep.fmu_bundle(fmu_dir))
+    runner = case_runner.CaseRunner(case_runner.fmu_bundle(fmu_dir))
     try:
         assert runner.run(0, base)["error"] is None
         bad["on"] = True

@@ -442,9 +442,6 @@ class FmuSlaveBase(Fmi2Slave):
         """Integer parameter (fixed) with an inclusive range."""
         return self._register(name, "integer", "parameter", None, description, start, min, max)
 
-    def add_boolean_parameter(self, name: str, start: bool, description: str) -> str:
-        return self._register(name, "boolean", "parameter", None, description, start)
-
     def add_input(self, name: str, start: float, unit: str, description: str, *,
                   min: Optional[float] = None, max: Optional[float] = None,
                   min_open: bool = False, max_open: bool = False) -> str:
@@ -461,31 +458,12 @@ class FmuSlaveBase(Fmi2Slave):
     def add_integer_output(self, name: str, description: str, start: int = 0) -> str:
         return self._register(name, "integer", "output", None, description, start)
 
-    def add_boolean_output(self, name: str, description: str, start: bool = False) -> str:
-        return self._register(name, "boolean", "output", None, description, start)
-
     # helpers available to subclasses -------------------------------------------
-    def value(self, name: str) -> Any:
-        """Current value of a registered variable."""
-        return self._values[name]
-
     @property
     def model(self):
         """The plain model (None before a successful initialization)."""
         self._settle()
         return self._model
-
-    @property
-    def parameter_names(self) -> List[str]:
-        return list(self._param_names)
-
-    @property
-    def input_names(self) -> List[str]:
-        return list(self._input_names)
-
-    @property
-    def output_names(self) -> List[str]:
-        return list(self._output_names)
 
     def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: Optional[str] = None, debug=None):
         """Queue a message for the FMI logger.
@@ -500,9 +478,6 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _error(self, msg: str) -> None:
         self.log(f"[{self.instance_name}] {msg}", Fmi2Status.error)
-
-    def _warning(self, msg: str) -> None:
-        self.log(f"[{self.instance_name}] {msg}", Fmi2Status.warning)
 
     # life cycle -----------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

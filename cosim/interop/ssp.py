@@ -27,8 +27,8 @@ import zipfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .master import Connection
-from .case import Case
+from ..master import Connection
+from ..case import Case
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -138,7 +138,7 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
     ``sources`` maps instance names to a component ``source`` other than the
     bundled ``resources/<Model>.fmu`` (e.g. Ecos's ``proxyfmu://localhost?file=...``
     to run that instance in a separate process)."""
-    from . import system
+    from .. import system
 
     comps = list(components if components is not None else system.components(case, fmu_dir))
     conns: list[Connection] = list(connections if connections is not None
@@ -164,7 +164,7 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
             connected.setdefault(inst, set()).add(var)
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0",
-                      name=name or case.name, generationTool="rendezvous-fmi (cosim.ssp)")
+                      name=name or case.name, generationTool="rendezvous-fmi (cosim.interop.ssp)")
     sys_elem = ET.SubElement(root, _q("ssd", "System"), name=SYSTEM_NAME,
                              description="receiver, tanker, their wind fields, the tanker's "
                                          "flight plan and the rendezvous guidance")

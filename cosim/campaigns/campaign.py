@@ -43,10 +43,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import scenario as scenario_mod
-from .scenario import ScenarioError
+from .. import scenario as scenario_mod
+from ..scenario import ScenarioError
 
-CAMPAIGN_DIR = Path(__file__).with_name("campaigns")
+CAMPAIGN_DIR = Path(__file__).parent   #: the shipped campaign files
 NMI_FT = 1852.0 / 0.3048          #: feet per nautical mile
 
 #: derived keys: not scenario keys, but turned into scenario keys for each case

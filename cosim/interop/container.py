@@ -26,13 +26,13 @@ import tempfile
 import uuid
 from pathlib import Path
 
-from .case import Case
+from ..case import Case
 
 
 def _outputs():
     """Outputs the container exposes: the recorded variables of the system and the
     aircraft states the rendezvous rule watches."""
-    from .system import AIRCRAFT_WATCHED, RECORDED
+    from ..system import AIRCRAFT_WATCHED, RECORDED
     watched = [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_WATCHED]
     return list(dict.fromkeys(list(RECORDED) + watched))
 
@@ -42,8 +42,8 @@ def rendezvous(case: Case, columns) -> tuple[float | None, dict]:
     the one :func:`cosim.system.run` uses) to the container's output time series
     ``columns`` (a mapping name -> sequence, with "time").  Returns (time of
     declaration or None, end state at that time or at the last sample)."""
-    from .case import RendezvousMonitor, end_state
-    from .system import AIRCRAFT_WATCHED
+    from ..case import RendezvousMonitor, end_state
+    from ..system import AIRCRAFT_WATCHED
 
     monitor = RendezvousMonitor.for_case(case)
     times = list(columns["time"])
@@ -75,7 +75,7 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
     from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment,
                                         ModelDescription, ModelVariable, Unit, Unknown)
 
-    from . import system
+    from .. import system
 
     comps = system.components(case, fmu_dir)
     described = {}
@@ -139,7 +139,7 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
         fmiVersion="2.0", modelName="RendezvousSystem", instantiationToken=str(uuid.uuid4()),
         description=f"The rendezvous system of scenario {case.name!r}: guidance, receiver, "
                     f"tanker, two wind fields and the tanker's flight plan (fmpy container)",
-        generationTool="rendezvous-fmi (cosim.container)",
+        generationTool="rendezvous-fmi (cosim.interop.container)",
         variableNamingConvention="structured",
         unitDefinitions=unit_defs,
         defaultExperiment=DefaultExperiment(startTime="0.0", stopTime=repr(float(case.stop_time)),

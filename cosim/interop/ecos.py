@@ -31,7 +31,6 @@ machine with pip alone:
 
 from __future__ import annotations
 
-import csv
 import ctypes
 import importlib.util
 import os
@@ -46,7 +45,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .master import MasterResult
+from ..master import MasterResult
 from .ssp import PARAMETER_SET, connector_types
 
 TBB_SONAME = "libtbb.so.12"
@@ -235,7 +234,7 @@ def _worker(job_path: str) -> int:
     os.sched_setaffinity(0, {cpus[0]})    # before Ecos creates its thread pool
     if job.get("bin_dir"):
         os.environ["PATH"] = os.pathsep.join((job["bin_dir"], os.environ.get("PATH", "")))
-    from . import system
+    from .. import system
 
     case = job["case"]
     with EcosMaster(job["ssp"], case.step) as master:
@@ -249,7 +248,9 @@ def _worker(job_path: str) -> int:
     return 0
 
 
-def _run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
+def run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
+    """Run ``job`` (see :func:`_worker`) in a fresh worker process; returns its result
+    and output.  ``keep``: copy Ecos's ``logs/`` folder there."""
     tmp = Path(tempfile.mkdtemp(prefix="rendezvous-ecos-"))
     try:
         job = dict(job, out=str(tmp / "result.pickle"))
@@ -258,9 +259,9 @@ def _run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
         (tmp / "job.pickle").write_bytes(pickle.dumps(job))
         env = dict(os.environ, TMPDIR=str(tmp))
         env.pop("LD_PRELOAD", None)
-        root = str(Path(__file__).resolve().parent.parent)
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-        proc = subprocess.run([sys.executable, "-m", "cosim.ecos", "--worker",
+        proc = subprocess.run([sys.executable, "-m", "cosim.interop.ecos", "--worker",
                                str(tmp / "job.pickle")], cwd=tmp, env=env,
                               capture_output=True, text=True, timeout=timeout)
         if keep is not None and (tmp / "logs").is_dir():
@@ -281,84 +282,13 @@ def simulate(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
 
     ``proxy``: the SSP names ``proxyfmu://`` sources (``proxyfmu`` is put on the
     worker's ``PATH``).  ``logs``: copy Ecos's ``logs/`` folder there."""
-    result, _ = _run_worker({"mode": "rendezvous", "case": case, "ssp": str(Path(ssp_path).resolve()),
+    result, _ = run_worker({"mode": "rendezvous", "case": case, "ssp": str(Path(ssp_path).resolve()),
                              "record_every": record_every, "extra_record": list(extra_record),
                              "proxy": proxy}, keep=logs)
     return result
 
 
-def trajectory(case, ssp_path: str | Path, record: Sequence[str], record_every: int = 1,
-               proxy: bool = False, logs: Path | None = None) -> MasterResult:
-    """Step ``case``'s SSP in Ecos to ``case.stop_time`` and return the recorded
-    variables (no stop condition), in a worker process pinned to one core."""
-    result, _ = _run_worker({"mode": "trajectory", "case": case,
-                             "ssp": str(Path(ssp_path).resolve()), "record": list(record),
-                             "record_every": record_every, "proxy": proxy}, keep=logs)
-    return result
-
-
 # ------------------------------------------------------------ the ecos program
-def csv_config(variables: Sequence[str]) -> str:
-    """An Ecos CSV configuration (``--csvConfig``) that logs ``instance.variable``s.
-
-    Ecos logs a listed variable name for every listed instance that has it."""
-    by_instance: dict[str, list[str]] = {}
-    for ref in variables:
-        inst, var = ref.split(".", 1)
-        by_instance.setdefault(inst, []).append(var)
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             '<ecos:CsvConfig xmlns:ecos="http://github.com/Ecos-platform/ecos">',
-             '  <ecos:components>']
-    for inst, names in by_instance.items():
-        lines.append(f'    <ecos:component name="{inst}">')
-        lines += [f'      <ecos:variable name="{n}"/>' for n in names]
-        lines.append('    </ecos:component>')
-    lines += ['  </ecos:components>', '</ecos:CsvConfig>', '']
-    return "\n".join(lines)
-
-
-def run_program(ssp_path: str | Path, step: float, stop_time: float,
-                variables: Sequence[str] = (), timeout: float = 600.0) -> tuple[subprocess.CompletedProcess, dict | None]:
-    """Run the SSP with the ``ecos`` executable (a C++ program, not Python):
-    ``ecos simulate --path SSP --stepSize h --stopTime T --parameterSet scenario
-    --noParallel``, in a temporary folder, pinned to one core.
-
-    Returns the completed process and the CSV columns it wrote ({"iterations",
-    "time", "instance.variable": [...]}, values as Ecos printed them: 6 decimals),
-    or None when it wrote none.  ``stop_time`` is passed as T + h/2: the program
-    stops once ``t + h > T`` on its running-sum time."""
-    ssp_path = Path(ssp_path).resolve()
-    tmp = Path(tempfile.mkdtemp(prefix="rendezvous-ecos-"))
-    try:
-        exe = executables(tmp / "bin")["ecos"]
-        cmd = [str(exe), "simulate", "--path", str(ssp_path), "--stepSize", repr(step),
-               "--stopTime", repr(stop_time + step / 2), "--noParallel",
-               "--parameterSet", PARAMETER_SET]
-        if variables:
-            (tmp / "csv.xml").write_text(csv_config(variables))
-            cmd += ["--csvConfig", str(tmp / "csv.xml")]
-        cpus = sorted(os.sched_getaffinity(0))
-        proc = subprocess.run(cmd, cwd=tmp, env=host_environment(tmp, exe.parent),
-                              capture_output=True, text=True, timeout=timeout,
-                              preexec_fn=lambda: os.sched_setaffinity(0, {cpus[0]}))
-        out = tmp / f"{ssp_path.stem}.csv"
-        columns = _read_ecos_csv(out) if out.is_file() else None
-        return proc, columns
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _read_ecos_csv(path: Path) -> dict:
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f, skipinitialspace=True))
-    header = [h.split("[", 1)[0].replace("::", ".", 1) for h in rows[0]]
-    columns = {h: [] for h in header}
-    for row in rows[1:]:
-        for h, v in zip(header, row):
-            columns[h].append(float(v))
-    return columns
-
-
 def shell_environment(bin_dir: Path) -> str:
     """Shell lines that make the ``ecos`` and ``proxyfmu`` programs usable from a
     shell: copies them (with run bit) into ``bin_dir`` and exports ``PATH`` and
@@ -375,20 +305,13 @@ def shell_environment(bin_dir: Path) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m cosim.ecos --env DIR``: print the shell exports for the Ecos
-    programs (``eval "$(python -m cosim.ecos --env ~/.local/ecos-bin)"``)."""
+    """The worker process's entry point (``python -m cosim.interop.ecos --worker JOB``);
+    not a user command: ``rendezvous ecos-env DIR`` prints the shell exports."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) == 2 and argv[0] == "--worker":
         return _worker(argv[1])
-    if len(argv) == 2 and argv[0] == "--env":
-        try:
-            sys.stdout.write(shell_environment(Path(argv[1])))
-        except EcosUnavailable as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-        return 0
-    print("usage: python -m cosim.ecos --env DIR   (print the shell exports for the ecos "
-          "and proxyfmu programs, copied into DIR)", file=sys.stderr)
+    print("usage: python -m cosim.interop.ecos --worker JOB  (internal; see rendezvous "
+          "ecos-env --help)", file=sys.stderr)
     return 2
 
 

@@ -8,18 +8,9 @@ from pathlib import Path
 
 import click
 
-EXIT_ALL_RENDEZVOUS, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INFRASTRUCTURE = 0, 1, 2, 3
-EXIT_INTERRUPTED = 130
-
-
-def _slug(name: str) -> str:
-    keep = "".join(c if c.isalnum() else "_" for c in name.lower())
-    return "_".join(p for p in keep.split("_") if p) or "campaign"
-
-
-def _fail(message: str, code: int = EXIT_INVALID):
-    click.echo(f"error: {message}", err=True)
-    sys.exit(code)
+from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
+                          EXIT_NOT_MET as EXIT_SOME_FAILED, EXIT_OK as EXIT_ALL_RENDEZVOUS,
+                          fail as _fail, fmus_option, slug)
 
 
 @click.command()
@@ -32,9 +23,7 @@ def _fail(message: str, code: int = EXIT_INVALID):
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               help="results folder (default results/<campaign name>/); a folder that "
                    "holds some of the campaign's cases is resumed")
-@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True,
-              help="where the FMUs are (built there if missing or stale)")
+@fmus_option()
 @click.option("--worst", "n_worst", type=click.IntRange(min=0), default=10, show_default=True,
               help="how many worst cases to list and write as scenario files")
 @click.option("--max-cases", type=click.IntRange(min=0),
@@ -50,7 +39,7 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     Exit status: 0 every case reached rendezvous, 1 the campaign is done but some cases
     did not, 2 invalid campaign or arguments, 3 the FMUs could not be built or the
     scheduler could not be reached, 130 interrupted (finished cases are kept)."""
-    from . import campaign as campaign_mod, sweep as sweep_mod, sweep_report
+    from . import campaign as campaign_mod, report as sweep_report, sweep as sweep_mod
     try:
         camp = campaign_mod.load(campaign_file)
     except campaign_mod.CampaignError as exc:
@@ -58,7 +47,7 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     if scheduler is not None and workers is not None:
         _fail("--workers applies to the local pool; with --scheduler the cluster's workers "
               "run the cases")
-    out_dir = out_dir or Path("results") / _slug(camp.name)
+    out_dir = out_dir or Path("results") / slug(camp.name, "campaign")
     where = f"Dask scheduler {scheduler}" if scheduler else \
         f"{workers or sweep_mod.default_workers()} local worker process(es)"
     click.echo(f"campaign {camp.name}: {camp.n_cases} cases on {where}; results in {out_dir}/")
@@ -94,3 +83,6 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
                    f"run the same command again to continue")
     failed = [r for r in outcome.rows.values() if sweep_report.status(r) != "rendezvous"]
     sys.exit(EXIT_SOME_FAILED if failed else EXIT_ALL_RENDEZVOUS)
+
+
+COMMANDS = (sweep,)

@@ -1,0 +1,170 @@
+"""The local pool: worker processes (spawned), each a :class:`~.runner.CaseRunner`
+reused across cases; a worker that dies takes only its current case with it."""
+
+from __future__ import annotations
+
+import collections
+import multiprocessing
+import multiprocessing.connection
+import shutil
+import signal
+from dataclasses import dataclass
+from pathlib import Path
+import tempfile
+from typing import Callable, Iterable
+
+from .campaign import CaseSpec
+from .runner import CaseRunner
+
+
+def _worker_main(conn, bundle: dict, work_dir: str) -> None:
+    """A local pool worker: run (index, scenario) messages until None or EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
+    try:
+        runner = CaseRunner(bundle, work_dir)
+    except Exception as exc:
+        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", runner.worker))
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except EOFError:
+                break
+            if msg is None:
+                break
+            conn.send(runner.run(*msg))
+    finally:
+        runner.close()
+        shutil.rmtree(work_dir, ignore_errors=True)   # also when the parent was killed
+        try:
+            Path(work_dir).parent.rmdir()   # the pool's folder, once no worker uses it
+        except OSError:
+            pass
+
+
+class WorkerStartError(RuntimeError):
+    """A worker process could not start (extract the FMUs, import the project)."""
+
+
+@dataclass
+class _Worker:
+    proc: multiprocessing.Process
+    conn: multiprocessing.connection.Connection
+    work_dir: Path
+    spec: CaseSpec | None = None
+
+
+class LocalPool:
+    """``workers`` processes (spawned), each a :class:`CaseRunner` reused across cases.
+
+    A worker that dies takes only its current case with it: that case becomes a row
+    with the error, and a fresh worker takes its place."""
+
+    def __init__(self, bundle: dict[str, bytes], workers: int):
+        self.bundle = bundle
+        self.n = max(1, int(workers))
+        self._ctx = multiprocessing.get_context("spawn")
+        self._root = Path(tempfile.mkdtemp(prefix="rendezvous-sweep-"))
+        self._count = 0
+        self.workers: list[_Worker] = []
+
+    def _start(self) -> _Worker:
+        parent, child = self._ctx.Pipe()
+        self._count += 1
+        work_dir = self._root / f"w{self._count}"
+        proc = self._ctx.Process(target=_worker_main, daemon=True,
+                                 args=(child, self.bundle, str(work_dir)),
+                                 name=f"rendezvous-sweep-worker-{self._count}")
+        proc.start()
+        child.close()
+        return _Worker(proc, parent, work_dir)
+
+    @staticmethod
+    def _ready(w: _Worker) -> _Worker:
+        """Wait until ``w`` has extracted the FMUs; a worker that cannot start is a
+        broken installation, not a failed case."""
+        try:
+            kind, detail = w.conn.recv()
+        except (EOFError, OSError):
+            w.proc.join()
+            kind, detail = "failed", f"exit code {w.proc.exitcode}"
+        if kind != "ready":
+            raise WorkerStartError(f"a sweep worker process could not start: {detail}")
+        return w
+
+    def run(self, specs: Iterable[CaseSpec], on_row: Callable[[dict], None]) -> None:
+        pending = collections.deque(specs)
+        try:
+            self.workers = [self._start() for _ in range(min(self.n, len(pending)))]
+            for w in self.workers:
+                self._ready(w)
+            while True:
+                for w in self.workers:
+                    if w.spec is None and pending:
+                        if not w.proc.is_alive():   # died between cases
+                            self._replace(w)
+                        spec = pending.popleft()
+                        try:
+                            w.conn.send((spec.index, spec.scenario))
+                        except OSError:             # died just now: the case never ran
+                            pending.appendleft(spec)
+                            self._replace(w)
+                            continue
+                        w.spec = spec
+                busy = [w for w in self.workers if w.spec is not None]
+                if not busy:
+                    break
+                ready = multiprocessing.connection.wait(
+                    [w.conn for w in busy] + [w.proc.sentinel for w in busy])
+                for w in busy:
+                    if w.conn in ready or w.proc.sentinel in ready:
+                        self._collect(w, on_row)
+        finally:
+            self.close()
+
+    def _collect(self, w: _Worker, on_row) -> None:
+        row = None
+        try:
+            if w.conn.poll():
+                row = w.conn.recv()
+        except (EOFError, OSError):
+            row = None
+        if row is not None:
+            w.spec = None
+            on_row(row)
+            return
+        if w.proc.is_alive():
+            return
+        spec = w.spec
+        w.proc.join()
+        on_row({"case": spec.index, "scenario": spec.scenario.get("name"),
+                "rendezvous": False,
+                "error": f"worker process died (exit code {w.proc.exitcode}) while "
+                         f"running this case"})
+        self._replace(w)
+
+    def _replace(self, w: _Worker) -> None:
+        """A fresh process in place of the dead worker ``w``."""
+        w.proc.join()
+        w.conn.close()
+        shutil.rmtree(w.work_dir, ignore_errors=True)
+        fresh = self._ready(self._start())
+        w.proc, w.conn, w.work_dir, w.spec = fresh.proc, fresh.conn, fresh.work_dir, None
+
+    def close(self) -> None:
+        for w in self.workers:
+            try:
+                if w.proc.is_alive() and w.spec is None:
+                    w.conn.send(None)
+            except OSError:
+                pass
+        for w in self.workers:
+            w.proc.join(timeout=5 if w.spec is None else 0)
+            if w.proc.is_alive():
+                w.proc.terminate()
+                w.proc.join()
+            w.conn.close()
+        self.workers = []
+        shutil.rmtree(self._root, ignore_errors=True)

@@ -1,0 +1,146 @@
+"""Running a campaign: the cases ``cases.csv`` lacks, on a local pool or a Dask cluster.
+
+Each worker process extracts the FMUs once and keeps one master (six FMU instances)
+for all its cases: between cases it resets the instances (fmi2Reset) and initialises
+them again with the next case's parameters, so nothing is rebuilt or re-extracted per
+case.  A worker receives the FMUs as bytes, so cluster workers need the project
+installed but not the FMU files.
+
+Every finished case is one row of ``DIR/cases.csv``, appended and flushed as it
+arrives; a campaign started again on the same folder runs only the cases without a
+row.  A case that fails (invalid scenario, FMU failure, worker process death) is a
+row with its ``error``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import system
+from .campaign import Campaign, CampaignError
+from .dask_executor import run_dask
+from .pool import LocalPool
+from .runner import fmu_bundle
+from .store import CasesFile, _cell, columns, parse_cell
+
+
+@dataclass
+class SweepOutcome:
+    rows: dict[int, dict]     #: every row in cases.csv, by case index
+    ran: int                  #: cases run this time
+    skipped: int              #: cases found done in cases.csv
+    interrupted: bool
+    wall_time: float
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
+          scheduler: str | None = None, fmu_dir: Path = system.DEFAULT_FMU_DIR,
+          progress: bool = True, max_cases: int | None = None, client=None) -> SweepOutcome:
+    """Run the cases of ``campaign`` that ``out_dir/cases.csv`` lacks.
+
+    ``scheduler`` (a Dask address) or ``client`` runs them on a Dask cluster; else a
+    local pool of ``workers`` processes (default one per core).  ``max_cases`` runs at
+    most that many of the missing cases."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    header = columns(campaign)
+    lock = _lock(out_dir)
+    try:
+        return _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress,
+                      max_cases, client)
+    finally:
+        lock.close()
+
+
+def _lock(out_dir: Path):
+    """An exclusive lock on ``out_dir``: two sweeps on one folder would run cases twice."""
+    import fcntl
+    fh = open(out_dir / ".sweep.lock", "w")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise CampaignError(f"another sweep is running on {out_dir}; wait for it or use "
+                            f"another --out") from None
+    return fh
+
+
+def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max_cases,
+           client) -> SweepOutcome:
+    meta_path = out_dir / "campaign.json"
+    meta = {"campaign": campaign.name, "source": str(campaign.source or ""),
+            "fingerprint": campaign.fingerprint(), "cases": campaign.n_cases,
+            "columns": header}
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if old.get("fingerprint") != meta["fingerprint"]:
+            raise CampaignError(
+                f"{out_dir} holds the cases of another campaign ('{old.get('campaign')}', "
+                f"other base, seed, [set] or [vary]); use another --out")
+    store = CasesFile(out_dir / "cases.csv", header)
+    rows = store.read()
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    specs = [campaign.case(i) for i in range(campaign.n_cases) if i not in rows]
+    skipped = campaign.n_cases - len(specs)
+    if max_cases is not None:
+        specs = specs[:max(0, max_cases)]
+    by_index = {s.index: s for s in specs}
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=campaign.n_cases, initial=skipped, unit="case", dynamic_ncols=True,
+                   smoothing=0.05, desc=campaign.name)
+    counts = {"ok": sum(1 for r in rows.values() if r.get("rendezvous") is True),
+              "done": len(rows)}
+
+    def postfix():
+        if bar is not None:
+            failed = counts["done"] - counts["ok"]
+            bar.set_postfix_str(f"rendezvous {counts['ok']}/{counts['done']}, "
+                                f"failed {failed}", refresh=False)
+    postfix()
+    interrupted = False
+    ran = 0
+    fh = store.open()
+    try:
+        def on_row(result: dict) -> None:
+            nonlocal ran
+            spec = by_index[result["case"]]
+            row = dict(result)
+            row.update(spec.inputs)
+            row["start_north_of_tanker_ft"] = spec.start_north_ft
+            row["start_east_of_tanker_ft"] = spec.start_east_ft
+            store.append(fh, row)
+            rows[spec.index] = {k: parse_cell(_cell(row.get(k))) for k in header}
+            ran += 1
+            counts["done"] += 1
+            counts["ok"] += bool(row.get("rendezvous"))
+            if bar is not None:
+                postfix()
+                bar.update(1)
+
+        if specs:
+            bundle = fmu_bundle(fmu_dir)
+            if scheduler is not None or client is not None:
+                run_dask(scheduler, bundle, specs, on_row, client=client)
+            else:
+                LocalPool(bundle, workers or default_workers()).run(specs, on_row)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        fh.close()
+        if bar is not None:
+            bar.close()
+    return SweepOutcome(rows, ran, skipped, interrupted, time.perf_counter() - t0)

@@ -1,0 +1,50 @@
+"""What every ``rendezvous`` command shares: exit statuses, the error exit, folder
+names from titles, the common options (``--fmus``) and scenario loading."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+EXIT_OK, EXIT_NOT_MET, EXIT_INVALID, EXIT_FAILED = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
+
+
+def slug(name: str, default: str = "scenario") -> str:
+    """A folder name for ``name``: lower case, runs of other characters as one ``_``."""
+    keep = "".join(c if c.isalnum() else "_" for c in name.lower())
+    return "_".join(p for p in keep.split("_") if p) or default
+
+
+def fail(message: str, code: int = EXIT_INVALID):
+    """Print ``error: message`` to stderr and exit with ``code``."""
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+def fmus_option(help: str = "where the FMUs are (built there if missing or stale)"):
+    """The ``--fmus DIR`` option (default ``fmus``), passed as ``fmu_dir``."""
+    return click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+                        default=Path("fmus"), show_default=True, help=help)
+
+
+def load_scenario(name: str):
+    """The scenario file or shipped scenario ``name``; an invalid one exits 2."""
+    from . import scenario
+
+    try:
+        return scenario.load(name)
+    except scenario.ScenarioError as exc:
+        fail(str(exc))
+
+
+def ensure_fmus(fmu_dir: Path, names=None) -> None:
+    """Build the FMUs into ``fmu_dir`` if needed; a build failure exits 3."""
+    from . import system
+
+    try:
+        system.ensure_fmus(fmu_dir, *(() if names is None else (names,)))
+    except Exception as exc:   # a build failure is a broken installation
+        fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FAILED)

@@ -1,0 +1,32 @@
+"""The two engines that fly a case, chosen by name: ``fmi`` (the FMUs under the fmpy
+master, :mod:`cosim.system`) and ``reference`` (the same models in-process, no FMI,
+:mod:`cosim.reference`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .case import Case, Result
+
+ENGINES = ("fmi", "reference")
+
+
+def simulate(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), order=None,
+             progress=None, on_master=None, build: bool = True) -> Result:
+    """Fly ``case`` on ``engine``.  For ``fmi``: the FMUs in ``fmu_dir`` (built first
+    if ``build`` and any is missing or stale), Gauss-Seidel in ``order`` if given, and
+    ``on_master(master)`` called as soon as the master exists (its series survive a
+    Ctrl-C).  ``progress(t, range_m)`` about once per simulated second."""
+    if engine == "reference":
+        from .reference import simulate as reference_simulate
+        return reference_simulate(case, progress=progress)
+    if engine != "fmi":
+        raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, ENGINES))}")
+    from . import system
+    if build:
+        system.ensure_fmus(fmu_dir, system.fmu_names(case))
+    master = system.build_master(case, fmu_dir, order=order)
+    if on_master is not None:
+        on_master(master)
+    with master:
+        return system.run(case, master, progress=progress)
