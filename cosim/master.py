@@ -202,6 +202,61 @@ class MasterResult:
     failure: FMUFailure | None = None
 
 
+# --- the stepping loop both masters run ------------------------------------------------
+@dataclass
+class RunState:
+    """How far a run got: steps done and whether the stop condition ended it (read
+    also after the loop raised)."""
+
+    n: int = 0
+    stopped: bool = False
+
+
+def step_count(stop_time: float, h: float) -> int:
+    """Steps of ``h`` to reach ``stop_time`` (time is step count x step: no drift)."""
+    return int(math.ceil(stop_time / h - 1e-9))
+
+
+def new_columns(record: Sequence[str]) -> dict:
+    """Empty series for "time" and each recorded ``instance.variable``."""
+    columns = {"time": []}
+    for ref in record:
+        columns[ref] = []
+    return columns
+
+
+def interrupted_at(state: RunState, h: float, where: str = "") -> str:
+    return f"interrupted at t = {state.n * h:.4f} s{where}"
+
+
+def drive(state: RunState, h: float, n_steps: int, advance: Callable[[float, float], None],
+          watched: Callable[[], dict], snapshot: Callable[[float], None],
+          record_every: int = 1, stop_condition: Callable[[float, dict], bool] | None = None,
+          progress: Callable[[float, dict], None] | None = None) -> None:
+    """The fixed-step loop of :class:`Master` and :class:`cosim.interop.ecos.EcosMaster`.
+
+    ``advance(t, h)`` steps the system from t = n h to (n + 1) h; then ``watched()``
+    goes to ``stop_condition(t, watched)`` and, about once per simulated second, to
+    ``progress(t, watched)``; ``snapshot(t)`` records a row every ``record_every``
+    steps, at the stop and at the last step.  ``state`` counts the steps done, also
+    when a step raises (Ctrl-C, a failure): the caller reports those."""
+    per_second = max(1, int(round(1.0 / h)))
+    while state.n < n_steps:
+        advance(state.n * h, h)
+        state.n += 1
+        n = state.n
+        t = n * h
+        values = watched()
+        if stop_condition is not None and stop_condition(t, values):
+            state.stopped = True
+        if n % record_every == 0 or state.stopped or n == n_steps:
+            snapshot(t)
+        if progress is not None and n % per_second == 0:
+            progress(t, values)
+        if state.stopped:
+            break
+
+
 def _unit(variable) -> str | None:
     if getattr(variable, "unit", None):
         return variable.unit
@@ -564,61 +619,56 @@ class Master:
         loop, in a callback, or inside an FMU (an FMI call that fails because of it
         is reported as the interruption, not as an FMU failure).  ``self.columns`` holds
         the series recorded so far also while the run is going."""
-        columns = {"time": []}
-        for ref in record:
-            columns[ref] = []
-        self.columns = columns
+        columns = self.columns = new_columns(record)
         h = self.step
-        n_steps = int(math.ceil(stop_time / h - 1e-9))
-        per_second = max(1, int(round(1.0 / h)))
+        n_steps = step_count(stop_time, h)
         names = [c.name for c in self.components]
-        n = 0
+        order = None        # Gauss-Seidel sequence, once planned
+        state = RunState()
         failure = None
         interrupted = False
-        stopped = False
         wall0 = time.perf_counter()
         rec_idx: list = []
+        watch_idx: list = []
+        values: dict = {}
+        instances = self._instances
 
-        def snapshot(values, t):
+        def snapshot(t):
             for ref, inst, i in rec_idx:
                 columns[ref].append(values[inst][i])
             columns["time"].append(t)   # last: a row is complete once its time is there
+
+        def advance(t, h):
+            nonlocal values
+            if order is None:
+                for name in names:
+                    self._write(name, values)
+                for name in names:
+                    instances[name].do_step(t, h)
+                values = {name: self._read(name) for name in names}
+            else:
+                for name in order:
+                    self._write(name, values)
+                    instances[name].do_step(t, h)
+                    values[name] = self._read(name)
+
+        def watched():
+            return {ref: values[inst][i] for ref, inst, i in watch_idx}
 
         try:
             with _watch_interrupts() as sigints:
                 try:
                     self.start()
                     self._plan(list(record) + list(watch))
+                    order = self._sequence if self.order is not None else None
                     rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
                                for ref in record]
                     watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
                                  for ref in watch]
                     values = {name: self._read(name) for name in names}
-                    snapshot(values, 0.0)
-                    while n < n_steps:
-                        t = n * h
-                        if self.order is None:
-                            for name in names:
-                                self._write(name, values)
-                            for name in names:
-                                self._instances[name].do_step(t, h)
-                            values = {name: self._read(name) for name in names}
-                        else:
-                            for name in self._sequence:
-                                self._write(name, values)
-                                self._instances[name].do_step(t, h)
-                                values[name] = self._read(name)
-                        n += 1
-                        t = n * h
-                        watched = {ref: values[inst][i] for ref, inst, i in watch_idx}
-                        if stop_condition is not None and stop_condition(t, watched):
-                            stopped = True
-                        if n % record_every == 0 or stopped or n == n_steps:
-                            snapshot(values, t)
-                        if progress is not None and n % per_second == 0:
-                            progress(t, watched)
-                        if stopped:
-                            break
+                    snapshot(0.0)
+                    drive(state, h, n_steps, advance, watched, snapshot, record_every,
+                          stop_condition, progress)
                 except FMUFailure as exc:
                     failure = exc
                     check_interrupt()   # the call failed because of a pending Ctrl-C?
@@ -629,12 +679,12 @@ class Master:
         self._trim(columns)
         if interrupted:
             where = f" (in {failure.instance}'s {failure.call})" if failure else ""
-            error = f"interrupted at t = {n * h:.4f} s{where}"
+            error = interrupted_at(state, h, where)
             failure = None
         else:
             error = None if failure is None else str(failure)
-        return MasterResult(columns, n, n * h, time.perf_counter() - wall0, stopped,
-                            error, failure)
+        return MasterResult(columns, state.n, state.n * h, time.perf_counter() - wall0,
+                            state.stopped, error, failure)
 
     @staticmethod
     def _trim(columns: dict) -> None:

@@ -15,25 +15,30 @@ import os
 import tempfile
 from pathlib import Path
 
+from guidance_fmu import interface
+
 from .units import DEG, FPS, FPS2, FT
 
-#: variable name -> (unit suffix, SI units per file unit)
-_UNITS = {
-    "north": ("ft", FT), "east": ("ft", FT), "rz_north": ("ft", FT),
-    "rz_east": ("ft", FT), "aim_north": ("ft", FT), "aim_east": ("ft", FT),
-    "range": ("ft", FT), "altitude": ("ft", FT),
-    "airspeed": ("fps", FPS), "groundspeed": ("fps", FPS), "v_north": ("fps", FPS),
-    "v_east": ("fps", FPS), "target_speed": ("fps", FPS), "closure_rate": ("fps", FPS),
-    "wind_north": ("fps", FPS), "wind_east": ("fps", FPS),
-    "heading": ("deg", DEG), "rz_heading": ("deg", DEG), "los_angle": ("deg", DEG),
-    "los_final": ("deg", DEG), "bank": ("deg", DEG), "pitch": ("deg", DEG),
-    "alpha": ("deg", DEG), "beta": ("deg", DEG), "yaw": ("deg", DEG),
-    "heading_rate_cmd": ("dps", DEG), "turn_rate": ("dps", DEG),
-    "acceleration_cmd": ("fps2", FPS2), "accel": ("fps2", FPS2),
-    "t_hat": ("s", 1.0), "time": ("s", 1.0),
-    "gain": ("nd", 1.0), "gain_required": ("nd", 1.0), "mode": ("nd", 1.0),
-    "throttle": ("nd", 1.0),
+#: SI unit as the FMUs declare it -> (file unit suffix, SI units per file unit)
+FILE_UNITS = {
+    "m": ("ft", FT), "m/s": ("fps", FPS), "m/s2": ("fps2", FPS2),
+    "rad": ("deg", DEG), "rad/s": ("dps", DEG), "s": ("s", 1.0), "1": ("nd", 1.0),
 }
+#: SI units of the plant outputs a run can record (PointMassAircraft, JSBSimAircraft,
+#: WindField declare the same in their model descriptions).
+PLANT_UNITS = {
+    "north": "m", "east": "m", "altitude": "m",
+    "airspeed": "m/s", "groundspeed": "m/s", "v_north": "m/s", "v_east": "m/s",
+    "wind_north": "m/s", "wind_east": "m/s",
+    "heading": "rad", "bank": "rad", "pitch": "rad", "alpha": "rad", "beta": "rad",
+    "yaw": "rad", "turn_rate": "rad/s", "accel": "m/s2", "throttle": "1",
+}
+#: variable name -> (unit suffix, SI units per file unit): the guidance outputs' units
+#: from the guidance FMU's interface (``mode`` is an integer, non-dimensional), the
+#: plants' from :data:`PLANT_UNITS`, time in seconds.
+_UNITS = {name: FILE_UNITS[unit] for name, unit in (
+    *((name, unit) for name, unit, _ in interface.OUTPUTS), ("mode", "1"), ("time", "s"),
+    *PLANT_UNITS.items())}
 
 
 def column_name(name: str) -> tuple[str, float]:

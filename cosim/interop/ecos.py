@@ -45,7 +45,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from ..master import MasterResult
+from ..master import MasterResult, RunState, drive, interrupted_at, new_columns, step_count
 from .ssp import PARAMETER_SET, connector_types
 
 TBB_SONAME = "libtbb.so.12"
@@ -185,46 +185,31 @@ class EcosMaster:
 
     def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
             stop_condition=None, watch: Sequence[str] = (), progress=None) -> MasterResult:
-        import math
-
         self.start()
         rec = [(ref, self._getter(ref)) for ref in record]
         wat = [(ref, self._getter(ref)) for ref in watch]
-        columns = {"time": []}
-        for ref in record:
-            columns[ref] = []
+        columns = new_columns(record)
 
         def snapshot(t):
             columns["time"].append(t)
             for ref, get in rec:
                 columns[ref].append(get())
 
+        step = self._sim.step
         h = self.step
-        n_steps = int(math.ceil(stop_time / h - 1e-9))
-        per_second = max(1, int(round(1.0 / h)))
-        n, stopped, error = 0, False, None
+        state, error = RunState(), None
         wall0 = time.perf_counter()
         try:
             snapshot(0.0)
-            step = self._sim.step
-            while n < n_steps:
-                step()
-                n += 1
-                t = n * h
-                watched = {ref: get() for ref, get in wat}
-                if stop_condition is not None and stop_condition(t, watched):
-                    stopped = True
-                if n % record_every == 0 or stopped or n == n_steps:
-                    snapshot(t)
-                if progress is not None and n % per_second == 0:
-                    progress(t, watched)
-                if stopped:
-                    break
+            drive(state, h, step_count(stop_time, h), lambda t, h: step(),
+                  lambda: {ref: get() for ref, get in wat}, snapshot, record_every,
+                  stop_condition, progress)
         except KeyboardInterrupt:
-            error = f"interrupted at t = {n * h:.4f} s"
+            error = interrupted_at(state, h)
         except Exception as exc:    # Ecos reports failures as plain exceptions
-            error = f"Ecos failed at t = {n * h:.4f} s: {exc}"
-        return MasterResult(columns, n, n * h, time.perf_counter() - wall0, stopped, error)
+            error = f"Ecos failed at t = {state.n * h:.4f} s: {exc}"
+        return MasterResult(columns, state.n, state.n * h, time.perf_counter() - wall0,
+                            state.stopped, error)
 
 
 def _worker(job_path: str) -> int:
