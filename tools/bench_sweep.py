@@ -22,7 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim import campaign as campaign_mod, sweep as sweep_mod, system
+from cosim import system
+from cosim.campaigns import campaign as campaign_mod, sweep as sweep_mod
 
 
 def _cpu_counters() -> tuple[float, float] | None:
