@@ -24,18 +24,11 @@ DEFAULT_FIGURE = Path(__file__).with_name("figures") / "fig2_pointmass_vs_6dof.p
 def run_both(case, engine: str = "reference", fmu_dir: Path = Path("fmus"),
              record_every: int = 8) -> dict:
     """plant -> Result of ``case`` with each plant (the same engine for both)."""
-    results = {}
-    for plant in PLANTS:
-        c = dataclasses.replace(case, plant=plant)
-        if engine == "reference":
-            from .reference import simulate
-            results[plant] = simulate(c, record_every=record_every)
-        else:
-            from . import system
-            system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF if plant == "jsbsim"
-                               else system.FMU_NAMES)
-            results[plant] = system.simulate(c, fmu_dir, record_every=record_every)
-    return results
+    from .engines import simulate
+
+    return {plant: simulate(dataclasses.replace(case, plant=plant), engine, fmu_dir,
+                            record_every=record_every)
+            for plant in PLANTS}
 
 
 def summary_line(plant: str, result) -> str:

@@ -12,14 +12,16 @@ ENGINES = ("fmi", "reference")
 
 
 def simulate(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), order=None,
-             progress=None, on_master=None, build: bool = True) -> Result:
+             progress=None, on_master=None, build: bool = True,
+             record_every: int = 1) -> Result:
     """Fly ``case`` on ``engine``.  For ``fmi``: the FMUs in ``fmu_dir`` (built first
     if ``build`` and any is missing or stale), Gauss-Seidel in ``order`` if given, and
     ``on_master(master)`` called as soon as the master exists (its series survive a
-    Ctrl-C).  ``progress(t, range_m)`` about once per simulated second."""
+    Ctrl-C).  ``progress(t, range_m)`` about once per simulated second; the series
+    keep every ``record_every``-th communication point."""
     if engine == "reference":
         from .reference import simulate as reference_simulate
-        return reference_simulate(case, progress=progress)
+        return reference_simulate(case, progress=progress, record_every=record_every)
     if engine != "fmi":
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, ENGINES))}")
     from . import system
@@ -29,4 +31,4 @@ def simulate(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), orde
     if on_master is not None:
         on_master(master)
     with master:
-        return system.run(case, master, progress=progress)
+        return system.run(case, master, progress=progress, record_every=record_every)

@@ -14,12 +14,12 @@ so the documented interface cannot drift from the FMUs: a test rebuilds the FMUs
 compares.  Numbered families of variables (the wind field's ``east_bp_1`` ..
 ``east_bp_32``, the flight plan's ``seg_1_start`` ..) become one row each.
 
-Command line::
+Command line (``cosim.cli``; this module is the library)::
 
-    python -m fmus.tables                 # print the section (FMUs built afresh)
-    python -m fmus.tables --readme README.md          # rewrite the README's section
-    python -m fmus.tables --readme README.md --check  # exit 1 if it is stale
-    python -m fmus.tables --fmu-dir fmus  # use already built FMUs instead
+    rendezvous fmu-tables                 # print the section (FMUs built afresh)
+    rendezvous fmu-tables --readme README.md          # rewrite the README's section
+    rendezvous fmu-tables --readme README.md --check  # exit 1 if it is stale
+    rendezvous fmu-tables --fmu-dir fmus  # use already built FMUs instead
 
 Standard library only (the build itself needs pythonfmu).
 """
@@ -27,13 +27,11 @@ Standard library only (the build itself needs pythonfmu).
 from __future__ import annotations
 
 import re
-import sys
-import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, List, Optional, Sequence
+from typing import Iterable, List, Sequence
 
 __all__ = [
     "START_MARKER",
@@ -156,7 +154,7 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
     """
     fmu_dir = Path(fmu_dir)
     parts = [
-        "Generated from the FMUs' model descriptions by `python -m fmus.tables "
+        "Generated from the FMUs' model descriptions by `rendezvous fmu-tables "
         "--readme README.md`; do not edit by hand (a test checks that this section "
         "matches freshly built FMUs). Units are SI; \"start\" is the default value "
         "of a parameter.\n",
@@ -221,47 +219,3 @@ def update_readme(readme_path, fmu_dir) -> bool:
         return False
     path.write_text(new, encoding="utf-8")
     return True
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    import argparse
-
-    parser = argparse.ArgumentParser(prog="python -m fmus.tables",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--fmu-dir", help="directory with the built FMUs "
-                                          "(default: build them afresh in a temporary directory)")
-    parser.add_argument("--readme", help="README to update between the marker comments "
-                                         "(default: print the section)")
-    parser.add_argument("--check", action="store_true",
-                        help="with --readme: do not write, exit 1 if the section is stale")
-    args = parser.parse_args(argv)
-
-    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_tables_") as tmp:
-        fmu_dir = args.fmu_dir
-        if fmu_dir is None:
-            from fmus.build import build_fmus
-
-            build_fmus(tmp, FMU_ORDER)
-            fmu_dir = tmp
-        section = fmu_variables_section(fmu_dir)
-        if args.readme is None:
-            sys.stdout.write(section)
-            return 0
-        try:
-            text = Path(args.readme).read_text(encoding="utf-8")
-            stale = current_section(text) != section
-            if args.check:
-                if stale:
-                    print(f"{args.readme}: the FMU variables section is stale; run "
-                          f"python -m fmus.tables --readme {args.readme}", file=sys.stderr)
-                return 1 if stale else 0
-            changed = update_readme(args.readme, fmu_dir)
-        except MarkerError as exc:
-            print(f"{args.readme}: {exc}", file=sys.stderr)
-            return 2
-        print(f"{args.readme}: {'updated' if changed else 'already up to date'}")
-        return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -89,7 +89,7 @@ import plant_models
 from guidance_fmu import RendezvousGuidance, estimator, pn
 from guidance_fmu.geometry import bearing_of_los, wrap_angle
 
-from cosim import reference, scenario
+from cosim import case as case_mod, reference, scenario
 from cosim.units import DEG, FPS, FT
 
 STOP_TIME = 2000.0      #: s, upper bound of every run
@@ -413,7 +413,7 @@ class _CallCounter:
 
 
 def make_case(variant: Variant, case_name: str,
-              maneuver: str | None = None) -> reference.Case:
+              maneuver: str | None = None) -> case_mod.Case:
     """The shipped case with the variant's parameters and lags, stop time 2000 s; with
     a ``maneuver`` key (see :data:`MANEUVERS`), the tanker flies that plan instead of
     the scenario's and the stop time is 3000 s."""
@@ -452,7 +452,7 @@ def guidance_class(variant: Variant):
 
 
 def simulate_variant(variant: Variant, case_name: str,
-                     maneuver: str | None = None) -> reference.Result:
+                     maneuver: str | None = None) -> case_mod.Result:
     """Fly one case with one variant (and optionally one of :data:`MANEUVERS`);
     returns the reference Result (1 Hz records).
 
