@@ -1,0 +1,31 @@
+"""The units of results.csv: every recorded variable's SI unit, as the report
+converts it, is the unit the FMU producing it declares in its model description.
+The plants' units are a table of the report (``report.PLANT_UNITS``, so that a run
+on the reference engine needs no built FMU); this test keeps it equal to the FMUs."""
+
+from __future__ import annotations
+
+from cosim import report
+from guidance_fmu import interface
+
+
+def _declared(fmu):
+    return {v.name: v.unit for v in fmu.md.modelVariables
+            if v.causality == "output" and v.type == "Real"}
+
+
+def test_every_plant_unit_of_the_report_is_the_one_the_aircraft_fmus_declare(fmus):
+    declared = {**_declared(fmus["PointMassAircraft"]), **_declared(fmus["JSBSimAircraft"])}
+    wind = _declared(fmus["WindField"])
+    for name, unit in report.PLANT_UNITS.items():
+        fmu_unit = declared.get(name, wind.get(name))
+        assert fmu_unit is not None, f"{name}: no aircraft or wind FMU output of that name"
+        assert fmu_unit == unit, f"{name}: report says {unit}, the FMU declares {fmu_unit}"
+
+
+def test_the_guidance_units_of_the_report_are_the_guidance_fmus(fmus):
+    declared = _declared(fmus["RendezvousGuidance"])
+    assert {name: unit for name, unit, _ in interface.OUTPUTS} == declared
+    for name in declared:
+        suffix, factor = report.column_name(f"guidance.{name}")
+        assert suffix.startswith(f"guidance_{name}_") and factor > 0
