@@ -35,12 +35,13 @@ from pathlib import Path
 from typing import Optional
 
 NATIVE = Path(__file__).resolve().parent / "native"
-#: Sources of the FMI 2.0 binary, in compile order.
-FMI2_SOURCES = ("fmi2_python.c", "python_runtime.c")
+#: Sources of the FMI 2.0 binary, in compile order (bridge_instance.c: what the FMI 2.0
+#: and 3.0 binaries share).
+FMI2_SOURCES = ("fmi2_python.c", "bridge_instance.c", "python_runtime.c")
 #: Sources of the FMI 3.0 binary (the FMI 3.0 guidance FMU), in compile order.
-FMI3_SOURCES = ("fmi3_python.c", "python_runtime.c")
+FMI3_SOURCES = ("fmi3_python.c", "bridge_instance.c", "python_runtime.c")
 #: Headers the sources include.
-HEADERS = ("python_runtime.h",)
+HEADERS = ("bridge_instance.h", "python_runtime.h")
 #: Python half of the binary and its name inside an FMU's resources.
 BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi2_bridge.py"
 BRIDGE_MODULE = "rendezvous_fmi2_bridge"

@@ -3,17 +3,17 @@
  * Exports the FMI 2.0 functions and forwards each to the FMU's Python bridge
  * (resources/rendezvous_fmi2_bridge.py, an Instance object per FMU instance),
  * which runs the pythonfmu slave and keeps the life cycle.  This file owns what
- * is C: instances and FMU state handles (each checked against a registry before
- * use, so a freed, foreign or garbage pointer is an fmi2Error and never a crash),
- * the GUID check, the conversion of arrays, and the host's logger.
+ * is C and FMI 2.0: its types and functions, the GUID check, the conversion of
+ * arrays, and the host's variadic logger.  Instances, FMU state handles (each
+ * checked against a registry before use, so a freed, foreign or garbage pointer is
+ * an fmi2Error and never a crash) and the calls into the bridge are
+ * bridge_instance.c's, shared with the FMI 3.0 binary.
  *
  * No state lives in static destructors: nothing runs at process exit.
  */
 #define _GNU_SOURCE
-#include "python_runtime.h"
+#include "bridge_instance.h"
 
-#include <pthread.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -48,36 +48,11 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 /* ------------------------------------------------------------ instances */
-typedef struct State {
-    struct State *next;
-    PyObj *saved;   /* the bridge's state object */
-    PyObj *bytes;   /* its serialization, made on demand */
-} State;
-
-typedef struct Component {
-    struct Component *next;
-    char *name;
+typedef struct {
+    BridgeInstance b;   /* first: a Component is its BridgeInstance */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
-    int logging_on;
-    PyObj *inst;        /* bridge Instance */
-    PyObj *pending;     /* inst.pending: log messages to forward */
-    PyObj *m_get_real, *m_set_real, *m_do_step;  /* hot bound methods */
-    PyObj *strings;     /* keeps the last fmi2GetString result alive */
-    State *states;
 } Component;
-
-static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
-static Component *components = NULL;
-static PyObj *bridge_ns = NULL;   /* globals of the bridge module, one per binary */
-
-static Component *checked(fmi2Component c) {
-    pthread_mutex_lock(&registry_lock);
-    Component *k = components;
-    while (k && k != (Component *)c) k = k->next;
-    pthread_mutex_unlock(&registry_lock);
-    return k;
-}
 
 static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name,
                  fmi2Status status, const char *category, const char *msg) {
@@ -87,63 +62,34 @@ static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const 
     else logger(env, name, status, category, msg);
 }
 
-static void logf_(Component *c, fmi2Status status, const char *fmt, ...) {
-    char buf[2048];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    emit(c->logger, c->env, c->name, status,
-         status >= fmi2Error ? "logStatusError" : (status ? "logStatusWarning" : "logAll"), buf);
+static void host_log(BridgeInstance *b, int status, const char *category, const char *msg) {
+    Component *c = (Component *)b;
+    emit(c->logger, c->env, b->name, (fmi2Status)status, category, msg);
 }
 
-/* Forward the bridge's pending messages to the host (GIL held). */
-static void drain(Component *c) {
-    PySsize n = py.PyList_Size(c->pending);
-    if (n <= 0) {
-        if (n < 0) py.PyErr_Clear();
-        return;
-    }
-    for (PySsize i = 0; i < n; ++i) {
-        PyObj *item = py.PyList_GetItem(c->pending, i);
-        if (!item) break;
-        PyObj *st = py.PyObject_GetAttrString(item, "status");
-        PyObj *cat = py.PyObject_GetAttrString(item, "category");
-        PyObj *msg = py.PyObject_GetAttrString(item, "msg");
-        long status = st ? py.PyLong_AsLong(st) : fmi2Error;
-        const char *category = (cat && cat != py.none) ? py.PyUnicode_AsUTF8(cat) : NULL;
-        const char *text = msg ? py.PyUnicode_AsUTF8(msg) : NULL;
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-        if (status < fmi2OK || status > fmi2Fatal) status = fmi2Error;
-        if (text && (status != fmi2OK || c->logging_on))
-            emit(c->logger, c->env, c->name, (fmi2Status)status,
-                 category ? category : "logAll", text);
-        py.Py_DecRef(st);
-        py.Py_DecRef(cat);
-        py.Py_DecRef(msg);
-    }
-    if (py.PyList_SetSlice(c->pending, 0, n, NULL) != 0) py.PyErr_Clear();
+static const char *own_category(int status) {
+    return status >= fmi2Error ? "logStatusError" : (status ? "logStatusWarning" : "logAll");
 }
 
-/* Status from a bridge method's int result (a new reference, consumed). */
-static fmi2Status status_of(Component *c, PyObj *r, const char *function) {
-    fmi2Status s = fmi2Error;
-    if (r) {
-        long v = py.PyLong_AsLong(r);
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-        else if (v >= fmi2OK && v <= fmi2Fatal) s = (fmi2Status)v;
-        py.Py_DecRef(r);
-    } else {
-        char text[1024];
-        rt_exception_text(text, sizeof text);
-        logf_(c, fmi2Error, "%s: the FMU's bridge failed: %s", function, text);
-    }
-    drain(c);
-    return s;
+static const char *pending_category(int status) {
+    (void)status;
+    return "logAll";
 }
+
+static const BridgeFlavour FMI2 = {
+    .bridge_file = "rendezvous_fmi2_bridge.py",
+    .hot_get = "get_real",
+    .hot_set = "set_real",
+    .state_word = "FMUstate",
+    .debug_needs_logging = 0,
+    .count_detail = 0,
+    .category = own_category,
+    .pending_category = pending_category,
+    .emit = host_log,
+};
 
 #define ENTER(function)                                                         \
-    Component *comp = checked(c);                                               \
+    BridgeInstance *comp = bi_checked(c);                                       \
     if (!comp) return fmi2Error;                                                \
     int gil = py.PyGILState_Ensure();                                           \
     (void)function
@@ -154,36 +100,6 @@ static fmi2Status status_of(Component *c, PyObj *r, const char *function) {
         py.PyGILState_Release(gil);                                             \
         return leave_status_;                                                   \
     } while (0)
-
-/* Call inst.<method>(args...) and return its status. */
-static fmi2Status call_status(Component *comp, const char *method, const char *function,
-                              PyObj *a, PyObj *b, PyObj *d) {
-    PyObj *m = py.PyObject_GetAttrString(comp->inst, method);
-    PyObj *r = m ? py.PyObject_CallFunctionObjArgs(m, a, b, d, NULL) : NULL;
-    py.Py_DecRef(m);
-    return status_of(comp, r, function);
-}
-
-/* ------------------------------------------------------------ bridge loading */
-static PyObj *load_bridge(const char *resources, char *err, size_t errlen) {
-    if (bridge_ns) return bridge_ns;
-    char path[4200];
-    snprintf(path, sizeof path, "%s/rendezvous_fmi2_bridge.py", resources);
-    PyObj *runpy = py.PyImport_ImportModule("runpy");
-    PyObj *run_path = runpy ? py.PyObject_GetAttrString(runpy, "run_path") : NULL;
-    PyObj *p = py.PyUnicode_FromString(path);
-    PyObj *ns = run_path && p ? py.PyObject_CallFunctionObjArgs(run_path, p, NULL) : NULL;
-    if (!ns) {
-        char text[1024];
-        rt_exception_text(text, sizeof text);
-        snprintf(err, errlen, "cannot load the FMU's bridge %s: %s", path, text);
-    }
-    py.Py_DecRef(p);
-    py.Py_DecRef(run_path);
-    py.Py_DecRef(runpy);
-    bridge_ns = ns;   /* kept for the life of this binary */
-    return ns;
-}
 
 /* ------------------------------------------------------------ FMI functions */
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -222,109 +138,29 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
 
     int gil = py.PyGILState_Ensure();
     Component *comp = calloc(1, sizeof *comp);
-    PyObj *ns = load_bridge(resources, err, sizeof err);
-    PyObj *result = NULL;
-    if (ns) {
-        PyObj *create = py.PyDict_GetItemString(ns, "new_instance");  /* borrowed */
-        PyObj *a_mod = py.PyUnicode_FromString(cfg.module);
-        PyObj *a_name = py.PyUnicode_FromString(instanceName);
-        PyObj *a_res = py.PyUnicode_FromString(resources);
-        PyObj *a_log = py.PyBool_FromLong(loggingOn);
-        PyObj *a_vis = py.PyBool_FromLong(visible);
-        PyObj *a_own = py.PyBool_FromLong(own);
-        PyObj *a_sites = py.PyList_New(cfg.n_sites);
-        for (int i = 0; a_sites && i < cfg.n_sites; ++i)
-            py.PyList_SetItem(a_sites, i, py.PyUnicode_FromString(cfg.sites[i]));
-        if (create)
-            result = py.PyObject_CallFunctionObjArgs(create, a_mod, a_name, a_res, a_log, a_vis,
-                                                     a_sites, a_own, NULL);
-        else
-            snprintf(err, sizeof err, "the FMU's bridge has no new_instance");
-        if (!result && create) {
-            char text[1024];
-            rt_exception_text(text, sizeof text);
-            snprintf(err, sizeof err, "the FMU's bridge failed: %s", text);
-        }
-        py.Py_DecRef(a_mod); py.Py_DecRef(a_name); py.Py_DecRef(a_res); py.Py_DecRef(a_log);
-        py.Py_DecRef(a_vis); py.Py_DecRef(a_own); py.Py_DecRef(a_sites);
+    int opened = -1;
+    if (comp) {
+        comp->b.flavour = &FMI2;
+        comp->logger = logger;
+        comp->env = env;
+        opened = bi_open(&comp->b, resources, &cfg, instanceName, loggingOn, visible, own,
+                         err, sizeof err);
+    } else {
+        snprintf(err, sizeof err, "out of memory");
     }
-    PyObj *inst = NULL;
-    if (result) {
-        /* (instance, None) or (None, message) */
-        PyObj *first = py.PyTuple_GetItem(result, 0);
-        PyObj *second = py.PyTuple_GetItem(result, 1);
-        if (first && first != py.none) {
-            inst = first;
-            py.Py_IncRef(inst);
-        } else {
-            const char *m = second ? py.PyUnicode_AsUTF8(second) : NULL;
-            snprintf(err, sizeof err, "%s", m ? m : "the slave could not be created");
-        }
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-        py.Py_DecRef(result);
-    }
-    if (!inst || !comp) {
-        py.PyGILState_Release(gil);
+    py.PyGILState_Release(gil);
+    if (opened != 0) {
         free(comp);
         FAIL("fmi2Instantiate: %s", err);
     }
-    comp->name = strdup(instanceName);
-    comp->logger = logger;
-    comp->env = env;
-    comp->logging_on = loggingOn ? 1 : 0;
-    comp->inst = inst;
-    comp->pending = py.PyObject_GetAttrString(inst, "pending");
-    comp->m_get_real = py.PyObject_GetAttrString(inst, "get_real");
-    comp->m_set_real = py.PyObject_GetAttrString(inst, "set_real");
-    comp->m_do_step = py.PyObject_GetAttrString(inst, "do_step");
-    if (!comp->pending || !comp->m_get_real || !comp->m_set_real || !comp->m_do_step) {
-        rt_exception_text(err, sizeof err);
-        py.Py_DecRef(comp->pending); py.Py_DecRef(comp->m_get_real);
-        py.Py_DecRef(comp->m_set_real); py.Py_DecRef(comp->m_do_step); py.Py_DecRef(inst);
-        py.PyGILState_Release(gil);
-        free(comp->name);
-        free(comp);
-        FAIL("fmi2Instantiate: the bridge instance is incomplete: %s", err);
-    }
-    drain(comp);
-    py.PyGILState_Release(gil);
-    pthread_mutex_lock(&registry_lock);
-    comp->next = components;
-    components = comp;
-    pthread_mutex_unlock(&registry_lock);
+    bi_register(&comp->b);
     return comp;
 #undef FAIL
 }
 
-static void free_state(State *s) {
-    py.Py_DecRef(s->saved);
-    py.Py_DecRef(s->bytes);
-    free(s);
-}
-
 EXPORT void fmi2FreeInstance(fmi2Component c) {
-    pthread_mutex_lock(&registry_lock);
-    Component **pp = &components;
-    while (*pp && *pp != (Component *)c) pp = &(*pp)->next;
-    Component *comp = *pp;
-    if (comp) *pp = comp->next;
-    pthread_mutex_unlock(&registry_lock);
-    if (!comp) return;
-    int gil = py.PyGILState_Ensure();
-    while (comp->states) {
-        State *s = comp->states;
-        comp->states = s->next;
-        free_state(s);
-    }
-    py.Py_DecRef(comp->strings);
-    py.Py_DecRef(comp->m_get_real);
-    py.Py_DecRef(comp->m_set_real);
-    py.Py_DecRef(comp->m_do_step);
-    py.Py_DecRef(comp->pending);
-    py.Py_DecRef(comp->inst);
-    py.PyGILState_Release(gil);
-    free(comp->name);
-    free(comp);
+    BridgeInstance *comp = bi_unregister(c);
+    if (comp) bi_close(comp);
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
@@ -332,32 +168,21 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
     (void)nCategories;
     (void)categories;
     ENTER("fmi2SetDebugLogging");
-    comp->logging_on = loggingOn ? 1 : 0;
-    PyObj *on = py.PyBool_FromLong(loggingOn);
-    fmi2Status s = call_status(comp, "set_debug_logging", "fmi2SetDebugLogging", on, NULL, NULL);
-    py.Py_DecRef(on);
-    LEAVE(s);
+    LEAVE(bi_set_logging(comp, loggingOn, "fmi2SetDebugLogging"));
 }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                       fmi2Real tolerance, fmi2Real startTime,
                                       fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     ENTER("fmi2SetupExperiment");
-    PyObj *tol = toleranceDefined ? py.PyFloat_FromDouble(tolerance) : (py.Py_IncRef(py.none), py.none);
-    PyObj *start = py.PyFloat_FromDouble(startTime);
-    PyObj *stop = stopTimeDefined ? py.PyFloat_FromDouble(stopTime) : (py.Py_IncRef(py.none), py.none);
-    fmi2Status s = call_status(comp, "setup_experiment", "fmi2SetupExperiment", tol, start, stop);
-    py.Py_DecRef(tol);
-    py.Py_DecRef(start);
-    py.Py_DecRef(stop);
-    LEAVE(s);
+    LEAVE(bi_call_experiment(comp, "setup_experiment", "fmi2SetupExperiment", toleranceDefined,
+                             tolerance, startTime, stopTimeDefined, stopTime));
 }
 
 #define SIMPLE_CALL(fmi_name, method)                                           \
     EXPORT fmi2Status fmi_name(fmi2Component c) {                               \
         ENTER(#fmi_name);                                                       \
-        fmi2Status s = call_status(comp, method, #fmi_name, NULL, NULL, NULL);  \
-        LEAVE(s);                                                               \
+        LEAVE(bi_call_status(comp, method, #fmi_name, NULL, NULL, NULL));       \
     }
 
 SIMPLE_CALL(fmi2EnterInitializationMode, "enter_initialization_mode")
@@ -365,81 +190,39 @@ SIMPLE_CALL(fmi2ExitInitializationMode, "exit_initialization_mode")
 SIMPLE_CALL(fmi2Terminate, "terminate")
 SIMPLE_CALL(fmi2Reset, "reset")
 
-/* A Python list of value references. */
-static PyObj *vr_list(const fmi2ValueReference vr[], size_t n) {
-    PyObj *list = py.PyList_New((PySsize)n);
-    for (size_t i = 0; list && i < n; ++i)
-        py.PyList_SetItem(list, (PySsize)i, py.PyLong_FromUnsignedLong(vr[i]));
-    return list;
-}
+/* ------------------------------------------------------------ variables */
+/* fmi2Get<Type>: the bridge getter's list, each item converted by CONVERT(item) while
+ * no Python error is raised; a raised one is fmi2Error with "the slave returned a
+ * value that is not WHAT". */
+#define GETTER(fmi_name, T, hot, method, CONVERT, what)                                 \
+    EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
+                               T value[]) {                                             \
+        ENTER(#fmi_name);                                                               \
+        if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
+        PyObj *r = bi_get_values(comp, hot, method, #fmi_name, vr, nvr, nvr);           \
+        if (!r) LEAVE(fmi2Error);                                                       \
+        fmi2Status s = fmi2OK;                                                          \
+        for (size_t i = 0; i < nvr; ++i)                                                \
+            value[i] = CONVERT(py.PyList_GetItem(r, (PySsize)i));                       \
+        if (py.PyErr_Occurred()) {                                                      \
+            py.PyErr_Clear();                                                           \
+            bi_log(comp, fmi2Error, #fmi_name ": the slave returned a value that is not " \
+                   what);                                                               \
+            s = fmi2Error;                                                              \
+        }                                                                               \
+        py.Py_DecRef(r);                                                                \
+        LEAVE(s);                                                                       \
+    }
 
-/* The values list returned by a bridge getter, or NULL (status already logged). */
-static PyObj *get_values(Component *comp, PyObj *method, const char *bound, const char *function,
-                         const fmi2ValueReference vr[], size_t n) {
-    PyObj *vrs = vr_list(vr, n);
-    PyObj *m = method ? method : py.PyObject_GetAttrString(comp->inst, bound);
-    PyObj *r = (vrs && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, NULL) : NULL;
-    if (!method) py.Py_DecRef(m);
-    py.Py_DecRef(vrs);
-    if (!r) {
-        char text[1024];
-        rt_exception_text(text, sizeof text);
-        logf_(comp, fmi2Error, "%s: the FMU's bridge failed: %s", function, text);
-    } else if (r == py.none) {
-        py.Py_DecRef(r);
-        r = NULL;
-    } else if (py.PyList_Size(r) != (PySsize)n) {
-        py.PyErr_Clear();
-        logf_(comp, fmi2Error, "%s: the slave returned a wrong number of values", function);
-        py.Py_DecRef(r);
-        r = NULL;
-    }
-    drain(comp);
-    return r;
-}
-
-EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                              fmi2Real value[]) {
-    ENTER("fmi2GetReal");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = get_values(comp, comp->m_get_real, NULL, "fmi2GetReal", vr, nvr);
-    if (!r) LEAVE(fmi2Error);
-    fmi2Status s = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i) {
-        value[i] = py.PyFloat_AsDouble(py.PyList_GetItem(r, (PySsize)i));
-    }
-    if (py.PyErr_Occurred()) {
-        py.PyErr_Clear();
-        logf_(comp, fmi2Error, "fmi2GetReal: the slave returned a value that is not a number");
-        s = fmi2Error;
-    }
-    py.Py_DecRef(r);
-    LEAVE(s);
-}
-
-EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                 fmi2Integer value[]) {
-    ENTER("fmi2GetInteger");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = get_values(comp, NULL, "get_integer", "fmi2GetInteger", vr, nvr);
-    if (!r) LEAVE(fmi2Error);
-    fmi2Status s = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i)
-        value[i] = (fmi2Integer)py.PyLong_AsLong(py.PyList_GetItem(r, (PySsize)i));
-    if (py.PyErr_Occurred()) {
-        py.PyErr_Clear();
-        logf_(comp, fmi2Error, "fmi2GetInteger: the slave returned a value that is not an integer");
-        s = fmi2Error;
-    }
-    py.Py_DecRef(r);
-    LEAVE(s);
-}
+#define AS_INTEGER(o) ((fmi2Integer)py.PyLong_AsLong(o))
+GETTER(fmi2GetReal, fmi2Real, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
+GETTER(fmi2GetInteger, fmi2Integer, NULL, "get_integer", AS_INTEGER, "an integer")
 
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                  fmi2Boolean value[]) {
     ENTER("fmi2GetBoolean");
     if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = get_values(comp, NULL, "get_boolean", "fmi2GetBoolean", vr, nvr);
+    PyObj *r = bi_get_values(comp, NULL, "get_boolean", "fmi2GetBoolean", vr, nvr, nvr);
     if (!r) LEAVE(fmi2Error);
     for (size_t i = 0; i < nvr; ++i)
         value[i] = py.PyObject_IsTrue(py.PyList_GetItem(r, (PySsize)i)) == 1;
@@ -452,7 +235,7 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
                                 fmi2String value[]) {
     ENTER("fmi2GetString");
     if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = get_values(comp, NULL, "get_string", "fmi2GetString", vr, nvr);
+    PyObj *r = bi_get_values(comp, NULL, "get_string", "fmi2GetString", vr, nvr, nvr);
     if (!r) LEAVE(fmi2Error);
     fmi2Status s = fmi2OK;
     for (size_t i = 0; i < nvr; ++i) {
@@ -461,7 +244,7 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
     }
     if (py.PyErr_Occurred()) {
         py.PyErr_Clear();
-        logf_(comp, fmi2Error, "fmi2GetString: the slave returned a value that is not a string");
+        bi_log(comp, fmi2Error, "fmi2GetString: the slave returned a value that is not a string");
         s = fmi2Error;
     }
     py.Py_DecRef(comp->strings);   /* the strings stay valid until the next call */
@@ -469,207 +252,69 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
     LEAVE(s);
 }
 
-/* Call a bridge setter with (vrs, values) and return its status. */
-static fmi2Status set_values(Component *comp, PyObj *method, const char *bound,
-                             const char *function, const fmi2ValueReference vr[], size_t n,
-                             PyObj *values) {
-    PyObj *vrs = vr_list(vr, n);
-    PyObj *m = method ? method : py.PyObject_GetAttrString(comp->inst, bound);
-    PyObj *r = (vrs && values && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, values, NULL) : NULL;
-    if (!method) py.Py_DecRef(m);
-    py.Py_DecRef(vrs);
-    py.Py_DecRef(values);
-    return status_of(comp, r, function);
-}
-
-EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                              const fmi2Real value[]) {
-    ENTER("fmi2SetReal");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *values = py.PyList_New((PySsize)nvr);
-    for (size_t i = 0; values && i < nvr; ++i)
-        py.PyList_SetItem(values, (PySsize)i, py.PyFloat_FromDouble(value[i]));
-    LEAVE(set_values(comp, comp->m_set_real, NULL, "fmi2SetReal", vr, nvr, values));
-}
-
-EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                 const fmi2Integer value[]) {
-    ENTER("fmi2SetInteger");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *values = py.PyList_New((PySsize)nvr);
-    for (size_t i = 0; values && i < nvr; ++i)
-        py.PyList_SetItem(values, (PySsize)i, py.PyLong_FromLong(value[i]));
-    LEAVE(set_values(comp, NULL, "set_integer", "fmi2SetInteger", vr, nvr, values));
-}
-
-EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                 const fmi2Boolean value[]) {
-    ENTER("fmi2SetBoolean");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *values = py.PyList_New((PySsize)nvr);
-    for (size_t i = 0; values && i < nvr; ++i)
-        py.PyList_SetItem(values, (PySsize)i, py.PyBool_FromLong(value[i]));
-    LEAVE(set_values(comp, NULL, "set_boolean", "fmi2SetBoolean", vr, nvr, values));
-}
-
-EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                const fmi2String value[]) {
-    ENTER("fmi2SetString");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *values = py.PyList_New((PySsize)nvr);
-    for (size_t i = 0; values && i < nvr; ++i)
-        py.PyList_SetItem(values, (PySsize)i, py.PyUnicode_FromString(value[i] ? value[i] : ""));
-    if (py.PyErr_Occurred()) {   /* a string that is not UTF-8 */
-        py.PyErr_Clear();
-        py.Py_DecRef(values);
-        logf_(comp, fmi2Error, "fmi2SetString: a value is not UTF-8 text");
-        LEAVE(fmi2Error);
+/* fmi2Set<Type>: the values converted by CONVERT(value) into a list for the bridge
+ * setter; a value CONVERT fails on (a string that is not UTF-8) is fmi2Error. */
+#define SETTER(fmi_name, T, hot, method, CONVERT, what)                                 \
+    EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
+                               const T value[]) {                                       \
+        ENTER(#fmi_name);                                                               \
+        if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
+        PyObj *values = py.PyList_New((PySsize)nvr);                                    \
+        for (size_t i = 0; values && i < nvr; ++i)                                      \
+            py.PyList_SetItem(values, (PySsize)i, CONVERT(value[i]));                   \
+        if (py.PyErr_Occurred()) {                                                      \
+            py.PyErr_Clear();                                                           \
+            py.Py_DecRef(values);                                                       \
+            bi_log(comp, fmi2Error, #fmi_name ": a value is not " what);                \
+            LEAVE(fmi2Error);                                                           \
+        }                                                                               \
+        LEAVE(bi_set_values(comp, hot, method, #fmi_name, vr, nvr, values));            \
     }
-    LEAVE(set_values(comp, NULL, "set_string", "fmi2SetString", vr, nvr, values));
-}
+
+#define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
+SETTER(fmi2SetReal, fmi2Real, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
+SETTER(fmi2SetInteger, fmi2Integer, NULL, "set_integer", py.PyLong_FromLong, "an integer")
+SETTER(fmi2SetBoolean, fmi2Boolean, NULL, "set_boolean", py.PyBool_FromLong, "a boolean")
+SETTER(fmi2SetString, fmi2String, NULL, "set_string", FROM_STRING, "UTF-8 text")
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                              fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi2DoStep");
-    PyObj *t = py.PyFloat_FromDouble(currentCommunicationPoint);
-    PyObj *h = py.PyFloat_FromDouble(communicationStepSize);
-    PyObj *r = py.PyObject_CallFunctionObjArgs(comp->m_do_step, t, h, NULL);
-    py.Py_DecRef(t);
-    py.Py_DecRef(h);
-    LEAVE(status_of(comp, r, "fmi2DoStep"));
+    PyObj *r = bi_do_step(comp, currentCommunicationPoint, communicationStepSize);
+    LEAVE(bi_status_of(comp, r, "fmi2DoStep"));
 }
 
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
     ENTER("fmi2CancelStep");
-    logf_(comp, fmi2Error, "fmi2CancelStep: this FMU steps synchronously; nothing to cancel");
+    bi_log(comp, fmi2Error, "fmi2CancelStep: this FMU steps synchronously; nothing to cancel");
     LEAVE(fmi2Error);
 }
 
 /* ------------------------------------------------------------ FMU state */
-static State *find_state(Component *comp, fmi2FMUstate s) {
-    State *k = comp->states;
-    while (k && k != (State *)s) k = k->next;
-    return k;
-}
-
-/* Store `saved` (a new reference) into *state: a new handle, or the existing one. */
-static fmi2Status store_state(Component *comp, fmi2FMUstate *state, PyObj *saved,
-                              const char *function) {
-    if (*state) {
-        State *k = find_state(comp, *state);
-        if (!k) {
-            py.Py_DecRef(saved);
-            logf_(comp, fmi2Error, "%s: *FMUstate is not NULL and not a state of this instance "
-                  "(freed, or from another instance); pass NULL for a new state", function);
-            return fmi2Error;
-        }
-        py.Py_DecRef(k->saved);
-        py.Py_DecRef(k->bytes);
-        k->saved = saved;
-        k->bytes = NULL;
-        return fmi2OK;
-    }
-    State *k = calloc(1, sizeof *k);
-    if (!k) {
-        py.Py_DecRef(saved);
-        logf_(comp, fmi2Error, "%s: out of memory", function);
-        return fmi2Error;
-    }
-    k->saved = saved;
-    k->next = comp->states;
-    comp->states = k;
-    *state = k;
-    return fmi2OK;
-}
-
-static PyObj *call_value(Component *comp, const char *method, const char *function, PyObj *arg) {
-    PyObj *m = py.PyObject_GetAttrString(comp->inst, method);
-    PyObj *r = m ? py.PyObject_CallFunctionObjArgs(m, arg, NULL) : NULL;
-    py.Py_DecRef(m);
-    if (!r) {
-        char text[1024];
-        rt_exception_text(text, sizeof text);
-        logf_(comp, fmi2Error, "%s: the FMU's bridge failed: %s", function, text);
-    } else if (r == py.none) {
-        py.Py_DecRef(r);
-        r = NULL;
-    }
-    drain(comp);
-    return r;
-}
-
-#define NOT_OURS(function)                                                          \
-    logf_(comp, fmi2Error, "%s: FMUstate is not a state of this instance (freed, or " \
-          "from another instance or FMU)", function)
-
 EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     ENTER("fmi2GetFMUstate");
-    if (!state) LEAVE(fmi2Error);
-    PyObj *m = py.PyObject_GetAttrString(comp->inst, "get_state");
-    PyObj *saved = m ? py.PyObject_CallFunctionObjArgs(m, NULL) : NULL;
-    py.Py_DecRef(m);
-    if (saved == py.none) {
-        py.Py_DecRef(saved);
-        saved = NULL;
-    } else if (!saved) {
-        char text[1024];
-        rt_exception_text(text, sizeof text);
-        logf_(comp, fmi2Error, "fmi2GetFMUstate: the FMU's bridge failed: %s", text);
-    }
-    drain(comp);
-    if (!saved) LEAVE(fmi2Error);
-    LEAVE(store_state(comp, state, saved, "fmi2GetFMUstate"));
+    LEAVE(bi_get_state(comp, state, "fmi2GetFMUstate"));
 }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     ENTER("fmi2SetFMUstate");
-    State *k = state ? find_state(comp, state) : NULL;
-    if (!k) {
-        NOT_OURS("fmi2SetFMUstate");
-        LEAVE(fmi2Error);
-    }
-    LEAVE(call_status(comp, "set_state", "fmi2SetFMUstate", k->saved, NULL, NULL));
+    LEAVE(bi_set_state(comp, state, "fmi2SetFMUstate"));
 }
 
 EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     ENTER("fmi2FreeFMUstate");
-    if (!state || !*state) LEAVE(fmi2OK);   /* freeing NULL is a no-op */
-    State **pp = &comp->states;
-    while (*pp && *pp != (State *)*state) pp = &(*pp)->next;
-    if (!*pp) {
-        NOT_OURS("fmi2FreeFMUstate");
-        LEAVE(fmi2Error);
-    }
-    State *k = *pp;
-    *pp = k->next;
-    free_state(k);
-    *state = NULL;
-    LEAVE(fmi2OK);
-}
-
-/* The state's serialization, made once per saved state. */
-static State *serialized(Component *comp, fmi2FMUstate state, const char *function) {
-    State *k = state ? find_state(comp, state) : NULL;
-    if (!k) {
-        NOT_OURS(function);
-        return NULL;
-    }
-    if (!k->bytes) k->bytes = call_value(comp, "serialize", function, k->saved);
-    return k->bytes ? k : NULL;
+    LEAVE(bi_free_state(comp, state, "fmi2FreeFMUstate"));
 }
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     ENTER("fmi2SerializedFMUstateSize");
     if (!size) LEAVE(fmi2Error);
-    State *k = serialized(comp, state, "fmi2SerializedFMUstateSize");
     char *buf;
     PySsize len;
-    if (!k || py.PyBytes_AsStringAndSize(k->bytes, &buf, &len) != 0) {
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
+    if (bi_state_bytes(comp, state, "fmi2SerializedFMUstateSize", &buf, &len) != 0)
         LEAVE(fmi2Error);
-    }
     *size = (size_t)len;
     LEAVE(fmi2OK);
 }
@@ -677,16 +322,13 @@ EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
                                         fmi2Byte serializedState[], size_t size) {
     ENTER("fmi2SerializeFMUstate");
-    State *k = serialized(comp, state, "fmi2SerializeFMUstate");
     char *buf;
     PySsize len;
-    if (!k || py.PyBytes_AsStringAndSize(k->bytes, &buf, &len) != 0) {
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
+    if (bi_state_bytes(comp, state, "fmi2SerializeFMUstate", &buf, &len) != 0)
         LEAVE(fmi2Error);
-    }
     if (!serializedState || size < (size_t)len) {
-        logf_(comp, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes is smaller than the "
-              "state (%ld bytes; see fmi2SerializedFMUstateSize)", size, (long)len);
+        bi_log(comp, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes is smaller than the "
+               "state (%ld bytes; see fmi2SerializedFMUstateSize)", size, (long)len);
         LEAVE(fmi2Error);
     }
     memcpy(serializedState, buf, (size_t)len);
@@ -696,17 +338,12 @@ EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                           size_t size, fmi2FMUstate *state) {
     ENTER("fmi2DeSerializeFMUstate");
-    if (!state || (size && !serializedState)) LEAVE(fmi2Error);
-    PyObj *data = py.PyBytes_FromStringAndSize(serializedState, (PySsize)size);
-    PyObj *saved = data ? call_value(comp, "deserialize", "fmi2DeSerializeFMUstate", data) : NULL;
-    py.Py_DecRef(data);
-    if (!saved) LEAVE(fmi2Error);
-    LEAVE(store_state(comp, state, saved, "fmi2DeSerializeFMUstate"));
+    LEAVE(bi_deserialize_state(comp, serializedState, size, state, "fmi2DeSerializeFMUstate"));
 }
 
 /* ------------------------------------------------------------ not supported */
 #define UNSUPPORTED(function, capability)                                               \
-    logf_(comp, fmi2Error, "%s is not supported by this FMU (%s is false in its model " \
+    bi_log(comp, fmi2Error, "%s is not supported by this FMU (%s is false in its model " \
           "description)", function, capability)
 
 EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
@@ -739,35 +376,31 @@ EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueR
 EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     (void)s; (void)value;
     ENTER("fmi2GetStatus");
-    logf_(comp, fmi2Discard, "fmi2GetStatus: this FMU steps synchronously; no status to query");
+    bi_log(comp, fmi2Discard, "fmi2GetStatus: this FMU steps synchronously; no status to query");
     LEAVE(fmi2Discard);
 }
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     ENTER("fmi2GetRealStatus");
     if (s != fmi2LastSuccessfulTime || !value) {
-        logf_(comp, fmi2Discard, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
+        bi_log(comp, fmi2Discard, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
         LEAVE(fmi2Discard);
     }
-    PyObj *t = py.PyObject_GetAttrString(comp->inst, "time");
-    double v = (t && t != py.none) ? py.PyFloat_AsDouble(t) : 0.0;
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
-    py.Py_DecRef(t);
-    *value = v;
+    *value = bi_time(comp, 0.0);
     LEAVE(fmi2OK);
 }
 
 EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s; (void)value;
     ENTER("fmi2GetIntegerStatus");
-    logf_(comp, fmi2Discard, "fmi2GetIntegerStatus: no integer status is available");
+    bi_log(comp, fmi2Discard, "fmi2GetIntegerStatus: no integer status is available");
     LEAVE(fmi2Discard);
 }
 
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     ENTER("fmi2GetBooleanStatus");
     if (s != fmi2Terminated || !value) {
-        logf_(comp, fmi2Discard, "fmi2GetBooleanStatus: only fmi2Terminated is available");
+        bi_log(comp, fmi2Discard, "fmi2GetBooleanStatus: only fmi2Terminated is available");
         LEAVE(fmi2Discard);
     }
     *value = 0;   /* the FMU never asks to end the simulation */
@@ -777,6 +410,6 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, 
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s; (void)value;
     ENTER("fmi2GetStringStatus");
-    logf_(comp, fmi2Discard, "fmi2GetStringStatus: no string status is available");
+    bi_log(comp, fmi2Discard, "fmi2GetStringStatus: no string status is available");
     LEAVE(fmi2Discard);
 }

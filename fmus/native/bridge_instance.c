@@ -1,0 +1,426 @@
+/* What the FMI 2.0 and FMI 3.0 binaries share (see bridge_instance.h). */
+#define _GNU_SOURCE
+#include "bridge_instance.h"
+
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static BridgeInstance *instances = NULL;
+static PyObj *bridge_ns = NULL;   /* globals of the bridge module, one per binary */
+
+/* ------------------------------------------------------------ registry */
+BridgeInstance *bi_checked(const void *handle) {
+    pthread_mutex_lock(&registry_lock);
+    BridgeInstance *k = instances;
+    while (k && (const void *)k != handle) k = k->next;
+    pthread_mutex_unlock(&registry_lock);
+    return k;
+}
+
+void bi_register(BridgeInstance *b) {
+    pthread_mutex_lock(&registry_lock);
+    b->next = instances;
+    instances = b;
+    pthread_mutex_unlock(&registry_lock);
+}
+
+BridgeInstance *bi_unregister(const void *handle) {
+    pthread_mutex_lock(&registry_lock);
+    BridgeInstance **pp = &instances;
+    while (*pp && (const void *)*pp != handle) pp = &(*pp)->next;
+    BridgeInstance *b = *pp;
+    if (b) *pp = b->next;
+    pthread_mutex_unlock(&registry_lock);
+    return b;
+}
+
+/* ------------------------------------------------------------ logging */
+void bi_log(BridgeInstance *b, int status, const char *fmt, ...) {
+    char buf[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    b->flavour->emit(b, status, b->flavour->category(status), buf);
+}
+
+void bi_drain(BridgeInstance *b) {
+    const BridgeFlavour *f = b->flavour;
+    PySsize n = py.PyList_Size(b->pending);
+    if (n <= 0) {
+        if (n < 0) py.PyErr_Clear();
+        return;
+    }
+    for (PySsize i = 0; i < n; ++i) {
+        PyObj *item = py.PyList_GetItem(b->pending, i);
+        if (!item) break;
+        PyObj *st = py.PyObject_GetAttrString(item, "status");
+        PyObj *cat = py.PyObject_GetAttrString(item, "category");
+        PyObj *msg = py.PyObject_GetAttrString(item, "msg");
+        PyObj *dbg = f->debug_needs_logging ? py.PyObject_GetAttrString(item, "debug") : NULL;
+        long status = st ? py.PyLong_AsLong(st) : BI_ERROR;
+        const char *category = (cat && cat != py.none) ? py.PyUnicode_AsUTF8(cat) : NULL;
+        const char *text = msg ? py.PyUnicode_AsUTF8(msg) : NULL;
+        int debug = dbg ? py.PyObject_IsTrue(dbg) == 1 : 0;
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        if (status < BI_OK || status > BI_FATAL) status = BI_ERROR;
+        if (text && ((status != BI_OK && !debug) || b->logging_on))
+            f->emit(b, (int)status, category ? category : f->pending_category((int)status), text);
+        py.Py_DecRef(st);
+        py.Py_DecRef(cat);
+        py.Py_DecRef(msg);
+        py.Py_DecRef(dbg);
+    }
+    if (py.PyList_SetSlice(b->pending, 0, n, NULL) != 0) py.PyErr_Clear();
+}
+
+/* ------------------------------------------------------------ calling the bridge */
+static void log_exception(BridgeInstance *b, const char *function) {
+    char text[1024];
+    rt_exception_text(text, sizeof text);
+    bi_log(b, BI_ERROR, "%s: the FMU's bridge failed: %s", function, text);
+}
+
+int bi_status_of(BridgeInstance *b, PyObj *r, const char *function) {
+    int s = BI_ERROR;
+    if (r) {
+        long v = py.PyLong_AsLong(r);
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        else if (v >= BI_OK && v <= BI_FATAL) s = (int)v;
+        py.Py_DecRef(r);
+    } else {
+        log_exception(b, function);
+    }
+    bi_drain(b);
+    return s;
+}
+
+int bi_call_status(BridgeInstance *b, const char *method, const char *function,
+                   PyObj *a, PyObj *b2, PyObj *d) {
+    PyObj *m = py.PyObject_GetAttrString(b->inst, method);
+    PyObj *r = m ? py.PyObject_CallFunctionObjArgs(m, a, b2, d, NULL) : NULL;
+    py.Py_DecRef(m);
+    return bi_status_of(b, r, function);
+}
+
+PyObj *bi_call_value(BridgeInstance *b, const char *method, const char *function, PyObj *arg) {
+    PyObj *m = py.PyObject_GetAttrString(b->inst, method);
+    PyObj *r = m ? py.PyObject_CallFunctionObjArgs(m, arg, NULL) : NULL;
+    py.Py_DecRef(m);
+    if (!r) {
+        log_exception(b, function);
+    } else if (r == py.none) {
+        py.Py_DecRef(r);
+        r = NULL;
+    }
+    bi_drain(b);
+    return r;
+}
+
+int bi_set_logging(BridgeInstance *b, int on, const char *function) {
+    b->logging_on = on ? 1 : 0;
+    PyObj *flag = py.PyBool_FromLong(on);
+    int s = bi_call_status(b, "set_debug_logging", function, flag, NULL, NULL);
+    py.Py_DecRef(flag);
+    return s;
+}
+
+static PyObj *new_none(void) {
+    py.Py_IncRef(py.none);
+    return py.none;
+}
+
+int bi_call_experiment(BridgeInstance *b, const char *method, const char *function,
+                       int tolerance_defined, double tolerance, double start,
+                       int stop_defined, double stop) {
+    PyObj *tol = tolerance_defined ? py.PyFloat_FromDouble(tolerance) : new_none();
+    PyObj *t0 = py.PyFloat_FromDouble(start);
+    PyObj *t1 = stop_defined ? py.PyFloat_FromDouble(stop) : new_none();
+    int s = bi_call_status(b, method, function, tol, t0, t1);
+    py.Py_DecRef(tol);
+    py.Py_DecRef(t0);
+    py.Py_DecRef(t1);
+    return s;
+}
+
+PyObj *bi_do_step(BridgeInstance *b, double t, double h) {
+    PyObj *pt = py.PyFloat_FromDouble(t);
+    PyObj *ph = py.PyFloat_FromDouble(h);
+    PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_do_step, pt, ph, NULL);
+    py.Py_DecRef(pt);
+    py.Py_DecRef(ph);
+    return r;
+}
+
+double bi_time(BridgeInstance *b, double fallback) {
+    PyObj *t = py.PyObject_GetAttrString(b->inst, "time");
+    double v = (t && t != py.none) ? py.PyFloat_AsDouble(t) : fallback;
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    py.Py_DecRef(t);
+    return v;
+}
+
+/* ------------------------------------------------------------ bridge loading */
+static PyObj *load_bridge(const char *bridge_file, const char *resources, char *err,
+                          size_t errlen) {
+    if (bridge_ns) return bridge_ns;
+    char path[4200];
+    snprintf(path, sizeof path, "%s/%s", resources, bridge_file);
+    PyObj *runpy = py.PyImport_ImportModule("runpy");
+    PyObj *run_path = runpy ? py.PyObject_GetAttrString(runpy, "run_path") : NULL;
+    PyObj *p = py.PyUnicode_FromString(path);
+    PyObj *ns = run_path && p ? py.PyObject_CallFunctionObjArgs(run_path, p, NULL) : NULL;
+    if (!ns) {
+        char text[1024];
+        rt_exception_text(text, sizeof text);
+        snprintf(err, errlen, "cannot load the FMU's bridge %s: %s", path, text);
+    }
+    py.Py_DecRef(p);
+    py.Py_DecRef(run_path);
+    py.Py_DecRef(runpy);
+    bridge_ns = ns;   /* kept for the life of this binary */
+    return ns;
+}
+
+/* bridge.new_instance(...): the Instance (a new reference), or NULL with err. */
+static PyObj *new_instance(PyObj *ns, const RuntimeConfig *cfg, const char *instance_name,
+                           const char *resources, int logging_on, int visible, int own,
+                           char *err, size_t errlen) {
+    PyObj *create = py.PyDict_GetItemString(ns, "new_instance");  /* borrowed */
+    if (!create) {
+        snprintf(err, errlen, "the FMU's bridge has no new_instance");
+        return NULL;
+    }
+    PyObj *a_mod = py.PyUnicode_FromString(cfg->module);
+    PyObj *a_name = py.PyUnicode_FromString(instance_name);
+    PyObj *a_res = py.PyUnicode_FromString(resources);
+    PyObj *a_log = py.PyBool_FromLong(logging_on);
+    PyObj *a_vis = py.PyBool_FromLong(visible);
+    PyObj *a_own = py.PyBool_FromLong(own);
+    PyObj *a_sites = py.PyList_New(cfg->n_sites);
+    for (int i = 0; a_sites && i < cfg->n_sites; ++i)
+        py.PyList_SetItem(a_sites, i, py.PyUnicode_FromString(cfg->sites[i]));
+    PyObj *result = py.PyObject_CallFunctionObjArgs(create, a_mod, a_name, a_res, a_log, a_vis,
+                                                    a_sites, a_own, NULL);
+    if (!result) {
+        char text[1024];
+        rt_exception_text(text, sizeof text);
+        snprintf(err, errlen, "the FMU's bridge failed: %s", text);
+    }
+    py.Py_DecRef(a_mod); py.Py_DecRef(a_name); py.Py_DecRef(a_res); py.Py_DecRef(a_log);
+    py.Py_DecRef(a_vis); py.Py_DecRef(a_own); py.Py_DecRef(a_sites);
+    if (!result) return NULL;
+    /* (instance, None) or (None, message) */
+    PyObj *inst = NULL;
+    PyObj *first = py.PyTuple_GetItem(result, 0);
+    PyObj *second = py.PyTuple_GetItem(result, 1);
+    if (first && first != py.none) {
+        inst = first;
+        py.Py_IncRef(inst);
+    } else {
+        const char *m = second ? py.PyUnicode_AsUTF8(second) : NULL;
+        snprintf(err, errlen, "%s", m ? m : "the slave could not be created");
+    }
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    py.Py_DecRef(result);
+    return inst;
+}
+
+/* ------------------------------------------------------------ life */
+int bi_open(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
+            const char *instance_name, int logging_on, int visible, int own,
+            char *err, size_t errlen) {
+    PyObj *ns = load_bridge(b->flavour->bridge_file, resources, err, errlen);
+    PyObj *inst = ns ? new_instance(ns, cfg, instance_name, resources, logging_on, visible,
+                                    own, err, errlen) : NULL;
+    if (!inst) return -1;
+    b->name = strdup(instance_name);
+    b->logging_on = logging_on ? 1 : 0;
+    b->inst = inst;
+    b->pending = py.PyObject_GetAttrString(inst, "pending");
+    b->m_get = py.PyObject_GetAttrString(inst, b->flavour->hot_get);
+    b->m_set = py.PyObject_GetAttrString(inst, b->flavour->hot_set);
+    b->m_do_step = py.PyObject_GetAttrString(inst, "do_step");
+    if (!b->name || !b->pending || !b->m_get || !b->m_set || !b->m_do_step) {
+        char text[3072];
+        rt_exception_text(text, sizeof text);
+        snprintf(err, errlen, "the bridge instance is incomplete: %s", text);
+        py.Py_DecRef(b->pending); py.Py_DecRef(b->m_get);
+        py.Py_DecRef(b->m_set); py.Py_DecRef(b->m_do_step); py.Py_DecRef(inst);
+        free(b->name);
+        return -1;
+    }
+    bi_drain(b);
+    return 0;
+}
+
+static void release_state(BridgeState *s) {
+    py.Py_DecRef(s->saved);
+    py.Py_DecRef(s->bytes);
+    free(s);
+}
+
+void bi_close(BridgeInstance *b) {
+    int gil = py.PyGILState_Ensure();
+    while (b->states) {
+        BridgeState *s = b->states;
+        b->states = s->next;
+        release_state(s);
+    }
+    py.Py_DecRef(b->strings);
+    py.Py_DecRef(b->m_get);
+    py.Py_DecRef(b->m_set);
+    py.Py_DecRef(b->m_do_step);
+    py.Py_DecRef(b->pending);
+    py.Py_DecRef(b->inst);
+    py.PyGILState_Release(gil);
+    free(b->name);
+    free(b);
+}
+
+/* ------------------------------------------------------------ variables */
+PyObj *bi_vr_list(const uint32_t vr[], size_t n) {
+    PyObj *list = py.PyList_New((PySsize)n);
+    for (size_t i = 0; list && i < n; ++i)
+        py.PyList_SetItem(list, (PySsize)i, py.PyLong_FromUnsignedLong(vr[i]));
+    return list;
+}
+
+PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
+                     const char *function, const uint32_t vr[], size_t nvr, size_t nvalues) {
+    PyObj *vrs = bi_vr_list(vr, nvr);
+    PyObj *m = method ? method : py.PyObject_GetAttrString(b->inst, bound);
+    PyObj *r = (vrs && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, NULL) : NULL;
+    if (!method) py.Py_DecRef(m);
+    py.Py_DecRef(vrs);
+    if (!r) {
+        log_exception(b, function);
+    } else if (r == py.none) {
+        py.Py_DecRef(r);
+        r = NULL;
+    } else if (py.PyList_Size(r) != (PySsize)nvalues) {
+        PySsize got = py.PyList_Size(r);
+        py.PyErr_Clear();
+        if (b->flavour->count_detail)
+            bi_log(b, BI_ERROR, "%s: the variables have %ld values, nValues is %zu", function,
+                   (long)got, nvalues);
+        else
+            bi_log(b, BI_ERROR, "%s: the slave returned a wrong number of values", function);
+        py.Py_DecRef(r);
+        r = NULL;
+    }
+    bi_drain(b);
+    return r;
+}
+
+int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                  const uint32_t vr[], size_t nvr, PyObj *values) {
+    PyObj *vrs = bi_vr_list(vr, nvr);
+    PyObj *m = method ? method : py.PyObject_GetAttrString(b->inst, bound);
+    PyObj *r = (vrs && values && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, values, NULL) : NULL;
+    if (!method) py.Py_DecRef(m);
+    py.Py_DecRef(vrs);
+    py.Py_DecRef(values);
+    return bi_status_of(b, r, function);
+}
+
+/* ------------------------------------------------------------ FMU states */
+BridgeState *bi_find_state(BridgeInstance *b, const void *handle) {
+    BridgeState *k = b->states;
+    while (k && (const void *)k != handle) k = k->next;
+    return k;
+}
+
+void bi_not_ours(BridgeInstance *b, const char *function) {
+    bi_log(b, BI_ERROR, "%s: %s is not a state of this instance (freed, or from another "
+           "instance or FMU)", function, b->flavour->state_word);
+}
+
+int bi_store_state(BridgeInstance *b, void **handle, PyObj *saved, const char *function) {
+    if (*handle) {
+        BridgeState *k = bi_find_state(b, *handle);
+        if (!k) {
+            py.Py_DecRef(saved);
+            bi_log(b, BI_ERROR, "%s: *%s is not NULL and not a state of this instance "
+                   "(freed, or from another instance); pass NULL for a new state", function,
+                   b->flavour->state_word);
+            return BI_ERROR;
+        }
+        py.Py_DecRef(k->saved);
+        py.Py_DecRef(k->bytes);
+        k->saved = saved;
+        k->bytes = NULL;
+        return BI_OK;
+    }
+    BridgeState *k = calloc(1, sizeof *k);
+    if (!k) {
+        py.Py_DecRef(saved);
+        bi_log(b, BI_ERROR, "%s: out of memory", function);
+        return BI_ERROR;
+    }
+    k->saved = saved;
+    k->next = b->states;
+    b->states = k;
+    *handle = k;
+    return BI_OK;
+}
+
+int bi_get_state(BridgeInstance *b, void **handle, const char *function) {
+    if (!handle) return BI_ERROR;
+    PyObj *saved = bi_call_value(b, "get_state", function, NULL);
+    if (!saved) return BI_ERROR;
+    return bi_store_state(b, handle, saved, function);
+}
+
+int bi_set_state(BridgeInstance *b, const void *handle, const char *function) {
+    BridgeState *k = handle ? bi_find_state(b, handle) : NULL;
+    if (!k) {
+        bi_not_ours(b, function);
+        return BI_ERROR;
+    }
+    return bi_call_status(b, "set_state", function, k->saved, NULL, NULL);
+}
+
+int bi_free_state(BridgeInstance *b, void **handle, const char *function) {
+    if (!handle || !*handle) return BI_OK;   /* freeing NULL is a no-op */
+    BridgeState **pp = &b->states;
+    while (*pp && (void *)*pp != *handle) pp = &(*pp)->next;
+    if (!*pp) {
+        bi_not_ours(b, function);
+        return BI_ERROR;
+    }
+    BridgeState *k = *pp;
+    *pp = k->next;
+    release_state(k);
+    *handle = NULL;
+    return BI_OK;
+}
+
+int bi_state_bytes(BridgeInstance *b, const void *handle, const char *function,
+                   char **buf, PySsize *len) {
+    BridgeState *k = handle ? bi_find_state(b, handle) : NULL;
+    if (!k) {
+        bi_not_ours(b, function);
+        return -1;
+    }
+    if (!k->bytes) k->bytes = bi_call_value(b, "serialize", function, k->saved);
+    if (!k->bytes || py.PyBytes_AsStringAndSize(k->bytes, buf, len) != 0) {
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        return -1;
+    }
+    return 0;
+}
+
+int bi_deserialize_state(BridgeInstance *b, const char *data, size_t size, void **handle,
+                         const char *function) {
+    if (!handle || (size && !data)) return BI_ERROR;
+    PyObj *bytes = py.PyBytes_FromStringAndSize(data, (PySsize)size);
+    PyObj *saved = bytes ? bi_call_value(b, "deserialize", function, bytes) : NULL;
+    py.Py_DecRef(bytes);
+    if (!saved) return BI_ERROR;
+    return bi_store_state(b, handle, saved, function);
+}

@@ -1,0 +1,136 @@
+/* What the FMI 2.0 and FMI 3.0 binaries share: an instance of the FMU's Python
+ * bridge and everything done with it that does not depend on the FMI version.
+ *
+ * Compiled into each binary (fmi2_python.c, fmi3_python.c): each has its own
+ * registry of instances and its own copy of the bridge module.  A binary describes
+ * itself in a BridgeFlavour (the bridge's file, the names of its hot methods, how a
+ * message reaches its host's logger) and embeds a BridgeInstance as the first
+ * member of its instance struct, next to its host's logger and environment.
+ *
+ * Statuses are ints: FMI 2.0 and 3.0 number OK, Warning, Discard, Error, Fatal the
+ * same (0-4).  Unless said otherwise a function is called with the GIL held.
+ */
+#ifndef RENDEZVOUS_BRIDGE_INSTANCE_H
+#define RENDEZVOUS_BRIDGE_INSTANCE_H
+
+#include "python_runtime.h"
+
+#include <stddef.h>
+#include <stdint.h>
+
+enum { BI_OK, BI_WARNING, BI_DISCARD, BI_ERROR, BI_FATAL };
+
+typedef struct BridgeInstance BridgeInstance;
+
+/* What makes a binary's instances FMI 2.0 or FMI 3.0 ones. */
+typedef struct {
+    const char *bridge_file;        /* the bridge module in resources/ */
+    const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
+    const char *state_word;         /* "FMUstate" or "FMUState", in messages */
+    int debug_needs_logging;        /* a bridge message marked debug only with logging on */
+    int count_detail;               /* a wrong number of values names both counts */
+    const char *(*category)(int status);          /* of the binary's own messages */
+    const char *(*pending_category)(int status);  /* of a bridge message without one */
+    /* Tell the host's logger (no GIL needed). */
+    void (*emit)(BridgeInstance *b, int status, const char *category, const char *msg);
+} BridgeFlavour;
+
+/* An FMU state handle: the bridge's state object and its serialization. */
+typedef struct BridgeState {
+    struct BridgeState *next;
+    PyObj *saved;   /* the bridge's state object */
+    PyObj *bytes;   /* its serialization, made on demand */
+} BridgeState;
+
+struct BridgeInstance {
+    struct BridgeInstance *next;
+    const BridgeFlavour *flavour;
+    char *name;
+    int logging_on;
+    PyObj *inst;        /* bridge Instance */
+    PyObj *pending;     /* inst.pending: log messages to forward */
+    PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
+    PyObj *strings;     /* keeps the last GetString result alive */
+    BridgeState *states;
+};
+
+/* ------------------------------------------------------------ registry (no GIL) */
+/* The live instance `handle` points to, or NULL. */
+BridgeInstance *bi_checked(const void *handle);
+void bi_register(BridgeInstance *b);
+/* Take `handle` out of the registry: the instance, or NULL if it was none. */
+BridgeInstance *bi_unregister(const void *handle);
+
+/* ------------------------------------------------------------ life */
+/* Load the bridge (once per binary), create its instance and take the hot methods
+ * into `b` (zeroed, its flavour and the FMI fields set; the GIL held).  0, or -1
+ * with what went wrong in err (and nothing of b to release). */
+int bi_open(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
+            const char *instance_name, int logging_on, int visible, int own,
+            char *err, size_t errlen);
+/* Release what b holds and free its block (b is the block's first member); takes
+ * the GIL itself. */
+void bi_close(BridgeInstance *b);
+
+/* ------------------------------------------------------------ logging */
+/* A message of the binary's own (printf format) to the host (no GIL needed). */
+void bi_log(BridgeInstance *b, int status, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+/* Forward the bridge's pending messages to the host. */
+void bi_drain(BridgeInstance *b);
+
+/* ------------------------------------------------------------ calling the bridge */
+/* Status from a bridge method's int result (a new reference, consumed, or NULL for
+ * an exception, logged); drains. */
+int bi_status_of(BridgeInstance *b, PyObj *r, const char *function);
+/* inst.<method>(a, b, d) (NULLs end the arguments): its status. */
+int bi_call_status(BridgeInstance *b, const char *method, const char *function,
+                   PyObj *a, PyObj *b2, PyObj *d);
+/* inst.<method>(arg) (no argument if NULL): a new reference, or NULL (logged) for a
+ * failure or None. */
+PyObj *bi_call_value(BridgeInstance *b, const char *method, const char *function, PyObj *arg);
+/* set_debug_logging(on), remembering it for the pending messages. */
+int bi_set_logging(BridgeInstance *b, int on, const char *function);
+/* inst.<method>(tolerance or None, start, stop or None): its status. */
+int bi_call_experiment(BridgeInstance *b, const char *method, const char *function,
+                       int tolerance_defined, double tolerance, double start,
+                       int stop_defined, double stop);
+/* The hot do_step(t, h): its result (new reference) or NULL; not drained. */
+PyObj *bi_do_step(BridgeInstance *b, double t, double h);
+/* inst.time as a number, or `fallback` if it is None or unreadable. */
+double bi_time(BridgeInstance *b, double fallback);
+
+/* ------------------------------------------------------------ variables */
+/* A Python list of value references. */
+PyObj *bi_vr_list(const uint32_t vr[], size_t n);
+/* The values list (nvalues long) of a bridge getter: `method` if bound, else
+ * inst.<bound>; NULL if it failed (logged). */
+PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
+                     const char *function, const uint32_t vr[], size_t nvr, size_t nvalues);
+/* A bridge setter called with (vrs, values) (values consumed): its status. */
+int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                  const uint32_t vr[], size_t nvr, PyObj *values);
+
+/* ------------------------------------------------------------ FMU states */
+/* The handle's state if it is one of b's, else NULL. */
+BridgeState *bi_find_state(BridgeInstance *b, const void *handle);
+/* Log that `function` got a handle that is not one of b's states. */
+void bi_not_ours(BridgeInstance *b, const char *function);
+/* Store `saved` (a new reference, consumed) into *handle: a new handle if it is
+ * NULL, else the state it is.  A status. */
+int bi_store_state(BridgeInstance *b, void **handle, PyObj *saved, const char *function);
+/* inst.get_state() into *handle.  A status. */
+int bi_get_state(BridgeInstance *b, void **handle, const char *function);
+/* inst.set_state(the handle's state).  A status. */
+int bi_set_state(BridgeInstance *b, const void *handle, const char *function);
+/* Free the state *handle (NULL: nothing to do) and set it NULL.  A status. */
+int bi_free_state(BridgeInstance *b, void **handle, const char *function);
+/* The handle's serialization (made once per saved state): 0 with *buf, *len, or -1
+ * (logged). */
+int bi_state_bytes(BridgeInstance *b, const void *handle, const char *function,
+                   char **buf, PySsize *len);
+/* inst.deserialize(bytes) into *handle.  A status. */
+int bi_deserialize_state(BridgeInstance *b, const char *data, size_t size, void **handle,
+                         const char *function);
+
+#endif
