@@ -62,11 +62,8 @@ _common = _load_common()
 OK, DISCARD, ERROR = _common.OK, _common.DISCARD, _common.ERROR
 
 # Life-cycle states of an instance (FMI 2.0, section 4.2.4, co-simulation).
-INSTANTIATED = "instantiated"
-INITIALIZATION = "initialization mode"
-STEP = "step mode"
-TERMINATED = "terminated"
-STATES = (INSTANTIATED, INITIALIZATION, STEP, TERMINATED)
+INSTANTIATED, INITIALIZATION, STEP, TERMINATED = _common.STATES
+STATES = _common.STATES
 _ALL = frozenset(STATES)
 
 #: FMI function -> the states in which it may be called.  Deviations from the
@@ -110,6 +107,7 @@ class Instance(_common.InstanceBase):
 
     STATES = STATES
     ALLOWED = ALLOWED
+    SET_KEY = "fmi2Set"
     STATE_FUNCTIONS = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2SerializeFMUstate",
                        "fmi2DeSerializeFMUstate")
 
@@ -168,13 +166,6 @@ class Instance(_common.InstanceBase):
         return OK
 
     # ------------------------------------------------------------ variables
-    def _get(self, function, method, vrs):
-        try:
-            return method(vrs)
-        except BaseException as exc:
-            self.failed(function, exc)
-            return None
-
     def get_real(self, vrs):            # hot: called every step
         try:
             return self.slave.get_real(vrs)
@@ -182,23 +173,9 @@ class Instance(_common.InstanceBase):
             self.failed("fmi2GetReal", exc)
             return None
 
-    def get_integer(self, vrs):
-        return self._get("fmi2GetInteger", self.slave.get_integer, vrs)
-
-    def get_boolean(self, vrs):
-        return self._get("fmi2GetBoolean", self.slave.get_boolean, vrs)
-
-    def get_string(self, vrs):
-        return self._get("fmi2GetString", self.slave.get_string, vrs)
-
-    def _set(self, function, method, vrs, values):
-        if self.state not in ALLOWED["fmi2Set"]:
-            return self.refuse(function)
-        try:
-            method(vrs, values)
-        except BaseException as exc:
-            return self.failed(function, exc)
-        return OK
+    get_integer = _common.getter("fmi2GetInteger", "get_integer")
+    get_boolean = _common.getter("fmi2GetBoolean", "get_boolean")
+    get_string = _common.getter("fmi2GetString", "get_string")
 
     def set_real(self, vrs, values):    # hot: called every step
         if self.state == TERMINATED:
@@ -209,11 +186,6 @@ class Instance(_common.InstanceBase):
             return self.failed("fmi2SetReal", exc)
         return OK
 
-    def set_integer(self, vrs, values):
-        return self._set("fmi2SetInteger", self.slave.set_integer, vrs, values)
-
-    def set_boolean(self, vrs, values):
-        return self._set("fmi2SetBoolean", self.slave.set_boolean, vrs, values)
-
-    def set_string(self, vrs, values):
-        return self._set("fmi2SetString", self.slave.set_string, vrs, values)
+    set_integer = _common.setter("fmi2SetInteger", "set_integer")
+    set_boolean = _common.setter("fmi2SetBoolean", "set_boolean")
+    set_string = _common.setter("fmi2SetString", "set_string")

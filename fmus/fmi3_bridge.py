@@ -61,11 +61,8 @@ LogMessage = _common.LogMessage
 
 # Life-cycle states of an instance (FMI 3.0, section 4.2, co-simulation without
 # event mode: this FMU declares hasEventMode = false).
-INSTANTIATED = "instantiated"
-INITIALIZATION = "initialization mode"
-STEP = "step mode"
-TERMINATED = "terminated"
-STATES = (INSTANTIATED, INITIALIZATION, STEP, TERMINATED)
+INSTANTIATED, INITIALIZATION, STEP, TERMINATED = _common.STATES
+STATES = _common.STATES
 _ALL = frozenset(STATES)
 
 #: FMI function -> the states in which it may be called.  Deviations from the
@@ -120,6 +117,10 @@ class Instance(_common.InstanceBase):
 
     STATES = STATES
     ALLOWED = ALLOWED
+    SET_KEY = "fmi3Set"
+    #: a getter's or setter's exceptions that mean an unknown valueReference or a
+    #: value of the wrong type (pythonfmu3 raises KeyError and TypeError)
+    UNKNOWN = (KeyError, TypeError)
     STATE_FUNCTIONS = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3SerializeFMUState",
                        "fmi3DeserializeFMUState")
 
@@ -222,84 +223,39 @@ class Instance(_common.InstanceBase):
         return ERROR
 
     # ------------------------------------------------------------ variables
-    def _get(self, function, method, vrs):
-        try:
-            return method(vrs)
-        except (KeyError, TypeError) as exc:
-            self._unknown(function, exc)
-            return None
-        except BaseException as exc:
-            self.failed(function, exc)
-            return None
-
-    def _unknown(self, function, exc):
-        if isinstance(exc, KeyError):
-            self.log(ERROR, f"{function}: valueReference {exc.args[0]!r} is not a variable of "
-                            f"this FMU")
-        else:
-            self.log(ERROR, f"{function}: {exc}")
-
-    def get_float64(self, vrs):
+    def get_float64(self, vrs):         # hot: called every step
         try:
             return self.slave.get_float64(vrs)
         except (KeyError, TypeError) as exc:
-            self._unknown("fmi3GetFloat64", exc)
+            self.unknown("fmi3GetFloat64", exc)
             return None
         except BaseException as exc:
             self.failed("fmi3GetFloat64", exc)
             return None
 
-    def get_int32(self, vrs):
-        return self._get("fmi3GetInt32", self.slave.get_int32, vrs)
-
-    def get_int64(self, vrs):
-        return self._get("fmi3GetInt64", self.slave.get_int64, vrs)
+    get_int32 = _common.getter("fmi3GetInt32", "get_int32")
+    get_int64 = _common.getter("fmi3GetInt64", "get_int64")
+    get_boolean = _common.getter("fmi3GetBoolean", "get_boolean")
+    get_string = _common.getter("fmi3GetString", "get_string")
 
     def get_uint64(self, vrs):
-        r = self._get("fmi3GetUInt64", self.slave.get_uint64, vrs)
+        r = self.get("fmi3GetUInt64", self.slave.get_uint64, vrs)
         return None if r is None else [int(getattr(v, "value", v)) for v in r]
 
-    def get_boolean(self, vrs):
-        return self._get("fmi3GetBoolean", self.slave.get_boolean, vrs)
-
-    def get_string(self, vrs):
-        return self._get("fmi3GetString", self.slave.get_string, vrs)
-
-    def _set(self, function, method, vrs, values):
-        if self.state not in ALLOWED["fmi3Set"]:
-            return self.refuse(function)
-        try:
-            method(vrs, values)
-        except (KeyError, TypeError) as exc:
-            self._unknown(function, exc)
-            return ERROR
-        except BaseException as exc:
-            return self.failed(function, exc)
-        return OK
-
-    def set_float64(self, vrs, values):
+    def set_float64(self, vrs, values):  # hot: called every step
         if self.state == TERMINATED:
             return self.refuse("fmi3SetFloat64")
         try:
             self.slave.set_float64(vrs, values)
         except (KeyError, TypeError) as exc:
-            self._unknown("fmi3SetFloat64", exc)
+            self.unknown("fmi3SetFloat64", exc)
             return ERROR
         except BaseException as exc:
             return self.failed("fmi3SetFloat64", exc)
         return OK
 
-    def set_int32(self, vrs, values):
-        return self._set("fmi3SetInt32", self.slave.set_int32, vrs, values)
-
-    def set_int64(self, vrs, values):
-        return self._set("fmi3SetInt64", self.slave.set_int64, vrs, values)
-
-    def set_uint64(self, vrs, values):
-        return self._set("fmi3SetUInt64", self.slave.set_uint64, vrs, values)
-
-    def set_boolean(self, vrs, values):
-        return self._set("fmi3SetBoolean", self.slave.set_boolean, vrs, values)
-
-    def set_string(self, vrs, values):
-        return self._set("fmi3SetString", self.slave.set_string, vrs, values)
+    set_int32 = _common.setter("fmi3SetInt32", "set_int32")
+    set_int64 = _common.setter("fmi3SetInt64", "set_int64")
+    set_uint64 = _common.setter("fmi3SetUInt64", "set_uint64")
+    set_boolean = _common.setter("fmi3SetBoolean", "set_boolean")
+    set_string = _common.setter("fmi3SetString", "set_string")

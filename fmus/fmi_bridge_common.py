@@ -14,7 +14,10 @@ depend on the FMI version:
   ``fmi_status`` is that status with its message logged, ``KeyboardInterrupt`` is
   an error and the interrupt is raised again in the host's main thread, any other
   exception is an error with its traceback logged;
-* the life-cycle check against a table of allowed states (:meth:`InstanceBase.allowed`);
+* the co-simulation life-cycle states (:data:`STATES`) and the check against a
+  table of allowed states (:meth:`InstanceBase.allowed`);
+* the getters and setters other than the hot ones (:meth:`InstanceBase.get`,
+  :meth:`InstanceBase.set`, :func:`getter`, :func:`setter`);
 * the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
   and its serialisation: a first line ``rendezvous-fmu-state <SHA-256 of the
   rest>``, then ``<state>\\n<repr(time) or empty>\\n<slave bytes>``.  The digest
@@ -23,7 +26,8 @@ depend on the FMI version:
   part is then checked before anything is applied.
 
 A version's bridge derives its ``Instance`` from :class:`InstanceBase` and adds
-its FMI functions, its table and its function names.
+its FMI functions, its table and its function names.  (Each bridge loads this
+module itself, with a copy of the few lines that find it next to the bridge.)
 """
 
 from __future__ import annotations
@@ -39,6 +43,14 @@ OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 
 #: First word of a serialized FMU state (the digest follows it).
 STATE_MAGIC = b"rendezvous-fmu-state"
+
+# Life-cycle states of a co-simulation instance (FMI 2.0 section 4.2.4; FMI 3.0
+# section 4.2 without event mode).
+INSTANTIATED = "instantiated"
+INITIALIZATION = "initialization mode"
+STEP = "step mode"
+TERMINATED = "terminated"
+STATES = (INSTANTIATED, INITIALIZATION, STEP, TERMINATED)
 
 CATEGORY = {OK: "logAll", WARNING: "logStatusWarning", DISCARD: "logStatusDiscard",
             ERROR: "logStatusError", FATAL: "logStatusFatal"}
@@ -95,17 +107,39 @@ def finite(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def getter(function, name):
+    """A bridge getter ``name(vrs)``: the slave's ``name`` through :meth:`InstanceBase.get`."""
+    def get(self, vrs):
+        return self.get(function, getattr(self.slave, name), vrs)
+    get.__name__ = get.__qualname__ = name
+    return get
+
+
+def setter(function, name):
+    """A bridge setter ``name(vrs, values)``: the slave's ``name`` through
+    :meth:`InstanceBase.set`."""
+    def set_(self, vrs, values):
+        return self.set(function, getattr(self.slave, name), vrs, values)
+    set_.__name__ = set_.__qualname__ = name
+    return set_
+
+
 class InstanceBase:
     """One FMU instance: the slave object, its log and its life cycle.
 
     A subclass sets :attr:`STATES` (the life-cycle states, the first one the state
-    after instantiation and reset), :attr:`ALLOWED` (function key -> states) and
-    :attr:`STATE_FUNCTIONS` (the names of get/set/serialize/deserialize FMU state
-    for messages), and creates the slave with :meth:`create`.
+    after instantiation and reset), :attr:`ALLOWED` (function key -> states),
+    :attr:`SET_KEY` (the key of the setters in it), :attr:`UNKNOWN` (exceptions of
+    a getter or setter that mean an unknown value reference or a wrong value, logged
+    as such; none by default) and :attr:`STATE_FUNCTIONS` (the names of
+    get/set/serialize/deserialize FMU state for messages), and creates the slave
+    with :meth:`create`.
     """
 
     STATES: tuple = ()
     ALLOWED: dict = {}
+    SET_KEY = "Set"
+    UNKNOWN: tuple = ()
     STATE_FUNCTIONS = ("GetFMUState", "SetFMUState", "SerializeFMUState",
                        "DeserializeFMUState")
 
@@ -166,6 +200,39 @@ class InstanceBase:
             return self.refuse(function)
         try:
             method(*args)
+        except BaseException as exc:
+            return self.failed(function, exc)
+        return OK
+
+    # ------------------------------------------------------------ variables
+    def unknown(self, function, exc):
+        """Log an exception of :attr:`UNKNOWN` escaping a getter or setter."""
+        if isinstance(exc, KeyError):
+            self.log(ERROR, f"{function}: valueReference {exc.args[0]!r} is not a variable of "
+                            f"this FMU")
+        else:
+            self.log(ERROR, f"{function}: {exc}")
+
+    def get(self, function, method, vrs):
+        """``method(vrs)``, or None (logged) if it raised."""
+        try:
+            return method(vrs)
+        except self.UNKNOWN as exc:
+            self.unknown(function, exc)
+            return None
+        except BaseException as exc:
+            self.failed(function, exc)
+            return None
+
+    def set(self, function, method, vrs, values):
+        """``method(vrs, values)`` if setting is allowed now: its status."""
+        if self.state not in self.ALLOWED[self.SET_KEY]:
+            return self.refuse(function)
+        try:
+            method(vrs, values)
+        except self.UNKNOWN as exc:
+            self.unknown(function, exc)
+            return ERROR
         except BaseException as exc:
             return self.failed(function, exc)
         return OK
