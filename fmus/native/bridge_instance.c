@@ -231,9 +231,11 @@ static PyObj *new_instance(PyObj *ns, const RuntimeConfig *cfg, const char *inst
 }
 
 /* ------------------------------------------------------------ life */
-int bi_open(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
-            const char *instance_name, int logging_on, int visible, int own,
-            char *err, size_t errlen) {
+/* Fill b (zeroed, flavour and logger set) from a new bridge instance: 0, or -1 with
+ * err and nothing of b to release. */
+static int open_instance(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
+                         const char *instance_name, int logging_on, int visible, int own,
+                         char *err, size_t errlen) {
     PyObj *ns = load_bridge(b->flavour->bridge_file, resources, err, errlen);
     PyObj *inst = ns ? new_instance(ns, cfg, instance_name, resources, logging_on, visible,
                                     own, err, errlen) : NULL;
@@ -256,6 +258,31 @@ int bi_open(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
     }
     bi_drain(b);
     return 0;
+}
+
+BridgeInstance *bi_instantiate(const BridgeFlavour *flavour, BridgeLogger logger, void *env,
+                               const char *resources, const RuntimeConfig *cfg,
+                               const char *instance_name, int logging_on, int visible,
+                               int own, char *err, size_t errlen) {
+    int gil = py.PyGILState_Ensure();
+    BridgeInstance *b = calloc(1, sizeof *b);
+    int opened = -1;
+    if (b) {
+        b->flavour = flavour;
+        b->logger = logger;
+        b->env = env;
+        opened = open_instance(b, resources, cfg, instance_name, logging_on, visible, own,
+                               err, errlen);
+    } else {
+        snprintf(err, errlen, "out of memory");
+    }
+    py.PyGILState_Release(gil);
+    if (opened != 0) {
+        free(b);
+        return NULL;
+    }
+    bi_register(b);
+    return b;
 }
 
 static void release_state(BridgeState *s) {
@@ -400,8 +427,10 @@ int bi_free_state(BridgeInstance *b, void **handle, const char *function) {
     return BI_OK;
 }
 
-int bi_state_bytes(BridgeInstance *b, const void *handle, const char *function,
-                   char **buf, PySsize *len) {
+/* The handle's serialization (made once per saved state): 0 with *buf, *len, or -1
+ * (logged). */
+static int state_bytes(BridgeInstance *b, const void *handle, const char *function,
+                       char **buf, PySsize *len) {
     BridgeState *k = handle ? bi_find_state(b, handle) : NULL;
     if (!k) {
         bi_not_ours(b, function);
@@ -413,6 +442,29 @@ int bi_state_bytes(BridgeInstance *b, const void *handle, const char *function,
         return -1;
     }
     return 0;
+}
+
+int bi_serialized_size(BridgeInstance *b, const void *handle, size_t *size,
+                       const char *function) {
+    char *buf;
+    PySsize len;
+    if (!size || state_bytes(b, handle, function, &buf, &len) != 0) return BI_ERROR;
+    *size = (size_t)len;
+    return BI_OK;
+}
+
+int bi_serialize_state(BridgeInstance *b, const void *handle, void *out, size_t size,
+                       const char *function, const char *size_function) {
+    char *buf;
+    PySsize len;
+    if (state_bytes(b, handle, function, &buf, &len) != 0) return BI_ERROR;
+    if (!out || size < (size_t)len) {
+        bi_log(b, BI_ERROR, "%s: buffer of %zu bytes is smaller than the state (%ld bytes; "
+               "see %s)", function, size, (long)len, size_function);
+        return BI_ERROR;
+    }
+    memcpy(out, buf, (size_t)len);
+    return BI_OK;
 }
 
 int bi_deserialize_state(BridgeInstance *b, const char *data, size_t size, void **handle,

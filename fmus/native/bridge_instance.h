@@ -4,8 +4,8 @@
  * Compiled into each binary (fmi2_python.c, fmi3_python.c): each has its own
  * registry of instances and its own copy of the bridge module.  A binary describes
  * itself in a BridgeFlavour (the bridge's file, the names of its hot methods, how a
- * message reaches its host's logger) and embeds a BridgeInstance as the first
- * member of its instance struct, next to its host's logger and environment.
+ * message reaches its host's logger); a BridgeInstance keeps the host's logger as a
+ * generic function pointer that the binary's emit casts back to its FMI type.
  *
  * Statuses are ints: FMI 2.0 and 3.0 number OK, Warning, Discard, Error, Fatal the
  * same (0-4).  Unless said otherwise a function is called with the GIL held.
@@ -21,6 +21,7 @@
 enum { BI_OK, BI_WARNING, BI_DISCARD, BI_ERROR, BI_FATAL };
 
 typedef struct BridgeInstance BridgeInstance;
+typedef void (*BridgeLogger)(void);   /* the host's logger, of the binary's FMI type */
 
 /* What makes a binary's instances FMI 2.0 or FMI 3.0 ones. */
 typedef struct {
@@ -45,6 +46,8 @@ typedef struct BridgeState {
 struct BridgeInstance {
     struct BridgeInstance *next;
     const BridgeFlavour *flavour;
+    BridgeLogger logger;   /* the host's, cast back to its type by flavour->emit */
+    void *env;             /* the host's environment for it */
     char *name;
     int logging_on;
     PyObj *inst;        /* bridge Instance */
@@ -62,14 +65,14 @@ void bi_register(BridgeInstance *b);
 BridgeInstance *bi_unregister(const void *handle);
 
 /* ------------------------------------------------------------ life */
-/* Load the bridge (once per binary), create its instance and take the hot methods
- * into `b` (zeroed, its flavour and the FMI fields set; the GIL held).  0, or -1
- * with what went wrong in err (and nothing of b to release). */
-int bi_open(BridgeInstance *b, const char *resources, const RuntimeConfig *cfg,
-            const char *instance_name, int logging_on, int visible, int own,
-            char *err, size_t errlen);
-/* Release what b holds and free its block (b is the block's first member); takes
- * the GIL itself. */
+/* A new registered instance: load the bridge (once per binary), create its
+ * instance and take the hot methods (takes the GIL itself).  NULL with what went
+ * wrong in err. */
+BridgeInstance *bi_instantiate(const BridgeFlavour *flavour, BridgeLogger logger, void *env,
+                               const char *resources, const RuntimeConfig *cfg,
+                               const char *instance_name, int logging_on, int visible,
+                               int own, char *err, size_t errlen);
+/* Release what b holds and free it (takes the GIL itself). */
 void bi_close(BridgeInstance *b);
 
 /* ------------------------------------------------------------ logging */
@@ -125,10 +128,14 @@ int bi_get_state(BridgeInstance *b, void **handle, const char *function);
 int bi_set_state(BridgeInstance *b, const void *handle, const char *function);
 /* Free the state *handle (NULL: nothing to do) and set it NULL.  A status. */
 int bi_free_state(BridgeInstance *b, void **handle, const char *function);
-/* The handle's serialization (made once per saved state): 0 with *buf, *len, or -1
- * (logged). */
-int bi_state_bytes(BridgeInstance *b, const void *handle, const char *function,
-                   char **buf, PySsize *len);
+/* The size of the handle's serialization (made once per saved state) into *size.
+ * A status. */
+int bi_serialized_size(BridgeInstance *b, const void *handle, size_t *size,
+                       const char *function);
+/* The handle's serialization copied into out (size bytes; `size_function` is the
+ * FMI function that tells the size needed, for the message).  A status. */
+int bi_serialize_state(BridgeInstance *b, const void *handle, void *out, size_t size,
+                       const char *function, const char *size_function);
 /* inst.deserialize(bytes) into *handle.  A status. */
 int bi_deserialize_state(BridgeInstance *b, const char *data, size_t size, void **handle,
                          const char *function);

@@ -48,12 +48,6 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 /* ------------------------------------------------------------ instances */
-typedef struct {
-    BridgeInstance b;   /* first: a Component is its BridgeInstance */
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment env;
-} Component;
-
 static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name,
                  fmi2Status status, const char *category, const char *msg) {
     if (!logger) return;
@@ -63,8 +57,7 @@ static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const 
 }
 
 static void host_log(BridgeInstance *b, int status, const char *category, const char *msg) {
-    Component *c = (Component *)b;
-    emit(c->logger, c->env, b->name, (fmi2Status)status, category, msg);
+    emit((fmi2CallbackLogger)b->logger, b->env, b->name, (fmi2Status)status, category, msg);
 }
 
 static const char *own_category(int status) {
@@ -136,24 +129,9 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     if (rt_start_python(&cfg, &own, err, sizeof err) != 0) FAIL("fmi2Instantiate: %s", err);
     rt_pin_library((const void *)&fmi2Instantiate);
 
-    int gil = py.PyGILState_Ensure();
-    Component *comp = calloc(1, sizeof *comp);
-    int opened = -1;
-    if (comp) {
-        comp->b.flavour = &FMI2;
-        comp->logger = logger;
-        comp->env = env;
-        opened = bi_open(&comp->b, resources, &cfg, instanceName, loggingOn, visible, own,
-                         err, sizeof err);
-    } else {
-        snprintf(err, sizeof err, "out of memory");
-    }
-    py.PyGILState_Release(gil);
-    if (opened != 0) {
-        free(comp);
-        FAIL("fmi2Instantiate: %s", err);
-    }
-    bi_register(&comp->b);
+    BridgeInstance *comp = bi_instantiate(&FMI2, (BridgeLogger)logger, env, resources, &cfg,
+                                          instanceName, loggingOn, visible, own, err, sizeof err);
+    if (!comp) FAIL("fmi2Instantiate: %s", err);
     return comp;
 #undef FAIL
 }
@@ -310,29 +288,14 @@ EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     ENTER("fmi2SerializedFMUstateSize");
-    if (!size) LEAVE(fmi2Error);
-    char *buf;
-    PySsize len;
-    if (bi_state_bytes(comp, state, "fmi2SerializedFMUstateSize", &buf, &len) != 0)
-        LEAVE(fmi2Error);
-    *size = (size_t)len;
-    LEAVE(fmi2OK);
+    LEAVE(bi_serialized_size(comp, state, size, "fmi2SerializedFMUstateSize"));
 }
 
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
                                         fmi2Byte serializedState[], size_t size) {
     ENTER("fmi2SerializeFMUstate");
-    char *buf;
-    PySsize len;
-    if (bi_state_bytes(comp, state, "fmi2SerializeFMUstate", &buf, &len) != 0)
-        LEAVE(fmi2Error);
-    if (!serializedState || size < (size_t)len) {
-        bi_log(comp, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes is smaller than the "
-               "state (%ld bytes; see fmi2SerializedFMUstateSize)", size, (long)len);
-        LEAVE(fmi2Error);
-    }
-    memcpy(serializedState, buf, (size_t)len);
-    LEAVE(fmi2OK);
+    LEAVE(bi_serialize_state(comp, state, serializedState, size, "fmi2SerializeFMUstate",
+                             "fmi2SerializedFMUstateSize"));
 }
 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],

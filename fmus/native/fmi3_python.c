@@ -65,12 +65,6 @@ typedef void (*fmi3LockPreemptionCallback)(void);
 typedef void (*fmi3UnlockPreemptionCallback)(void);
 
 /* ------------------------------------------------------------ instances */
-typedef struct {
-    BridgeInstance b;   /* first: an Instance is its BridgeInstance */
-    fmi3LogMessageCallback logger;
-    fmi3InstanceEnvironment env;
-} Instance;
-
 static const char *category_of(int status) {
     switch (status) {
     case fmi3OK: return "logAll";
@@ -95,8 +89,7 @@ static void emit(fmi3LogMessageCallback logger, fmi3InstanceEnvironment env, con
 }
 
 static void host_log(BridgeInstance *b, int status, const char *category, const char *msg) {
-    Instance *c = (Instance *)b;
-    emit(c->logger, c->env, b->name, (fmi3Status)status, category, msg);
+    emit((fmi3LogMessageCallback)b->logger, b->env, b->name, (fmi3Status)status, category, msg);
 }
 
 /* A bridge message with status OK, or marked debug, is forwarded only when logging
@@ -211,24 +204,10 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     /* a host that unloads and reloads the library must not lose the registry */
     rt_pin_library((const void *)&fmi3InstantiateCoSimulation);
 
-    int gil = py.PyGILState_Ensure();
-    Instance *comp = calloc(1, sizeof *comp);
-    int opened = -1;
-    if (comp) {
-        comp->b.flavour = &FMI3;
-        comp->logger = logMessage;
-        comp->env = instanceEnvironment;
-        opened = bi_open(&comp->b, resources, &cfg, instanceName, loggingOn, visible, own,
-                         err, sizeof err);
-    } else {
-        snprintf(err, sizeof err, "out of memory");
-    }
-    py.PyGILState_Release(gil);
-    if (opened != 0) {
-        free(comp);
-        FAIL("fmi3InstantiateCoSimulation: %s", err);
-    }
-    bi_register(&comp->b);
+    BridgeInstance *comp = bi_instantiate(&FMI3, (BridgeLogger)logMessage, instanceEnvironment,
+                                          resources, &cfg, instanceName, loggingOn, visible, own,
+                                          err, sizeof err);
+    if (!comp) FAIL("fmi3InstantiateCoSimulation: %s", err);
     return comp;
 #undef FAIL
 }
@@ -369,20 +348,26 @@ SETTER(fmi3SetUInt64, fmi3UInt64, NULL, "set_uint64", py.PyLong_FromUnsignedLong
 SETTER(fmi3SetBoolean, fmi3Boolean, NULL, "set_boolean", py.PyBool_FromLong, "a Boolean")
 SETTER(fmi3SetString, fmi3String, NULL, "set_string", FROM_STRING, "UTF-8 text")
 
-/* Types this FMU has no variables of: asking for none is fine, anything else is an
- * error naming the first value reference. */
+/* Variables of a type this FMU has none of: asking for none is fine, anything else is
+ * an error naming the first value reference. */
+static fmi3Status no_variables(fmi3Instance instance, const char *function, const char *what,
+                               const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences) {
+    BridgeInstance *comp = bi_checked(instance);
+    if (!comp) return fmi3Error;
+    if (nValueReferences == 0) return fmi3OK;
+    bi_log(comp, fmi3Error, "%s: this FMU has no %s (valueReference %u)", function, what,
+           valueReferences ? (unsigned)valueReferences[0] : 0u);
+    return fmi3Error;
+}
+
 #define NO_SUCH_TYPE(fmi_name, type_name, T, CONST)                                         \
     EXPORT fmi3Status fmi_name(fmi3Instance instance,                                       \
                                const fmi3ValueReference valueReferences[],                  \
                                size_t nValueReferences, CONST T values[], size_t nValues) { \
         (void)values; (void)nValues;                                                        \
-        BridgeInstance *comp = bi_checked(instance);                                                 \
-        if (!comp) return fmi3Error;                                                        \
-        if (nValueReferences == 0) return fmi3OK;                                           \
-        bi_log(comp, fmi3Error, "%s: this FMU has no " type_name " variables "               \
-              "(valueReference %u)", #fmi_name,                                             \
-              valueReferences ? (unsigned)valueReferences[0] : 0u);                         \
-        return fmi3Error;                                                                   \
+        return no_variables(instance, #fmi_name, type_name " variables", valueReferences,   \
+                            nValueReferences);                                              \
     }
 #define NOTHING
 NO_SUCH_TYPE(fmi3GetFloat32, "Float32", fmi3Float32, NOTHING)
@@ -402,46 +387,28 @@ EXPORT fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference 
                                 size_t nValueReferences, size_t valueSizes[],
                                 fmi3Binary values[], size_t nValues) {
     (void)valueSizes; (void)values; (void)nValues;
-    BridgeInstance *comp = bi_checked(instance);
-    if (!comp) return fmi3Error;
-    if (nValueReferences == 0) return fmi3OK;
-    bi_log(comp, fmi3Error, "fmi3GetBinary: this FMU has no Binary variables (valueReference %u)",
-          valueReferences ? (unsigned)valueReferences[0] : 0u);
-    return fmi3Error;
+    return no_variables(instance, "fmi3GetBinary", "Binary variables", valueReferences,
+                        nValueReferences);
 }
 
 EXPORT fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, const size_t valueSizes[],
                                 const fmi3Binary values[], size_t nValues) {
     (void)valueSizes; (void)values; (void)nValues;
-    BridgeInstance *comp = bi_checked(instance);
-    if (!comp) return fmi3Error;
-    if (nValueReferences == 0) return fmi3OK;
-    bi_log(comp, fmi3Error, "fmi3SetBinary: this FMU has no Binary variables (valueReference %u)",
-          valueReferences ? (unsigned)valueReferences[0] : 0u);
-    return fmi3Error;
+    return no_variables(instance, "fmi3SetBinary", "Binary variables", valueReferences,
+                        nValueReferences);
 }
 
 EXPORT fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, fmi3Clock values[]) {
     (void)values;
-    BridgeInstance *comp = bi_checked(instance);
-    if (!comp) return fmi3Error;
-    if (nValueReferences == 0) return fmi3OK;
-    bi_log(comp, fmi3Error, "fmi3GetClock: this FMU has no clocks (valueReference %u)",
-          valueReferences ? (unsigned)valueReferences[0] : 0u);
-    return fmi3Error;
+    return no_variables(instance, "fmi3GetClock", "clocks", valueReferences, nValueReferences);
 }
 
 EXPORT fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, const fmi3Clock values[]) {
     (void)values;
-    BridgeInstance *comp = bi_checked(instance);
-    if (!comp) return fmi3Error;
-    if (nValueReferences == 0) return fmi3OK;
-    bi_log(comp, fmi3Error, "fmi3SetClock: this FMU has no clocks (valueReference %u)",
-          valueReferences ? (unsigned)valueReferences[0] : 0u);
-    return fmi3Error;
+    return no_variables(instance, "fmi3SetClock", "clocks", valueReferences, nValueReferences);
 }
 
 /* ------------------------------------------------------------ stepping */
@@ -499,29 +466,14 @@ EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState
 EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
                                              size_t *size) {
     ENTER("fmi3SerializedFMUStateSize");
-    if (!size) LEAVE(fmi3Error);
-    char *buf;
-    PySsize len;
-    if (bi_state_bytes(comp, FMUState, "fmi3SerializedFMUStateSize", &buf, &len) != 0)
-        LEAVE(fmi3Error);
-    *size = (size_t)len;
-    LEAVE(fmi3OK);
+    LEAVE(bi_serialized_size(comp, FMUState, size, "fmi3SerializedFMUStateSize"));
 }
 
 EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                         fmi3Byte serializedState[], size_t size) {
     ENTER("fmi3SerializeFMUState");
-    char *buf;
-    PySsize len;
-    if (bi_state_bytes(comp, FMUState, "fmi3SerializeFMUState", &buf, &len) != 0)
-        LEAVE(fmi3Error);
-    if (!serializedState || size < (size_t)len) {
-        bi_log(comp, fmi3Error, "fmi3SerializeFMUState: buffer of %zu bytes is smaller than the "
-               "state (%ld bytes; see fmi3SerializedFMUStateSize)", size, (long)len);
-        LEAVE(fmi3Error);
-    }
-    memcpy(serializedState, buf, (size_t)len);
-    LEAVE(fmi3OK);
+    LEAVE(bi_serialize_state(comp, FMUState, serializedState, size, "fmi3SerializeFMUState",
+                             "fmi3SerializedFMUStateSize"));
 }
 
 EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
