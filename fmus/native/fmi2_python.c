@@ -336,12 +336,18 @@ EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueR
     LEAVE(fmi2Error);
 }
 
-EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s; (void)value;
-    ENTER("fmi2GetStatus");
-    bi_log(comp, fmi2Discard, "fmi2GetStatus: this FMU steps synchronously; no status to query");
-    LEAVE(fmi2Discard);
-}
+/* A status query this FMU has no answer to: fmi2Discard, saying why. */
+#define NO_STATUS(fmi_name, T, why)                                                     \
+    EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2StatusKind s, T *value) {     \
+        (void)s; (void)value;                                                           \
+        ENTER(#fmi_name);                                                               \
+        bi_log(comp, fmi2Discard, #fmi_name ": " why);                                  \
+        LEAVE(fmi2Discard);                                                             \
+    }
+
+NO_STATUS(fmi2GetStatus, fmi2Status, "this FMU steps synchronously; no status to query")
+NO_STATUS(fmi2GetIntegerStatus, fmi2Integer, "no integer status is available")
+NO_STATUS(fmi2GetStringStatus, fmi2String, "no string status is available")
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     ENTER("fmi2GetRealStatus");
@@ -353,13 +359,6 @@ EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi
     LEAVE(fmi2OK);
 }
 
-EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    ENTER("fmi2GetIntegerStatus");
-    bi_log(comp, fmi2Discard, "fmi2GetIntegerStatus: no integer status is available");
-    LEAVE(fmi2Discard);
-}
-
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     ENTER("fmi2GetBooleanStatus");
     if (s != fmi2Terminated || !value) {
@@ -368,11 +367,4 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, 
     }
     *value = 0;   /* the FMU never asks to end the simulation */
     LEAVE(fmi2OK);
-}
-
-EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    ENTER("fmi2GetStringStatus");
-    bi_log(comp, fmi2Discard, "fmi2GetStringStatus: no string status is available");
-    LEAVE(fmi2Discard);
 }
