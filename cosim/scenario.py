@@ -11,11 +11,12 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
 from guidance_fmu import GuidanceParams
-from plant_models import FlightPlan, Segment, WindProfile
+from plant_models import MAX_POINTS, FlightPlan, Segment, WindProfile
 
 from .case import DEFAULT_STEP, Case
 from .units import DEG, FPS, FPS2, FT
@@ -38,10 +39,26 @@ class Key:
     low_open: bool = False
     required: bool = False
     default: object = None
+    note: str = ""              # why the range is what it is, appended to the message
 
     def describe(self) -> str:
         lo = "(" if self.low_open else "["
-        return f"a number in {lo}{self.low:g}, {self.high:g}]"
+        return f"a number in {lo}{self.low:g}, {self.high:g}]{self.note}"
+
+
+#: Altitudes, ft: the 6-DOF plant's JSBSimAircraft.fmu accepts initial_altitude and
+#: frame_altitude in [-300, 25000] m, i.e. [-984.25, 82020.997] ft; the bounds are
+#: rounded inwards to whole feet so that every value the message allows is accepted.
+#: They hold for both plants (``--plant jsbsim`` can fly any scenario in 6-DOF).
+ALTITUDE_FT = Key(FT, -984.0, 82020.0, default=25000.0,
+                  note=" ft (the 6-DOF FMU's -300 to 25,000 m)")
+#: Smallest communication step, s.  The FMUs accept any step > 0, but nothing in the
+#: system resolves finer than 1e-4 s: the point mass integrates arcs exactly, and
+#: 10,000 Hz is the highest integration rate JSBSimAircraft.fmu accepts.  A finer step
+#: only multiplies the recorded rows (a 2,000 s run at 1e-4 s is 2e7 rows already).
+STEP_MIN_S = 1e-4
+#: Largest |wind speed| of the wind table, ft/s: the same bound as the uniform wind.
+WIND_MAX_FPS = 1000.0
 
 
 _AIRCRAFT = {
@@ -49,7 +66,7 @@ _AIRCRAFT = {
     "east_ft": Key(FT, required=True),
     "heading_deg": Key(DEG, -360.0, 360.0, required=True),
     "airspeed_fps": Key(FPS, 0.0, 5000.0, low_open=True, required=True),
-    "altitude_ft": Key(FT, -1000.0, 100000.0, default=25000.0),
+    "altitude_ft": ALTITUDE_FT,
     "turn_rate_max_dps": Key(DEG, 0.0, 60.0, low_open=True, default=2.0),
     "accel_max_fps2": Key(FPS2, 0.0, 100.0, low_open=True, default=2.0),
     "airspeed_min_fps": Key(FPS, 0.0, 5000.0, low_open=True, default=600.0),
@@ -60,7 +77,8 @@ _AIRCRAFT = {
 _SCHEMA = {
     "simulation": {
         "plant": Key(None, default="point-mass"),
-        "step_s": Key(1.0, 0.0, 1.0, low_open=True, default=DEFAULT_STEP),
+        "step_s": Key(1.0, STEP_MIN_S, 1.0, default=DEFAULT_STEP,
+                      note=" s (finer than 1e-4 s resolves nothing more)"),
         "stop_time_s": Key(1.0, 0.0, 1e6, low_open=True, default=1500.0),
     },
     "receiver": _AIRCRAFT,
@@ -75,8 +93,8 @@ _SCHEMA = {
         "east_ft": Key(None, default=()),
         "north_fps": Key(None, default=()),
         "east_fps": Key(None),
-        "uniform_north_fps": Key(FPS, -1000.0, 1000.0, default=0.0),
-        "uniform_east_fps": Key(FPS, -1000.0, 1000.0, default=0.0),
+        "uniform_north_fps": Key(FPS, -WIND_MAX_FPS, WIND_MAX_FPS, default=0.0),
+        "uniform_east_fps": Key(FPS, -WIND_MAX_FPS, WIND_MAX_FPS, default=0.0),
     },
     "guidance": {
         "kappa": Key(1.0, 0.0, 1e3, low_open=True),
@@ -145,10 +163,45 @@ def _section(data, path: str, schema: dict) -> dict:
     return out
 
 
-def _float_list(path: str, value) -> list[float]:
+def _float_list(path: str, value, key: Key = Key(1.0, -1e9, 1e9)) -> list[float]:
     if not isinstance(value, (list, tuple)):
         raise ScenarioError(f"'{path}' = {value!r} must be a list of numbers")
-    return [_number(f"{path}[{i}]", v, Key(1.0, -1e9, 1e9)) for i, v in enumerate(value)]
+    return [_number(f"{path}[{i}]", v, key) for i, v in enumerate(value)]
+
+
+_WIND_SPEED = Key(FPS, -WIND_MAX_FPS, WIND_MAX_FPS, note=" ft/s (as the uniform wind)")
+
+
+def _wind_table(sec: dict) -> tuple[list[float], list[float], list[float] | None]:
+    """The wind table as the user wrote it (ft, ft/s), checked in the user's keys."""
+    bps = _float_list("wind.east_ft", sec["east_ft"], Key(FT, -1e9, 1e9, note=" ft"))
+    north = _float_list("wind.north_fps", sec["north_fps"], _WIND_SPEED)
+    east = (None if sec["east_fps"] is None
+            else _float_list("wind.east_fps", sec["east_fps"], _WIND_SPEED))
+    if len(bps) > MAX_POINTS:
+        raise ScenarioError(f"'wind.east_ft' has {len(bps)} breakpoints: at most {MAX_POINTS}")
+    for key, values in (("wind.north_fps", north), ("wind.east_fps", east)):
+        if values is not None and len(values) != len(bps):
+            raise ScenarioError(f"'{key}' has {len(values)} entries but 'wind.east_ft' has "
+                                f"{len(bps)}: give one speed per breakpoint")
+    for i in range(1, len(bps)):
+        if not bps[i] > bps[i - 1]:
+            raise ScenarioError(
+                f"'wind.east_ft[{i}]' = {bps[i]!r} ft is out of order: the breakpoints must "
+                f"be strictly increasing, so above 'wind.east_ft[{i - 1}]' = {bps[i - 1]!r} ft")
+    return bps, north, east
+
+
+def _check_name(name) -> str:
+    if not isinstance(name, str) or not name.strip():
+        raise ScenarioError(f"'name' = {name!r} must be a non-empty string")
+    for i, ch in enumerate(name):
+        # control, format (e.g. bidirectional overrides), line and paragraph separators:
+        # the name is echoed to the terminal and into file contents
+        if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Zl", "Zp"):
+            raise ScenarioError(f"'name' = {name!r} must not contain control characters "
+                                f"(found {ch!r} at position {i})")
+    return name
 
 
 def _aircraft(sec: dict, path: str) -> dict:
@@ -186,9 +239,7 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
     for key in data:
         if key not in _TOP:
             raise _unknown("", key, _TOP)
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name.strip():
-        raise ScenarioError(f"'name' = {name!r} must be a non-empty string")
+    name = _check_name(data.get("name", default_name))
     sim = _section(data.get("simulation", {}), "simulation.", _SCHEMA["simulation"])
     if sim["plant"] not in PLANTS:
         raise ScenarioError(f"'simulation.plant' = {sim['plant']!r} is not allowed: "
@@ -199,9 +250,12 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
         raise ScenarioError("missing table [tanker]")
     rec = _section(data["receiver"], "receiver.", _SCHEMA["receiver"])
     tnk = _section(data["tanker"], "tanker.", _SCHEMA["tanker"])
-    maneuvers = tnk.pop("maneuver") or []
+    maneuvers = tnk.pop("maneuver")
+    if maneuvers is None:
+        maneuvers = []
     if not isinstance(maneuvers, list):
-        raise ScenarioError("'tanker.maneuver' must be an array of tables ([[tanker.maneuver]])")
+        raise ScenarioError(f"'tanker.maneuver' = {maneuvers!r} must be an array of tables "
+                            f"([[tanker.maneuver]]; leave it out for no maneuver)")
     segments = []
     for i, m in enumerate(maneuvers):
         sec = _section(m, f"tanker.maneuver[{i}].", _SCHEMA["maneuver"])
@@ -213,10 +267,7 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
         raise ScenarioError(f"'tanker.maneuver': {exc}") from None
 
     wind_sec = _section(data.get("wind", {}), "wind.", _SCHEMA["wind"])
-    bps = _float_list("wind.east_ft", wind_sec["east_ft"])
-    north = _float_list("wind.north_fps", wind_sec["north_fps"])
-    east = (None if wind_sec["east_fps"] is None
-            else _float_list("wind.east_fps", wind_sec["east_fps"]))
+    bps, north, east = _wind_table(wind_sec)
     try:
         wind = WindProfile([b * FT for b in bps], [v * FPS for v in north],
                            None if east is None else [v * FPS for v in east],
@@ -237,6 +288,11 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
     if "altitude_ft" not in data["receiver"]:
         # as in practice: the receiver 1,000 ft below the tanker unless told otherwise
         rec["altitude_ft"] = tnk["altitude_ft"] - 1000.0
+        if rec["altitude_ft"] < ALTITUDE_FT.low:
+            raise ScenarioError(
+                f"'receiver.altitude_ft' not given: its default, 'tanker.altitude_ft' - 1000 "
+                f"= {rec['altitude_ft']:g} ft, is out of range: must be "
+                f"{ALTITUDE_FT.describe()}; give 'receiver.altitude_ft'")
     case = Case(receiver=_aircraft(rec, "receiver."), tanker=_aircraft(tnk, "tanker."),
                 flight_plan=plan, wind=wind, guidance=guidance, step=sim["step_s"],
                 stop_time=sim["stop_time_s"], closure_threshold=rdv["closure_fps"] * FPS,
@@ -264,11 +320,31 @@ def resolve(path_or_name: str | Path) -> Path:
 def load(path_or_name: str | Path) -> Scenario:
     """Read and validate a scenario file (or a shipped scenario by name)."""
     path = resolve(path_or_name)
+    return parse(read_toml(path, "scenario", ScenarioError), default_name=path.stem)
+
+
+def read_toml(path: Path, what: str, error=ScenarioError) -> dict:
+    """The TOML file ``path`` (a ``what`` file) as a dict; anything that keeps it from
+    being read (a folder, unreadable, not UTF-8, not TOML, nested too deep) raises
+    ``error`` with one line saying so."""
+    if path.is_dir():
+        raise error(f"{path}: is a folder, not a {what} file (give a .toml file)")
     try:
-        data = tomllib.loads(path.read_text())
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not a UTF-8 text file (byte {exc.object[exc.start]:#04x} at "
+                    f"offset {exc.start}); save the {what} as UTF-8 TOML") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    return parse(data, default_name=path.stem)
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML: arrays or tables nested too deeply "
+                    f"(a {what} needs at most a few levels)") from None
 
 
 def shipped() -> list[str]:

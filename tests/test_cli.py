@@ -60,7 +60,7 @@ def test_same_scenario_gives_a_byte_identical_results_file(fmu_dir, tmp_path):
     (("heading_deg = 90.0", "heading_dg = 90.0"), "unknown key 'receiver.heading_dg'; did you mean 'heading_deg'"),
     (("airspeed_fps = 750.0", "airspeed_fps = 900.0"), "'receiver.airspeed_fps' = 900.0 is out of range: must be in [600, 800]"),
     (("step_s = 0.0125", "step_s = -1"), "'simulation.step_s' = -1 is out of range"),
-    (("north_fps = [40.0, -40.0,", "north_fps = [40.0,"), "north_values has 6 entries but east_breakpoints has 7"),
+    (("north_fps = [40.0, -40.0,", "north_fps = [40.0,"), "'wind.north_fps' has 6 entries but 'wind.east_ft' has 7"),
     (('plant = "point-mass"', 'plant = "rigid"'), "'simulation.plant' = 'rigid' is not allowed"),
 ])
 def test_invalid_scenario_exits_2_naming_key_value_and_range(tmp_path, edit, message):
