@@ -15,7 +15,8 @@ from .units import DEG, FPS2
 
 from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_INVALID,
                          EXIT_NOT_MET as EXIT_NO_RENDEZVOUS, EXIT_OK as EXIT_RENDEZVOUS,
-                         ensure_fmus, fail as _fail, fmus_option, load_scenario, slug)
+                         ensure_fmus, fail as _fail, fmus_option, load_scenario,
+                         prepare_out_dir, slug)
 
 
 def _summary_table(summary: dict) -> str:
@@ -108,8 +109,9 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
         sc = load_scenario(scenario)
         plant = plant or sc.plant
         case = dataclasses.replace(sc.case, plant=plant)
+        given = out_dir is not None
         out_dir = out_dir or Path("results") / slug(sc.case.name)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
     except KeyboardInterrupt:
         click.echo("interrupted before the run started: nothing written", err=True)
         sys.exit(EXIT_INTERRUPTED)
@@ -146,6 +148,9 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
             compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered,
                                         sc.case.name)
             click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
+    except OSError as exc:      # disk full, the folder removed or made read-only meanwhile
+        _fail(f"could not write the outputs ({phase}) into {out_dir}: "
+              f"{exc.strerror or exc}; free some space or give another --out", EXIT_FMU_FAILED)
     except KeyboardInterrupt:
         # after the run: results.csv and summary.json are complete (written with Ctrl-C
         # held back); the summary now says the command was interrupted
@@ -168,7 +173,7 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
               holder: dict):
     """One run of ``case``; the master goes into ``holder`` as soon as it exists."""
     from . import system
-    from .master import MasterError
+    from .master import FMUFileError, MasterError
     if engine == "fmi":
         ensure_fmus(fmu_dir, system.fmu_names(case))
     order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
@@ -176,6 +181,8 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
         return engines.simulate(case, engine, fmu_dir, order=order, progress=progress,
                                 on_master=lambda m: holder.__setitem__("master", m),
                                 build=False)
+    except FMUFileError as exc:       # a broken FMU in --fmus: the installation
+        _fail(str(exc), EXIT_FMU_FAILED)
     except MasterError as exc:
         _fail(str(exc))
 

@@ -3,7 +3,9 @@ names from titles, the common options (``--fmus``) and scenario loading."""
 
 from __future__ import annotations
 
+import errno
 import sys
+import tempfile
 from pathlib import Path
 
 import click
@@ -22,6 +24,28 @@ def fail(message: str, code: int = EXIT_INVALID):
     """Print ``error: message`` to stderr and exit with ``code``."""
     click.echo(f"error: {message}", err=True)
     sys.exit(code)
+
+
+def prepare_out_dir(out_dir: Path, given: bool, what: str = "scenario") -> None:
+    """Make ``out_dir`` and check that a file can be written in it, before any run;
+    a folder that cannot be (a file in the way, read-only, a name too long) exits 2.
+    ``given``: the folder came from --out (else from the ``what``'s name)."""
+    fix = "give another --out" if given else f"give --out DIR"
+    if out_dir.exists() and not out_dir.is_dir():
+        fail(f"--out {out_dir}: exists and is not a folder; {fix}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out_dir, prefix=".write_check_"):
+            pass
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG and not given:
+            fail(f"the {what}'s name makes an output folder name of {len(out_dir.name)} "
+                 f"characters, more than the file system allows; shorten 'name' or {fix}")
+        where = f"--out {out_dir}" if given else f"output folder {out_dir}"
+        reason = exc.strerror or str(exc)
+        if exc.errno in (errno.ENOTDIR, errno.EEXIST):
+            reason += " (a file is in the way)"
+        fail(f"{where}: cannot write there: {reason}; {fix}")
 
 
 def fmus_option(help: str = "where the FMUs are (built there if missing or stale)"):

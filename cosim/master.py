@@ -29,6 +29,7 @@ import signal
 import tempfile
 import threading
 import time
+import zipfile
 from ctypes import byref, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -159,6 +160,44 @@ def _unescape(message: str) -> str:
 
 class MasterError(ValueError):
     """The system is ill-formed: unknown names, mismatched types, causalities or units."""
+
+
+class FMUFileError(MasterError):
+    """An FMU file cannot be opened or loaded: not a zip archive, no or a broken
+    modelDescription.xml, a missing or wrong binary."""
+
+
+#: Largest modelDescription.xml read, bytes (the project's largest is about 100 kB).
+MAX_DESCRIPTION_BYTES = 10 * 1024 * 1024
+_FMU_FIX = "delete it (missing FMUs are built again) or rebuild it with rendezvous build"
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _read_description(comp: "Component"):
+    """``comp``'s model description, or :class:`FMUFileError` saying what is wrong."""
+    fmu = Path(comp.fmu)
+    where = f"instance '{comp.name}': FMU file {fmu}"
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            info = z.getinfo("modelDescription.xml")
+    except zipfile.BadZipFile:
+        raise FMUFileError(f"{where} is not a zip archive (empty, truncated or another kind "
+                           f"of file); {_FMU_FIX}") from None
+    except KeyError:
+        raise FMUFileError(f"{where} has no modelDescription.xml; {_FMU_FIX}") from None
+    except OSError as exc:
+        raise FMUFileError(f"{where} cannot be read: {exc.strerror or exc}") from None
+    if info.file_size > MAX_DESCRIPTION_BYTES:
+        raise FMUFileError(f"{where}: its modelDescription.xml has {info.file_size:,} bytes, "
+                           f"more than the {MAX_DESCRIPTION_BYTES:,} read; {_FMU_FIX}")
+    try:
+        return read_model_description(str(fmu))
+    except Exception as exc:    # lxml syntax errors, fmpy's own validation
+        raise FMUFileError(f"{where}: its modelDescription.xml is not a valid FMI model "
+                           f"description ({_one_line(exc)}); {_FMU_FIX}") from None
 
 
 class FMUFailure(RuntimeError):
@@ -446,7 +485,7 @@ class Master:
             if key not in self._descriptions:
                 if not Path(c.fmu).exists():
                     raise MasterError(f"instance '{c.name}': FMU file {c.fmu} not found")
-                self._descriptions[key] = read_model_description(str(c.fmu))
+                self._descriptions[key] = _read_description(c)
         self.check()
 
     # --- checks ---------------------------------------------------------------
@@ -527,7 +566,11 @@ class Master:
         for c in self.components:
             if c.name in self._instances:
                 continue
-            inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
+            try:
+                inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
+            except Exception as exc:    # extraction, a missing or wrong binary
+                raise FMUFileError(f"instance '{c.name}': cannot load FMU file {c.fmu}: "
+                                   f"{_one_line(exc)}; {_FMU_FIX}") from None
             self._instances[c.name] = inst
             inst.start(start_time)
 

@@ -100,3 +100,197 @@ def test_control_characters_in_name_are_rejected_and_not_echoed_raw(tmp_path, na
     line = one_error_line(out)
     assert "must not contain control characters" in line
     assert not re.search(r"[\x00-\x08\x0b-\x1f\x7f\u202e]", out), repr(out)
+
+
+# --- item 2: one line instead of a traceback ----------------------------------------------
+
+def test_a_scenario_that_is_a_folder_exits_2(tmp_path):
+    code, out = run("run", tmp_path, "--quiet", "--out", tmp_path / "o")
+    assert code == 2
+    assert f"{tmp_path}: is a folder, not a scenario file" in one_error_line(out)
+
+
+def test_a_scenario_that_is_not_utf8_exits_2(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(FIG2.replace('"Fig. 2"', '"Fig. 2 \xe9t\xe9"').encode("latin-1"))
+    code, out = run("run", path, "--quiet", "--out", tmp_path / "o")
+    assert code == 2
+    assert "not a UTF-8 text file (byte 0xe9" in one_error_line(out)
+
+
+def test_toml_nested_5000_deep_exits_2(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    code, out = run("run", path, "--quiet", "--out", tmp_path / "o")
+    assert code == 2
+    assert "nested too deeply" in one_error_line(out)
+
+
+@pytest.mark.parametrize("where, message", [
+    ("file/sub", "cannot write there: Not a directory (a file is in the way); give another --out"),
+    ("/dev/full", "--out /dev/full: exists and is not a folder"),
+])
+def test_an_output_folder_that_cannot_be_made_exits_2_before_the_run(tmp_path, monkeypatch,
+                                                                    where, message):
+    (tmp_path / "file").write_text("x")
+    monkeypatch.chdir(tmp_path)
+    ran = []
+    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: ran.append(1))
+    code, out = run("run", "fig2", "--quiet", "--out", where)
+    assert code == 2 and not ran
+    assert message in one_error_line(out)
+
+
+def test_a_read_only_output_folder_exits_2_before_the_run(tmp_path, monkeypatch):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        try:
+            (ro / "probe").write_text("x")
+            (ro / "probe").unlink()
+            pytest.skip("this user can write into a read-only folder (root)")
+        except PermissionError:
+            pass
+        ran = []
+        monkeypatch.setattr(cli, "_simulate", lambda *a, **k: ran.append(1))
+        code, out = run("run", "fig2", "--quiet", "--out", ro)
+        assert code == 2 and not ran
+        assert f"--out {ro}: cannot write there: Permission denied" in one_error_line(out)
+    finally:
+        ro.chmod(0o755)
+
+
+def test_a_folder_the_machine_refuses_exits_2_before_the_run(tmp_path, monkeypatch):
+    """Also as root: /proc/self takes no new files."""
+    ran = []
+    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: ran.append(1))
+    code, out = run("run", "fig2", "--quiet", "--out", "/proc/self")
+    assert code == 2 and not ran
+    assert "--out /proc/self: cannot write there" in one_error_line(out)
+
+
+def test_a_name_longer_than_a_file_name_without_out_exits_2(tmp_path, monkeypatch):
+    path = tmp_path / "long.toml"
+    path.write_text(FIG2.replace('name = "Fig. 2"', f'name = "{"x" * 300}"', 1))
+    monkeypatch.chdir(tmp_path)
+    code, out = run("run", path, "--quiet")
+    assert code == 2
+    assert ("the scenario's name makes an output folder name of 300 characters, more than "
+            "the file system allows; shorten 'name' or give --out DIR") in one_error_line(out)
+
+
+def test_disk_full_while_writing_the_outputs_exits_3(tmp_path, monkeypatch):
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: cli.engines.simulate(
+        dataclasses_replace_stop(a[0]), "reference", a[4]))
+    monkeypatch.setattr(cli.report, "write_csv", full)
+    code, out = run("run", "fig2", "--quiet", "--out", tmp_path / "o")
+    assert code == 3
+    assert "could not write the outputs (output writing) into" in one_error_line(out)
+    assert "No space left on device; free some space or give another --out" in out
+
+
+def dataclasses_replace_stop(case):
+    import dataclasses
+    return dataclasses.replace(case, stop_time=1.0)
+
+
+@pytest.fixture(scope="module")
+def good_fmus(tmp_path_factory):
+    from cosim import system
+    out = tmp_path_factory.mktemp("good_fmus")
+    system.ensure_fmus(out)
+    return out
+
+
+def _broken_copy(good, tmp_path, how):
+    import shutil
+    import zipfile
+    d = tmp_path / "fmus"
+    shutil.copytree(good, d)
+    fmu = d / "WindField.fmu"
+    if how == "empty":
+        fmu.write_bytes(b"")
+    elif how == "truncated":
+        fmu.write_bytes(fmu.read_bytes()[:5000])
+    elif how == "not a zip":
+        fmu.write_text("hello\n")
+    else:
+        with zipfile.ZipFile(good / "WindField.fmu") as src, \
+                zipfile.ZipFile(fmu, "w") as dst:
+            for item in src.infolist():
+                data = src.read(item)
+                if how == "broken description" and item.filename == "modelDescription.xml":
+                    data = b"<fmiModelDescription"
+                if how == "missing binary" and item.filename.startswith("binaries/"):
+                    continue
+                if how == "wrong binary" and item.filename.startswith("binaries/") \
+                        and not item.is_dir():
+                    data = b"junk"
+                if how == "no description" and item.filename == "modelDescription.xml":
+                    continue
+                dst.writestr(item, data)
+    return d
+
+
+@pytest.mark.parametrize("how, message", [
+    ("empty", "FMU file {d}/WindField.fmu is not a zip archive (empty, truncated"),
+    ("truncated", "FMU file {d}/WindField.fmu is not a zip archive"),
+    ("not a zip", "FMU file {d}/WindField.fmu is not a zip archive"),
+    ("no description", "FMU file {d}/WindField.fmu has no modelDescription.xml"),
+    ("broken description", "its modelDescription.xml is not a valid FMI model description"),
+    ("missing binary", "cannot load FMU file {d}/WindField.fmu: Cannot find shared library"),
+    ("wrong binary", "cannot load FMU file {d}/WindField.fmu: Failed to load shared library"),
+])
+def test_a_broken_fmu_in_fmus_exits_3_with_one_line(good_fmus, tmp_path, how, message):
+    d = _broken_copy(good_fmus, tmp_path, how)
+    code, out = run("run", "fig2", "--quiet", "--fmus", d, "--out", tmp_path / "o")
+    assert code == 3, out
+    line = one_error_line(out)
+    assert message.format(d=d) in line and "delete it (missing FMUs are built again)" in line
+
+
+# --- sweep -------------------------------------------------------------------------------
+
+CAMPAIGN = """name = "two"
+base = "fig2"
+samples = 2
+[set]
+"simulation.stop_time_s" = 1.0
+[vary]
+"receiver.heading_deg" = { uniform = [80.0, 100.0] }
+"""
+
+
+def test_sweep_campaign_not_utf8_exits_2(tmp_path):
+    path = tmp_path / "camp.toml"
+    path.write_bytes(CAMPAIGN.replace('"two"', '"tw\xf6"').encode("latin-1"))
+    code, out = run("sweep", path, "--out", tmp_path / "o")
+    assert code == 2
+    assert "not a UTF-8 text file" in one_error_line(out)
+
+
+def test_sweep_base_that_is_a_folder_exits_2(tmp_path):
+    path = tmp_path / "camp.toml"
+    path.write_text(CAMPAIGN.replace('base = "fig2"', 'base = "."'))
+    code, out = run("sweep", path, "--out", tmp_path / "o")
+    assert code == 2
+    assert "'base' = '.'" in (line := one_error_line(out)) and "is a folder" in line
+
+
+@pytest.mark.parametrize("name, content", [
+    ("campaign.json", b"{not json"),
+    ("campaign.json", b"\xff\xfe\x00"),
+    ("cases.csv", bytes(range(256)) * 4),
+])
+def test_sweep_into_a_folder_with_a_damaged_file_exits_2(good_fmus, tmp_path, name, content):
+    path = tmp_path / "camp.toml"
+    path.write_text(CAMPAIGN)
+    out_dir = tmp_path / "o"
+    out_dir.mkdir()
+    (out_dir / name).write_bytes(content)
+    code, out = run("sweep", path, "--out", out_dir, "--fmus", good_fmus, "--workers", 1)
+    assert code == 2, out
+    assert f"{out_dir / name}" in one_error_line(out) and "use another --out" in out

@@ -408,10 +408,7 @@ def resolve(path_or_name: str | Path) -> Path:
 
 def load(path_or_name: str | Path) -> Campaign:
     path = resolve(path_or_name)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{path}: not valid TOML: {exc}") from None
+    data = scenario_mod.read_toml(path, "campaign", CampaignError)
     return parse(data, path.parent, default_name=path.stem, source=path)
 
 
@@ -450,7 +447,7 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
     candidate = Path(base_name) if Path(base_name).is_absolute() else Path(base_dir) / base_name
     try:
         base_path = scenario_mod.resolve(candidate if candidate.is_file() else base_name)
-        base = tomllib.loads(base_path.read_text())
+        base = scenario_mod.read_toml(base_path, "scenario")
         scenario_mod.parse(base, default_name=base_path.stem)
     except (ScenarioError, tomllib.TOMLDecodeError) as exc:
         raise CampaignError(f"'base' = {base_name!r}: {exc}") from None

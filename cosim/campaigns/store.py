@@ -64,7 +64,11 @@ class CasesFile:
         writing it) is dropped from the file; so is a line of the wrong width."""
         if not self.path.exists():
             return {}
-        text = self.path.read_text()
+        try:
+            text = original = self.path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CampaignError(f"{self.path} is not a readable cases file ({exc}); use "
+                                f"another --out") from None
         if text and not text.endswith("\n"):
             text = text[: text.rfind("\n") + 1]
         lines = text.splitlines(keepends=True)
@@ -85,7 +89,7 @@ class CasesFile:
                 continue
             rows[row["case"]] = row
             keep.append(line)
-        if "".join(keep) != self.path.read_text():
+        if "".join(keep) != original:
             self.path.write_text("".join(keep))
         return rows
 

@@ -83,7 +83,14 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
             "fingerprint": campaign.fingerprint(), "cases": campaign.n_cases,
             "columns": header}
     if meta_path.exists():
-        old = json.loads(meta_path.read_text())
+        try:
+            old = json.loads(meta_path.read_text(encoding="utf-8"))
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
+        except (OSError, ValueError) as exc:    # UnicodeDecodeError, JSONDecodeError
+            raise CampaignError(
+                f"{meta_path} is damaged ({exc}); it is not this sweep's: use another "
+                f"--out, or delete the file to reuse the folder's cases.csv") from None
         if old.get("fingerprint") != meta["fingerprint"]:
             raise CampaignError(
                 f"{out_dir} holds the cases of another campaign ('{old.get('campaign')}', "
