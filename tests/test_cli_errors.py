@@ -141,28 +141,9 @@ def test_an_output_folder_that_cannot_be_made_exits_2_before_the_run(tmp_path, m
     assert message in one_error_line(out)
 
 
-def test_a_read_only_output_folder_exits_2_before_the_run(tmp_path, monkeypatch):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o555)
-    try:
-        try:
-            (ro / "probe").write_text("x")
-            (ro / "probe").unlink()
-            pytest.skip("this user can write into a read-only folder (root)")
-        except PermissionError:
-            pass
-        ran = []
-        monkeypatch.setattr(cli, "_simulate", lambda *a, **k: ran.append(1))
-        code, out = run("run", "fig2", "--quiet", "--out", ro)
-        assert code == 2 and not ran
-        assert f"--out {ro}: cannot write there: Permission denied" in one_error_line(out)
-    finally:
-        ro.chmod(0o755)
-
-
 def test_a_folder_the_machine_refuses_exits_2_before_the_run(tmp_path, monkeypatch):
-    """Also as root: /proc/self takes no new files."""
+    """A folder that refuses new files (a read-only one does not refuse root, whom CI
+    runs as; /proc/self refuses everyone) fails the writability check before the run."""
     ran = []
     monkeypatch.setattr(cli, "_simulate", lambda *a, **k: ran.append(1))
     code, out = run("run", "fig2", "--quiet", "--out", "/proc/self")
