@@ -566,11 +566,16 @@ class Master:
         for c in self.components:
             if c.name in self._instances:
                 continue
+            cwd = os.getcwd()
             try:
                 inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
             except Exception as exc:    # extraction, a missing or wrong binary
                 raise FMUFileError(f"instance '{c.name}': cannot load FMU file {c.fmu}: "
                                    f"{_one_line(exc)}; {_FMU_FIX}") from None
+            finally:
+                # fmpy changes into the FMU's binary folder to load it and, when the load
+                # fails, does not change back: that folder is ours and removed on close
+                os.chdir(cwd)
             self._instances[c.name] = inst
             inst.start(start_time)
 

@@ -275,3 +275,16 @@ def test_sweep_into_a_folder_with_a_damaged_file_exits_2(good_fmus, tmp_path, na
     code, out = run("sweep", path, "--out", out_dir, "--fmus", good_fmus, "--workers", 1)
     assert code == 2, out
     assert f"{out_dir / name}" in one_error_line(out) and "use another --out" in out
+
+
+def test_a_broken_fmu_binary_leaves_the_working_directory_as_it_was(good_fmus, tmp_path,
+                                                                     monkeypatch):
+    """fmpy changes into an FMU's binary folder to load it and stays there when the load
+    fails; the master changes back (that folder is removed when the run ends)."""
+    import os
+
+    d = _broken_copy(good_fmus, tmp_path, "wrong binary")
+    monkeypatch.chdir(tmp_path)
+    code, out = run("run", "fig2", "--quiet", "--fmus", d, "--out", tmp_path / "o")
+    assert code == 3, out
+    assert os.getcwd() == str(tmp_path)
