@@ -288,3 +288,22 @@ def test_a_broken_fmu_binary_leaves_the_working_directory_as_it_was(good_fmus, t
     code, out = run("run", "fig2", "--quiet", "--fmus", d, "--out", tmp_path / "o")
     assert code == 3, out
     assert os.getcwd() == str(tmp_path)
+
+
+@pytest.mark.parametrize("where, message", [
+    ("file/sub", "cannot write there: Not a directory (a file is in the way)"),
+    ("/proc/self", "--out /proc/self: cannot write there"),
+])
+def test_sweep_into_an_unwritable_folder_exits_2_before_any_case(tmp_path, monkeypatch,
+                                                                  where, message):
+    from cosim.campaigns import sweep as sweep_mod
+
+    path = tmp_path / "camp.toml"
+    path.write_text(CAMPAIGN)
+    (tmp_path / "file").write_text("x")
+    monkeypatch.chdir(tmp_path)
+    ran = []
+    monkeypatch.setattr(sweep_mod, "sweep", lambda *a, **k: ran.append(1))
+    code, out = run("sweep", path, "--out", where)
+    assert code == 2 and not ran
+    assert message in one_error_line(out)

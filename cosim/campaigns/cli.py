@@ -10,7 +10,7 @@ import click
 
 from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
                           EXIT_NOT_MET as EXIT_SOME_FAILED, EXIT_OK as EXIT_ALL_RENDEZVOUS,
-                          fail as _fail, fmus_option, slug)
+                          fail as _fail, fmus_option, prepare_out_dir, slug)
 
 
 @click.command()
@@ -47,7 +47,9 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     if scheduler is not None and workers is not None:
         _fail("--workers applies to the local pool; with --scheduler the cluster's workers "
               "run the cases")
+    given = out_dir is not None
     out_dir = out_dir or Path("results") / slug(camp.name, "campaign")
+    prepare_out_dir(out_dir, given, "campaign")   # before any case: results must be savable
     where = f"Dask scheduler {scheduler}" if scheduler else \
         f"{workers or sweep_mod.default_workers()} local worker process(es)"
     click.echo(f"campaign {camp.name}: {camp.n_cases} cases on {where}; results in {out_dir}/")
