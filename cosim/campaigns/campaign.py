@@ -163,16 +163,6 @@ def set_path(data: dict, key: str, value) -> None:
         node[last] = value
 
 
-def get_path(data: dict, key: str, default=None):
-    node = data
-    for tok in parse_path(key):
-        try:
-            node = node[tok]
-        except (KeyError, IndexError, TypeError):
-            return default
-    return node
-
-
 # --- distributions -------------------------------------------------------------------
 def _num(key: str, what: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
