@@ -74,4 +74,7 @@ def test_bench_sweep_runs_a_tiny_campaign(fmus):
     fmu_dir = next(iter(fmus.values())).path.parent
     text = run_tool("bench_sweep.py", "--cases", 2, "--stop-time", 5, "--workers", "1",
                     "--repeat", 1, "--fmus", fmu_dir)
-    assert "speedup" in text.lower() or "workers" in text.lower(), text
+    assert "sweep benchmark: 2 cases x 5 s simulated each" in text, text
+    assert "every run gave the same results: yes; case errors: 0" in text, text
+    row = next(line.split() for line in text.splitlines() if line.split()[:1] == ["1"])
+    assert float(row[1]) > 0 and float(row[2]) > 0      # wall time, sim-s per wall-s
