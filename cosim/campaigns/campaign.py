@@ -42,6 +42,7 @@ import statistics
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator
 
 from .. import scenario as scenario_mod
 from ..scenario import ScenarioError
@@ -330,8 +331,15 @@ class Campaign:
         data["name"] = f"{self.name} case {index}"
         return CaseSpec(index, inputs, data, north, east)
 
+    def iter_cases(self, done=()) -> Iterator[CaseSpec]:
+        """The cases in index order, each made only when asked for (a campaign may
+        have millions); ``done``: indices to leave out (the cases already run)."""
+        for i in range(self.n_cases):
+            if i not in done:
+                yield self.case(i)
+
     def cases(self) -> list[CaseSpec]:
-        return [self.case(i) for i in range(self.n_cases)]
+        return list(self.iter_cases())
 
 
 def _grid_point(grid: list[Distribution], g: int) -> tuple:
@@ -426,9 +434,10 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
     for k in data:
         if k not in _TOP:
             raise _unknown("", k, sorted(_TOP), "top-level key")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name.strip():
-        raise CampaignError(f"'name' = {name!r} must be a non-empty string")
+    try:   # as a scenario's name: echoed to the terminal and written into files
+        name = scenario_mod._check_name(data.get("name", default_name))
+    except ScenarioError as exc:
+        raise CampaignError(str(exc)) from None
     if "base" not in data:
         raise CampaignError("missing key 'base' (a scenario file or shipped scenario name)")
     base_name = data["base"]

@@ -56,7 +56,8 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     t0 = time.perf_counter()
     try:
         outcome = sweep_mod.sweep(camp, out_dir, workers=workers, scheduler=scheduler,
-                                  fmu_dir=fmu_dir, progress=not quiet, max_cases=max_cases)
+                                  fmu_dir=fmu_dir, progress=not quiet, max_cases=max_cases,
+                                  on_note=lambda note: click.echo(f"warning: {note}", err=True))
     except campaign_mod.CampaignError as exc:
         _fail(str(exc))
     except OSError as exc:   # the scheduler cannot be reached (timeouts are OSErrors)

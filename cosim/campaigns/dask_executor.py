@@ -4,10 +4,11 @@ worker thread and FMU bundle, the FMUs scattered to the workers once."""
 from __future__ import annotations
 
 import atexit
+import itertools
 import multiprocessing.util
 import threading
 import time
-from typing import Callable
+from typing import Callable, Iterable
 
 from .campaign import CaseSpec
 from .runner import CaseRunner, _one_line
@@ -37,28 +38,35 @@ def _dask_case(index: int, scenario: dict, bundle_id: str, bundle: dict) -> dict
     return runner.run(index, scenario)
 
 
-def run_dask(address: str, bundle: dict, specs: list[CaseSpec],
+def run_dask(address: str, bundle: dict, specs: Iterable[CaseSpec],
              on_row: Callable[[dict], None], client=None) -> None:
     """Run ``specs`` on the Dask cluster whose scheduler is at ``address`` (or on an
-    open ``client``); ``on_row`` gets each row as its case finishes."""
+    open ``client``); ``on_row`` gets each row as its case finishes.  A few cases per
+    worker thread are submitted at a time, the next as one finishes, so that a campaign
+    of millions of cases is never held in memory all at once."""
     import hashlib
     from distributed import Client, as_completed
     own = client is None
     if own:
         client = Client(address, timeout="30s")
     bundle_id = hashlib.sha256(b"".join(bundle[k] for k in sorted(bundle))).hexdigest()[:16]
-    futures = []
+    pending = iter(specs)
+    by_key: dict = {}
     try:
         shared = client.scatter(bundle, broadcast=True, hash=False)
-        by_key = {}
-        for spec in specs:
+        window = max(64, 4 * sum(client.nthreads().values()))
+        running = as_completed()
+
+        def submit(spec: CaseSpec) -> None:
             f = client.submit(_dask_case, spec.index, spec.scenario, bundle_id, shared,
                               key=f"rendezvous-case-{bundle_id}-{spec.index}-{time.time_ns()}",
                               pure=False, retries=0)
-            futures.append(f)
-            by_key[f.key] = spec
-        for f in as_completed(futures):
-            spec = by_key[f.key]
+            by_key[f.key] = (f, spec)
+            running.add(f)
+        for spec in itertools.islice(pending, window):
+            submit(spec)
+        for f in running:
+            _, spec = by_key.pop(f.key)
             try:
                 row = f.result()
             except Exception as exc:   # the task's worker died (KilledWorker) or similar
@@ -67,8 +75,11 @@ def run_dask(address: str, bundle: dict, specs: list[CaseSpec],
                            f"Dask task failed: {type(exc).__name__}: {exc}")}
             on_row(row)
             f.release()
+            nxt = next(pending, None)
+            if nxt is not None:
+                submit(nxt)
     finally:
-        for f in futures:
+        for f, _ in by_key.values():
             f.cancel()
         if own:
             client.close()

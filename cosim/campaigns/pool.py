@@ -4,44 +4,64 @@ reused across cases; a worker that dies takes only its current case with it."""
 from __future__ import annotations
 
 import collections
+import itertools
 import multiprocessing
 import multiprocessing.connection
+import os
 import shutil
 import signal
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
-import tempfile
 from typing import Callable, Iterable
 
+from . import scratch
 from .campaign import CaseSpec
 from .runner import CaseRunner
 
 
-def _worker_main(conn, bundle: dict, work_dir: str) -> None:
-    """A local pool worker: run (index, scenario) messages until None or EOF."""
+def _worker_main(conn, bundle: dict, work_dir: str, parent_pid: int) -> None:
+    """A local pool worker: run (index, scenario) messages until None or EOF.
+
+    When the parent is gone (killed: the pipe breaks, or this process is handed to
+    another parent while it runs a case) the worker removes its folder and ends
+    quietly."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
-    try:
-        runner = CaseRunner(bundle, work_dir)
-    except Exception as exc:
-        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+    work = Path(work_dir)
+    held = scratch.hold(work.parent)
+    if held is None:     # the parent ended before this process started
         return
-    conn.send(("ready", runner.worker))
+
+    def clean() -> None:
+        shutil.rmtree(work, ignore_errors=True)
+        scratch.remove_if_unowned(work.parent, held)   # the last one out: the pool's folder
+
+    def watch_parent() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.2)
+        clean()
+        os._exit(0)
+    threading.Thread(target=watch_parent, daemon=True, name="parent-watch").start()
+    runner = None
     try:
+        try:
+            runner = CaseRunner(bundle, work)
+        except Exception as exc:
+            conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+            return
+        conn.send(("ready", runner.worker))
         while True:
-            try:
-                msg = conn.recv()
-            except EOFError:
-                break
+            msg = conn.recv()
             if msg is None:
                 break
             conn.send(runner.run(*msg))
+    except (EOFError, OSError):   # the parent is gone (BrokenPipeError, reset, EOF)
+        pass
     finally:
-        runner.close()
-        shutil.rmtree(work_dir, ignore_errors=True)   # also when the parent was killed
-        try:
-            Path(work_dir).parent.rmdir()   # the pool's folder, once no worker uses it
-        except OSError:
-            pass
+        if runner is not None:
+            runner.close()
+        clean()
 
 
 class WorkerStartError(RuntimeError):
@@ -66,7 +86,7 @@ class LocalPool:
         self.bundle = bundle
         self.n = max(1, int(workers))
         self._ctx = multiprocessing.get_context("spawn")
-        self._root = Path(tempfile.mkdtemp(prefix="rendezvous-sweep-"))
+        self._root = self._hold = None   # the workers' folder, made by run
         self._count = 0
         self.workers: list[_Worker] = []
 
@@ -75,7 +95,7 @@ class LocalPool:
         self._count += 1
         work_dir = self._root / f"w{self._count}"
         proc = self._ctx.Process(target=_worker_main, daemon=True,
-                                 args=(child, self.bundle, str(work_dir)),
+                                 args=(child, self.bundle, str(work_dir), os.getpid()),
                                  name=f"rendezvous-sweep-worker-{self._count}")
         proc.start()
         child.close()
@@ -95,26 +115,37 @@ class LocalPool:
         return w
 
     def run(self, specs: Iterable[CaseSpec], on_row: Callable[[dict], None]) -> None:
-        pending = collections.deque(specs)
+        """Run ``specs`` (taken one at a time as workers become free: an iterator of
+        millions is fine); ``on_row`` gets each case's row as it finishes."""
+        pending = iter(specs)
+        first = collections.deque(itertools.islice(pending, self.n))   # also put back
+        if not first:
+            return
+        scratch.remove_stale()   # the folders of sweeps that were killed
+        self._root, self._hold = scratch.make()
         try:
-            self.workers = [self._start() for _ in range(min(self.n, len(pending)))]
+            self.workers = [self._start() for _ in range(len(first))]
             for w in self.workers:
                 self._ready(w)
             while True:
                 for w in self.workers:
-                    if w.spec is None and pending:
+                    if w.spec is None:
+                        spec = first.popleft() if first else next(pending, None)
+                        if spec is None:
+                            continue
                         if not w.proc.is_alive():   # died between cases
                             self._replace(w)
-                        spec = pending.popleft()
                         try:
                             w.conn.send((spec.index, spec.scenario))
                         except OSError:             # died just now: the case never ran
-                            pending.appendleft(spec)
+                            first.appendleft(spec)
                             self._replace(w)
                             continue
                         w.spec = spec
                 busy = [w for w in self.workers if w.spec is not None]
                 if not busy:
+                    if first:    # put back after a send failed: hand it out again
+                        continue
                     break
                 ready = multiprocessing.connection.wait(
                     [w.conn for w in busy] + [w.proc.sentinel for w in busy])
@@ -167,4 +198,7 @@ class LocalPool:
                 w.proc.join()
             w.conn.close()
         self.workers = []
-        shutil.rmtree(self._root, ignore_errors=True)
+        if self._root is not None:
+            shutil.rmtree(self._root, ignore_errors=True)
+            self._hold.close()
+            self._root = self._hold = None

@@ -12,13 +12,13 @@ from __future__ import annotations
 import os
 import shutil
 import socket
-import tempfile
 import time
 import traceback
 from pathlib import Path
 
 from .. import report, scenario as scenario_mod, system
 from ..report import SUMMARY_FIELDS
+from . import scratch
 
 MAX_ERROR_CHARS = 4000
 
@@ -44,8 +44,12 @@ class CaseRunner:
     def __init__(self, bundle: dict[str, bytes], work_dir: str | Path | None = None):
         from fmpy import extract
         self._own_dir = work_dir is None
-        self.dir = Path(work_dir or tempfile.mkdtemp(prefix="rendezvous-sweep-"))
-        self.dir.mkdir(parents=True, exist_ok=True)
+        self._hold = None
+        if work_dir is None:   # a folder of its own, removed when this process is gone
+            self.dir, self._hold = scratch.make()
+        else:
+            self.dir = Path(work_dir)
+            self.dir.mkdir(parents=True, exist_ok=True)
         self.extracted = {}
         for name, data in bundle.items():
             f = self.dir / f"{name}.fmu"
@@ -116,3 +120,4 @@ class CaseRunner:
         self.close_master()
         if self._own_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
+            self._hold.close()

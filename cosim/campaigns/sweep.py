@@ -14,16 +14,19 @@ row with its ``error``.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from .. import system
+from ..report import _atomic
 from .campaign import Campaign, CampaignError
 from .dask_executor import run_dask
-from .pool import LocalPool
+from .pool import LocalPool, WorkerStartError  # noqa: F401 (the CLI's)
 from .runner import fmu_bundle
 from .store import CasesFile, _cell, columns, parse_cell
 
@@ -35,6 +38,7 @@ class SweepOutcome:
     skipped: int              #: cases found done in cases.csv
     interrupted: bool
     wall_time: float
+    notes: list[str] = field(default_factory=list)   #: warnings about cases.csv
 
 
 def default_workers() -> int:
@@ -46,19 +50,21 @@ def default_workers() -> int:
 
 def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
           scheduler: str | None = None, fmu_dir: Path = system.DEFAULT_FMU_DIR,
-          progress: bool = True, max_cases: int | None = None, client=None) -> SweepOutcome:
+          progress: bool = True, max_cases: int | None = None, client=None,
+          on_note: Callable[[str], None] | None = None) -> SweepOutcome:
     """Run the cases of ``campaign`` that ``out_dir/cases.csv`` lacks.
 
     ``scheduler`` (a Dask address) or ``client`` runs them on a Dask cluster; else a
     local pool of ``workers`` processes (default one per core).  ``max_cases`` runs at
-    most that many of the missing cases."""
+    most that many of the missing cases.  ``on_note`` gets each warning about the
+    folder's files (what was repaired or left out) before any case runs."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     header = columns(campaign)
     lock = _lock(out_dir)
     try:
         return _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress,
-                      max_cases, client)
+                      max_cases, client, on_note or (lambda note: None))
     finally:
         lock.close()
 
@@ -77,11 +83,12 @@ def _lock(out_dir: Path):
 
 
 def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max_cases,
-           client) -> SweepOutcome:
+           client, on_note) -> SweepOutcome:
     meta_path = out_dir / "campaign.json"
     meta = {"campaign": campaign.name, "source": str(campaign.source or ""),
             "fingerprint": campaign.fingerprint(), "cases": campaign.n_cases,
             "columns": header}
+    old = None
     if meta_path.exists():
         try:
             old = json.loads(meta_path.read_text(encoding="utf-8"))
@@ -97,12 +104,32 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
                 f"other base, seed, [set] or [vary]); use another --out")
     store = CasesFile(out_dir / "cases.csv", header)
     rows = store.read()
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
-    specs = [campaign.case(i) for i in range(campaign.n_cases) if i not in rows]
-    skipped = campaign.n_cases - len(specs)
+    notes = list(store.notes)
+    beyond = sorted(i for i in rows if not 0 <= i < campaign.n_cases)
+    if beyond:   # e.g. samples lowered: kept in the file (raising samples brings them back)
+        for i in beyond:
+            del rows[i]
+        notes.append(f"{store.path} holds {len(beyond)} row(s) of cases beyond this "
+                     f"campaign's {campaign.n_cases} (case {beyond[0]}"
+                     f"{'' if len(beyond) == 1 else f' to {beyond[-1]}'}; was 'samples' "
+                     f"lowered?): kept in the file, left out of this sweep and its report")
+    for note in notes:
+        on_note(note)
+    if old != meta:   # written only when new or changed, and never half-written
+        with _atomic(meta_path, encoding="utf-8") as fh:
+            fh.write(json.dumps(meta, indent=2) + "\n")
+    skipped = len(rows)
+    todo = campaign.n_cases - skipped
     if max_cases is not None:
-        specs = specs[:max(0, max_cases)]
-    by_index = {s.index: s for s in specs}
+        todo = min(todo, max(0, max_cases))
+    # the cases are made one at a time as the workers take them (a campaign may have
+    # millions); by_index holds those handed out and not yet back
+    by_index: dict[int, object] = {}
+
+    def handed_out():
+        for spec in itertools.islice(campaign.iter_cases(done=rows), todo):
+            by_index[spec.index] = spec
+            yield spec
     t0 = time.perf_counter()
     bar = None
     if progress:
@@ -124,7 +151,7 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
     try:
         def on_row(result: dict) -> None:
             nonlocal ran
-            spec = by_index[result["case"]]
+            spec = by_index.pop(result["case"])
             row = dict(result)
             row.update(spec.inputs)
             row["start_north_of_tanker_ft"] = spec.start_north_ft
@@ -138,16 +165,16 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
                 postfix()
                 bar.update(1)
 
-        if specs:
+        if todo:
             bundle = fmu_bundle(fmu_dir)
             if scheduler is not None or client is not None:
-                run_dask(scheduler, bundle, specs, on_row, client=client)
+                run_dask(scheduler, bundle, handed_out(), on_row, client=client)
             else:
-                LocalPool(bundle, workers or default_workers()).run(specs, on_row)
+                LocalPool(bundle, workers or default_workers()).run(handed_out(), on_row)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         fh.close()
         if bar is not None:
             bar.close()
-    return SweepOutcome(rows, ran, skipped, interrupted, time.perf_counter() - t0)
+    return SweepOutcome(rows, ran, skipped, interrupted, time.perf_counter() - t0, notes)
