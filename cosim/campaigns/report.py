@@ -143,10 +143,60 @@ def write_worst(campaign: Campaign, rows: list[dict], folder: Path) -> list[Path
 
 
 # --- figures -----------------------------------------------------------------------------
+#: at most this many range rings on the map (plus the one around the farthest start)
+MAX_RINGS = 6
+#: a start farther than this many times the next closer one (and farther than
+#: OUTLIER_FLOOR_NMI times it) is beyond the map: drawn at its edge and labelled
+OUTLIER_GAP = 100.0
+OUTLIER_FLOOR_NMI = 10.0
+
+
+def start_ranges(rows: dict[int, dict]) -> dict[int, tuple[float, float]]:
+    """Each case's receiver start relative to the tanker: (east, north) in nmi
+    (nan where cases.csv has none)."""
+    def nmi(v):
+        return v / NMI_FT if isinstance(v, (int, float)) and not isinstance(v, bool) \
+            else math.nan
+    return {i: (nmi(r.get("start_east_of_tanker_ft")), nmi(r.get("start_north_of_tanker_ft")))
+            for i, r in rows.items()}
+
+
+def map_extent(ranges: list[float]) -> float:
+    """The map's radius, nmi: the farthest start but those far beyond all the others
+    (a gap of more than OUTLIER_GAP times the next closer start, and at least
+    OUTLIER_GAP * OUTLIER_FLOOR_NMI from the tanker)."""
+    rs = sorted(r for r in ranges if math.isfinite(r))
+    if not rs:
+        return OUTLIER_FLOOR_NMI
+    extent = rs[0]
+    for r in rs[1:]:
+        if r > OUTLIER_GAP * max(extent, OUTLIER_FLOOR_NMI):
+            break
+        extent = r
+    return extent if extent > 0 else OUTLIER_FLOOR_NMI
+
+
+def ring_radii(extent: float) -> list[float]:
+    """Range rings at a round step, nmi: at most MAX_RINGS + 1, the last one at or
+    beyond ``extent``."""
+    from matplotlib.ticker import MaxNLocator
+    ticks = MaxNLocator(nbins=MAX_RINGS, steps=[1, 2, 2.5, 5, 10]).tick_values(0.0, extent)
+    rings = []
+    for t in ticks:
+        if t > 0:
+            rings.append(float(t))
+            if t >= extent:
+                break
+    return rings
+
+
 def plot_map(path: Path, rows: dict[int, dict], title: str, tanker_heading_deg: float = 0.0,
              stop_time_s: float | None = None) -> None:
     """Receiver starts relative to the tanker's start (north up), coloured by time to
-    rendezvous; cases without rendezvous or with an error marked."""
+    rendezvous; cases without rendezvous or with an error marked.  The map spans the
+    starts (:func:`map_extent`); a start far beyond all the others is drawn at the
+    map's edge in its direction and labelled with its range; one that is not finite
+    is counted in the title."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -154,18 +204,30 @@ def plot_map(path: Path, rows: dict[int, dict], title: str, tanker_heading_deg: 
     fig, ax = plt.subplots(figsize=(9, 8))
     ok = [r for r in rows.values() if status(r) == "rendezvous"]
     bad = [r for r in rows.values() if status(r) != "rendezvous"]
+    starts = start_ranges(rows)
+    extent = map_extent([math.hypot(e, n) for e, n in starts.values()])
+    edge = 1.08 * extent
+    beyond, lost = {}, []      # case -> range, nmi; cases with no start to draw
+    where = {}
+    for i, (e, n) in starts.items():
+        rng = math.hypot(e, n)
+        if rng <= extent:
+            where[i] = (e, n)
+            continue
+        b = math.atan2(e, n)   # also defined for one infinite coordinate
+        if not math.isfinite(b):
+            lost.append(i)
+            where[i] = (math.nan, math.nan)
+            continue
+        beyond[i] = rng
+        where[i] = (edge * math.sin(b), edge * math.cos(b))
 
     def xy(rs):
-        return ([(r.get("start_east_of_tanker_ft") or math.nan) / NMI_FT for r in rs],
-                [(r.get("start_north_of_tanker_ft") or math.nan) / NMI_FT for r in rs])
-    rmax = 0.0
-    for r in rows.values():
-        e, n = r.get("start_east_of_tanker_ft"), r.get("start_north_of_tanker_ft")
-        if isinstance(e, float) and isinstance(n, float) and math.isfinite(e + n):
-            rmax = max(rmax, math.hypot(e, n) / NMI_FT)
-    for ring in range(10, int(rmax) + 10, 10):
+        return [where[r["case"]][0] for r in rs], [where[r["case"]][1] for r in rs]
+    rings = ring_radii(extent)
+    for ring in rings:
         ax.add_patch(plt.Circle((0, 0), ring, fill=False, ls=":", lw=0.7, color="0.6"))
-        ax.annotate(f"{ring} nmi", (0, ring), fontsize=7, color="0.5", ha="center",
+        ax.annotate(f"{ring:g} nmi", (0, ring), fontsize=7, color="0.5", ha="center",
                     va="bottom")
     if ok:
         x, y = xy(ok)
@@ -180,17 +242,35 @@ def plot_map(path: Path, rows: dict[int, dict], title: str, tanker_heading_deg: 
                 f"no rendezvous by {stop_time_s:g} s"
             ax.scatter(x, y, marker=marker, s=60, color=colour, lw=2, label=f"{label} ({len(rs)})")
             for r, xi, yi in zip(rs, x, y):
-                ax.annotate(str(r["case"]), (xi, yi), textcoords="offset points",
-                            xytext=(5, 4), fontsize=8, color=colour)
+                if r["case"] not in beyond and math.isfinite(xi + yi):
+                    ax.annotate(str(r["case"]), (xi, yi), textcoords="offset points",
+                                xytext=(5, 4), fontsize=8, color=colour)
+    if beyond:
+        far = sorted(beyond, key=beyond.get, reverse=True)
+        x, y = zip(*(where[i] for i in far))
+        ax.scatter(x, y, marker="o", s=140, facecolors="none", edgecolors="tab:purple",
+                   lw=1.5, label=f"start beyond the map, drawn at its edge ({len(far)})")
+        for i in far[:20]:     # the farthest; the rest are in cases.csv
+            e, n = where[i]    # the label outside the edge, away from the tanker
+            ax.annotate(f"case {i}: {beyond[i]:.3g} nmi", (e, n), textcoords="offset points",
+                        xytext=(12 * e / edge, 12 * n / edge), fontsize=7,
+                        color="tab:purple", ha="left" if e >= 0 else "right",
+                        va="bottom" if n >= 0 else "top")
     ax.plot(0, 0, marker=(3, 0, -tanker_heading_deg), ms=14, color="tab:red", ls="none",
             label="tanker start and heading")
     ax.set_xlabel("receiver start east of the tanker, nmi")
     ax.set_ylabel("receiver start north of the tanker, nmi")
     n_ok = len(ok)
-    ax.set_title(f"{title}: {n_ok} of {len(rows)} starts reach rendezvous")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{title}: {n_ok} of {len(rows)} starts reach rendezvous"
+                 + (f"\n({len(lost)} start(s) not finite, not drawn: case "
+                    f"{', '.join(map(str, sorted(lost)[:5]))}{', ...' if len(lost) > 5 else ''})"
+                    if lost else ""))
+    lim = (1.35 if beyond else 1.1) * max(rings[-1], edge if beyond else 0.0)
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
     ax.grid(True, alpha=0.2)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
