@@ -470,6 +470,40 @@ def test_rows_beyond_a_lowered_samples_are_kept_and_left_out(fmu_dir, tmp_path):
     assert code == 1 and "ran 0 case(s)" in out and "4 were already in" in out, out
 
 
+def test_a_full_disk_mid_sweep_exits_3_keeping_the_finished_rows(fmu_dir, tmp_path,
+                                                                 monkeypatch):
+    import errno
+
+    camp_file = write(tmp_path, QUICK)
+    out_dir = tmp_path / "out"
+    real = store.CasesFile.append
+    appended = []
+
+    def append(self, fh, row):
+        if appended:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        appended.append(row["case"])
+        real(self, fh, row)
+    monkeypatch.setattr(store.CasesFile, "append", append)
+    code, out = run("sweep", camp_file, "--out", out_dir, "--fmus", fmu_dir, "--workers", 1,
+                    "--quiet")
+    assert code == 3, out
+    assert one_error_line(out) == (
+        f"error: cannot write {out_dir / 'cases.csv'}: No space left on device; the 1 "
+        f"case(s) finished before are in it: make room (or give another --out) and run the "
+        f"same command again")
+    assert [r[0] for r in csv_rows(out_dir / "cases.csv")[1:]] == ["0"]
+    monkeypatch.setattr(store.CasesFile, "append", real)
+    monkeypatch.setattr(report, "plot_map", lambda *a, **k: (_ for _ in ()).throw(
+        OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))))
+    code, out = run("sweep", camp_file, "--out", out_dir, "--fmus", fmu_dir, "--workers", 1,
+                    "--quiet")
+    assert code == 3, out
+    assert one_error_line(out).startswith(f"error: cannot write the report into {out_dir}: "
+                                          f"No space left on device; cases.csv holds the 4")
+    assert sorted(int(r[0]) for r in csv_rows(out_dir / "cases.csv")[1:]) == [0, 1, 2, 3]
+
+
 # --- campaign.json and the campaign file ------------------------------------------------------
 
 def test_campaign_json_is_written_only_when_new_or_changed(tmp_path):

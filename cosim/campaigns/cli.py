@@ -37,8 +37,9 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     cases as scenario files.  Run it again on the same --out to resume.
 
     Exit status: 0 every case reached rendezvous, 1 the campaign is done but some cases
-    did not, 2 invalid campaign or arguments, 3 the FMUs could not be built or the
-    scheduler could not be reached, 130 interrupted (finished cases are kept)."""
+    did not, 2 invalid campaign or arguments, 3 the FMUs could not be built, the
+    scheduler could not be reached or the results could not be written (disk full),
+    130 interrupted (finished cases are kept)."""
     from . import campaign as campaign_mod, report as sweep_report, sweep as sweep_mod
     try:
         camp = campaign_mod.load(campaign_file)
@@ -60,6 +61,8 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
                                   on_note=lambda note: click.echo(f"warning: {note}", err=True))
     except campaign_mod.CampaignError as exc:
         _fail(str(exc))
+    except sweep_mod.OutputError as exc:
+        _fail(str(exc), EXIT_INFRASTRUCTURE)
     except OSError as exc:   # the scheduler cannot be reached (timeouts are OSErrors)
         _fail(f"{'scheduler ' + scheduler if scheduler else 'worker pool'}: "
               f"{type(exc).__name__}: {exc}", EXIT_INFRASTRUCTURE)
@@ -74,7 +77,12 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     click.echo(f"ran {outcome.ran} case(s) in {wall:.1f} s"
                + (f"; {outcome.skipped} were already in {out_dir / 'cases.csv'}"
                   if outcome.skipped else ""))
-    click.echo(sweep_report.write_report(camp, outcome.rows, out_dir, n_worst))
+    try:
+        click.echo(sweep_report.write_report(camp, outcome.rows, out_dir, n_worst))
+    except OSError as exc:
+        _fail(f"cannot write the report into {out_dir}: {exc.strerror or exc}; cases.csv "
+              f"holds the {len(outcome.rows)} finished case(s): make room and run the same "
+              f"command again to write it", EXIT_INFRASTRUCTURE)
     click.echo(f"  outputs in {out_dir}/: cases.csv, map.png, histograms.png, summary.json"
                + (", worst/" if outcome.rows and n_worst else ""))
     if outcome.interrupted:

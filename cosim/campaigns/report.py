@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
+from ..report import _atomic
 from .campaign import NMI_FT, Campaign
 
 PERCENTILES = (5, 25, 50, 75, 95, 99)
@@ -137,12 +139,26 @@ def write_worst(campaign: Campaign, rows: list[dict], folder: Path) -> list[Path
         if r.get("error"):
             header += f"\nerror: {r['error'][:300]}"
         p = folder / f"case_{spec.index:0{width}d}.toml"
-        p.write_text(dump_toml(spec.scenario, header))
+        with _atomic(p, encoding="utf-8") as fh:
+            fh.write(dump_toml(spec.scenario, header))
         paths.append(p)
     return paths
 
 
 # --- figures -----------------------------------------------------------------------------
+def _save(fig, path: Path) -> None:
+    """``fig`` as a PNG, under a temporary name renamed into place (never half-written)."""
+    import matplotlib.pyplot as plt
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        fig.savefig(tmp, dpi=110, format="png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+
+
 #: at most this many range rings on the map (plus the one around the farthest start)
 MAX_RINGS = 6
 #: a start farther than this many times the next closer one (and farther than
@@ -272,8 +288,7 @@ def plot_map(path: Path, rows: dict[int, dict], title: str, tanker_heading_deg: 
     ax.grid(True, alpha=0.2)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
@@ -309,8 +324,7 @@ def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 # --- the whole report -----------------------------------------------------------------
@@ -364,8 +378,9 @@ def write_report(campaign: Campaign, rows: dict[int, dict], out_dir: Path,
         plot_map(out_dir / "map.png", rows, campaign.name, heading,
                  stop if "simulation.stop_time_s" not in campaign.keys else None)
         plot_histograms(out_dir / "histograms.png", rows, campaign.name)
-    (out_dir / "summary.json").write_text(json.dumps(
-        stats | {"campaign": campaign.name,
-                 "worst": [{"case": r["case"], "result": status(r), "file": str(p)}
-                           for r, p in zip(w, paths)]}, indent=2) + "\n")
+    with _atomic(out_dir / "summary.json", encoding="utf-8") as fh:
+        fh.write(json.dumps(stats | {"campaign": campaign.name,
+                                     "worst": [{"case": r["case"], "result": status(r),
+                                                "file": str(p)} for r, p in zip(w, paths)]},
+                            indent=2) + "\n")
     return summary_text(campaign, stats, w, paths)

@@ -41,6 +41,16 @@ class SweepOutcome:
     notes: list[str] = field(default_factory=list)   #: warnings about cases.csv
 
 
+class OutputError(RuntimeError):
+    """A file of the results folder could not be written (disk full, say); the message
+    says what is kept and what to do."""
+
+
+def _unwritable(path: Path, exc: OSError, kept: str) -> OutputError:
+    return OutputError(f"cannot write {path}: {exc.strerror or exc}; {kept}: make room "
+                       f"(or give another --out) and run the same command again")
+
+
 def default_workers() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -103,7 +113,10 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
                 f"{out_dir} holds the cases of another campaign ('{old.get('campaign')}', "
                 f"other base, seed, [set] or [vary]); use another --out")
     store = CasesFile(out_dir / "cases.csv", header)
-    rows = store.read()
+    try:
+        rows = store.read()
+    except OSError as exc:   # writing the repaired file
+        raise _unwritable(store.path, exc, "the file is as it was") from None
     notes = list(store.notes)
     beyond = sorted(i for i in rows if not 0 <= i < campaign.n_cases)
     if beyond:   # e.g. samples lowered: kept in the file (raising samples brings them back)
@@ -116,8 +129,11 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
     for note in notes:
         on_note(note)
     if old != meta:   # written only when new or changed, and never half-written
-        with _atomic(meta_path, encoding="utf-8") as fh:
-            fh.write(json.dumps(meta, indent=2) + "\n")
+        try:
+            with _atomic(meta_path, encoding="utf-8") as fh:
+                fh.write(json.dumps(meta, indent=2) + "\n")
+        except OSError as exc:
+            raise _unwritable(meta_path, exc, "no case was run") from None
     skipped = len(rows)
     todo = campaign.n_cases - skipped
     if max_cases is not None:
@@ -147,7 +163,10 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
     postfix()
     interrupted = False
     ran = 0
-    fh = store.open()
+    try:
+        fh = store.open()
+    except OSError as exc:
+        raise _unwritable(store.path, exc, "no case was run") from None
     try:
         def on_row(result: dict) -> None:
             nonlocal ran
@@ -156,7 +175,11 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
             row.update(spec.inputs)
             row["start_north_of_tanker_ft"] = spec.start_north_ft
             row["start_east_of_tanker_ft"] = spec.start_east_ft
-            store.append(fh, row)
+            try:
+                store.append(fh, row)
+            except OSError as exc:
+                raise _unwritable(store.path, exc, f"the {len(rows)} case(s) finished "
+                                  f"before are in it") from None
             rows[spec.index] = {k: parse_cell(_cell(row.get(k))) for k in header}
             ran += 1
             counts["done"] += 1
