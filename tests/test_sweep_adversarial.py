@@ -499,9 +499,26 @@ def test_a_full_disk_mid_sweep_exits_3_keeping_the_finished_rows(fmu_dir, tmp_pa
     code, out = run("sweep", camp_file, "--out", out_dir, "--fmus", fmu_dir, "--workers", 1,
                     "--quiet")
     assert code == 3, out
-    assert one_error_line(out).startswith(f"error: cannot write the report into {out_dir}: "
-                                          f"No space left on device; cases.csv holds the 4")
+    assert one_error_line(out).startswith(f"error: cannot write the report into {out_dir} "
+                                          f"(No space left on device); cases.csv holds the 4")
     assert sorted(int(r[0]) for r in csv_rows(out_dir / "cases.csv")[1:]) == [0, 1, 2, 3]
+
+
+def test_things_in_the_way_in_the_results_folder_give_one_line(fmu_dir, tmp_path):
+    camp_file = write(tmp_path, QUICK)
+    lock_dir = tmp_path / "a"
+    (lock_dir / ".sweep.lock").mkdir(parents=True)
+    code, out = run("sweep", camp_file, "--out", lock_dir, "--fmus", fmu_dir, "--quiet")
+    assert code == 2, out
+    assert f"cannot use {lock_dir / '.sweep.lock'} (Is a directory)" in one_error_line(out)
+    worst_file = tmp_path / "b"
+    worst_file.mkdir()
+    (worst_file / "worst").write_text("a file where the worst cases go")
+    code, out = run("sweep", camp_file, "--out", worst_file, "--fmus", fmu_dir, "--quiet",
+                    "--workers", 1)
+    assert code == 3, out
+    assert f"({worst_file / 'worst'}: File exists)" in one_error_line(out)
+    assert len(csv_rows(worst_file / "cases.csv")) == 5     # the four cases are kept
 
 
 # --- campaign.json and the campaign file ------------------------------------------------------

@@ -80,9 +80,10 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     try:
         click.echo(sweep_report.write_report(camp, outcome.rows, out_dir, n_worst))
     except OSError as exc:
-        _fail(f"cannot write the report into {out_dir}: {exc.strerror or exc}; cases.csv "
-              f"holds the {len(outcome.rows)} finished case(s): make room and run the same "
-              f"command again to write it", EXIT_INFRASTRUCTURE)
+        what = f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else exc
+        _fail(f"cannot write the report into {out_dir} ({what}); cases.csv holds the "
+              f"{len(outcome.rows)} finished case(s): fix that (free space, a file in the "
+              f"way) and run the same command again to write the report", EXIT_INFRASTRUCTURE)
     click.echo(f"  outputs in {out_dir}/: cases.csv, map.png, histograms.png, summary.json"
                + (", worst/" if outcome.rows and n_worst else ""))
     if outcome.interrupted:

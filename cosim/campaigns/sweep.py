@@ -82,7 +82,13 @@ def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
 def _lock(out_dir: Path):
     """An exclusive lock on ``out_dir``: two sweeps on one folder would run cases twice."""
     import fcntl
-    fh = open(out_dir / ".sweep.lock", "w")
+    path = out_dir / ".sweep.lock"
+    try:
+        fh = open(path, "w")
+    except OSError as exc:
+        raise CampaignError(f"cannot use {path} ({exc.strerror or exc}), the lock that keeps "
+                            f"two sweeps off one folder: remove what is there, or use "
+                            f"another --out") from None
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
