@@ -80,7 +80,9 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     try:
         click.echo(sweep_report.write_report(camp, outcome.rows, out_dir, n_worst))
     except OSError as exc:
-        what = f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else exc
+        what = exc.strerror or exc
+        if exc.filename and exc.strerror:
+            what = f"{exc.filename}: {exc.strerror}"
         _fail(f"cannot write the report into {out_dir} ({what}); cases.csv holds the "
               f"{len(outcome.rows)} finished case(s): fix that (free space, a file in the "
               f"way) and run the same command again to write the report", EXIT_INFRASTRUCTURE)
