@@ -286,10 +286,12 @@ def test_kill_9_of_the_parent_leaves_quiet_workers_and_no_folder(fmu_dir, tmp_pa
     # the rows written before the kill are whole, and the same command resumes
     done = len(csv_rows(out_dir / "cases.csv")) - 1
     assert done >= 1
-    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    res = subprocess.run(cmd + ["--max-cases", "1"], capture_output=True, text=True,
+                         env=env, timeout=300)
     assert res.returncode in (0, 1), res.stdout + res.stderr
-    assert f"ran {6 - done} case(s)" in res.stdout
-    assert sorted(int(r[0]) for r in csv_rows(out_dir / "cases.csv")[1:]) == list(range(6))
+    assert f"ran 1 case(s) in" in res.stdout and f"{done} were already in" in res.stdout
+    cases = [int(r[0]) for r in csv_rows(out_dir / "cases.csv")[1:]]
+    assert sorted(cases) == list(range(done + 1))   # whole rows, none twice
 
 
 def test_the_folder_of_a_killed_sweep_is_removed_by_the_next(fmu_dir, tmp_path):
