@@ -7,4 +7,11 @@ choice (:mod:`.engines`), run outputs (:mod:`.report`) and the ``rendezvous`` co
 line (:mod:`.cli`, :mod:`.cli_common`).  Wings (subpackages that import the core,
 never each other; the core imports them only in :mod:`.cli`, to register their
 commands): :mod:`.campaigns` (campaign files and sweeps) and :mod:`.interop` (SSP,
-Ecos, container FMU)."""
+Ecos, container FMU).
+
+The Python API (:mod:`.api`) is re-exported here: ``cosim.run("fig2")``,
+``cosim.load(...)``, ``cosim.read_cases(folder)``; see the README."""
+
+from .api import Run, ScenarioError, load, read_cases, run, simulate, to_array, units  # noqa: E402
+
+__all__ = ["Run", "ScenarioError", "load", "read_cases", "run", "simulate", "to_array", "units"]

@@ -172,15 +172,13 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
 def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
               holder: dict):
     """One run of ``case``; the master goes into ``holder`` as soon as it exists."""
-    from . import system
+    from . import api, system
     from .master import FMUFileError, MasterError
     if engine == "fmi":
         ensure_fmus(fmu_dir, system.fmu_names(case))
-    order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
     try:
-        return engines.simulate(case, engine, fmu_dir, order=order, progress=progress,
-                                on_master=lambda m: holder.__setitem__("master", m),
-                                build=False)
+        return api.simulate(case, engine, coupling, fmu_dir, build=False, progress=progress,
+                            on_master=lambda m: holder.__setitem__("master", m))
     except FMUFileError as exc:       # a broken FMU in --fmus: the installation
         _fail(str(exc), EXIT_FMU_FAILED)
     except MasterError as exc:

@@ -1,0 +1,238 @@
+"""The Python API: load a scenario, fly it on either engine and plant, get the time
+series as a numpy structured array and the summary as a dict.
+
+A thin layer over :mod:`cosim.scenario` (loading and validation), :mod:`cosim.engines`
+(the ``fmi`` and ``reference`` engines) and :mod:`cosim.report` (the summary); the
+``rendezvous run`` command flies its case through :func:`simulate`, so the command
+line and a script give the same results.
+
+The time series follow FMPy's convention (what ``fmpy.simulate_fmu`` returns): a
+structured array with a ``time`` field and one field per recorded
+``instance.variable``, in SI units as the FMUs declare them (:attr:`Run.units`), so
+``fmpy.util.plot_result`` and ``fmpy.util.write_csv`` take it as it is.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from collections.abc import Mapping
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from guidance_fmu import interface
+
+from . import engines, report, scenario as scenario_mod
+from .case import Case, Result
+from .scenario import Scenario, ScenarioError
+
+__all__ = ["COUPLINGS", "Run", "ScenarioError", "load", "run", "simulate", "to_array",
+           "units", "read_cases"]
+
+#: Master couplings of the ``fmi`` engine (see :mod:`cosim.master`).
+COUPLINGS = ("jacobi", "gauss-seidel")
+#: Recorded variables the FMUs declare Integer (kept as ``int32``, as FMPy does).
+INTEGER_VARIABLES = ("mode",)
+
+
+def load(scenario) -> Scenario:
+    """A validated :class:`~cosim.scenario.Scenario` from a file path, a shipped
+    scenario's name (``"fig2"``, ``"table2_square"``), or a dict in the file's form
+    (keys in the note's units, as in the README's scenario section).  An invalid one
+    raises :class:`ScenarioError` naming the key, the value and what is allowed.
+
+    Paths inside a dict (an aircraft's ``fmu.file``) are relative to the current
+    folder; inside a file, relative to the file."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, Mapping):
+        return scenario_mod.parse(dict(scenario))
+    if isinstance(scenario, (str, Path)):
+        return scenario_mod.load(scenario)
+    raise TypeError(f"scenario = {scenario!r}: give a file path, a shipped scenario's name "
+                    f"or a dict")
+
+
+def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
+             fmu_dir: str | Path = "fmus", build: bool = True, progress=None,
+             on_master=None, record_every: int = 1) -> Result:
+    """Fly ``case`` (SI, its plant as given) on ``engine``; the raw
+    :class:`~cosim.case.Result` with SI columns (what :func:`run` wraps).
+
+    ``coupling``: ``jacobi`` or ``gauss-seidel`` (the fmi engine's master);
+    ``build``: build the FMUs into ``fmu_dir`` first if any is missing or stale;
+    ``progress(t, range_m)`` about once per simulated second; ``on_master(master)``
+    as soon as the fmi engine's master exists."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(map(repr, COUPLINGS))}")
+    if engine not in engines.ENGINES:
+        raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, engines.ENGINES))}")
+    order = None
+    if coupling == "gauss-seidel":
+        from .system import GAUSS_SEIDEL_ORDER as order
+    return engines.simulate(case, engine, Path(fmu_dir), order=order, progress=progress,
+                            on_master=on_master, build=build, record_every=record_every)
+
+
+def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str = "jacobi",
+        fmu_dir: str | Path = "fmus", build: bool = True, progress=None,
+        record_every: int = 1) -> "Run":
+    """Load ``scenario`` (see :func:`load`) and fly it to rendezvous or its stop time.
+
+    ``engine``: ``fmi`` (the FMUs under the fmpy master) or ``reference`` (the same
+    models in-process); ``plant``: ``point-mass`` or ``jsbsim`` for both aircraft
+    (default: the scenario's); the other arguments as in :func:`simulate`.  An FMU
+    failure does not raise: the :class:`Run` holds what was recorded and its
+    ``error``."""
+    sc = load(scenario)
+    if plant is not None and plant not in scenario_mod.PLANTS:
+        raise ValueError(f"plant = {plant!r}; allowed: {', '.join(map(repr, scenario_mod.PLANTS))}")
+    case = dataclasses.replace(sc.case, plant=plant or sc.plant)
+    result = simulate(case, engine, coupling, fmu_dir, build, progress,
+                      record_every=record_every)
+    return Run(sc, case, engine, result)
+
+
+def _si_units() -> dict:
+    out = {name: unit for name, unit, _ in interface.OUTPUTS}
+    out.update(report.PLANT_UNITS)
+    out.update({name: "" for name in INTEGER_VARIABLES}, time="s")
+    return out
+
+
+_SI_UNITS = _si_units()
+
+
+def units(names) -> dict:
+    """``name -> SI unit`` of recorded names (``time``, ``instance.variable``), as the
+    FMUs declare it (``""`` for the integer ``mode``, ``"1"`` non-dimensional)."""
+    return {n: _SI_UNITS.get(n.rsplit(".", 1)[-1], "") for n in names}
+
+
+def to_array(columns: dict) -> np.ndarray:
+    """Recorded columns (``name -> list``, ``time`` first) as a structured array in
+    FMPy's convention: float64 fields, ``int32`` for Integer variables."""
+    names = list(columns)
+    if "time" in columns:
+        names.remove("time")
+        names.insert(0, "time")
+    dtype = [(n, np.int32 if n.rsplit(".", 1)[-1] in INTEGER_VARIABLES else np.float64)
+             for n in names]
+    k = len(columns[names[0]]) if names else 0
+    out = np.empty(k, dtype=dtype)
+    for n in names:
+        out[n] = columns[n]
+    return out
+
+
+@dataclasses.dataclass
+class Run:
+    """One flown scenario: what went in, the raw result, and views of it."""
+
+    scenario: Scenario     #: the validated scenario
+    case: Case             #: the case flown (SI; ``case.plant`` the plant used)
+    engine: str            #: ``fmi`` or ``reference``
+    result: Result         #: the raw result: SI columns as lists, end state, timing
+
+    @property
+    def plant(self) -> str:
+        return self.case.plant
+
+    @property
+    def rendezvous(self) -> bool:
+        return self.result.rendezvous
+
+    @property
+    def error(self) -> str | None:
+        """Why the run stopped early (an FMU failure, Ctrl-C), or None."""
+        return self.result.error
+
+    @cached_property
+    def series(self) -> np.ndarray:
+        """The time series: a numpy structured array, ``time`` and one field per
+        recorded ``instance.variable``, SI (see :attr:`units`)."""
+        return to_array(self.result.columns)
+
+    @property
+    def units(self) -> dict:
+        """``field -> SI unit`` of :attr:`series`."""
+        return units(self.result.columns)
+
+    @cached_property
+    def summary(self) -> dict:
+        """summary.json's fields as a plain dict, in the note's units (``time_s``,
+        ``final_distance_ft``, ...; see the README)."""
+        return report.result_summary(self.case.name, self.plant, self.result)
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``results.csv`` (the note's units) and ``summary.json`` into
+        ``out_dir`` as ``rendezvous run`` does; returns the folder."""
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        report.write_csv(out_dir / "results.csv", self.result.columns)
+        report.write_summary(out_dir / "summary.json", self.summary)
+        return out_dir
+
+
+
+# --- campaign results ------------------------------------------------------------------
+def _cell(text: str):
+    """A cases.csv cell as written by the sweep: '' (none), true/false, int, float, text."""
+    if text == "":
+        return None
+    if text in ("true", "false"):
+        return text == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _column_dtype(values: list):
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, bool) for v in present):
+        return np.bool_, False
+    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
+        return (np.int64, 0) if len(present) == len(values) else (np.float64, math.nan)
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+        return np.float64, math.nan
+    width = max((len(str(v)) for v in present), default=1)
+    return f"U{max(width, 1)}", ""
+
+
+def read_cases(path: str | Path) -> np.ndarray:
+    """A campaign's results, one record per case, read from a sweep folder (or its
+    ``cases.csv``): a numpy structured array with the file's columns (``case``, the
+    varied keys, the start, the summary fields, ``cpu_time_s``, ``worker``), sorted by
+    case.  Numbers are float64 (an empty cell: NaN), integers int64, ``rendezvous``
+    bool, text (``error``, ``worker``) str; a torn last line is left out."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "cases.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no cases file (run rendezvous sweep first)")
+    text = path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]   # a line being written, or torn
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        return np.empty(0, dtype=[("case", np.int64)])
+    header, body = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
+    cells = [[_cell(c) for c in r] for r in body]
+    if "case" in header:
+        i = header.index("case")
+        cells.sort(key=lambda r: r[i])
+    fields, fills = [], []
+    for j, name in enumerate(header):
+        dtype, fill = _column_dtype([r[j] for r in cells])
+        fields.append((name, dtype))
+        fills.append(fill)
+    out = np.empty(len(cells), dtype=fields)
+    for j, (name, _) in enumerate(fields):
+        out[name] = [fills[j] if r[j] is None else r[j] for r in cells]
+    return out
