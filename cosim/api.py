@@ -70,6 +70,10 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
         raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(map(repr, COUPLINGS))}")
     if engine not in engines.ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, engines.ENGINES))}")
+    own = [f"{who}.fmu" for who in ("receiver", "tanker") if getattr(case, f"{who}_fmu")]
+    if engine == "reference" and own:
+        raise ScenarioError(f"engine 'reference' flies the project's own models in-process "
+                            f"and cannot fly an aircraft FMU ('{own[0]}'); use engine 'fmi'")
     order = None
     if coupling == "gauss-seidel":
         from .system import GAUSS_SEIDEL_ORDER as order

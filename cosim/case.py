@@ -37,6 +37,9 @@ class Case:
     plant: str = "point-mass"          #: "point-mass" or "jsbsim" (6-DOF, both aircraft)
     receiver_altitude: float = 24000.0 * FT   #: m, used by the 6-DOF plant
     tanker_altitude: float = 25000.0 * FT     #: m, used by the 6-DOF plant
+    #: a user's aircraft FMU in place of the plant's (cosim.aircraft_fmu.AircraftFmu)
+    receiver_fmu: object = None
+    tanker_fmu: object = None
 
 
 class RendezvousMonitor:

@@ -181,6 +181,8 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
                             on_master=lambda m: holder.__setitem__("master", m))
     except FMUFileError as exc:       # a broken FMU in --fmus: the installation
         _fail(str(exc), EXIT_FMU_FAILED)
+    except scenario_mod.ScenarioError as exc:   # e.g. an aircraft FMU on --engine reference
+        _fail(str(exc))
     except MasterError as exc:
         _fail(str(exc))
 

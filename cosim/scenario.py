@@ -73,6 +73,7 @@ _AIRCRAFT = {
     "airspeed_max_fps": Key(FPS, 0.0, 5000.0, low_open=True, default=800.0),
     "turn_rate_lag_s": Key(1.0, 0.0, 100.0, default=0.0),
     "accel_lag_s": Key(1.0, 0.0, 100.0, default=0.0),
+    "fmu": Key(None),     # bring your own aircraft FMU: cosim.aircraft_fmu
 }
 _SCHEMA = {
     "simulation": {
@@ -234,8 +235,10 @@ class Scenario:
     source: dict
 
 
-def parse(data: dict, default_name: str = "scenario") -> Scenario:
-    """Validate a scenario given as the dict TOML parsing produced."""
+def parse(data: dict, default_name: str = "scenario", base_dir: Path | None = None) -> Scenario:
+    """Validate a scenario given as the dict TOML parsing produced; an aircraft's
+    ``fmu.file`` is relative to ``base_dir`` (the scenario file's folder; default: the
+    current folder)."""
     for key in data:
         if key not in _TOP:
             raise _unknown("", key, _TOP)
@@ -250,6 +253,8 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
         raise ScenarioError("missing table [tanker]")
     rec = _section(data["receiver"], "receiver.", _SCHEMA["receiver"])
     tnk = _section(data["tanker"], "tanker.", _SCHEMA["tanker"])
+    own_fmus = {who: _own_fmu(sec.pop("fmu"), who, data[who], base_dir)
+                for who, sec in (("receiver", rec), ("tanker", tnk))}
     maneuvers = tnk.pop("maneuver")
     if maneuvers is None:
         maneuvers = []
@@ -298,8 +303,20 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
                 stop_time=sim["stop_time_s"], closure_threshold=rdv["closure_fps"] * FPS,
                 hold_time=rdv["hold_s"], range_max=rdv["range_max_ft"] * FT, name=name,
                 plant=sim["plant"], receiver_altitude=rec["altitude_ft"] * FT,
-                tanker_altitude=tnk["altitude_ft"] * FT)
+                tanker_altitude=tnk["altitude_ft"] * FT,
+                receiver_fmu=own_fmus["receiver"], tanker_fmu=own_fmus["tanker"])
     return Scenario(case, sim["plant"], rec["altitude_ft"], tnk["altitude_ft"], data)
+
+
+def _own_fmu(section, who: str, given: dict, base_dir: Path | None):
+    """The checked ``[who.fmu]`` table (:mod:`cosim.aircraft_fmu`), or None."""
+    if section is None:
+        return None
+    from .aircraft_fmu import PortMapError, check
+    try:
+        return check(section, f"{who}.fmu", base_dir or Path.cwd(), set(given))
+    except PortMapError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def resolve(path_or_name: str | Path) -> Path:
@@ -320,7 +337,8 @@ def resolve(path_or_name: str | Path) -> Path:
 def load(path_or_name: str | Path) -> Scenario:
     """Read and validate a scenario file (or a shipped scenario by name)."""
     path = resolve(path_or_name)
-    return parse(read_toml(path, "scenario", ScenarioError), default_name=path.stem)
+    return parse(read_toml(path, "scenario", ScenarioError), default_name=path.stem,
+                 base_dir=path.parent)
 
 
 def read_toml(path: Path, what: str, error=ScenarioError) -> dict:

@@ -74,29 +74,65 @@ def flight_plan_parameters(plan) -> dict:
     return p
 
 
-def components(case: Case, fmu_dir: Path) -> list[Component]:
-    """The system's FMU instances; the aircraft FMU follows ``case.plant``
-    (PointMassAircraft, or JSBSimAircraft for "jsbsim")."""
+def own_fmu_parameters(case: Case, who: str) -> dict:
+    """Parameters of ``who``'s own aircraft FMU (``case.<who>_fmu``, see
+    :mod:`cosim.aircraft_fmu`): the start state and the limits through its port map,
+    the wind inputs at the start position, the passed-through parameters."""
+    kw = getattr(case, who)
+    return getattr(case, f"{who}_fmu").start_parameters(
+        kw, getattr(case, f"{who}_altitude"), case.wind.at(kw["north"], kw["east"]))
+
+
+def components(case: Case, fmu_dir: Path, aircraft_fmu: str | None = None,
+               aircraft_parameters_fn=None) -> list[Component]:
+    """The system's FMU instances.  The aircraft FMU follows ``case.plant``
+    (PointMassAircraft, or JSBSimAircraft for "jsbsim") unless ``aircraft_fmu`` (an
+    FMU name in ``fmu_dir``) and ``aircraft_parameters_fn`` (case, "receiver" or
+    "tanker" -> parameters) are given; an aircraft with its own FMU
+    (``case.receiver_fmu``, ``case.tanker_fmu``) flies that one."""
     fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
-    if case.plant == "jsbsim":
-        aircraft_fmu = "JSBSimAircraft"
-        rec_params = jsbsim_parameters(case, "receiver")
-        tnk_params = jsbsim_parameters(case, "tanker")
-    else:
+    if aircraft_fmu is None and case.plant == "jsbsim":
+        aircraft_fmu, aircraft_parameters_fn = "JSBSimAircraft", jsbsim_parameters
+    elif aircraft_fmu is None:
         aircraft_fmu = "PointMassAircraft"
-        rec_params = aircraft_parameters(case.receiver)
-        tnk_params = aircraft_parameters(case.tanker)
+        aircraft_parameters_fn = aircraft_parameters_fn or (
+            lambda c, who: aircraft_parameters(getattr(c, who)))
+    aircraft = {}
+    for who in ("receiver", "tanker"):
+        own = getattr(case, f"{who}_fmu", None)
+        aircraft[who] = (Component(who, own.file, own_fmu_parameters(case, who))
+                         if own is not None else
+                         Component(who, fmu(aircraft_fmu), aircraft_parameters_fn(case, who)))
     return [
         Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
-        Component("receiver", fmu(aircraft_fmu), rec_params),
-        Component("tanker", fmu(aircraft_fmu), tnk_params),
+        aircraft["receiver"],
+        aircraft["tanker"],
         Component("wind_receiver", fmu("WindField"), wind_parameters(case.wind)),
         Component("wind_tanker", fmu("WindField"), wind_parameters(case.wind)),
         Component("flight_plan", fmu("FlightPlan"), flight_plan_parameters(case.flight_plan)),
     ]
 
 
-def connections() -> list[Connection]:
+def port_map(case: Case | None) -> dict:
+    """``who.port`` -> ``who.variable`` for the aircraft ports of ``case``'s own
+    aircraft FMUs whose variable has another name (empty without own FMUs)."""
+    out = {}
+    for who in ("receiver", "tanker"):
+        own = getattr(case, f"{who}_fmu", None) if case is not None else None
+        if own is not None:
+            out.update({f"{who}.{p}": f"{who}.{v}" for p, v in own.ports.items() if p != v})
+    return out
+
+
+def connections(case: Case | None = None) -> list[Connection]:
+    """The system's connections, through the port maps of ``case``'s own aircraft
+    FMUs if it has any."""
+    ports = port_map(case)
+    return [Connection(ports.get(c.source, c.source), ports.get(c.target, c.target))
+            for c in _connections()]
+
+
+def _connections() -> list[Connection]:
     c = [Connection(f"{who}.{v}", f"guidance.{who}_{v}")
          for who in ("receiver", "tanker") for v in STATE_OUTPUTS]
     c.append(Connection("tanker.turn_rate", "guidance.tanker_turn_rate"))
@@ -119,7 +155,9 @@ RECORDED = (
 def recorded(case: Case) -> list[str]:
     """What a run of ``case`` records: :data:`RECORDED`, with the 6-DOF plant's
     altitude, attitude, alpha, beta and throttle in the same order as the reference."""
-    return ([f"{who}.{v}" for who in ("receiver", "tanker") for v in aircraft_recorded(case)]
+    return ([f"{who}.{v}" for who in ("receiver", "tanker")
+             for v in (AIRCRAFT_RECORDED if getattr(case, f"{who}_fmu", None) is not None
+                       else aircraft_recorded(case))]
             + [f"guidance.{v}" for v in GUIDANCE_RECORDED])
 
 
@@ -128,7 +166,7 @@ def _aircraft(watched: dict, who: str) -> dict:
 
 
 def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None) -> Master:
-    return Master(components(case, fmu_dir), connections(), step=case.step, order=order)
+    return Master(components(case, fmu_dir), connections(case), step=case.step, order=order)
 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,
@@ -137,10 +175,15 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
 
     ``progress(t, range_m)`` is called about once per simulated second."""
     monitor = RendezvousMonitor.for_case(case)
-    watch = [f"{who}.{v}" for who in ("receiver", "tanker") for v in AIRCRAFT_WATCHED]
+    ports = port_map(case)     # an own aircraft FMU's variables under the port names
+    watch = [ports.get(f"{who}.{v}", f"{who}.{v}") for who in ("receiver", "tanker")
+             for v in AIRCRAFT_WATCHED]
     state = {"min": math.inf, "last": None}
+    names = {real: port for port, real in ports.items()}
 
     def stop(t: float, watched: dict) -> bool:
+        if names:
+            watched = {names.get(k, k): v for k, v in watched.items()}
         rec, tnk = _aircraft(watched, "receiver"), _aircraft(watched, "tanker")
         rng, closure, _, _ = monitor.relative(rec, tnk)
         state["min"] = min(state["min"], rng)
@@ -151,10 +194,11 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
         if progress is not None and state["last"] is not None:
             progress(t, state["last"][2])
 
-    res: MasterResult = master.run(case.stop_time, record=recorded(case) + list(extra_record),
+    record = [ports.get(r, r) for r in recorded(case)] + list(extra_record)
+    res: MasterResult = master.run(case.stop_time, record=record,
                                    record_every=record_every, stop_condition=stop,
                                    watch=watch, progress=on_progress)
-    cols = res.columns
+    cols = {names.get(k, k): v for k, v in res.columns.items()} if names else res.columns
     if state["last"] is not None:
         rec, tnk, _ = state["last"]
     else:   # failed before the first step: final state from what was recorded

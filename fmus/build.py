@@ -285,12 +285,15 @@ def _package_dir(package: str) -> Path:
     return Path(list(spec.submodule_search_locations)[0])
 
 
-def _select(names: Optional[Iterable[str]]) -> List[FmuSpec]:
+def _select(names: Optional[Iterable]) -> List[FmuSpec]:
     if names is None:
         return list(FMU_SPECS)
     by_name = {s.name: s for s in FMU_SPECS}
     selected = []
     for n in names:
+        if isinstance(n, FmuSpec):    # an FMU from a script elsewhere (absolute path)
+            selected.append(n)
+            continue
         if n not in by_name:
             raise BuildError(f"unknown FMU {n!r}; known: {sorted(by_name)}")
         selected.append(by_name[n])
@@ -383,7 +386,7 @@ def _inert_modules(stage: Path, script: Path, spec: FmuSpec) -> set:
 def _stage(spec: FmuSpec, root: Path) -> dict:
     stage = root / f"stage_{spec.name}"
     stage.mkdir()
-    script = stage / spec.script
+    script = stage / Path(spec.script).name
     shutil.copy2(spec.path, script)
     project_files = []
     for module in SHARED_MODULES[spec.fmi]:
@@ -400,6 +403,8 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
 # ----------------------------------------------------------------------------- build
 def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     """Build the FMUs ``names`` (default: all of :data:`FMU_SPECS`) into ``out_dir``.
+    A name may also be an :class:`FmuSpec` whose ``script`` is an absolute path: an
+    FMU from a script outside :data:`SCRIPTS`, built the same way (the tests' own).
 
     Returns the paths of the written ``.fmu`` files, in build order.  Raises
     :class:`BuildError` on any failure (nothing is written for a failed FMU).

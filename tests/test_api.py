@@ -25,14 +25,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(fmus):
+def fmu_dir(fmus, tmp_path_factory):
     """The session's FMUs, stamped with the sources' fingerprint so that a run does
     not build them again."""
-    from fmus.build import FINGERPRINT_FILE, source_fingerprint
+    from fmu_support import prebuilt_fmu_dir
 
-    folder = fmus["PointMassAircraft"].path.parent
-    (folder / FINGERPRINT_FILE).write_text(source_fingerprint() + "\n")
-    return folder
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("api") / "fmus")
 
 
 @pytest.fixture(scope="module")

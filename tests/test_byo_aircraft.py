@@ -1,0 +1,292 @@
+"""Bring your own aircraft FMU ([receiver.fmu], [tanker.fmu]; cosim.aircraft_fmu):
+a third-party-style FMU (tests/third_party_aircraft_fmu.py, built by the project's
+build with the project's binary) and the project's own FMUs through the same port
+map mechanism, and a clear one-line error (exit 2) for every bad port map."""
+
+from __future__ import annotations
+
+import copy
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import cosim
+from cosim import cli, system
+from cosim.aircraft_fmu import INPUT_PORTS, OUTPUT_PORTS, PARAMETER_PORTS, PORTS
+
+HERE = Path(__file__).resolve().parent
+FIG2 = (Path(cosim.__file__).parent / "scenarios" / "fig2.toml").read_text()
+
+#: the project's aircraft ports -> ThirdPartyUav.fmu's variables
+UAV_PORTS = {
+    "heading_rate_cmd": "psi_dot_cmd", "acceleration_cmd": "a_cmd",
+    "wind_north": "wind_n", "wind_east": "wind_e",
+    "north": "pos_n", "east": "pos_e", "v_north": "vel_n", "v_east": "vel_e",
+    "heading": "psi", "airspeed": "tas", "turn_rate": "psi_dot",
+    "initial_north": "x0", "initial_east": "y0", "initial_heading": "psi0",
+    "initial_airspeed": "tas0", "turn_rate_max": "max_yaw_rate", "accel_max": "max_accel",
+    "airspeed_min": "v_min", "airspeed_max": "v_max",
+}
+
+
+@pytest.fixture(scope="module")
+def uav(tmp_path_factory) -> Path:
+    """ThirdPartyUav.fmu, built with the project's build and binary."""
+    from fmus.build import FmuSpec, build_fmus
+
+    out = tmp_path_factory.mktemp("uav")
+    spec = FmuSpec("ThirdPartyUav", str(HERE / "third_party_aircraft_fmu.py"))
+    (path,) = build_fmus(out, [spec])
+    with zipfile.ZipFile(path) as z:      # the project's binary, not pythonfmu's
+        assert "resources/rendezvous_runtime.cfg" in z.namelist()
+    return path
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(fmus, tmp_path_factory):
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("byo") / "fmus")
+
+
+def fig2(**own) -> dict:
+    """The Fig. 2 scenario as a dict, with ``who={fmu table}`` for each own FMU."""
+    data = copy.deepcopy(cosim.load("fig2").source)
+    for who, table in own.items():
+        data[who]["fmu"] = table
+    return data
+
+
+def uav_table(uav, **parameters):
+    return {"file": str(uav), "ports": dict(UAV_PORTS), "parameters": parameters}
+
+
+@pytest.fixture(scope="module")
+def own_point_mass(fmu_dir):
+    """Fig. 2 with both aircraft PointMassAircraft.fmu through the mechanism."""
+    table = {"file": str(fmu_dir / "PointMassAircraft.fmu")}
+    return cosim.run(fig2(receiver=table, tanker=table), fmu_dir=fmu_dir)
+
+
+def test_the_port_table_is_the_point_mass_fmus_interface(fmus):
+    md = fmus["PointMassAircraft"].md
+    declared = {v.name: (v.causality, v.unit) for v in md.modelVariables}
+    for port, (unit, _) in INPUT_PORTS.items():
+        assert declared[port] == ("input", unit)
+    for port, (unit, _) in OUTPUT_PORTS.items():
+        assert declared[port] == ("output", unit)
+    for port, (unit, _) in PARAMETER_PORTS.items():
+        if port != "initial_altitude":
+            assert declared[port] == ("parameter", unit)
+    jsb = {v.name: (v.causality, v.unit) for v in fmus["JSBSimAircraft"].md.modelVariables}
+    assert jsb["initial_altitude"] == ("parameter", PARAMETER_PORTS["initial_altitude"][0])
+
+
+def test_a_third_party_fmu_flies_both_aircraft_as_the_point_mass_fmu_does(
+        uav, fmu_dir, own_point_mass):
+    """Same physics under other names: bit-identical to PointMassAircraft.fmu through
+    the same mechanism; the columns carry the project's port names."""
+    run = cosim.run(fig2(receiver=uav_table(uav, command_lag=0.0), tanker=uav_table(uav)),
+                    fmu_dir=fmu_dir)
+    assert run.error is None and run.rendezvous
+    assert own_point_mass.rendezvous
+    assert run.series.dtype == own_point_mass.series.dtype
+    assert run.series.tobytes() == own_point_mass.series.tobytes()
+    assert "receiver.north" in run.series.dtype.names
+    assert run.series["receiver.north"][0] == pytest.approx(15000.0 * 0.3048)
+    comps = {c.name: c for c in system.components(run.case, fmu_dir)}
+    assert Path(comps["receiver"].fmu) == uav
+    assert comps["receiver"].parameters["x0"] == pytest.approx(15000.0 * 0.3048)
+    assert comps["receiver"].parameters["max_yaw_rate"] == pytest.approx(np.radians(2.0))
+    conns = {(c.source, c.target) for c in system.connections(run.case)}
+    assert ("guidance.heading_rate_cmd", "receiver.psi_dot_cmd") in conns
+    assert ("tanker.psi_dot", "guidance.tanker_turn_rate") in conns
+
+
+def test_the_own_point_mass_differs_from_the_shipped_plant_only_by_the_initial_wind(
+        own_point_mass, fmu_dir):
+    """An own FMU gets the wind at its start position during initialization (as the
+    6-DOF plant does for its trim); the shipped point mass starts with zero wind
+    inputs, so the first row's ground velocity differs by the wind."""
+    shipped = cosim.run("fig2", fmu_dir=fmu_dir)
+    case = shipped.case
+    wn, _ = case.wind.at(case.receiver["north"], case.receiver["east"])
+    own0, ship0 = own_point_mass.series[0], shipped.series[0]
+    assert own0["receiver.v_north"] - ship0["receiver.v_north"] == pytest.approx(wn)
+    assert own0["receiver.north"] == ship0["receiver.north"]
+    assert abs(own_point_mass.summary["time_s"] - shipped.summary["time_s"]) < 5.0
+
+
+def test_own_parameters_pass_through_by_name(uav, fmu_dir):
+    data = fig2(receiver=uav_table(uav, command_lag=0.0))
+    data["simulation"] = {"stop_time_s": 20.0}
+    lag0 = cosim.run(data, fmu_dir=fmu_dir)
+    data["receiver"]["fmu"]["parameters"] = {"command_lag": 4.0, "wingspan": 12.0}
+    lagged = cosim.run(data, fmu_dir=fmu_dir)
+    comps = {c.name: c for c in system.components(lagged.case, fmu_dir)}
+    assert comps["receiver"].parameters["command_lag"] == 4.0
+    assert comps["receiver"].parameters["wingspan"] == 12.0
+    # a 4 s lag on the commands: the receiver turns later
+    k = 200
+    assert lagged.series["receiver.heading"][k] != lag0.series["receiver.heading"][k]
+    assert lagged.series["tanker.north"].tobytes() == lag0.series["tanker.north"].tobytes()
+
+
+def test_the_jsbsim_fmu_through_the_mechanism_is_the_6dof_plant(fmu_dir):
+    """JSBSimAircraft.fmu as an own FMU for both aircraft (its ports have the port
+    names; the model and the frame passed through) equals plant = "jsbsim"."""
+    frame = 25000.0 * 0.3048
+    data = fig2(receiver={"file": str(fmu_dir / "JSBSimAircraft.fmu"),
+                          "parameters": {"aircraft": 1, "frame_altitude": frame}},
+                tanker={"file": str(fmu_dir / "JSBSimAircraft.fmu"),
+                        "parameters": {"aircraft": 2, "frame_altitude": frame}})
+    data["simulation"] = {"stop_time_s": 20.0}
+    own = cosim.run(data, fmu_dir=fmu_dir)
+    plain = dict(data, receiver=fig2()["receiver"], tanker=fig2()["tanker"])
+    six = cosim.run(plain, plant="jsbsim", fmu_dir=fmu_dir)
+    assert own.error is None and six.error is None
+    assert len(own.series) == len(six.series) == 1601
+    for name in own.series.dtype.names:
+        assert own.series[name].tobytes() == six.series[name].tobytes(), name
+    assert own.series["receiver.heading"][-1] != own.series["receiver.heading"][0]
+
+
+def _scenario_file(tmp_path, uav, table: str, extra_receiver: str = "") -> Path:
+    """fig2.toml with a copy of the UAV FMU beside it and ``table`` as [receiver.fmu]."""
+    (tmp_path / "uav.fmu").write_bytes(uav.read_bytes())
+    text = FIG2.replace("altitude_ft = 24000.0", "altitude_ft = 24000.0\n" + extra_receiver, 1)
+    path = tmp_path / "own.toml"
+    path.write_text(text + "\n[receiver.fmu]\n" + table)
+    return path
+
+
+def _ports_toml(**changes) -> str:
+    ports = dict(UAV_PORTS)
+    for k, v in changes.items():
+        if v is None:
+            ports.pop(k)
+        else:
+            ports[k] = v
+    return "".join(f'{k} = "{v}"\n' for k, v in ports.items())
+
+
+def invoke(*args):
+    res = CliRunner().invoke(cli.main, [str(a) for a in args], catch_exceptions=True)
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        raise res.exception
+    return res.exit_code, res.output
+
+
+def test_the_command_line_flies_an_own_fmu_given_relative_to_the_scenario(
+        uav, fmu_dir, tmp_path):
+    path = _scenario_file(tmp_path, uav, 'file = "uav.fmu"\n[receiver.fmu.ports]\n'
+                          + _ports_toml() + "[receiver.fmu.parameters]\ncommand_lag = 0.0\n")
+    code, out = invoke("run", path, "--out", tmp_path / "out", "--fmus", fmu_dir, "--quiet")
+    assert code == 0, out
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["rendezvous"] is True
+    header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["time_s", "receiver_north_ft", "receiver_east_ft"]
+
+
+def one_error_line(output: str) -> str:
+    lines = [ln for ln in output.splitlines() if ln.strip()]
+    assert "Traceback" not in output, output
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    assert len(errors) == 1 and len(lines) == 1, output
+    return errors[0]
+
+
+BAD_MAPS = [
+    # (what, [receiver.fmu] body, extra [receiver] keys, words the message must hold)
+    ("missing variable, closest suggested",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(north="pos_nn"), "",
+     ["'receiver.fmu.ports.north' = 'pos_nn'", "has no variable 'pos_nn'", "'pos_n'",
+      "Real output in m"]),
+    ("unmapped port whose name the FMU lacks",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(heading=None), "",
+     ["port 'heading'", "has no variable 'heading'", "map it"]),
+    ("wrong causality",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(north="x0"), "",
+     ["'receiver.fmu.ports.north' = 'x0'", "causality parameter", "output"]),
+    ("input mapped to an output",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(wind_east="vel_e"), "",
+     ["'receiver.fmu.ports.wind_east' = 'vel_e'", "causality output", "input in m/s"]),
+    ("unit mismatch",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(heading="tas"), "",
+     ["'receiver.fmu.ports.heading' = 'tas'", "unit 'm/s'", "in rad"]),
+    ("unknown port",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml() + 'nroth = "pos_n"\n', "",
+     ["unknown port 'nroth'", "'north'"]),
+    ("one variable for two ports",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(v_east="vel_n"), "",
+     ["variable 'vel_n'", "serves both port 'v_north' and port 'v_east'"]),
+    ("limit port with the wrong unit",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(turn_rate_max="max_accel"), "",
+     ["'receiver.fmu.ports.turn_rate_max' = 'max_accel'", "unit 'm/s2'", "in rad/s"]),
+    ("unknown parameter, closest suggested",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml()
+     + "[receiver.fmu.parameters]\nwingspn = 3.0\n", "",
+     ["'receiver.fmu.parameters.wingspn'", "no variable 'wingspn'", "'wingspan'"]),
+    ("parameter that is an input",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml()
+     + "[receiver.fmu.parameters]\nwind_n = 3.0\n", "",
+     ["'receiver.fmu.parameters.wind_n'", "port 'wind_north'"]),
+    ("parameter of the wrong type",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml()
+     + '[receiver.fmu.parameters]\nwingspan = "wide"\n', "",
+     ["'receiver.fmu.parameters.wingspan' = 'wide'", "Real in m"]),
+    ("a scenario key the FMU has no port for",
+     'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml(), "turn_rate_lag_s = 2.0\n",
+     ["'receiver.turn_rate_lag_s' is given", "no port 'turn_rate_tau'"]),
+    ("unknown key in the table",
+     'file = "uav.fmu"\nport = {}\n', "", ["unknown key 'receiver.fmu.port'", "'ports'"]),
+    ("no file", "ports = {}\n", "", ["'receiver.fmu.file' must be the path of an FMU"]),
+    ("missing file", 'file = "nothere.fmu"\n', "", ["'receiver.fmu.file'", "no such FMU file"]),
+    ("not an FMU", 'file = "own.toml"\n', "", ["'receiver.fmu.file'", "not a zip archive"]),
+]
+
+
+@pytest.mark.parametrize("what, table, extra, words", BAD_MAPS, ids=[b[0] for b in BAD_MAPS])
+def test_a_bad_port_map_exits_2_with_one_line(uav, fmu_dir, tmp_path, what, table, extra,
+                                             words):
+    path = _scenario_file(tmp_path, uav, table, extra)
+    code, out = invoke("run", path, "--out", tmp_path / "out", "--fmus", fmu_dir, "--quiet")
+    assert code == 2, out
+    line = one_error_line(out)
+    for w in words:
+        assert w in line, line
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_an_fmi3_fmu_is_refused(tmp_path, uav):
+    for name, edit, words in (
+            ("fmi3.fmu", (b'fmiVersion="2.0"', b'fmiVersion="3.0"'), "not an FMI 2.0 FMU"),):
+        with zipfile.ZipFile(uav) as zin, zipfile.ZipFile(tmp_path / name, "w") as zout:
+            for info in zin.infolist():
+                data = zin.read(info)
+                if info.filename == "modelDescription.xml":
+                    data = data.replace(*edit)
+                zout.writestr(info, data)
+        with pytest.raises(cosim.ScenarioError, match=words):
+            cosim.load(fig2(receiver={"file": str(tmp_path / name)}))
+
+
+def test_the_reference_engine_cannot_fly_an_own_fmu(uav, fmu_dir, tmp_path):
+    path = _scenario_file(tmp_path, uav, 'file = "uav.fmu"\n[receiver.fmu.ports]\n'
+                          + _ports_toml())
+    code, out = invoke("run", path, "--engine", "reference", "--out", tmp_path / "o",
+                       "--quiet")
+    assert code == 2, out
+    assert "engine 'reference'" in one_error_line(out) and "'receiver.fmu'" in out
+
+
+def test_every_port_is_documented_in_the_readme():
+    readme = (HERE.parent / "README.md").read_text()
+    section = readme.split("[receiver.fmu]", 1)[1].split("\n## ", 1)[0]
+    for port in PORTS:
+        assert f"`{port}`" in section, port
