@@ -1,4 +1,5 @@
-"""The interop commands: ``rendezvous export-ssp``, ``export-fmu`` and ``ecos-env``."""
+"""The interop commands: ``rendezvous export-ssp``, ``run-ssp``, ``export-fmu`` and
+``ecos-env``."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from pathlib import Path
 
 import click
 
-from ..cli_common import EXIT_NOT_MET, ensure_fmus, fail, fmus_option, load_scenario
+from ..cli_common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NOT_MET, EXIT_OK, ensure_fmus,
+                          fail, fmus_option, load_scenario, prepare_out_dir, slug)
 
 
 def _export_setup(scenario: str, fmu_dir: Path):
@@ -64,4 +66,113 @@ def ecos_env(bin_dir: Path) -> None:
         fail(str(exc), EXIT_NOT_MET)
 
 
-COMMANDS = (export_ssp, export_fmu, ecos_env)
+@click.command("run-ssp")
+@click.argument("ssp_file", metavar="FILE.ssp", type=click.Path(path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="output folder (default results/<the SSD's name>/)")
+@click.option("--step", type=float, help="communication step, s (default: the SSP's, from "
+                                         "this project's annotation)")
+@click.option("--stop-time", type=float,
+              help="stop time, s (default: the SSP's DefaultExperiment stopTime)")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def run_ssp(ssp_file: Path, out_dir: Path | None, step: float | None,
+            stop_time: float | None, quiet: bool) -> None:
+    """Run the SSP 1.0 system FILE.ssp on this project's master (Jacobi, fixed step):
+    its FMU components, connections and parameter bindings, to its default
+    experiment's stop time, or to rendezvous when it has guidance, receiver and
+    tanker components (as rendezvous run: results.csv, summary.json and the figures).
+
+    Exit status: 0 rendezvous declared (without the rule: the run completed), 1 stop
+    time reached without rendezvous, 2 invalid or unsupported SSP or arguments, 3 an
+    FMU failed, 130 interrupted (the partial results are written)."""
+    import tempfile
+
+    from . import ssp_run
+    from ..master import FMUFileError
+
+    with tempfile.TemporaryDirectory(prefix="rendezvous_ssp_") as tmp:
+        try:
+            ssp = ssp_run.read_ssp(ssp_file, tmp)
+            h, stop = ssp_run.step_and_stop(ssp, step, stop_time)
+        except ssp_run.SspError as exc:
+            fail(str(exc))
+        except KeyboardInterrupt:
+            click.echo("interrupted before the run started: nothing written", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        if ssp.ignored:
+            click.echo(f"note: {len(ssp.ignored)} bound parameter(s) match no variable and "
+                       f"are ignored (SSP 1.0): {', '.join(ssp.ignored[:10])}", err=True)
+        given = out_dir is not None
+        out_dir = out_dir or Path("results") / slug(ssp.name, "ssp")
+        prepare_out_dir(out_dir, given, "SSP")
+        bar = None
+        if not quiet:
+            from tqdm import tqdm
+            bar = tqdm(total=round(stop), unit="sim-s", dynamic_ncols=True)
+        last = [0.0]
+
+        def progress(t):
+            bar.update(t - last[0])
+            last[0] = t
+        try:
+            case, result = ssp_run.run_ssp(ssp, h, stop, None if bar is None else progress)
+        except ssp_run.SspError as exc:
+            fail(str(exc))
+        except FMUFileError as exc:
+            fail(str(exc), EXIT_FAILED)
+        finally:
+            if bar is not None:
+                bar.close()
+    try:
+        _write_ssp_outputs(out_dir, ssp, case, result)
+    except OSError as exc:
+        fail(f"could not write the outputs into {out_dir}: {exc.strerror or exc}",
+             EXIT_FAILED)
+    click.echo(f"  outputs in {out_dir}/")
+    if result.error:
+        click.echo(f"error: {result.error}", err=True)
+        sys.exit(EXIT_INTERRUPTED if result.error.startswith("interrupted") else EXIT_FAILED)
+    sys.exit(EXIT_OK if case is None or result.rendezvous else EXIT_NOT_MET)
+
+
+def _write_ssp_outputs(out_dir: Path, ssp, case, result) -> None:
+    """As rendezvous run writes them (with the rule), or the SI series and a summary."""
+    import json
+
+    from .. import report
+    from ..master import deferred_interrupt
+    from ..units import DEG, FPS2
+
+    if case is not None:
+        summary = report.result_summary(case.name, case.plant, result)
+        with deferred_interrupt():
+            report.write_csv(out_dir / "results.csv", result.columns)
+            report.write_summary(out_dir / "summary.json", summary)
+        if len(result.columns.get("time", [])) > 1:
+            report.plot_trajectory(out_dir / "trajectory.png", result.columns, case.name)
+            report.plot_controls(out_dir / "controls.png", result.columns, case.name,
+                                 case.guidance.turn_rate_max / DEG,
+                                 case.guidance.accel_max / FPS2)
+        width = max(len(label) for _, label in report.SUMMARY)
+        for key, label in report.SUMMARY:
+            v = summary[key]
+            text = ("yes" if v else "no") if isinstance(v, bool) else \
+                "-" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
+            click.echo(f"  {label:<{width}}  {text}")
+        return
+    from fmpy.util import write_csv
+    from ..api import to_array
+
+    summary = {"system": ssp.name, "sim_time_s": result.sim_time, "steps": result.steps,
+               "wall_time_s": result.wall_time,
+               "real_time_factor": (result.sim_time / result.wall_time
+                                    if result.wall_time > 0 else None),
+               "error": result.error}
+    with deferred_interrupt():
+        write_csv(out_dir / "results.csv", to_array(result.columns))
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    click.echo(f"  {ssp.name}: {result.steps} steps, {result.sim_time:g} s simulated, "
+               f"{len(result.columns) - 1} outputs recorded (SI)")
+
+
+COMMANDS = (export_ssp, run_ssp, export_fmu, ecos_env)

@@ -5,7 +5,8 @@
 * ``SystemStructure.ssd``: one system with a component per FMU instance, the
   connectors of every component (inputs, outputs and the parameters the scenario
   sets, each typed, Reals with their unit), the connections, the unit definitions
-  and a default experiment (0 to the scenario's stop time);
+  and a default experiment (0 to the scenario's stop time; its annotation
+  :data:`EXPERIMENT_ANNOTATION` holds the step and the rendezvous rule);
 * ``resources/<Model>.fmu``: each FMU once, shared by the instances of it;
 * ``resources/<instance>.ssv``: one SSV parameter set per component, referenced from
   the component's ``ParameterBindings``, holding the scenario's values (exact
@@ -34,7 +35,13 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "rdv": "urn:rendezvous-fmi:ssp",
 }
+#: Type of the DefaultExperiment annotation that carries what SSP 1.0 has no place for:
+#: the communication step and the rendezvous rule (``rdv:Experiment``, SI attributes
+#: ``stepSize`` s, ``closureRate`` m/s, ``holdTime`` s, ``rangeMax`` m); ``rendezvous
+#: run-ssp`` reads it, other tools ignore it.
+EXPERIMENT_ANNOTATION = "org.rendezvous-fmi.experiment"
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
@@ -142,7 +149,7 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
 
     comps = list(components if components is not None else system.components(case, fmu_dir))
     conns: list[Connection] = list(connections if connections is not None
-                                   else system.connections())
+                                   else system.connections(case))
     interfaces: dict[Path, _FmuInterface] = {}
     files: dict[str, bytes | Path] = {}
     per_instance: dict[str, _FmuInterface] = {}
@@ -198,8 +205,13 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
             ET.SubElement(cons, _q("ssd", "Connection"), startElement=si, startConnector=sv,
                           endElement=ti, endConnector=tv)
     _units_element(root, _q("ssd", "Units"), units_used)
-    ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
-                  stopTime=repr(float(case.stop_time)))
+    experiment = ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
+                               stopTime=repr(float(case.stop_time)))
+    note = ET.SubElement(ET.SubElement(experiment, _q("ssd", "Annotations")),
+                         _q("ssc", "Annotation"), type=EXPERIMENT_ANNOTATION)
+    ET.SubElement(note, _q("rdv", "Experiment"), stepSize=repr(float(case.step)),
+                  closureRate=repr(float(case.closure_threshold)),
+                  holdTime=repr(float(case.hold_time)), rangeMax=repr(float(case.range_max)))
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n", files
 
