@@ -83,26 +83,23 @@ def own_fmu_parameters(case: Case, who: str) -> dict:
         kw, getattr(case, f"{who}_altitude"), case.wind.at(kw["north"], kw["east"]))
 
 
-def components(case: Case, fmu_dir: Path, aircraft_fmu: str | None = None,
-               aircraft_parameters_fn=None) -> list[Component]:
-    """The system's FMU instances.  The aircraft FMU follows ``case.plant``
-    (PointMassAircraft, or JSBSimAircraft for "jsbsim") unless ``aircraft_fmu`` (an
-    FMU name in ``fmu_dir``) and ``aircraft_parameters_fn`` (case, "receiver" or
-    "tanker" -> parameters) are given; an aircraft with its own FMU
-    (``case.receiver_fmu``, ``case.tanker_fmu``) flies that one."""
+def components(case: Case, fmu_dir: Path) -> list[Component]:
+    """The system's FMU instances; the aircraft FMU follows ``case.plant``
+    (PointMassAircraft, or JSBSimAircraft for "jsbsim"), but an aircraft with its own
+    FMU (``case.receiver_fmu``, ``case.tanker_fmu``: :mod:`cosim.aircraft_fmu`) flies
+    that one."""
     fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
-    if aircraft_fmu is None and case.plant == "jsbsim":
-        aircraft_fmu, aircraft_parameters_fn = "JSBSimAircraft", jsbsim_parameters
-    elif aircraft_fmu is None:
+    if case.plant == "jsbsim":
+        aircraft_fmu, parameters = "JSBSimAircraft", jsbsim_parameters
+    else:
         aircraft_fmu = "PointMassAircraft"
-        aircraft_parameters_fn = aircraft_parameters_fn or (
-            lambda c, who: aircraft_parameters(getattr(c, who)))
+        parameters = lambda c, who: aircraft_parameters(getattr(c, who))   # noqa: E731
     aircraft = {}
     for who in ("receiver", "tanker"):
         own = getattr(case, f"{who}_fmu", None)
         aircraft[who] = (Component(who, own.file, own_fmu_parameters(case, who))
                          if own is not None else
-                         Component(who, fmu(aircraft_fmu), aircraft_parameters_fn(case, who)))
+                         Component(who, fmu(aircraft_fmu), parameters(case, who)))
     return [
         Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
         aircraft["receiver"],
