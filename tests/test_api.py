@@ -8,10 +8,7 @@ import base64
 import contextlib
 import io
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -125,10 +122,12 @@ def test_fmpy_plot_result_and_write_csv_take_the_series(fig2, tmp_path):
 
 
 def test_the_summary_is_the_command_lines_summary_json(fig2, fmu_dir, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "fig2", "--out",
-                           str(tmp_path), "--fmus", str(fmu_dir), "--quiet"],
-                          capture_output=True, text=True, env=dict(os.environ))
-    assert proc.returncode == 0, proc.stderr
+    from click.testing import CliRunner
+    from cosim import cli
+
+    res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(tmp_path), "--fmus",
+                                        str(fmu_dir), "--quiet"])
+    assert res.exit_code == 0, res.output
     written = json.loads((tmp_path / "summary.json").read_text())
     timing = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in written.items() if k not in timing} == \
@@ -145,9 +144,13 @@ def test_both_engines_and_couplings_from_python(fig2, fmu_dir):
     assert ref.engine == "reference" and ref.plant == "point-mass"
     assert ref.series.dtype == fig2.series.dtype
     assert np.array_equal(ref.series, fig2.series)    # the engines agree to the bit
-    gs = cosim.run(cosim.load("fig2"), coupling="gauss-seidel", fmu_dir=fmu_dir)
-    assert gs.rendezvous and not np.array_equal(gs.series["receiver.north"][:50],
-                                                fig2.series["receiver.north"][:50])
+    short = dict(cosim.load("fig2").source, simulation={"stop_time_s": 2.0})
+    gs = cosim.run(short, coupling="gauss-seidel", fmu_dir=fmu_dir)
+    jacobi = cosim.run(short, fmu_dir=fmu_dir)
+    assert jacobi.series.tobytes() == fig2.series[:161].tobytes()
+    assert gs.error is None and len(gs.series) == 161
+    assert not np.array_equal(gs.series["guidance.heading_rate_cmd"],
+                              jacobi.series["guidance.heading_rate_cmd"])
 
 
 def test_the_6dof_plant_from_python(fmu_dir):
