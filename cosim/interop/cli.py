@@ -108,7 +108,9 @@ def run_ssp(ssp_file: Path, out_dir: Path | None, step: float | None,
         bar = None
         if not quiet:
             from tqdm import tqdm
-            bar = tqdm(total=round(stop), unit="sim-s", dynamic_ncols=True)
+            bar = tqdm(total=round(stop), unit="sim-s", dynamic_ncols=True,
+                       bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s "
+                                  "[{elapsed}<{remaining}]")
         last = [0.0]
 
         def progress(t):
