@@ -98,7 +98,7 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
         return attrs.evolve(v, type=fmi3_type.get(v.type, v.type))
 
     connections = []
-    for con in system.connections():
+    for con in system.connections(case):
         (si, sv), (ti, tv) = con.source.split(".", 1), con.target.split(".", 1)
         connections.append(Connection(components[si], [typed(variables[si][sv])],
                                       components[ti], [typed(variables[ti][tv])]))
@@ -114,14 +114,18 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
         for name, value in c.parameters.items():
             v = variables[c.name][name]
             start = repr(float(value)) if v.type == "Real" else str(int(value))
-            mv = ModelVariable(type=v.type, variability=v.variability, causality="parameter",
+            # an input given a start value (the 6-DOF and own aircraft FMUs' initial
+            # wind) is a fixed parameter of the container: a parameter cannot be continuous
+            variability = v.variability if v.causality == "parameter" else "fixed"
+            mv = ModelVariable(type=v.type, variability=variability, causality="parameter",
                                initial="exact", name=f"{c.name}.{name}", start=start,
                                description=f"{c.name}: {v.description}")
             mv.unit = _unit(v) if v.type == "Real" else None
             model_vars.append(mv)
             mappings[mv] = [(components[c.name], v)]
+    ports = system.port_map(case)    # an own aircraft FMU's variables behind the port names
     for ref in (outputs if outputs is not None else _outputs()):
-        inst, name = ref.split(".", 1)
+        inst, name = ports.get(ref, ref).split(".", 1)
         v = variables[inst][name]
         mv = ModelVariable(type=v.type, variability=v.variability, causality="output",
                            initial="calculated", name=ref,
