@@ -290,3 +290,23 @@ def test_every_port_is_documented_in_the_readme():
     section = readme.split("[receiver.fmu]", 1)[1].split("\n## ", 1)[0]
     for port in PORTS:
         assert f"`{port}`" in section, port
+
+
+def test_export_fmu_takes_an_own_fmu_through_its_port_map(uav, fmu_dir, tmp_path):
+    """fmpy's Container FMU of a system with the third-party receiver: its outputs keep
+    the port names and map to the FMU's variables; fmpy validates and runs it."""
+    from fmpy import read_model_description, simulate_fmu
+
+    from cosim.interop import container
+
+    data = fig2(receiver=uav_table(uav))
+    data["simulation"] = {"stop_time_s": 1.0}
+    case = cosim.load(data).case
+    out = container.container_fmu(case, fmu_dir, tmp_path / "own.fmu")
+    md = read_model_description(str(out), validate=True)
+    names = {v.name for v in md.modelVariables}
+    assert {"receiver.north", "receiver.heading", "receiver.x0"} <= names
+    res = simulate_fmu(str(out), stop_time=1.0, output_interval=case.step,
+                       output=["receiver.north"])
+    assert res["receiver.north"][0] == case.receiver["north"]
+    assert res["receiver.north"][-1] != res["receiver.north"][0]
