@@ -7,16 +7,24 @@ import sys
 import time
 from pathlib import Path
 
-import click
+from . import interrupts
 
-from . import engines, report, scenario as scenario_mod
-from .master import deferred_interrupt
-from .units import DEG, FPS2
+# Started as the rendezvous program: Ctrl-C is noted from here on (the imports below
+# take a few tenths of a second), and acted on once a command runs (_Main).
+if __name__ == "__main__" or Path(sys.argv[0]).name == "rendezvous":
+    interrupts.hold()
 
-from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_INVALID,
-                         EXIT_NOT_MET as EXIT_NO_RENDEZVOUS, EXIT_OK as EXIT_RENDEZVOUS,
-                         ensure_fmus, fail as _fail, fmus_option, load_scenario,
-                         prepare_out_dir, slug)
+import click  # noqa: E402
+
+from . import engines, report, scenario as scenario_mod  # noqa: E402
+from .master import FMUFileError  # noqa: E402
+from .units import DEG, FPS2  # noqa: E402
+
+from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED,  # noqa: E402
+                         EXIT_INVALID, EXIT_NOT_MET as EXIT_NO_RENDEZVOUS,
+                         EXIT_OK as EXIT_RENDEZVOUS, ensure_fmus, fail as _fail,
+                         fmus_option, load_scenario, lock_out_dir, prepare_out_dir, slug,
+                         unlock_out_dirs)
 
 
 def _summary_table(summary: dict) -> str:
@@ -58,7 +66,27 @@ class _Progress:
         self.bar.close()
 
 
-@click.group()
+class _Main(click.Group):
+    """The ``rendezvous`` group: Ctrl-C ends every command with exit 130 (click's own
+    handling prints "Aborted!" and exits 1, which here means "no rendezvous").
+    ``run`` keeps Ctrl-C held from the start (it acts on it between its phases and
+    steps); every other command gets Python's KeyboardInterrupt back."""
+
+    def resolve_command(self, ctx, args):
+        name, cmd, rest = super().resolve_command(ctx, args)
+        if cmd is not run:
+            interrupts.release()
+        return name, cmd, rest
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+
+
+@click.group(cls=_Main)
 @click.version_option(package_name="rendezvous-fmi")
 def main() -> None:
     """Aerial-refueling rendezvous: adaptive-PN guidance as FMI co-simulation."""
@@ -105,33 +133,48 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
 
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
     scenario or arguments, 3 an FMU failed, 130 interrupted (Ctrl-C)."""
+    # Ctrl-C is noted, and acted on between the phases of _run and between the
+    # master's steps: never inside an FMU or a file being written (cosim.interrupts)
     try:
-        sc = load_scenario(scenario)
-        plant = plant or sc.plant
-        case = dataclasses.replace(sc.case, plant=plant)
-        given = out_dir is not None
-        out_dir = out_dir or Path("results") / slug(sc.case.name)
-        prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
-    except KeyboardInterrupt:
-        click.echo("interrupted before the run started: nothing written", err=True)
-        sys.exit(EXIT_INTERRUPTED)
+        with interrupts.held():
+            _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare)
+    finally:
+        unlock_out_dirs()
+
+
+def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
+         coupling: str, fmu_dir: Path, quiet: bool, compare: bool) -> None:
+    sc = load_scenario(scenario)
+    plant = plant or sc.plant
+    case = dataclasses.replace(sc.case, plant=plant)
+    given = out_dir is not None
+    out_dir = out_dir or Path("results") / slug(sc.case.name)
+    prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
+    lock_out_dir(out_dir, given)       # one run at a time per output folder
 
     progress = None
     holder: dict = {}     # the master, once made: its series survive a Ctrl-C
     result = None
     t_start = time.perf_counter()
     try:
+        interrupts.check()
         try:
             progress = None if quiet else _Progress(sc.case.stop_time)
             result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder)
         finally:
             if progress is not None:
                 progress.close()
+        interrupts.check()
     except KeyboardInterrupt:   # outside the master's loop: start-up, build, wrap-up
         result = _interrupted_result(holder.get("master"), time.perf_counter() - t_start,
                                      result)
-    interrupted = bool(result.error) and result.error.startswith("interrupted")
-    summary = report.result_summary(sc.case.name, plant, result)
+    except FMUFileError as exc:  # a broken FMU in --fmus: the installation
+        result = _interrupted_result(holder.get("master"), time.perf_counter() - t_start)
+        result = dataclasses.replace(result, error=str(exc))
+        _save_summary(out_dir, sc, plant, result)
+        _fail(str(exc), EXIT_FMU_FAILED)
+    summary = _summary(sc, plant, result)
+    interrupted = summary["ending"] == "interrupted"
     phase = "output writing"
     try:
         _write_outputs(out_dir, result.columns, summary, sc)
@@ -144,22 +187,28 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
             results[other] = _run_plant(case, other, engine, fmu_dir)
             if results[other].error and results[other].error.startswith("interrupted"):
                 raise KeyboardInterrupt
-            ordered = {p: results[p] for p in compare_mod.PLANTS}
-            compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered,
-                                        sc.case.name)
+            with interrupts.allowed():
+                ordered = {p: results[p] for p in compare_mod.PLANTS}
+                compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered,
+                                            sc.case.name)
             click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
+        interrupts.check()
     except OSError as exc:      # disk full, the folder removed or made read-only meanwhile
         _fail(f"could not write the outputs ({phase}) into {out_dir}: "
               f"{exc.strerror or exc}; free some space or give another --out", EXIT_FMU_FAILED)
     except KeyboardInterrupt:
-        # after the run: results.csv and summary.json are complete (written with Ctrl-C
-        # held back); the summary now says the command was interrupted
+        # after the run: results.csv and summary.json are complete (Ctrl-C is only
+        # noted while they are written); the summary now says the command was interrupted
         if not interrupted:
             interrupted = True
-            summary["error"] = f"interrupted during {phase}"
-            with deferred_interrupt():
-                report.write_summary(out_dir / "summary.json", summary)
+            summary.update(error=f"interrupted during {phase}", ending="interrupted")
+            report.write_summary(out_dir / "summary.json", summary)
     click.echo(f"  outputs in {out_dir}/")
+    if interrupts.pending() and not interrupted:   # the last moment Ctrl-C is acted on
+        interrupted = True
+        summary.update(error="interrupted after the outputs were written",
+                       ending="interrupted")
+        report.write_summary(out_dir / "summary.json", summary)
     if interrupted:
         click.echo(f"{summary['error']}: partial results in {out_dir}/", err=True)
         sys.exit(EXIT_INTERRUPTED)
@@ -169,20 +218,41 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     sys.exit(EXIT_RENDEZVOUS if result.rendezvous else EXIT_NO_RENDEZVOUS)
 
 
+def _summary(sc, plant: str, result) -> dict:
+    """summary.json's fields for ``result``, with how the run ended (``ending``)."""
+    summary = report.result_summary(sc.case.name, plant, result)
+    summary["ending"] = report.ending(result.rendezvous, result.error)
+    return summary
+
+
+def _save_summary(out_dir: Path, sc, plant: str, result) -> None:
+    """results.csv (what was recorded) and summary.json of a run that ended before its
+    outputs are written as usual (an FMU that cannot be loaded)."""
+    try:
+        report.write_csv(out_dir / "results.csv", result.columns)
+        report.write_summary(out_dir / "summary.json", _summary(sc, plant, result))
+    except OSError:
+        pass     # the error itself is what the user needs to see
+
+
 def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
               holder: dict):
-    """One run of ``case``; the master goes into ``holder`` as soon as it exists."""
+    """One run of ``case``; the master goes into ``holder`` as soon as it exists.  An
+    FMU in ``fmu_dir`` that cannot be opened raises FMUFileError."""
     from . import system
-    from .master import FMUFileError, MasterError
-    if engine == "fmi":
+    from .master import MasterError
+    if engine == "reference":   # no FMU: Ctrl-C may land anywhere in its loop
+        with interrupts.allowed():
+            return engines.simulate(case, engine, fmu_dir, progress=progress)
+    with interrupts.allowed():  # the build runs in subprocesses: Ctrl-C stops it at once
         ensure_fmus(fmu_dir, system.fmu_names(case))
     order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
     try:
         return engines.simulate(case, engine, fmu_dir, order=order, progress=progress,
                                 on_master=lambda m: holder.__setitem__("master", m),
                                 build=False)
-    except FMUFileError as exc:       # a broken FMU in --fmus: the installation
-        _fail(str(exc), EXIT_FMU_FAILED)
+    except FMUFileError:
+        raise
     except MasterError as exc:
         _fail(str(exc))
 
@@ -198,8 +268,9 @@ def _interrupted_result(master, wall_time: float, result=None):
     columns = dict(getattr(master, "columns", None) or {"time": []})
     t = columns["time"][-1] if columns["time"] else 0.0
     steps = int(round(t / master.step)) if master is not None else 0
-    return Result(columns, False, None, t, steps, wall_time, {},
-                  f"interrupted at t = {t:.4f} s")
+    error = f"interrupted at t = {t:.4f} s" if master is not None else \
+        "interrupted before the run started"
+    return Result(columns, False, None, t, steps, wall_time, {}, error)
 
 
 def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
@@ -237,15 +308,20 @@ def bench(scenario: str, fmu_dir: Path) -> None:
 
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
     """results.csv and summary.json (Ctrl-C held back until both are written), then
-    the figures."""
-    with deferred_interrupt():
+    the figures (Ctrl-C stops them at once: each is written whole or not at all)."""
+    with interrupts.deferred():
         report.write_csv(out_dir / "results.csv", columns)
         report.write_summary(out_dir / "summary.json", summary)
     if len(columns.get("time", [])) > 1:
         g = sc.case.guidance
-        report.plot_trajectory(out_dir / "trajectory.png", columns, sc.case.name)
-        report.plot_controls(out_dir / "controls.png", columns, sc.case.name,
-                             g.turn_rate_max / DEG, g.accel_max / FPS2)
+        with interrupts.allowed():
+            _plot(out_dir, columns, sc, g)
+
+
+def _plot(out_dir: Path, columns: dict, sc, g) -> None:
+    report.plot_trajectory(out_dir / "trajectory.png", columns, sc.case.name)
+    report.plot_controls(out_dir / "controls.png", columns, sc.case.name,
+                         g.turn_rate_max / DEG, g.accel_max / FPS2)
 
 
 @main.command("fmu-tables")

@@ -48,6 +48,38 @@ def prepare_out_dir(out_dir: Path, given: bool, what: str = "scenario") -> None:
         fail(f"{where}: cannot write there: {reason}; {fix}")
 
 
+_LOCKS: list = []    # the output folders this process holds (until its run ends)
+
+
+def lock_out_dir(out_dir: Path, given: bool) -> None:
+    """Take ``out_dir`` for this process (an exclusive ``flock`` on the folder itself,
+    released when the process ends, also when it is killed): a second run into the same
+    folder exits 2 at once instead of mixing its outputs with the first one's."""
+    import fcntl
+    import os
+
+    fd = os.open(out_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        where = f"--out {out_dir}" if given else f"output folder {out_dir}"
+        fail(f"{where}: another rendezvous run is writing into it; wait for that run to "
+             f"end or give {'another --out' if given else '--out DIR'}")
+    except OSError:     # a file system without locks: run unguarded
+        os.close(fd)
+        return
+    _LOCKS.append(fd)
+
+
+def unlock_out_dirs() -> None:
+    """Give up the output folders :func:`lock_out_dir` took (at the end of a run)."""
+    import os
+
+    while _LOCKS:
+        os.close(_LOCKS.pop())
+
+
 def fmus_option(help: str = "where the FMUs are (built there if missing or stale)"):
     """The ``--fmus DIR`` option (default ``fmus``), passed as ``fmu_dir``."""
     return click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),

@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import atexit
 import collections
-import contextlib
 import ctypes
 import difflib
 import math
 import os
 import shutil
-import signal
 import tempfile
 import threading
 import time
@@ -41,59 +39,16 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free
 
+from . import interrupts
+
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
 # --- Ctrl-C ----------------------------------------------------------------------------
-def check_interrupt() -> None:
-    """Raise KeyboardInterrupt now if a SIGINT is pending (one that arrived while an
-    FMU was running, or that an FMU passed on with ``_thread.interrupt_main()``)."""
-    ctypes.pythonapi.PyErr_CheckSignals()
-
-
-@contextlib.contextmanager
-def deferred_interrupt():
-    """Hold Ctrl-C back for the block; a SIGINT that arrives inside it is raised as
-    KeyboardInterrupt when the block ends (so a file or a cleanup is never left half
-    done).  Only in the main thread, and only while Python handles SIGINT."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is not signal.default_int_handler:
-        yield
-        return
-    caught = []
-    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def _watch_interrupts():
-    """Note every SIGINT of the block (the list it yields gets an entry), then raise
-    KeyboardInterrupt as Python's own handler does.  An FMU whose Python code swallows
-    the KeyboardInterrupt (pythonfmu's wrapper turns it into fmi2Fatal) leaves the
-    entry behind, so its failed call can be told from a real failure."""
-    seen: list = []
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        yield seen
-        return
-
-    def handler(signum, frame):
-        seen.append(signum)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield seen
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+# While a run steps, a SIGINT is only noted (cosim.interrupts): it is acted on between
+# communication steps and between instances as they start, never inside an FMU's code.
+#: Hold Ctrl-C back for a block (a file, a cleanup); raised when the block ends.
+deferred_interrupt = interrupts.deferred
 
 
 def _interrupted_in_fmu(log: Sequence[str]) -> bool:
@@ -278,9 +233,14 @@ def drive(state: RunState, h: float, n_steps: int, advance: Callable[[float, flo
     goes to ``stop_condition(t, watched)`` and, about once per simulated second, to
     ``progress(t, watched)``; ``snapshot(t)`` records a row every ``record_every``
     steps, at the stop and at the last step.  ``state`` counts the steps done, also
-    when a step raises (Ctrl-C, a failure): the caller reports those."""
+    when a step raises (Ctrl-C, a failure): the caller reports those.  A SIGINT noted
+    by :func:`cosim.interrupts.held` is raised as KeyboardInterrupt before the next
+    step, so a row is never left half recorded."""
     per_second = max(1, int(round(1.0 / h)))
+    sigints = interrupts.PENDING
     while state.n < n_steps:
+        if sigints:
+            raise KeyboardInterrupt
         advance(state.n * h, h)
         state.n += 1
         n = state.n
@@ -562,10 +522,12 @@ class Master:
         return self._extracted[key]
 
     def start(self, start_time: float = 0.0) -> None:
-        """Instantiate and initialise every instance (once)."""
+        """Instantiate and initialise every instance (once); a SIGINT noted meanwhile
+        (:func:`cosim.interrupts.held`) is raised between two instances."""
         for c in self.components:
             if c.name in self._instances:
                 continue
+            interrupts.check()
             cwd = os.getcwd()
             try:
                 inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
@@ -663,10 +625,12 @@ class Master:
         about once per simulated second).  An FMU failure or Ctrl-C ends the run with
         what was recorded so far and ``error`` set.
 
-        Ctrl-C is caught wherever it lands: while the instances start, in the master's
-        loop, in a callback, or inside an FMU (an FMI call that fails because of it
-        is reported as the interruption, not as an FMU failure).  ``self.columns`` holds
-        the series recorded so far also while the run is going."""
+        Ctrl-C ends the run wherever it lands: the run holds SIGINT back
+        (:func:`cosim.interrupts.held`) and acts on it between two instances as they
+        start and between two steps, so no FMU call is cut; an FMU that reports a
+        KeyboardInterrupt of its own (its log says so) is an interruption too, not an
+        FMU failure.  ``self.columns`` holds the series recorded so far also while the
+        run is going."""
         columns = self.columns = new_columns(record)
         h = self.step
         n_steps = step_count(stop_time, h)
@@ -704,7 +668,7 @@ class Master:
             return {ref: values[inst][i] for ref, inst, i in watch_idx}
 
         try:
-            with _watch_interrupts() as sigints:
+            with interrupts.held():
                 try:
                     self.start()
                     self._plan(list(record) + list(watch))
@@ -719,11 +683,13 @@ class Master:
                           stop_condition, progress)
                 except FMUFailure as exc:
                     failure = exc
-                    check_interrupt()   # the call failed because of a pending Ctrl-C?
-                    if sigints or _interrupted_in_fmu(exc.log):
+                    if interrupts.pending() or _interrupted_in_fmu(exc.log):
                         raise KeyboardInterrupt from None
+                if interrupts.pending():    # noted during the last step: still Ctrl-C
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             interrupted = True
+        interrupts.clear()      # acted on: this result says so
         self._trim(columns)
         if interrupted:
             where = f" (in {failure.instance}'s {failure.call})" if failure else ""

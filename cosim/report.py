@@ -122,10 +122,40 @@ def result_summary(scenario: str, plant: str, result) -> dict:
                         result.final, result.steps, result.wall_time, result.error)
 
 
+#: How a run ended, as summary.json's ``ending`` says (its ``error`` gives the detail):
+#: rendezvous declared, the stop time reached without it, an FMU failed, Ctrl-C.
+ENDINGS = ("rendezvous", "stop time", "FMU failure", "interrupted")
+
+
+def ending(rendezvous: bool, error: str | None) -> str:
+    """The :data:`ENDINGS` entry of a run with ``rendezvous`` and ``error``."""
+    if error and error.startswith("interrupted"):
+        return "interrupted"
+    if error:
+        return "FMU failure"
+    return "rendezvous" if rendezvous else "stop time"
+
+
 def write_summary(path: Path, summary: dict) -> None:
     text = json.dumps(summary, indent=2) + "\n"
     with _atomic(path) as fh:
         fh.write(text)
+
+
+def _save(fig, path: Path) -> None:
+    """``fig`` as a PNG at ``path``, written under a temporary name and renamed into
+    place: an interrupted or failed save leaves no half-written image."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=110)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _series(columns: dict, name: str, factor: float = 1.0) -> list[float]:
@@ -167,7 +197,7 @@ def plot_trajectory(path: Path, columns: dict, title: str, extra: dict | None = 
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -191,5 +221,5 @@ def plot_controls(path: Path, columns: dict, title: str, turn_rate_max_dps: floa
     a2.set_xlabel("time, s")
     a1.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     plt.close(fig)

@@ -208,6 +208,20 @@ elif mode == "write":          # as results.csv is written
     before(report, "write_csv")
 elif mode == "plot":           # as the figures are drawn
     before(report, "plot_trajectory")
+elif mode == "ensure":         # as run checks that the FMUs are built
+    before(system, "ensure_fmus")
+elif mode == "summary":        # as summary.json is written
+    before(report, "write_summary")
+elif mode == "png":            # as matplotlib saves the first figure
+    import matplotlib.figure
+    before(matplotlib.figure.Figure, "savefig")
+elif mode == "last":           # as the last line is printed, everything written
+    real_echo = cli.click.echo
+    def echo(message=None, *a, **kw):
+        if isinstance(message, str) and message.startswith("  outputs in"):
+            kill()
+        return real_echo(message, *a, **kw)
+    cli.click.echo = echo
 sys.argv = ["rendezvous", "run", *sys.argv[2:]]
 cli.main()
 '''
@@ -225,6 +239,7 @@ def _check_partial_outputs(out, header_only=False):
     summary and the results' rows (without the header)."""
     summary = json.loads((out / "summary.json").read_text())
     assert summary["error"].startswith("interrupted"), summary["error"]
+    assert summary["ending"] == "interrupted"
     with open(out / "results.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     header, data = rows[0], rows[1:]
@@ -235,19 +250,30 @@ def _check_partial_outputs(out, header_only=False):
     if header_only:
         assert data == []
     else:
-        assert times and times[-1] <= summary["sim_time_s"] + 1e-9
+        # every step done is recorded: the last row is the summary's simulated time
+        assert times and times[-1] == pytest.approx(summary["sim_time_s"], abs=1e-9)
+        assert len(data) == summary["steps"] + 1
     assert not list(out.glob(".*.tmp"))
+    for png in out.glob("*.png"):      # a figure is whole or absent
+        assert png.read_bytes().endswith(b"IEND\xaeB`\x82"), png
     return summary, data
 
 
 @pytest.mark.parametrize("mode, rows, error", [
     ("construct", 0, "interrupted at t = 0.0000 s"),
     ("start", 0, "interrupted at t = 0.0000 s"),
-    ("loop", 400, "interrupted at t = 5.0000 s"),
-    ("fmu", 401, "interrupted at t = 5.0000 s (in guidance's fmi2DoStep at t = 5 s)"),
-    ("wrapup", 1601, "interrupted at t = 20.0000 s"),
+    ("ensure", 0, "interrupted before the run started"),
+    # noted in the stop condition at t = 5 s, acted on before the next step
+    ("loop", 401, "interrupted at t = 5.0000 s"),
+    # noted inside the guidance FMU's step from t = 5 s: the step completes (no FMU
+    # call is cut), the run ends before the next one
+    ("fmu", 402, "interrupted at t = 5.0125 s"),
+    ("wrapup", 1601, "interrupted after the run"),
     ("write", 1601, "interrupted during output writing"),
+    ("summary", 1601, "interrupted during output writing"),
     ("plot", 1601, "interrupted during output writing"),
+    ("png", 1601, "interrupted during output writing"),
+    ("last", 1601, "interrupted after the outputs were written"),
 ])
 def test_sigint_anywhere_in_run_exits_130_with_partial_results(fmu_dir, tmp_path, mode,
                                                                 rows, error):
