@@ -24,7 +24,6 @@ import difflib
 import math
 import os
 import shutil
-import tempfile
 import threading
 import time
 import zipfile
@@ -38,6 +37,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free
+
+from fmus import scratch
 
 from . import interrupts
 
@@ -78,13 +79,14 @@ def _load_private_proxy():
     try:
         import fmpy.logging as fl
         source = fl.logging._name
-        folder = tempfile.mkdtemp(prefix="rendezvous-logproxy-")
+        scratch_dir = scratch.Folder("rendezvous-logproxy-")
+        folder = scratch_dir.path
         try:
             copy = os.path.join(folder, os.path.basename(source))
             shutil.copyfile(source, copy)
             lib = ctypes.CDLL(copy)
         finally:   # the mapping outlives the file on POSIX; elsewhere, at exit
-            shutil.rmtree(folder, ignore_errors=True)
+            scratch_dir.remove()
             if os.path.exists(folder):
                 atexit.register(shutil.rmtree, folder, True)
         fn = lib.addLoggerProxy
@@ -432,7 +434,7 @@ class Master:
         self.components = list(components)
         self.connections = list(connections)
         self.order = None if order is None else list(order)
-        self._tmp: str | None = None
+        self._tmp: scratch.Folder | None = None
         self._extracted = dict(extracted or {})
         self._instances: dict[str, _Instance] = {}
         self._descriptions = {}
@@ -515,9 +517,9 @@ class Master:
     def _unzip(self, fmu: str | Path) -> str:
         key = str(Path(fmu).resolve())
         if key not in self._extracted:
-            if self._tmp is None:
-                self._tmp = tempfile.mkdtemp(prefix="rendezvous-fmus-")
-            target = Path(self._tmp) / f"{len(self._extracted)}_{Path(fmu).stem}"
+            if self._tmp is None:   # rendezvous-fmus-<pid>-*: removed by a later run if killed
+                self._tmp = scratch.Folder("rendezvous-fmus-")
+            target = Path(self._tmp.path) / f"{len(self._extracted)}_{Path(fmu).stem}"
             self._extracted[key] = extract(str(fmu), unzipdir=str(target))
         return self._extracted[key]
 
@@ -556,7 +558,7 @@ class Master:
                 inst.stop()
             self._instances.clear()
             if self._tmp is not None:
-                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp.remove()
                 self._tmp = None
 
     def __enter__(self) -> "Master":

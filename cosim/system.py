@@ -192,7 +192,7 @@ def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES) -> list[Path]:
     if not missing and not stale:
         return []
     built = build.build_fmus(fmu_dir, None if stale else missing)
-    stamp.write_text(fingerprint + "\n")
+    build.write_fingerprint(fmu_dir)
     return built
 
 

@@ -22,7 +22,11 @@ each the same way:
 4. put in the project's **own binary** (compiled once per build by
    :mod:`fmus.binary`), its Python bridge, the run-time configuration and the C
    sources, in place of the framework's binaries;
-5. **write** the ``.fmu`` atomically (``.partial``, then rename).
+5. **write** the ``.fmu`` atomically (a ``.partial`` file of this build's own, then
+   rename: two builds into one folder never share a temporary name).
+
+The staging folder is ``rendezvous_fmu_build_<pid>-*`` in the temporary folder; one
+left by a killed build is removed by the next (:mod:`fmus.scratch`).
 
 Nothing is written for an FMU whose build fails; :class:`BuildError` says why.
 """
@@ -36,17 +40,17 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
-from fmus import binary as fmu_binary
+from fmus import binary as fmu_binary, scratch
 
 __all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
+           "write_fingerprint",
            "complete_model_description", "check_model_description"]
 
 #: The FMU scripts and the modules every script finds beside it.
@@ -421,7 +425,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     env.pop("PYTHONPATH", None)  # the staged copies, not the source tree, must be used
     results: List[Path] = []
-    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_build_") as tmp:
+    with scratch.Folder("rendezvous_fmu_build_") as tmp:   # removed, also after a kill
         root = Path(tmp)
         (root / "out").mkdir()
         for spec in specs:
@@ -440,7 +444,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
                                  f"not {built.name}; the slave class's model name must be "
                                  f"{spec.name!r}")
             final = out_dir / f"{spec.name}.fmu"
-            partial = out_dir / f".{spec.name}.fmu.partial"
+            partial = scratch.partial_file(final)   # never shared by two builds
             try:
                 _finish(built, partial, spec, binaries[spec.fmi], set(job["inert"]))
             except BaseException:
@@ -449,8 +453,21 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
             os.replace(partial, final)
             results.append(final)
     if names is None:
-        (out_dir / FINGERPRINT_FILE).write_text(source_fingerprint() + "\n")
+        write_fingerprint(out_dir)
     return results
+
+
+def write_fingerprint(out_dir) -> None:
+    """Record :func:`source_fingerprint` in ``out_dir``/:data:`FINGERPRINT_FILE`
+    (written beside it and renamed: a concurrent reader sees the old or the new)."""
+    final = Path(out_dir) / FINGERPRINT_FILE
+    partial = scratch.partial_file(final)
+    try:
+        partial.write_text(source_fingerprint() + "\n")
+        os.replace(partial, final)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
 
 
 def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec, inert: set) -> None:
