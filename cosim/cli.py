@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
-import dataclasses
+import os
 import sys
-import time
-from pathlib import Path
 
 from . import interrupts
 
 # Started as the rendezvous program: Ctrl-C is noted from here on (the imports below
 # take a few tenths of a second), and acted on once a command runs (_Main).
-if __name__ == "__main__" or Path(sys.argv[0]).name == "rendezvous":
+if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "rendezvous":
     interrupts.hold()
+
+import dataclasses  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import click  # noqa: E402
 
@@ -170,7 +172,8 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
                                      result)
     except FMUFileError as exc:  # a broken FMU in --fmus: the installation
         result = _interrupted_result(holder.get("master"), time.perf_counter() - t_start)
-        result = dataclasses.replace(result, error=str(exc))
+        log = "".join(f"\n    {line}" for line in exc.log[-20:])
+        result = dataclasses.replace(result, error=str(exc) + (f"\n  log:{log}" if log else ""))
         _save_summary(out_dir, sc, plant, result)
         _fail(str(exc), EXIT_FMU_FAILED)
     summary = _summary(sc, plant, result)
@@ -285,10 +288,16 @@ def bench(scenario: str, fmu_dir: Path) -> None:
     """Time SCENARIO (default fig2) through the FMUs and the master, and the same
     models in-process, in one run; print both and what FMI costs."""
     from . import reference, system
+    from .master import MasterError
     sc = load_scenario(scenario)
-    system.ensure_fmus(fmu_dir)
+    ensure_fmus(fmu_dir)
     ref = reference.simulate(sc.case)
-    fmi = system.simulate(sc.case, fmu_dir)
+    try:
+        fmi = system.simulate(sc.case, fmu_dir)
+    except FMUFileError as exc:       # a broken FMU in --fmus
+        _fail(str(exc), EXIT_FMU_FAILED)
+    except MasterError as exc:
+        _fail(str(exc))
     if fmi.error:
         _fail(fmi.error, EXIT_FMU_FAILED)
     same = ref.columns == fmi.columns

@@ -121,7 +121,12 @@ class MasterError(ValueError):
 
 class FMUFileError(MasterError):
     """An FMU file cannot be opened or loaded: not a zip archive, no or a broken
-    modelDescription.xml, a missing or wrong binary."""
+    modelDescription.xml, a missing or wrong binary, code in it that does not even
+    instantiate.  The message is one line; ``log`` holds the FMU's own log, if any."""
+
+    def __init__(self, message: str, log: Sequence[str] = ()):
+        super().__init__(message)
+        self.log = list(log)
 
 
 #: Largest modelDescription.xml read, bytes (the project's largest is about 100 kB).
@@ -131,6 +136,14 @@ _FMU_FIX = "delete it (missing FMUs are built again) or rebuild it with rendezvo
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _first_error(log: Sequence[str]) -> str:
+    """The first line of the last error an FMU logged (no traceback), or a default."""
+    for entry in reversed(list(log)):
+        if entry.startswith(("[ERROR]", "[FATAL]")):
+            return _one_line(entry.split("] ", 1)[1].splitlines()[0])
+    return "fmi2Instantiate returned no instance (nothing logged)"
 
 
 def _read_description(comp: "Component"):
@@ -541,7 +554,16 @@ class Master:
                 # fails, does not change back: that folder is ours and removed on close
                 os.chdir(cwd)
             self._instances[c.name] = inst
-            inst.start(start_time)
+            try:
+                inst.start(start_time)
+            except FMUFailure as exc:
+                if exc.call != "instantiate":
+                    raise
+                # fmi2Instantiate refused: the FMU file is broken (say, a syntax error
+                # in its script); its last error, first line, says why
+                raise FMUFileError(f"instance '{c.name}': FMU file {c.fmu} does not "
+                                   f"instantiate: {_first_error(exc.log)}; {_FMU_FIX}",
+                                   exc.log) from None
 
     def reset(self, parameters: dict | None = None) -> None:
         """Reset every instance (fmi2Reset) and initialise it again, optionally with

@@ -8,7 +8,11 @@ whether ``results.csv`` is complete up to the interruption (it parses, every row
 the header's columns, times go up by one communication step from 0, and its last
 time is the summary's ``sim_time_s``), whether ``summary.json`` says the run was
 interrupted (``ending`` and ``error``), and whether stderr holds a traceback or
-click's "Aborted!".  A trial whose process ended before its signal was sent is
+click's "Aborted!".  A SIGINT in the first few tens of milliseconds lands in the
+interpreter's own start-up, before any of rendezvous's code runs (before Python
+installs its handler the signal ends the process; during the site import, with an
+editable install, Python prints a KeyboardInterrupt traceback): such a trial is
+marked as such and counts as failed.  A trial whose process ended before its signal was sent is
 drawn again.  The last line counts the trials that passed every check.
 
     python tools/sigint_run.py --count 30 --seed 1
@@ -107,6 +111,7 @@ def main(argv=None) -> int:
           f"load {os.getloadavg()[0]:.2f}; delays uniform in [0, {duration:.2f}] s")
     print(f"{'#':>3} {'delay s':>8} {'exit':>5}  {'csv':<8} {'summary':<12} {'stderr':<8} where")
     passed = 0
+    starts = 0
     done = 0
     redrawn = 0
     while done < args.count:
@@ -132,17 +137,25 @@ def main(argv=None) -> int:
         rows = None
         if (out / "results.csv").is_file():
             rows = (out / "results.csv").read_bytes().count(b"\n") - 1
-        dirty = "Traceback" in err or "Aborted" in err
+        dirty = "Traceback" in err or "Aborted" in err or "KeyboardInterrupt" in err
+        startup = code == -signal.SIGINT and not err.strip() or \
+            (dirty and "cosim" not in err)     # before any of rendezvous's code ran
         good = code == 130 and not csv_problem and summary_state == "interrupted" and not dirty
         passed += good
         where = summary.get("error") or (err.strip().splitlines() or ["-"])[-1]
         csv_state = "complete" if not csv_problem else "BAD"
+        if startup:
+            starts += 1
+            where = ("killed by SIGINT itself" if not err.strip() else
+                     "KeyboardInterrupt") + " in the interpreter's start-up, before any " \
+                "rendezvous code ran (a shell shows " + \
+                f"{128 + signal.SIGINT if code < 0 else code})"
         print(f"{done:>3} {delay:8.3f} {code:>5}  {csv_state:<8} {summary_state:<12} "
               f"{'TRACEBACK' if dirty else 'clean':<8} {where} ({rows} rows)"
               + (f" -- {csv_problem}" if csv_problem else ""))
     print(f"{passed} of {args.count} interrupted runs exited 130 with a complete results.csv "
           f"and a summary.json saying interrupted ({redrawn} delays redrawn: the run had "
-          f"ended); outputs in {work}")
+          f"ended); {starts} landed in the interpreter's start-up; outputs in {work}")
     if args.keep is None:
         shutil.rmtree(work, ignore_errors=True)
     return 0 if passed == args.count else 1

@@ -7,14 +7,56 @@ from pathlib import Path
 
 import click
 
-from ..cli_common import EXIT_NOT_MET, ensure_fmus, fail, fmus_option, load_scenario
+from ..cli_common import (EXIT_FAILED, EXIT_NOT_MET, ensure_fmus, fail, fmus_option,
+                          load_scenario)
 
 
-def _export_setup(scenario: str, fmu_dir: Path):
-    """The scenario's case and up-to-date FMUs for an export command."""
+def _check_out_file(out_file: Path) -> None:
+    """``--out`` must name a regular file (or none yet) in a folder that can be written:
+    checked before anything is exported (exit 2).  A device or a folder there is never
+    replaced."""
+    import os
+    import tempfile
+
+    if out_file.exists() and not out_file.is_file():
+        fail(f"--out {out_file}: exists and is not a regular file; give a file name")
+    try:
+        out_file.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out_file.parent, prefix=".write_check_"):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        if isinstance(exc, (NotADirectoryError, FileExistsError)):
+            reason += " (a file is in the way)"
+        fail(f"--out {out_file}: cannot write in {out_file.parent or os.curdir}: {reason}; "
+             f"give another --out")
+
+
+def _export_setup(scenario: str, fmu_dir: Path, out_file: Path):
+    """The scenario's case, a writable ``--out`` and up-to-date FMUs that open (a broken
+    one in ``--fmus`` exits 3 in one line) for an export command."""
+    from .. import system
+    from ..master import FMUFileError, MasterError
+
     case = load_scenario(scenario).case
+    _check_out_file(out_file)
     ensure_fmus(fmu_dir)
+    try:
+        system.build_master(case, fmu_dir).close()   # reads every model description
+    except FMUFileError as exc:
+        fail(str(exc), EXIT_FAILED)
+    except MasterError as exc:
+        fail(str(exc))
     return case
+
+
+def _export(what: str, out_file: Path, write):
+    """``write()``, with an OS error (disk full, the folder gone) as one line, exit 3."""
+    try:
+        return write()
+    except OSError as exc:
+        fail(f"could not write the {what} {out_file}: {exc.strerror or exc}; free some "
+             f"space or give another --out", EXIT_FAILED)
 
 
 @click.command("export-ssp")
@@ -27,8 +69,8 @@ def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     connectors with units, connections and the scenario's parameter values (SSV
     parameter set 'scenario')."""
     from . import ssp
-    case = _export_setup(scenario, fmu_dir)
-    path = ssp.export_ssp(case, fmu_dir, out_file)
+    case = _export_setup(scenario, fmu_dir, out_file)
+    path = _export("SSP archive", out_file, lambda: ssp.export_ssp(case, fmu_dir, out_file))
     click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): parameter set "
                f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
 
@@ -42,8 +84,9 @@ def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     """Write SCENARIO's whole system as one FMU (fmpy's Container FMU, FMI 2.0
     co-simulation, fixed internal step = the scenario's step)."""
     from . import container
-    case = _export_setup(scenario, fmu_dir)
-    path = container.container_fmu(case, fmu_dir, out_file)
+    case = _export_setup(scenario, fmu_dir, out_file)
+    path = _export("container FMU", out_file,
+                   lambda: container.container_fmu(case, fmu_dir, out_file))
     click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): internal step "
                f"{case.step:g} s; run it with: fmpy simulate {out_file} --stop-time "
                f"{case.stop_time:g} --output-interval {case.step:g}")
