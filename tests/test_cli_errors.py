@@ -212,7 +212,12 @@ def _broken_copy(good, tmp_path, how):
                     data = b"junk"
                 if how == "no description" and item.filename == "modelDescription.xml":
                     continue
-                dst.writestr(item, data)
+                if how == "huge description" and item.filename == "modelDescription.xml":
+                    data = data.replace(b"<ModelVariables>", b"<ModelVariables><!--" +
+                                        b"x" * (50 << 20) + b"-->", 1)
+                if how == "syntax error" and item.filename == "resources/wind_field_fmu.py":
+                    data += b"\ndef broken(:\n"
+                dst.writestr(item, data, zipfile.ZIP_DEFLATED)
     return d
 
 
@@ -224,13 +229,81 @@ def _broken_copy(good, tmp_path, how):
     ("broken description", "its modelDescription.xml is not a valid FMI model description"),
     ("missing binary", "cannot load FMU file {d}/WindField.fmu: Cannot find shared library"),
     ("wrong binary", "cannot load FMU file {d}/WindField.fmu: Failed to load shared library"),
+    ("huge description", "FMU file {d}/WindField.fmu: its modelDescription.xml has "
+                         "52,4"),
+    # the FMU's Python does not compile: the host stays up, the FMU's own words in one line
+    ("syntax error", "FMU file {d}/WindField.fmu does not instantiate: fmi2Instantiate: "
+                     "cannot create the slave of wind_field_fmu.py: SyntaxError: invalid "
+                     "syntax (wind_field_fmu.py, line "),
 ])
 def test_a_broken_fmu_in_fmus_exits_3_with_one_line(good_fmus, tmp_path, how, message):
+    import json
     d = _broken_copy(good_fmus, tmp_path, how)
     code, out = run("run", "fig2", "--quiet", "--fmus", d, "--out", tmp_path / "o")
     assert code == 3, out
     line = one_error_line(out)
     assert message.format(d=d) in line and "delete it (missing FMUs are built again)" in line
+    # an FMU failure is an ending like any other: summary.json says so
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["ending"] == "FMU failure"
+    assert summary["error"].startswith(line[len("error: "):])
+
+
+def test_a_50_mb_model_description_is_refused_without_reading_it(good_fmus, tmp_path):
+    import tracemalloc
+    d = _broken_copy(good_fmus, tmp_path, "huge description")
+    tracemalloc.start()
+    try:
+        code, out = run("run", "fig2", "--quiet", "--fmus", d, "--out", tmp_path / "o")
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert code == 3 and "52,454,8" in one_error_line(out)
+    assert peak < 10 << 20, f"{peak:,} bytes allocated: the description was read"
+
+
+@pytest.mark.parametrize("command", [["bench"], ["export-ssp", "--out", "{o}/x.ssp"],
+                                     ["export-fmu", "--out", "{o}/x.fmu"]])
+@pytest.mark.parametrize("broken, code, message", [
+    ("scenario", 2, "not valid TOML"),
+    ("not a zip", 3, "FMU file {d}/WindField.fmu is not a zip archive"),
+    ("huge description", 3, "its modelDescription.xml has 52,4"),
+])
+def test_bench_and_exports_on_broken_input_exit_2_or_3_with_one_line(
+        good_fmus, tmp_path, command, broken, code, message):
+    d = good_fmus if broken == "scenario" else _broken_copy(good_fmus, tmp_path, broken)
+    scen = "fig2"
+    if broken == "scenario":
+        scen = tmp_path / "bad.toml"
+        scen.write_text("not toml [[[\n")
+    args = [a.format(o=tmp_path) for a in command]
+    got, out = run(args[0], scen, *args[1:], "--fmus", d)
+    assert got == code, out
+    assert message.format(d=d) in one_error_line(out)
+    assert not list(tmp_path.glob("x.*"))
+
+
+@pytest.mark.parametrize("command", ["export-ssp", "export-fmu"])
+@pytest.mark.parametrize("where, message", [
+    ("folder", "Invalid value for '--out': File '{t}/folder' is a directory."),   # click's
+    ("fifo", "exists and is not a regular file; give a file name"),
+    ("file/x.out", "cannot write in {t}/file: a file is in the way; give another --out"),
+    ("/proc/x.out", "--out /proc/x.out: cannot write in /proc:"),
+])
+def test_an_export_to_an_unusable_out_exits_2_and_replaces_nothing(
+        good_fmus, tmp_path, command, where, message):
+    import os
+    (tmp_path / "folder").mkdir()
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "file").write_text("x")
+    target = where if where.startswith("/") else tmp_path / where
+    code, out = run(command, "fig2", "--out", target, "--fmus", good_fmus)
+    assert code == 2, out
+    assert "Traceback" not in out
+    assert message.format(t=tmp_path) in [ln for ln in out.splitlines()
+                                          if ln.lower().startswith("error: ")][0]
+    assert (tmp_path / "folder").is_dir() and not os.path.isfile(tmp_path / "fifo")
+    assert (tmp_path / "file").read_text() == "x"
 
 
 # --- sweep -------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ def _check_out_file(out_file: Path) -> None:
     except OSError as exc:
         reason = exc.strerror or str(exc)
         if isinstance(exc, (NotADirectoryError, FileExistsError)):
-            reason += " (a file is in the way)"
+            reason = "a file is in the way"
         fail(f"--out {out_file}: cannot write in {out_file.parent or os.curdir}: {reason}; "
              f"give another --out")
 
