@@ -31,8 +31,9 @@ def test_run_writes_all_outputs_and_exits_0_on_rendezvous(fmu_dir, tmp_path):
     assert set(summary) == {"scenario", "plant", "rendezvous", "time_s", "sim_time_s",
                             "final_distance_ft", "final_heading_error_deg",
                             "final_airspeed_error_fps", "min_distance_ft", "steps",
-                            "wall_time_s", "real_time_factor", "error"}
+                            "wall_time_s", "real_time_factor", "error", "ending"}
     assert summary["scenario"] == "Fig. 2" and summary["rendezvous"] is True
+    assert summary["ending"] == "rendezvous"
     assert summary["error"] is None and summary["final_distance_ft"] < 19.0
     with open(out / "results.csv") as fh:
         header = next(csv.reader(fh))
@@ -53,7 +54,8 @@ def test_same_scenario_gives_a_byte_identical_results_file(fmu_dir, tmp_path):
     b = invoke("run", scen, "--quiet", "--fmus", fmu_dir, "--out", tmp_path / "b")
     assert a.exit_code == b.exit_code == 1      # stop time reached without rendezvous
     assert (tmp_path / "a/results.csv").read_bytes() == (tmp_path / "b/results.csv").read_bytes()
-    assert json.loads((tmp_path / "a/summary.json").read_text())["rendezvous"] is False
+    summary = json.loads((tmp_path / "a/summary.json").read_text())
+    assert summary["rendezvous"] is False and summary["ending"] == "stop time"
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -92,6 +94,7 @@ def test_fmu_failure_exits_3_with_log_and_partial_results(fmu_dir, tmp_path, mon
     assert res.exit_code == 3
     summary = json.loads((out / "summary.json").read_text())
     assert "guidance" in summary["error"] and "accel_max = 0.0" in summary["error"]
+    assert summary["ending"] == "FMU failure"
     assert (out / "results.csv").read_text().count("\n") == 2     # header + t = 0
 
 
@@ -105,6 +108,7 @@ def test_ctrl_c_writes_partial_results(fmu_dir, tmp_path, monkeypatch):
     assert res.exit_code == 130
     summary = json.loads((out / "summary.json").read_text())
     assert summary["error"].startswith("interrupted") and summary["sim_time_s"] == 10.0
+    assert summary["ending"] == "interrupted"
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 801
 
@@ -328,3 +332,128 @@ def test_sigint_from_outside_during_the_run_exits_130_with_partial_results(fmu_d
     assert "Traceback" not in stderr
     summary, data = _check_partial_outputs(out)
     assert summary["sim_time_s"] >= 20.0 and len(data) >= 1601
+
+
+# --- real processes: one output folder, one FMU folder, SIGKILL -------------------------
+
+def _rendezvous(*args):
+    import sys
+    return [sys.executable, "-m", "cosim.cli", *[str(a) for a in args]]
+
+
+def _run_until(args, seconds, env=None):
+    """``rendezvous run ARGS`` started and read until its progress bar shows
+    ``seconds`` simulated: (process, stderr so far)."""
+    import os
+    import re
+    import subprocess
+    proc = subprocess.Popen(_rendezvous("run", *args), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, preexec_fn=sigint_default, env=env)
+    seen = b""
+    while True:
+        chunk = os.read(proc.stderr.fileno(), 4096)
+        if not chunk:
+            proc.kill()
+            raise AssertionError(f"the run ended before {seconds} s: {seen[-800:]!r}")
+        seen += chunk
+        done = [int(x) for x in re.findall(rb"\| (\d+)/\d+ s", seen)]
+        if done and max(done) >= seconds:
+            return proc, seen
+
+
+def test_a_second_run_into_the_same_out_exits_2_and_mixes_nothing(fmu_dir, tmp_path):
+    import signal
+    import subprocess
+    out = tmp_path / "out"
+    first, _ = _run_until(["table2_square", "--fmus", fmu_dir, "--out", out], 5)
+    try:
+        second = subprocess.run(_rendezvous("run", _short_scenario(tmp_path), "--quiet",
+                                            "--fmus", fmu_dir, "--out", out),
+                                capture_output=True, text=True, timeout=300)
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=120)
+    assert second.returncode == 2, second.stderr
+    assert second.stderr.strip().splitlines() == [
+        f"error: --out {out}: another rendezvous run is writing into it; wait for that run "
+        f"to end or give another --out"]
+    assert first.returncode == 130
+    summary, data = _check_partial_outputs(out)       # the first run's, whole
+    assert summary["scenario"] == cli.load_scenario("table2_square").case.name
+    # the folder is free again once the first run has ended
+    third = subprocess.run(_rendezvous("run", _short_scenario(tmp_path), "--quiet",
+                                       "--fmus", fmu_dir, "--out", out),
+                           capture_output=True, text=True, timeout=300)
+    assert third.returncode == 1, third.stderr
+    assert json.loads((out / "summary.json").read_text())["ending"] == "stop time"
+
+
+def test_two_builds_into_one_folder_both_succeed_and_leave_no_partial_file(tmp_path):
+    import os
+    import subprocess
+    import zipfile
+    from fmpy import read_model_description
+    d = tmp_path / "fmus"
+    d.mkdir()
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = d / f".WindField.fmu.{dead.pid}-x1.partial"    # a build killed long ago
+    alive = d / f".WindField.fmu.{os.getpid()}-x2.partial"  # one of a running build
+    stale.write_text("half")
+    alive.write_text("half")
+    procs = [subprocess.Popen(_rendezvous("build", "--out", d), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], results
+    from fmus.build import FMU_SPECS
+    for spec in FMU_SPECS:
+        with zipfile.ZipFile(d / f"{spec.name}.fmu") as z:
+            assert z.testzip() is None
+        assert read_model_description(str(d / f"{spec.name}.fmu")).modelName == spec.name
+    assert sorted(p.name for p in d.glob(".*.partial")) == [alive.name]
+
+
+def test_a_killed_run_leaves_a_folder_that_the_next_run_removes(fmu_dir, tmp_path):
+    import os
+    import subprocess
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
+    proc, _ = _run_until(["table2_square", "--fmus", fmu_dir, "--out", tmp_path / "a"], 2,
+                         env=env)
+    left = list(tmp.glob(f"rendezvous-fmus-{proc.pid}-*"))
+    proc.kill()
+    proc.wait()
+    assert len(left) == 1 and any(left[0].rglob("*.so")), list(tmp.iterdir())
+    res = subprocess.run(_rendezvous("run", _short_scenario(tmp_path, "1.0"), "--quiet",
+                                     "--fmus", fmu_dir, "--out", tmp_path / "b"),
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 1, res.stderr
+    assert not left[0].exists()
+    assert not [p for p in tmp.iterdir() if p.name.startswith("rendezvous-")]
+
+
+def test_a_killed_build_leaves_a_folder_that_the_next_build_removes(tmp_path):
+    import os
+    import subprocess
+    import time
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
+    proc = subprocess.Popen(_rendezvous("build", "--out", tmp_path / "a"), env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while not (left := list(tmp.glob(f"rendezvous_fmu_build_{proc.pid}-*/stage_*"))):
+            assert proc.poll() is None and time.monotonic() < deadline, "no build folder"
+            time.sleep(0.02)
+    finally:
+        proc.kill()
+        proc.wait()
+    folder = left[0].parent
+    assert folder.exists()
+    res = subprocess.run(_rendezvous("build", "--out", tmp_path / "b", "WindField"), env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert not folder.exists()
+    assert not list(tmp.glob("rendezvous_fmu_build_*"))
