@@ -346,9 +346,8 @@ def fmu_tables(readme: Path | None, check: bool, fmu_dir: Path | None) -> None:
 
     Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the README's
     markers are missing or out of order."""
-    import tempfile
-    from fmus import tables
-    with tempfile.TemporaryDirectory(prefix="rendezvous_fmu_tables_") as tmp:
+    from fmus import scratch, tables
+    with scratch.Folder("rendezvous_fmu_tables_") as tmp:    # removed, also after a kill
         if fmu_dir is None:
             from fmus.build import build_fmus
             build_fmus(tmp, tables.FMU_ORDER)

@@ -34,6 +34,8 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
+from fmus import scratch
+
 NATIVE = Path(__file__).resolve().parent / "native"
 #: Sources of the FMI 2.0 binary, in compile order (bridge_instance.c: what the FMI 2.0
 #: and 3.0 binaries share).
@@ -112,7 +114,7 @@ def _compile(sources, stem: str, out_dir: Path, cc: Optional[str]) -> Path:
     out = Path(out_dir) / f"{stem}_{_digest(sources)}.so"
     if out.is_file():
         return out
-    partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
+    partial = scratch.partial_file(out)   # this process's own; stale ones removed
     cmd = [cc, *CFLAGS, "-o", str(partial), *(str(NATIVE / s) for s in sources), *LIBS]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
