@@ -231,10 +231,6 @@ def _broken_copy(good, tmp_path, how):
     ("wrong binary", "cannot load FMU file {d}/WindField.fmu: Failed to load shared library"),
     ("huge description", "FMU file {d}/WindField.fmu: its modelDescription.xml has "
                          "52,4"),
-    # the FMU's Python does not compile: the host stays up, the FMU's own words in one line
-    ("syntax error", "FMU file {d}/WindField.fmu does not instantiate: fmi2Instantiate: "
-                     "cannot create the slave of wind_field_fmu.py: SyntaxError: invalid "
-                     "syntax (wind_field_fmu.py, line "),
 ])
 def test_a_broken_fmu_in_fmus_exits_3_with_one_line(good_fmus, tmp_path, how, message):
     import json
@@ -247,6 +243,25 @@ def test_a_broken_fmu_in_fmus_exits_3_with_one_line(good_fmus, tmp_path, how, me
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["ending"] == "FMU failure"
     assert summary["error"].startswith(line[len("error: "):])
+
+
+def test_a_syntax_error_in_an_fmu_script_exits_3_with_one_line(good_fmus, tmp_path):
+    """In a process of its own: in this one an earlier test may have imported the
+    FMU's script module already (the FMU would then not compile the broken copy)."""
+    import json
+    import subprocess
+    d = _broken_copy(good_fmus, tmp_path, "syntax error")
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "fig2", "--quiet",
+                           "--fmus", str(d), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3, proc.stdout + proc.stderr     # the host stays up
+    # the FMU's own words, in one line
+    line = one_error_line(proc.stdout + proc.stderr)
+    assert (f"instance 'wind_receiver': FMU file {d}/WindField.fmu does not instantiate: "
+            f"fmi2Instantiate: cannot create the slave of wind_field_fmu.py: SyntaxError: "
+            f"invalid syntax (wind_field_fmu.py, line ") in line
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["ending"] == "FMU failure" and "def broken(:" in summary["error"]
 
 
 def test_a_50_mb_model_description_is_refused_without_reading_it(good_fmus, tmp_path):
