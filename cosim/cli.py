@@ -262,7 +262,8 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
 
 def _interrupted_result(master, wall_time: float, result=None):
     """What a run interrupted outside the master's own loop leaves: the series the
-    master recorded (if it got that far), no end state."""
+    master recorded (if it got that far), no end state.  (Also the result of a run
+    whose FMU could not be loaded, with that error instead.)"""
     from .case import Result
     if result is not None:   # the run itself had finished
         error = result.error if result.error and result.error.startswith("interrupted") \
