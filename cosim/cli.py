@@ -142,6 +142,7 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
             _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare)
     finally:
         unlock_out_dirs()
+        interrupts.finish()     # an error exit too: its ending is decided
 
 
 def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
@@ -207,7 +208,7 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
             summary.update(error=f"interrupted during {phase}", ending="interrupted")
             report.write_summary(out_dir / "summary.json", summary)
     click.echo(f"  outputs in {out_dir}/")
-    if interrupts.pending() and not interrupted:   # the last moment Ctrl-C is acted on
+    if interrupts.finish() and not interrupted:   # the last moment Ctrl-C is acted on
         interrupted = True
         summary.update(error="interrupted after the outputs were written",
                        ending="interrupted")

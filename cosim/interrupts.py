@@ -73,6 +73,19 @@ def release() -> None:
         check()
 
 
+def finish() -> bool:
+    """The command has decided how it ends: from here on SIGINT is ignored (Python's
+    shutdown would otherwise give it back its default action, and a late Ctrl-C would
+    kill the process after its outputs said otherwise).  True if one was noted before
+    (and forgotten: the caller acts on it).  Only where :func:`hold` or :func:`held`
+    installed the noting handler."""
+    if _ours():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    noted = pending()
+    clear()
+    return noted
+
+
 @contextlib.contextmanager
 def held():
     """For the block, a SIGINT is only noted (:func:`check` raises it).  At the end of

@@ -226,6 +226,17 @@ elif mode == "last":           # as the last line is printed, everything written
             kill()
         return real_echo(message, *a, **kw)
     cli.click.echo = echo
+elif mode == "exit":           # as the process exits, its ending decided and written
+    real_exit = sys.exit
+    def exit(code=None):
+        # what Python's shutdown then does (signalmodule.c, _PySignal_Fini): a handler
+        # that is a Python function goes back to SIG_DFL, SIG_IGN stays
+        if callable(signal.getsignal(signal.SIGINT)):
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+        kill()
+        sum(range(10000))
+        real_exit(code)
+    cli.sys.exit = exit
 sys.argv = ["rendezvous", "run", *sys.argv[2:]]
 cli.main()
 '''
@@ -296,6 +307,23 @@ def test_sigint_anywhere_in_run_exits_130_with_partial_results(fmu_dir, tmp_path
     assert len(data) == rows
     assert summary["error"] == error
     assert f"{error}: partial results in" in proc.stderr
+
+
+def test_a_sigint_once_the_ending_is_decided_changes_nothing(fmu_dir, tmp_path):
+    """Sent as `run` exits: ignored, so that the exit status and summary.json agree
+    (Python's shutdown would otherwise let the signal kill the process)."""
+    import subprocess
+    import sys
+    driver = tmp_path / "driver.py"
+    driver.write_text(SIGINT_DRIVER)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(driver), "exit",
+                           str(_short_scenario(tmp_path, "2.0")), "--quiet", "--fmus",
+                           str(fmu_dir), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300,
+                          preexec_fn=sigint_default)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert json.loads((out / "summary.json").read_text())["ending"] == "stop time"
 
 
 def test_sigint_from_outside_during_the_run_exits_130_with_partial_results(fmu_dir,

@@ -71,3 +71,15 @@ def test_outside_the_main_thread_or_with_sigint_ignored_nothing_changes():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     with interrupts.held():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+def test_after_finish_a_late_sigint_is_ignored_and_the_noted_one_reported():
+    with interrupts.held():
+        sigint()
+        sum(range(10000))
+        assert interrupts.finish() is True and not interrupts.pending()
+        sigint()                        # ignored: the process would otherwise die
+        sum(range(10000))
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert not interrupts.pending()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -138,8 +138,8 @@ def main(argv=None) -> int:
         if (out / "results.csv").is_file():
             rows = (out / "results.csv").read_bytes().count(b"\n") - 1
         dirty = "Traceback" in err or "Aborted" in err or "KeyboardInterrupt" in err
-        startup = code == -signal.SIGINT and not err.strip() or \
-            (dirty and "cosim" not in err)     # before any of rendezvous's code ran
+        startup = not out.exists() and (code == -signal.SIGINT and not err.strip() or
+                                        (dirty and "cosim" not in err))
         good = code == 130 and not csv_problem and summary_state == "interrupted" and not dirty
         passed += good
         where = summary.get("error") or (err.strip().splitlines() or ["-"])[-1]
