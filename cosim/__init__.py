@@ -3,8 +3,9 @@
 Core (the modules here): the generic fmpy master (:mod:`.master`), the rendezvous
 system wired from FMUs (:mod:`.system`), scenario files (:mod:`.scenario`), the case
 types (:mod:`.case`), the in-process reference engine (:mod:`.reference`), the engine
-choice (:mod:`.engines`), run outputs (:mod:`.report`) and the ``rendezvous`` command
-line (:mod:`.cli`, :mod:`.cli_common`).  Wings (subpackages that import the core,
+choice (:mod:`.engines`), run outputs (:mod:`.report`), Ctrl-C raised only where it is
+safe (:mod:`.interrupts`) and the ``rendezvous`` command line (:mod:`.cli`,
+:mod:`.cli_common`).  Wings (subpackages that import the core,
 never each other; the core imports them only in :mod:`.cli`, to register their
 commands): :mod:`.campaigns` (campaign files and sweeps) and :mod:`.interop` (SSP,
 Ecos, container FMU)."""
