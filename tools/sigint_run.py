@@ -12,7 +12,11 @@ click's "Aborted!".  A SIGINT in the first few tens of milliseconds lands in the
 interpreter's own start-up, before any of rendezvous's code runs (before Python
 installs its handler the signal ends the process; during the site import, with an
 editable install, Python prints a KeyboardInterrupt traceback): such a trial is
-marked as such and counts as failed.  A trial whose process ended before its signal was sent is
+marked as such and counts as failed.  A SIGINT sent once the run has written its
+outputs and decided its exit status (Python's shutdown, the last tenth of a second)
+is ignored by design, so that exit status and summary.json agree: such a trial
+(exit 0 or 1 with the matching ``ending``, nothing on stderr) is shown and drawn
+again.  A trial whose process ended before its signal was sent is
 drawn again.  The last line counts the trials that passed every check.
 
     python tools/sigint_run.py --count 30 --seed 1
@@ -112,6 +116,7 @@ def main(argv=None) -> int:
     print(f"{'#':>3} {'delay s':>8} {'exit':>5}  {'csv':<8} {'summary':<12} {'stderr':<8} where")
     passed = 0
     starts = 0
+    lates = 0
     done = 0
     redrawn = 0
     while done < args.count:
@@ -122,7 +127,6 @@ def main(argv=None) -> int:
         if early:
             redrawn += 1
             continue
-        done += 1
         summary = {}
         try:
             summary = json.loads((out / "summary.json").read_text())
@@ -137,7 +141,15 @@ def main(argv=None) -> int:
         rows = None
         if (out / "results.csv").is_file():
             rows = (out / "results.csv").read_bytes().count(b"\n") - 1
+        late = code in (0, 1) and summary.get("ending") == (
+            "rendezvous" if code == 0 else "stop time") and not err.strip()
+        if late:    # sent once the run had written its outputs and decided its exit
+            lates += 1
+            print(f"  - {delay:8.3f} {code:>5}  ignored: sent after the run had written its "
+                  f"outputs and decided its exit (ending {summary['ending']!r}); drawn again")
+            continue
         dirty = "Traceback" in err or "Aborted" in err or "KeyboardInterrupt" in err
+        done += 1
         startup = not out.exists() and (code == -signal.SIGINT and not err.strip() or
                                         (dirty and "cosim" not in err))
         good = code == 130 and not csv_problem and summary_state == "interrupted" and not dirty
@@ -155,7 +167,8 @@ def main(argv=None) -> int:
               + (f" -- {csv_problem}" if csv_problem else ""))
     print(f"{passed} of {args.count} interrupted runs exited 130 with a complete results.csv "
           f"and a summary.json saying interrupted ({redrawn} delays redrawn: the run had "
-          f"ended); {starts} landed in the interpreter's start-up; outputs in {work}")
+          f"ended; {lates} sent after its ending was decided); {starts} landed in the "
+          f"interpreter's start-up; outputs in {work}")
     if args.keep is None:
         shutil.rmtree(work, ignore_errors=True)
     return 0 if passed == args.count else 1
