@@ -19,14 +19,11 @@ from __future__ import annotations
 
 import atexit
 import collections
-import contextlib
 import ctypes
 import difflib
 import math
 import os
 import shutil
-import signal
-import tempfile
 import threading
 import time
 import zipfile
@@ -41,59 +38,18 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free
 
+from fmus import scratch
+
+from . import interrupts
+
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
 # --- Ctrl-C ----------------------------------------------------------------------------
-def check_interrupt() -> None:
-    """Raise KeyboardInterrupt now if a SIGINT is pending (one that arrived while an
-    FMU was running, or that an FMU passed on with ``_thread.interrupt_main()``)."""
-    ctypes.pythonapi.PyErr_CheckSignals()
-
-
-@contextlib.contextmanager
-def deferred_interrupt():
-    """Hold Ctrl-C back for the block; a SIGINT that arrives inside it is raised as
-    KeyboardInterrupt when the block ends (so a file or a cleanup is never left half
-    done).  Only in the main thread, and only while Python handles SIGINT."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is not signal.default_int_handler:
-        yield
-        return
-    caught = []
-    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def _watch_interrupts():
-    """Note every SIGINT of the block (the list it yields gets an entry), then raise
-    KeyboardInterrupt as Python's own handler does.  An FMU whose Python code swallows
-    the KeyboardInterrupt (pythonfmu's wrapper turns it into fmi2Fatal) leaves the
-    entry behind, so its failed call can be told from a real failure."""
-    seen: list = []
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        yield seen
-        return
-
-    def handler(signum, frame):
-        seen.append(signum)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield seen
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+# While a run steps, a SIGINT is only noted (cosim.interrupts): it is acted on between
+# communication steps and between instances as they start, never inside an FMU's code.
+#: Hold Ctrl-C back for a block (a file, a cleanup); raised when the block ends.
+deferred_interrupt = interrupts.deferred
 
 
 def _interrupted_in_fmu(log: Sequence[str]) -> bool:
@@ -123,13 +79,14 @@ def _load_private_proxy():
     try:
         import fmpy.logging as fl
         source = fl.logging._name
-        folder = tempfile.mkdtemp(prefix="rendezvous-logproxy-")
+        scratch_dir = scratch.Folder("rendezvous-logproxy-")
+        folder = scratch_dir.path
         try:
             copy = os.path.join(folder, os.path.basename(source))
             shutil.copyfile(source, copy)
             lib = ctypes.CDLL(copy)
         finally:   # the mapping outlives the file on POSIX; elsewhere, at exit
-            shutil.rmtree(folder, ignore_errors=True)
+            scratch_dir.remove()
             if os.path.exists(folder):
                 atexit.register(shutil.rmtree, folder, True)
         fn = lib.addLoggerProxy
@@ -164,7 +121,12 @@ class MasterError(ValueError):
 
 class FMUFileError(MasterError):
     """An FMU file cannot be opened or loaded: not a zip archive, no or a broken
-    modelDescription.xml, a missing or wrong binary."""
+    modelDescription.xml, a missing or wrong binary, code in it that does not even
+    instantiate.  The message is one line; ``log`` holds the FMU's own log, if any."""
+
+    def __init__(self, message: str, log: Sequence[str] = ()):
+        super().__init__(message)
+        self.log = list(log)
 
 
 #: Largest modelDescription.xml read, bytes (the project's largest is about 100 kB).
@@ -174,6 +136,14 @@ _FMU_FIX = "delete it (missing FMUs are built again) or rebuild it with rendezvo
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _first_error(log: Sequence[str]) -> str:
+    """The first line of the last error an FMU logged (no traceback), or a default."""
+    for entry in reversed(list(log)):
+        if entry.startswith(("[ERROR]", "[FATAL]")):
+            return _one_line(entry.split("] ", 1)[1].splitlines()[0])
+    return "fmi2Instantiate returned no instance (nothing logged)"
 
 
 def _read_description(comp: "Component"):
@@ -278,9 +248,14 @@ def drive(state: RunState, h: float, n_steps: int, advance: Callable[[float, flo
     goes to ``stop_condition(t, watched)`` and, about once per simulated second, to
     ``progress(t, watched)``; ``snapshot(t)`` records a row every ``record_every``
     steps, at the stop and at the last step.  ``state`` counts the steps done, also
-    when a step raises (Ctrl-C, a failure): the caller reports those."""
+    when a step raises (Ctrl-C, a failure): the caller reports those.  A SIGINT noted
+    by :func:`cosim.interrupts.held` is raised as KeyboardInterrupt before the next
+    step, so a row is never left half recorded."""
     per_second = max(1, int(round(1.0 / h)))
+    sigints = interrupts.PENDING
     while state.n < n_steps:
+        if sigints:
+            raise KeyboardInterrupt
         advance(state.n * h, h)
         state.n += 1
         n = state.n
@@ -472,7 +447,7 @@ class Master:
         self.components = list(components)
         self.connections = list(connections)
         self.order = None if order is None else list(order)
-        self._tmp: str | None = None
+        self._tmp: scratch.Folder | None = None
         self._extracted = dict(extracted or {})
         self._instances: dict[str, _Instance] = {}
         self._descriptions = {}
@@ -555,17 +530,19 @@ class Master:
     def _unzip(self, fmu: str | Path) -> str:
         key = str(Path(fmu).resolve())
         if key not in self._extracted:
-            if self._tmp is None:
-                self._tmp = tempfile.mkdtemp(prefix="rendezvous-fmus-")
-            target = Path(self._tmp) / f"{len(self._extracted)}_{Path(fmu).stem}"
+            if self._tmp is None:   # rendezvous-fmus-<pid>-*: removed by a later run if killed
+                self._tmp = scratch.Folder("rendezvous-fmus-")
+            target = Path(self._tmp.path) / f"{len(self._extracted)}_{Path(fmu).stem}"
             self._extracted[key] = extract(str(fmu), unzipdir=str(target))
         return self._extracted[key]
 
     def start(self, start_time: float = 0.0) -> None:
-        """Instantiate and initialise every instance (once)."""
+        """Instantiate and initialise every instance (once); a SIGINT noted meanwhile
+        (:func:`cosim.interrupts.held`) is raised between two instances."""
         for c in self.components:
             if c.name in self._instances:
                 continue
+            interrupts.check()
             cwd = os.getcwd()
             try:
                 inst = _Instance(c, self.description(c.name), self._unzip(c.fmu))
@@ -577,7 +554,16 @@ class Master:
                 # fails, does not change back: that folder is ours and removed on close
                 os.chdir(cwd)
             self._instances[c.name] = inst
-            inst.start(start_time)
+            try:
+                inst.start(start_time)
+            except FMUFailure as exc:
+                if exc.call != "instantiate":
+                    raise
+                # fmi2Instantiate refused: the FMU file is broken (say, a syntax error
+                # in its script); its last error, first line, says why
+                raise FMUFileError(f"instance '{c.name}': FMU file {c.fmu} does not "
+                                   f"instantiate: {_first_error(exc.log)}; {_FMU_FIX}",
+                                   exc.log) from None
 
     def reset(self, parameters: dict | None = None) -> None:
         """Reset every instance (fmi2Reset) and initialise it again, optionally with
@@ -594,7 +580,7 @@ class Master:
                 inst.stop()
             self._instances.clear()
             if self._tmp is not None:
-                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp.remove()
                 self._tmp = None
 
     def __enter__(self) -> "Master":
@@ -663,10 +649,12 @@ class Master:
         about once per simulated second).  An FMU failure or Ctrl-C ends the run with
         what was recorded so far and ``error`` set.
 
-        Ctrl-C is caught wherever it lands: while the instances start, in the master's
-        loop, in a callback, or inside an FMU (an FMI call that fails because of it
-        is reported as the interruption, not as an FMU failure).  ``self.columns`` holds
-        the series recorded so far also while the run is going."""
+        Ctrl-C ends the run wherever it lands: the run holds SIGINT back
+        (:func:`cosim.interrupts.held`) and acts on it between two instances as they
+        start and between two steps, so no FMU call is cut; an FMU that reports a
+        KeyboardInterrupt of its own (its log says so) is an interruption too, not an
+        FMU failure.  ``self.columns`` holds the series recorded so far also while the
+        run is going."""
         columns = self.columns = new_columns(record)
         h = self.step
         n_steps = step_count(stop_time, h)
@@ -704,7 +692,7 @@ class Master:
             return {ref: values[inst][i] for ref, inst, i in watch_idx}
 
         try:
-            with _watch_interrupts() as sigints:
+            with interrupts.held():
                 try:
                     self.start()
                     self._plan(list(record) + list(watch))
@@ -719,11 +707,13 @@ class Master:
                           stop_condition, progress)
                 except FMUFailure as exc:
                     failure = exc
-                    check_interrupt()   # the call failed because of a pending Ctrl-C?
-                    if sigints or _interrupted_in_fmu(exc.log):
+                    if interrupts.pending() or _interrupted_in_fmu(exc.log):
                         raise KeyboardInterrupt from None
+                if interrupts.pending():    # noted during the last step: still Ctrl-C
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             interrupted = True
+        interrupts.clear()      # acted on: this result says so
         self._trim(columns)
         if interrupted:
             where = f" (in {failure.instance}'s {failure.call})" if failure else ""
