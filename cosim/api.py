@@ -169,7 +169,7 @@ class Run:
     def summary(self) -> dict:
         """summary.json's fields as a plain dict, in the note's units (``time_s``,
         ``final_distance_ft``, ...; see the README)."""
-        return report.result_summary(self.case.name, self.plant, self.result)
+        return report.run_summary(self.case.name, self.plant, self.result)
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``results.csv`` (the note's units) and ``summary.json`` into

@@ -224,9 +224,7 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
 
 def _summary(sc, plant: str, result) -> dict:
     """summary.json's fields for ``result``, with how the run ended (``ending``)."""
-    summary = report.result_summary(sc.case.name, plant, result)
-    summary["ending"] = report.ending(result.rendezvous, result.error)
-    return summary
+    return report.run_summary(sc.case.name, plant, result)
 
 
 def _save_summary(out_dir: Path, sc, plant: str, result) -> None:

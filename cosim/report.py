@@ -136,6 +136,15 @@ def ending(rendezvous: bool, error: str | None) -> str:
     return "rendezvous" if rendezvous else "stop time"
 
 
+def run_summary(name: str, plant: str, result) -> dict:
+    """summary.json of one run: :func:`result_summary` and how the run ended
+    (``ending``, kept out of :data:`SUMMARY_FIELDS` so that a sweep's cases.csv keeps its
+    columns)."""
+    summary = result_summary(name, plant, result)
+    summary["ending"] = ending(result.rendezvous, result.error)
+    return summary
+
+
 def write_summary(path: Path, summary: dict) -> None:
     text = json.dumps(summary, indent=2) + "\n"
     with _atomic(path) as fh:

@@ -188,7 +188,7 @@ def _write_ssp_outputs(out_dir: Path, ssp, case, result) -> None:
     from ..units import DEG, FPS2
 
     if case is not None:
-        summary = report.result_summary(case.name, case.plant, result)
+        summary = report.run_summary(case.name, case.plant, result)
         with deferred_interrupt():
             report.write_csv(out_dir / "results.csv", result.columns)
             report.write_summary(out_dir / "summary.json", summary)
