@@ -11,10 +11,12 @@ import math
 from dataclasses import dataclass
 
 from .geometry import bearing_of_los, heading_unit, propagate, wrap_angle
+from .records import fast_init
 
 HALF_PI = 0.5 * math.pi
 
 
+@fast_init
 @dataclass(frozen=True)
 class RendezvousEstimate:
     """Predicted rendezvous point and the final constraints there."""

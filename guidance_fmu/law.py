@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, fields
 
 from . import estimator, pn, velocity
 from .geometry import heading_unit, line_of_sight
+from .records import fast_init
 
 FT = 0.3048
 
@@ -110,6 +111,7 @@ class GuidanceParams:
                 f"gain_max = {self.gain_max!r}")
 
 
+@fast_init
 @dataclass(frozen=True)
 class AircraftState:
     """What the guidance knows of one aircraft at one instant (SI units).
@@ -126,6 +128,7 @@ class AircraftState:
     turn_rate: float = 0.0
 
 
+@fast_init
 @dataclass(frozen=True)
 class GuidanceOutput:
     """Commands and diagnostics of one guidance update (SI units)."""
@@ -225,8 +228,13 @@ class RendezvousGuidance:
         infinite, and ValueError if dt is not a positive finite number.  For any
         finite inputs the outputs are finite and within the command limits.
         """
-        _check_finite("receiver", receiver)
-        _check_finite("tanker", tanker)
+        r, t = receiver, tanker
+        total = (r.north + r.east + r.v_north + r.v_east + r.heading + r.airspeed
+                 + r.turn_rate + t.north + t.east + t.v_north + t.v_east + t.heading
+                 + t.airspeed + t.turn_rate)
+        if total - total != 0.0:    # a NaN or an infinity (or a sum that overflowed)
+            _check_finite("receiver", receiver)     # raises, naming the input
+            _check_finite("tanker", tanker)
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"guidance step dt = {dt!r} s must be a positive finite number")
         p = self.params
@@ -298,21 +306,21 @@ class RendezvousGuidance:
         dvn = aim_vn - receiver.v_north
         closure = -(de * dve + dn * dvn) / rng if rng > 0.0 else -math.hypot(dve, dvn)
 
-        return GuidanceOutput(
-            heading_rate_cmd=heading_rate_cmd,
-            acceleration_cmd=accel_cmd,
-            mode=mode,
-            gain=gain_used,
-            gain_required=min(max(gain_req, -_GAIN_CLIP), _GAIN_CLIP),
-            t_hat=est.t_hat,
-            rz_north=est.north,
-            rz_east=est.east,
-            rz_heading=est.heading,
-            aim_north=pt_n,
-            aim_east=pt_e,
-            los_angle=phi,
-            los_final=est.los,
-            range=rng,
-            closure_rate=closure,
-            target_speed=v_target,
+        return GuidanceOutput(      # positional, in field order (keywords cost 1 us)
+            heading_rate_cmd,                               # heading_rate_cmd
+            accel_cmd,                                      # acceleration_cmd
+            mode,                                           # mode
+            gain_used,                                      # gain
+            min(max(gain_req, -_GAIN_CLIP), _GAIN_CLIP),    # gain_required
+            est.t_hat,                                      # t_hat
+            est.north,                                      # rz_north
+            est.east,                                       # rz_east
+            est.heading,                                    # rz_heading
+            pt_n,                                           # aim_north
+            pt_e,                                           # aim_east
+            phi,                                            # los_angle
+            est.los,                                        # los_final
+            rng,                                            # range
+            closure,                                        # closure_rate
+            v_target,                                       # target_speed
         )
