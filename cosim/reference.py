@@ -15,6 +15,7 @@ what FMI costs.
 from __future__ import annotations
 
 import math
+import operator
 import time
 
 from guidance_fmu import AircraftState, RendezvousGuidance
@@ -62,20 +63,18 @@ def simulate(case: Case, record_every: int = 1, progress=None,
     wind_rec = case.wind.at(0.0, 0.0)
     wind_tnk = wind_rec
 
-    cols: dict[str, list] = {"time": []}
-    for prefix in ("receiver", "tanker"):
-        for name in recorded:
-            cols[f"{prefix}.{name}"] = []
-    for name in GUIDANCE_RECORDED:
-        cols[f"guidance.{name}"] = []
+    # Recorded rows are tuples (time, receiver outputs, tanker outputs, guidance
+    # outputs), made into the columns once at the end: one tuple per row instead
+    # of an append per column.
+    names = (["time"] + [f"{prefix}.{name}" for prefix in ("receiver", "tanker")
+                         for name in recorded]
+             + [f"guidance.{name}" for name in GUIDANCE_RECORDED])
+    aircraft_row = operator.itemgetter(*recorded)
+    guidance_row = operator.itemgetter(*GUIDANCE_RECORDED)
+    rows: list[tuple] = []
 
     def record(t: float) -> None:
-        cols["time"].append(t)
-        for name in recorded:
-            cols[f"receiver.{name}"].append(rec_out[name])
-            cols[f"tanker.{name}"].append(tnk_out[name])
-        for name in GUIDANCE_RECORDED:
-            cols[f"guidance.{name}"].append(float(gd[name]))
+        rows.append((t,) + aircraft_row(rec_out) + aircraft_row(tnk_out) + guidance_row(gd))
 
     record(0.0)
     rng0, _, _, _ = monitor.relative(rec_out, tnk_out)
@@ -84,27 +83,33 @@ def simulate(case: Case, record_every: int = 1, progress=None,
     n = 0
     per_second = max(1, int(round(1.0 / h)))
     error = None
+    wind_at = case.wind.at
+    plan_commands = case.flight_plan.commands
+    update = guidance.update
+    relative = monitor.relative
+    monitor_update = monitor.update
     try:
         while n < n_steps:
             t = n * h
             # Jacobi: every component reads the others' outputs at t.
             rec_in, tnk_in = rec_out, tnk_out
-            out = guidance.update(_state(rec_in), _state(tnk_in), h)
+            out = update(_state(rec_in), _state(tnk_in), h)
             new_cmd = (out.heading_rate_cmd, out.acceleration_cmd)
-            new_wind_rec = case.wind.at(rec_in["north"], rec_in["east"])
-            new_wind_tnk = case.wind.at(tnk_in["north"], tnk_in["east"])
+            new_wind_rec = wind_at(rec_in["north"], rec_in["east"])
+            new_wind_tnk = wind_at(tnk_in["north"], tnk_in["east"])
             receiver.step(cmd[0], cmd[1], wind_rec[0], wind_rec[1], h)
             tanker.step(plan_out[0], plan_out[1], wind_tnk[0], wind_tnk[1], h)
             n += 1
             t = n * h
-            plan_out = case.flight_plan.commands(t)
+            plan_out = plan_commands(t)
             cmd, wind_rec, wind_tnk = new_cmd, new_wind_rec, new_wind_tnk
             gd = out.__dict__
             rec_out = receiver.outputs()
             tnk_out = tanker.outputs()
-            rng, closure, _, _ = monitor.relative(rec_out, tnk_out)
-            min_distance = min(min_distance, rng)
-            done = monitor.update(t, rng, closure)
+            rng, closure, _, _ = relative(rec_out, tnk_out)
+            if rng < min_distance:
+                min_distance = rng
+            done = monitor_update(t, rng, closure)
             if n % record_every == 0 or done or n == n_steps:
                 record(t)
             if progress is not None and n % per_second == 0:
@@ -113,10 +118,14 @@ def simulate(case: Case, record_every: int = 1, progress=None,
                 break
     except KeyboardInterrupt:
         error = f"interrupted at t = {n * h:.4f} s"
-        if cols["time"][-1] != n * h:
+        if rows[-1][0] != n * h:
             record(n * h)
     except ValueError as exc:       # a 6-DOF aircraft left the envelope it can fly
         error = f"aircraft model failed at t = {n * h:.4f} s: {exc}"
+    cols = {name: list(series) for name, series in zip(names, zip(*rows))}
+    for name in GUIDANCE_RECORDED:  # recorded as floats (mode too), as through the FMU
+        series = cols[f"guidance.{name}"]
+        series[:] = map(float, series)
     wall = time.perf_counter() - wall0
     return Result(cols, monitor.declared_at is not None, monitor.declared_at, n * h, n,
                   wall, end_state(rec_out, tnk_out, monitor, min_distance), error)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from .geometry import bearing_of_los, heading_unit, propagate, wrap_angle
-from .records import fast_init
+from .fastpath import fast_init
 
 HALF_PI = 0.5 * math.pi
 
@@ -53,7 +53,7 @@ def time_to_rendezvous(range_tr: float, along_track: float, heading_diff: float,
     """
     ad = abs(heading_diff)
     t_hat = (range_tr * (1.0 + ad) - along_track * cubic_factor(heading_diff)) / groundspeed
-    return max(0.0, t_hat)
+    return t_hat if t_hat > 0.0 else 0.0    # max(0.0, t_hat)
 
 
 def estimate_rendezvous(rec_east: float, rec_north: float, rec_heading: float,

@@ -11,11 +11,12 @@ from __future__ import annotations
 import math
 
 TWO_PI = 2.0 * math.pi
+_PI = math.pi
 
 
 def wrap_angle(angle: float) -> float:
     """Wrap an angle to [-pi, pi)."""
-    return (angle + math.pi) % TWO_PI - math.pi
+    return (angle + _PI) % TWO_PI - _PI
 
 
 def sinc(x: float) -> float:

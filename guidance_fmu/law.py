@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, fields
 
 from . import estimator, pn, velocity
 from .geometry import heading_unit, line_of_sight
-from .records import fast_init
+from .fastpath import clamp, fast_init
 
 FT = 0.3048
 
@@ -239,11 +239,12 @@ class RendezvousGuidance:
             raise ValueError(f"guidance step dt = {dt!r} s must be a positive finite number")
         p = self.params
 
-        rec_vg = max(math.hypot(receiver.v_east, receiver.v_north), _MIN_SPEED)
+        rec_vg = math.hypot(receiver.v_east, receiver.v_north)
+        rec_vg = _MIN_SPEED if _MIN_SPEED > rec_vg else rec_vg       # max(rec_vg, _MIN_SPEED)
         aim_e, aim_n, aim_ve, aim_vn = self.aim_point(tanker)
         tgt_vg = math.hypot(aim_ve, aim_vn)
         tgt_course = math.atan2(aim_ve, aim_vn) if tgt_vg > 0.0 else tanker.heading
-        tgt_vg_floor = max(tgt_vg, _MIN_SPEED)
+        tgt_vg_floor = _MIN_SPEED if _MIN_SPEED > tgt_vg else tgt_vg  # max(tgt_vg, _MIN_SPEED)
 
         # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5).
         est = estimator.estimate_rendezvous(
@@ -272,7 +273,7 @@ class RendezvousGuidance:
             self.engaged = False
         if not self.engaged and gain_req > 2.0:
             self.engaged = True
-            self.gain = min(max(gain_req, p.gain_min), p.gain_max)
+            self.gain = clamp(gain_req, p.gain_min, p.gain_max)
         if self.engaged:
             cmd = pn.pn_command(self.gain, phi_dot)                       # Eq. (1)
             gain_used = self.gain
@@ -284,7 +285,7 @@ class RendezvousGuidance:
             cmd = pn.reorientation_command(p.turn_rate_max, phi, est.los)  # Eq. (6)
             gain_used = self.gain
             mode = MODE_REORIENT
-        heading_rate_cmd = min(max(cmd, -p.turn_rate_max), p.turn_rate_max)
+        heading_rate_cmd = clamp(cmd, -p.turn_rate_max, p.turn_rate_max)
 
         # Velocity controller, Eqs. (15)-(21).
         t_r = velocity.time_to_point(s_rz, rec_vg, receiver.heading, est.heading)
@@ -311,7 +312,7 @@ class RendezvousGuidance:
             accel_cmd,                                      # acceleration_cmd
             mode,                                           # mode
             gain_used,                                      # gain
-            min(max(gain_req, -_GAIN_CLIP), _GAIN_CLIP),    # gain_required
+            clamp(gain_req, -_GAIN_CLIP, _GAIN_CLIP),       # gain_required
             est.t_hat,                                      # t_hat
             est.north,                                      # rz_north
             est.east,                                       # rz_east

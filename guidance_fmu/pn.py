@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from .fastpath import clamp
 from .geometry import bearing_of_los, heading_unit, wrap_angle
 
 _TINY = 1e-12
@@ -72,12 +73,12 @@ def adapt_gain(gain: float, gain_required: float, kappa: float, range_rate: floa
     explicit Euler overshoots once kappa |ds/dt| dt / s > 1.  The target gain and the
     result are clamped to [gain_min, gain_max].
     """
-    target = min(max(gain_required, gain_min), gain_max)
+    target = clamp(gain_required, gain_min, gain_max)
     if s < _TINY:
-        return min(max(gain, gain_min), gain_max)
+        return clamp(gain, gain_min, gain_max)
     exponent = -kappa * abs(range_rate) / s * dt
     new = target + (gain - target) * math.exp(exponent)
-    return min(max(new, gain_min), gain_max)
+    return clamp(new, gain_min, gain_max)
 
 
 def should_disengage(gain_required: float, heading: float, phi: float) -> bool:
@@ -104,5 +105,7 @@ def lookahead_point(rec_east: float, rec_north: float, pt_east: float, pt_north:
     wn = rec_north - pt_north
     wu = we * ue + wn * un
     disc = wu * wu - (we * we + wn * wn) + distance * distance
-    d = max(0.0, wu + math.sqrt(max(disc, 0.0)))
+    disc = 0.0 if 0.0 > disc else disc          # max(disc, 0.0)
+    d = wu + math.sqrt(disc)
+    d = d if d > 0.0 else 0.0                   # max(0.0, d)
     return pt_east + d * ue, pt_north + d * un

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from .fastpath import clamp
 from .geometry import wrap_angle
 
 
@@ -32,8 +33,8 @@ def limit_target_speed(v_target: float, tanker_airspeed: float, range_tr: float,
     2. The receiver's airspeed envelope [airspeed_min, airspeed_max].
     """
     bound = math.sqrt(2.0 * stopping_fraction * accel_max * range_tr)
-    v = min(max(v_target, tanker_airspeed - bound), tanker_airspeed + bound)
-    return min(max(v, airspeed_min), airspeed_max)
+    v = clamp(v_target, tanker_airspeed - bound, tanker_airspeed + bound)
+    return clamp(v, airspeed_min, airspeed_max)
 
 
 def acceleration_command(airspeed: float, v_target: float, distance: float, k: float,
@@ -49,8 +50,10 @@ def acceleration_command(airspeed: float, v_target: float, distance: float, k: f
     where the quadratic term is the larger, Eq. (21) is unchanged.
     """
     dv = airspeed - v_target
-    magnitude = k * dv * dv / max(distance, distance_floor)
+    distance = distance_floor if distance_floor > distance else distance  # max(distance, floor)
+    magnitude = k * dv * dv / distance
     if speed_time_constant > 0.0:
-        magnitude = max(magnitude, abs(dv) / speed_time_constant)
+        floor = abs(dv) / speed_time_constant
+        magnitude = floor if floor > magnitude else magnitude       # max(magnitude, floor)
     a = -magnitude if dv > 0.0 else magnitude
-    return min(max(a, -accel_max), accel_max)
+    return clamp(a, -accel_max, accel_max)

@@ -112,12 +112,13 @@ class FlightPlan:
 
     def active_segment(self, t: float):
         """The segment active at time ``t`` (s), or None."""
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise ValueError(f"t = {t!r} is not a number; expected a finite real") from None
-        if not math.isfinite(t):
-            raise ValueError(f"t = {t!r} is not finite; expected a finite real")
+        if not (type(t) is float and t - t == 0.0):     # not a finite float: check
+            try:
+                t = float(t)
+            except (TypeError, ValueError):
+                raise ValueError(f"t = {t!r} is not a number; expected a finite real") from None
+            if not math.isfinite(t):
+                raise ValueError(f"t = {t!r} is not finite; expected a finite real")
         t += TIME_TOLERANCE * max(1.0, abs(t))
         i = bisect.bisect_right(self._starts, t) - 1
         if i < 0:

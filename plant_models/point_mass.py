@@ -224,25 +224,41 @@ class PointMassAircraft:
         ValueError, without changing the state, if any input is not finite or
         if ``dt <= 0``.
         """
-        for name, value in (
-            ("heading_rate_cmd", heading_rate_cmd),
-            ("accel_cmd", accel_cmd),
-            ("wind_north", wind_north),
-            ("wind_east", wind_east),
-            ("dt", dt),
-        ):
-            _require_finite(name, value)
-        heading_rate_cmd = float(heading_rate_cmd)
-        accel_cmd = float(accel_cmd)
-        wind_north = float(wind_north)
-        wind_east = float(wind_east)
-        dt = float(dt)
+        # Fast path: five plain floats with a finite sum are five finite floats.
+        checked = False
+        if (type(heading_rate_cmd) is float and type(accel_cmd) is float
+                and type(wind_north) is float and type(wind_east) is float
+                and type(dt) is float):
+            total = heading_rate_cmd + accel_cmd + wind_north + wind_east + dt
+            checked = total - total == 0.0
+        if not checked:
+            # not all plain floats, a NaN or an infinity (or a sum that overflowed):
+            # check and convert one by one, naming the input
+            for name, value in (
+                ("heading_rate_cmd", heading_rate_cmd),
+                ("accel_cmd", accel_cmd),
+                ("wind_north", wind_north),
+                ("wind_east", wind_east),
+                ("dt", dt),
+            ):
+                _require_finite(name, value)
+            heading_rate_cmd = float(heading_rate_cmd)
+            accel_cmd = float(accel_cmd)
+            wind_north = float(wind_north)
+            wind_east = float(wind_east)
+            dt = float(dt)
         if not dt > 0.0:
             raise ValueError(f"dt = {dt!r} is out of range; allowed range is > 0 (finite)")
 
         # 1. Clamp the commands to the limits.
-        r_cmd = min(max(heading_rate_cmd, -self.turn_rate_max), self.turn_rate_max)
-        a_cmd = min(max(accel_cmd, -self.accel_max), self.accel_max)
+        # min(max(x, -limit), limit), written out: the same value in every case (NaN
+        # included) at a tenth of the builtins' cost
+        r_max = self.turn_rate_max
+        r_cmd = -r_max if -r_max > heading_rate_cmd else heading_rate_cmd
+        r_cmd = r_max if r_max < r_cmd else r_cmd
+        a_max = self.accel_max
+        a_cmd = -a_max if -a_max > accel_cmd else accel_cmd
+        a_cmd = a_max if a_max < a_cmd else a_cmd
 
         # 2. First-order lags, discretised exactly for a held input.
         if self.turn_rate_tau > 0.0:

@@ -101,8 +101,10 @@ class WindProfile:
 
     def at(self, north: float, east: float) -> tuple[float, float]:
         """Wind (north, east) components in m/s at the given position in m."""
-        _finite("north", north)
-        east = _finite("east", east)
+        if not (type(north) is float and type(east) is float and north - north == 0.0
+                and east - east == 0.0):
+            _finite("north", north)     # not two finite floats: check, naming the input
+            east = _finite("east", east)
         wn, we = self._table(east)
         return wn + self.uniform_north, we + self.uniform_east
 
