@@ -30,7 +30,7 @@ import tempfile
 import threading
 import time
 import zipfile
-from ctypes import byref, c_double, c_int, c_uint
+from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -397,9 +397,39 @@ class _Instance:
                      (c_int * len(vr_bool))(), (c_double * len(vr_write))())
         raw = getattr(self.slave, "_functions", None) or {}
         pick = lambda name: raw.get(name) or getattr(self.slave, name)   # noqa: E731
-        self._get = (pick("fmi2GetReal"), pick("fmi2GetInteger"), pick("fmi2GetBoolean"))
-        self._set_real = pick("fmi2SetReal")
+        # getters and setReal: fresh function objects without argtypes, called with
+        # ctypes objects only (c_void_p, the arrays, c_size_t): fmpy's argtypes
+        # convert each array through POINTER.from_param, about 4,500 instructions of
+        # a getReal's 19,500 here
+        dll = getattr(self.slave, "dll", None)
+
+        def bare(name):
+            if dll is None:
+                return None
+            fn = dll[name]
+            fn.restype = c_int
+            fn.argtypes = None
+            return fn
+
+        self._bare = dll is not None
+        if self._bare:
+            self._get = (bare("fmi2GetReal"), bare("fmi2GetInteger"), bare("fmi2GetBoolean"))
+            self._set_real = bare("fmi2SetReal")
+            self._counts = tuple(c_size_t(k) for k in self._n)
+        else:
+            self._get = (pick("fmi2GetReal"), pick("fmi2GetInteger"), pick("fmi2GetBoolean"))
+            self._set_real = pick("fmi2SetReal")
+            self._counts = self._n
+        self._component = self._handle = None
         self._do_step = pick("fmi2DoStep")
+
+    def _component_arg(self):
+        """The instance handle as the bare functions take it (made again if it changed)."""
+        c = self.slave.component
+        if c is not self._component:
+            self._component = c
+            self._handle = c_void_p(c) if self._bare else c
+        return self._handle
 
     def _check(self, what: str, status) -> None:
         if status is not None and status > 1:
@@ -408,7 +438,8 @@ class _Instance:
 
     def read(self) -> list:
         c = self.slave.component
-        n_r, n_i, n_b, _ = self._n
+        c = self._handle if c is self._component else self._component_arg()
+        n_r, n_i, n_b, _ = self._counts
         out: list = []
         if n_r:
             status = self._get[0](c, self._vr[0], n_r, self._buf[0])
@@ -430,7 +461,9 @@ class _Instance:
     def write(self, values) -> None:
         buf = self._buf[3]
         buf[:] = values
-        status = self._set_real(self.slave.component, self._vr[3], self._n[3], buf)
+        c = self.slave.component
+        c = self._handle if c is self._component else self._component_arg()
+        status = self._set_real(c, self._vr[3], self._counts[3], buf)
         if status > 1:
             self._check("fmi2SetReal", status)
 

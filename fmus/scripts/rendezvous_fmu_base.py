@@ -101,6 +101,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -272,6 +273,38 @@ class _IntegerVar(Integer):
         return node
 
 
+def _tuple_getter(names):
+    """A function of a mapping: the values of ``names`` in order, always a tuple."""
+    if len(names) == 1:
+        name = names[0]
+        return lambda mapping: (mapping[name],)
+    if not names:
+        return lambda mapping: ()
+    return operator.itemgetter(*names)
+
+
+class _StepPlan:
+    """What doStep reads and checks, from the registered variables, made once per
+    instance (variables are registered in the constructor only)."""
+
+    __slots__ = ("inputs", "get_inputs", "get_unbounded", "bounded", "real_outputs",
+                 "get_real_outputs", "other_outputs")
+
+    def __init__(self, slave: "FmuSlaveBase") -> None:
+        meta = slave._meta
+        self.inputs = tuple(slave._input_names)
+        self.get_inputs = _tuple_getter(self.inputs)
+        real_in = [n for n in self.inputs if meta[n].kind == "real"]
+        self.get_unbounded = _tuple_getter(
+            [n for n in real_in if meta[n].min is None and meta[n].max is None])
+        self.bounded = tuple((n, meta[n]) for n in real_in
+                             if meta[n].min is not None or meta[n].max is not None)
+        self.real_outputs = tuple(n for n in slave._output_names if meta[n].kind == "real")
+        self.get_real_outputs = _tuple_getter(self.real_outputs)
+        self.other_outputs = tuple((n, int if meta[n].kind == "integer" else bool)
+                                   for n in slave._output_names if meta[n].kind != "real")
+
+
 class FmuSlaveBase(Fmi2Slave):
     """Base class of the project's co-simulation slaves.
 
@@ -339,6 +372,7 @@ class FmuSlaveBase(Fmi2Slave):
         # model state to restore before the model is used again (set when a
         # step was interrupted, see _do_step); None = the model is up to date
         self._pending_restore: Optional[list] = None
+        self._step_plan: Optional[_StepPlan] = None   # made at the first use
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -578,6 +612,19 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _convert_outputs(self, outs: Mapping[str, Any]):
         """(converted values, problems): every output present, Reals finite numbers."""
+        plan = self._step_plan
+        if plan is None:
+            plan = self._step_plan = _StepPlan(self)
+        try:    # fast path: every output there, the Reals convert and their sum is finite
+            reals = tuple(map(float, plan.get_real_outputs(outs)))
+            total = sum(reals)
+            if total - total == 0.0:
+                converted = dict(zip(plan.real_outputs, reals))
+                for name, convert in plan.other_outputs:
+                    converted[name] = convert(outs[name])
+                return converted, []
+        except Exception:
+            pass    # the loop below says what is wrong
         problems = []
         converted = {}
         meta = self._meta
@@ -625,7 +672,12 @@ class FmuSlaveBase(Fmi2Slave):
             return False
         clock = self._time
         if t != clock:
-            tol = min(TIME_TOLERANCE * max(1.0, abs(clock)), 0.5 * h)
+            # min(TIME_TOLERANCE * max(1.0, |clock|), h / 2), written out (a master's
+            # t = n h differs from the clock's (n - 1) h + h on most steps)
+            scale = abs(clock)
+            tol = TIME_TOLERANCE * (scale if scale > 1.0 else 1.0)
+            half = 0.5 * h
+            tol = half if half < tol else tol
             if not abs(t - clock) <= tol:
                 self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
                             f"does not continue this instance's time {format_value(clock)} s "
@@ -641,11 +693,23 @@ class FmuSlaveBase(Fmi2Slave):
                         f"(take several steps); state and outputs kept at their last values")
             return False
         values = self._values
-        inputs = {}
+        plan = self._step_plan
+        if plan is None:
+            plan = self._step_plan = _StepPlan(self)
+        inputs = dict(zip(plan.inputs, plan.get_inputs(values)))
+        # Fast check: the finite sum of the unbounded Real inputs and each bounded
+        # one within its range; anything else goes through the loop below, which
+        # names every input that is wrong.
+        total = sum(plan.get_unbounded(values))
+        ok = total - total == 0.0
+        if ok:
+            for name, meta in plan.bounded:
+                if meta.check(values[name]) is not None:
+                    ok = False
+                    break
         bad = []
-        for name in self._input_names:
+        for name in (() if ok else self._input_names):
             v = values[name]
-            inputs[name] = v
             meta = self._meta[name]
             if (v - v == 0.0 and meta.min is None and meta.max is None) or meta.kind != "real":
                 continue                    # finite and unbounded: the common case

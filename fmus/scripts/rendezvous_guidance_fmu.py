@@ -13,6 +13,8 @@ or negative airspeed is rejected (discard) naming the input.  Their start value 
 Not imported by ``guidance_fmu/__init__``: only the FMU (and its build) load it.
 """
 
+import operator
+
 # rendezvous_fmu_base: the FMU base, beside this script in the FMU\'s resources/ (and
 # in fmus/scripts/); the bridge puts that folder on sys.path before it imports us.
 from rendezvous_fmu_base import FmuSlaveBase
@@ -71,10 +73,18 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         return out
 
     def advance(self, model, t, h, inputs):
-        def state(who, turn_rate=0.0):
-            return AircraftState(*(inputs[f"{who}_{n}"] for n, _, _ in _STATE_INPUTS),
-                                 turn_rate)
-        out = model.update(state("receiver"), state("tanker", inputs["tanker_turn_rate"]), h)
-        values = {name: getattr(out, name) for name, _, _ in OUTPUTS}
+        receiver = AircraftState(*_RECEIVER_INPUTS(inputs))
+        tanker = AircraftState(*_TANKER_INPUTS(inputs))
+        out = model.update(receiver, tanker, h)
+        values = dict(zip(_OUTPUT_NAMES, _OUTPUT_VALUES(out)))
         values["mode"] = out.mode
         return values
+
+
+# What advance reads from the inputs and the law's output, in AircraftState and
+# OUTPUTS order (made once: no names are built per step).
+_RECEIVER_INPUTS = operator.itemgetter(*(f"receiver_{n}" for n, _, _ in _STATE_INPUTS))
+_TANKER_INPUTS = operator.itemgetter(*(f"tanker_{n}" for n, _, _ in _STATE_INPUTS),
+                                     "tanker_turn_rate")
+_OUTPUT_NAMES = tuple(name for name, _, _ in OUTPUTS)
+_OUTPUT_VALUES = operator.attrgetter(*_OUTPUT_NAMES)
