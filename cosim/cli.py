@@ -210,29 +210,50 @@ def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
 @main.command()
 @click.argument("scenario", required=False, default="fig2")
 @fmus_option("where the FMUs are (built there if missing or stale)")
-def bench(scenario: str, fmu_dir: Path) -> None:
-    """Time SCENARIO (default fig2) through the FMUs and the master, and the same
-    models in-process, in one run; print both and what FMI costs."""
-    from . import reference, system
+@click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+              help="runs of each engine, interleaved (best and median printed)")
+@click.option("--no-sixdof", is_flag=True, help="skip the 6-DOF runs (about 10 s)")
+@click.option("--no-command", is_flag=True,
+              help="skip timing the whole rendezvous run command")
+def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command: bool) -> None:
+    """Time SCENARIO (default fig2) in-process and through the FMUs and the fmpy master
+    (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
+    command, with the machine's load average beside them.  Figures are CPU time of the
+    run (robust on a shared machine) with the wall time beside it, against issue 14's
+    targets.  The campaign figure: python tools/bench_campaign.py."""
+    from . import benchmark, system
     sc = load_scenario(scenario)
+    case = sc.case
     system.ensure_fmus(fmu_dir)
-    ref = reference.simulate(sc.case)
-    fmi = system.simulate(sc.case, fmu_dir)
-    if fmi.error:
-        _fail(fmi.error, EXIT_FMU_FAILED)
-    same = ref.columns == fmi.columns
-    click.echo(f"scenario {sc.case.name}: {fmi.steps} steps of {sc.case.step:g} s, "
-               f"{fmi.sim_time:.1f} s simulated, rendezvous {'yes' if fmi.rendezvous else 'no'}")
-    click.echo(f"  in-process (no FMI):     wall {ref.wall_time:8.3f} s   "
-               f"real-time factor {ref.real_time_factor:8.1f}   "
-               f"{1e6 * ref.wall_time / ref.steps:7.1f} us/step")
-    click.echo(f"  FMUs + fmpy master:      wall {fmi.wall_time:8.3f} s   "
-               f"real-time factor {fmi.real_time_factor:8.1f}   "
-               f"{1e6 * fmi.wall_time / fmi.steps:7.1f} us/step")
-    click.echo(f"  FMI cost: {fmi.wall_time / ref.wall_time:.2f}x the in-process wall time "
-               f"({1e6 * (fmi.wall_time - ref.wall_time) / fmi.steps / 6:.1f} us per FMU "
-               f"instance per step, 6 instances)")
-    click.echo(f"  results identical: {'yes' if same else 'NO'}")
+    if not no_sixdof:
+        system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF)
+    instances = len(system.components(case, fmu_dir))
+    click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved")
+    click.echo(f"  {benchmark.load_text()} (before)")
+    try:
+        ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeat)
+    except RuntimeError as exc:
+        _fail(str(exc), EXIT_FMU_FAILED)
+    click.echo(f"  {fmi.steps} steps of {case.step:g} s, {fmi.sim_time:.1f} s simulated")
+    for line in benchmark.engine_lines(ref, fmi, same, instances):
+        click.echo(line)
+    click.echo(f"  {benchmark.load_text()}")
+    if not no_sixdof:
+        try:
+            six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir)
+        except RuntimeError as exc:
+            _fail(str(exc), EXIT_FMU_FAILED)
+        for line in benchmark.sixdof_lines(six_fmu, six_ref):
+            click.echo(line)
+        click.echo(f"  {benchmark.load_text()}")
+    if not no_command:
+        try:
+            walls, cpus = benchmark.measure_command(scenario, fmu_dir, repeat)
+        except RuntimeError as exc:
+            _fail(str(exc), EXIT_FMU_FAILED)
+        for line in benchmark.command_lines(scenario, walls, cpus):
+            click.echo(line)
+        click.echo(f"  {benchmark.load_text()} (after)")
 
 
 def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:

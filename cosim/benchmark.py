@@ -1,0 +1,160 @@
+"""The figures ``rendezvous bench`` prints: speed of the in-process engine, of the FMUs
+under the fmpy master, of the 6-DOF plant through the FMUs and of a whole
+``rendezvous run`` command, each with the machine's load beside it.
+
+The machine may be shared, so every figure is measured as CPU time of this process
+(``time.process_time``: what the run itself cost, whatever else runs) and as wall time
+(what a user waits), and the engines run interleaved, ``repeats`` times each; the best
+and the median are printed.  The targets are issue 14's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import reference, system
+from .case import Case
+
+#: Issue 14's targets: us per step in-process and through the FMUs (6 instances), the
+#: FMI cost (FMU path / in-process), the 6-DOF real-time factor through the FMUs and the
+#: whole ``rendezvous run fig2`` command, s.
+TARGET_IN_PROCESS_US = 10.0
+TARGET_FMU_US = 40.0
+TARGET_FMI_COST = 3.0
+TARGET_SIXDOF_RTF = 100.0
+TARGET_COMMAND_S = 1.5
+
+
+def load_text() -> str:
+    """The load average (1, 5, 15 min) and the number of cores, for the printout."""
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:     # pragma: no cover - not on this platform
+        return "load average unknown"
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} ({os.cpu_count()} cores)"
+
+
+@dataclass
+class Timing:
+    """Repeated timings of one engine on one case."""
+
+    steps: int = 0
+    sim_time: float = 0.0
+    cpu: list = field(default_factory=list)     #: s per run, this process's CPU
+    wall: list = field(default_factory=list)    #: s per run, the run's own wall time
+
+    def us_per_step(self, which: str = "cpu", how=min) -> float:
+        return 1e6 * how(getattr(self, which)) / self.steps
+
+    def real_time_factor(self, which: str = "cpu", how=min) -> float:
+        return self.sim_time / how(getattr(self, which))
+
+
+def _timed(run):
+    c0 = time.process_time()
+    result = run()
+    return result, time.process_time() - c0
+
+
+def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3):
+    """(in-process Timing, FMU Timing, results identical) of ``case``, the two engines
+    interleaved ``repeats`` times.  Raises RuntimeError if a run fails."""
+    ref, fmi = Timing(), Timing()
+    identical = True
+    for _ in range(repeats):
+        for timing, run in ((ref, lambda: reference.simulate(case)),
+                            (fmi, lambda: system.simulate(case, fmu_dir))):
+            result, cpu = _timed(run)
+            if result.error:
+                raise RuntimeError(result.error)
+            timing.steps, timing.sim_time = result.steps, result.sim_time
+            timing.cpu.append(cpu)
+            timing.wall.append(result.wall_time)
+            if timing is ref:
+                ref_columns = result.columns
+            else:
+                identical = identical and result.columns == ref_columns
+    return ref, fmi, identical
+
+
+def measure_sixdof(case: Case, fmu_dir: Path):
+    """(through the FMUs, in-process) Timings of ``case`` with the 6-DOF plant, once each."""
+    six = dataclasses.replace(case, plant="jsbsim")
+    out = []
+    for run in (lambda: system.simulate(six, fmu_dir), lambda: reference.simulate(six)):
+        result, cpu = _timed(run)
+        if result.error:
+            raise RuntimeError(result.error)
+        out.append(Timing(result.steps, result.sim_time, [cpu], [result.wall_time]))
+    return tuple(out)
+
+
+def measure_command(scenario: str, fmu_dir: Path, repeats: int = 1) -> tuple[list, list]:
+    """(wall s, CPU s) of each of ``repeats`` runs of the whole ``rendezvous run SCENARIO
+    --quiet`` command in a fresh interpreter (start, build check, run, results.csv,
+    summary.json, both plots), with the FMUs in ``fmu_dir`` already built."""
+    walls, cpus = [], []
+    code = "import sys; from cosim.cli import main; sys.argv[0] = 'rendezvous'; main()"
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory(prefix="rendezvous-bench-") as tmp:
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", code, "run", scenario, "--out",
+                                   str(Path(tmp) / "out"), "--fmus", str(fmu_dir), "--quiet"],
+                                  capture_output=True, text=True)
+            walls.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            if proc.returncode not in (0, 1):
+                raise RuntimeError(f"rendezvous run {scenario} exited {proc.returncode}: "
+                                   f"{proc.stderr.strip()[-500:]}")
+            cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return walls, cpus
+
+
+def _mark(value: float, target: float, below: bool = True) -> str:
+    met = value <= target if below else value >= target
+    return f"target {'<=' if below else '>='} {target:g}: {'met' if met else 'missed'}"
+
+
+def engine_lines(ref: Timing, fmi: Timing, identical: bool, instances: int) -> list[str]:
+    """The printed lines of :func:`measure_engines`' figures."""
+    lines = []
+    for label, t, target in (("in-process (no FMI)", ref, TARGET_IN_PROCESS_US),
+                             (f"FMUs + fmpy master ({instances} instances)", fmi,
+                              TARGET_FMU_US)):
+        us = t.us_per_step()
+        lines.append(f"  {label + ':':34s} {us:6.1f} us/step {t.real_time_factor():7.0f}x "
+                     f"real time (CPU, best; median {t.us_per_step(how=statistics.median):.1f}"
+                     f" us; wall best {t.us_per_step('wall'):.1f} us)   {_mark(us, target)}")
+    cost = min(fmi.cpu) / min(ref.cpu)
+    per_instance = (fmi.us_per_step() - ref.us_per_step()) / instances
+    lines.append(f"  {'FMI cost:':34s} {cost:6.2f}x the in-process CPU time "
+                 f"({per_instance:.1f} us per FMU instance per step)   "
+                 f"{_mark(cost, TARGET_FMI_COST)}")
+    lines.append(f"  {'results identical:':34s} {'yes' if identical else 'NO'} "
+                 f"(every recorded series, FMUs against in-process)")
+    return lines
+
+
+def sixdof_lines(fmu: Timing, inproc: Timing) -> list[str]:
+    rtf = fmu.real_time_factor()
+    return [f"  {'6-DOF through the FMUs:':34s} {rtf:7.1f}x real time (CPU; wall "
+            f"{fmu.real_time_factor('wall'):.1f}x; {fmu.us_per_step():.0f} us/step)   "
+            f"{_mark(rtf, TARGET_SIXDOF_RTF, below=False)}",
+            f"  {'6-DOF in-process (JSBSim floor):':34s} {inproc.real_time_factor():7.1f}x "
+            f"real time (CPU; {inproc.us_per_step():.0f} us/step)"]
+
+
+def command_lines(scenario: str, walls: list, cpus: list) -> list[str]:
+    return [f"  {f'rendezvous run {scenario} (whole):':34s} wall {min(walls):6.2f} s, CPU "
+            f"{min(cpus):.2f} s (best of {len(walls)}; FMUs built)   "
+            f"{_mark(min(walls), TARGET_COMMAND_S)}"]
