@@ -121,11 +121,25 @@ def test_missing_or_stale_fmus_are_built(tmp_path):
     assert len(system.ensure_fmus(d)) == every
 
 
-def test_bench_prints_both_timings(fmu_dir):
-    res = invoke("bench", "--fmus", fmu_dir)
-    assert res.exit_code == 0
-    assert "in-process (no FMI)" in res.output and "FMUs + fmpy master" in res.output
-    assert "results identical: yes" in res.output
+def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
+    """On a 5 s case: in-process and FMU timings, FMI cost, identical results, 6-DOF,
+    the whole command, and the load average beside them."""
+    text = (system.Path(cli.scenario_mod.SCENARIO_DIR) / "fig2.toml").read_text()
+    assert "stop_time_s = 2000.0" in text
+    short = tmp_path / "short.toml"
+    short.write_text(text.replace("stop_time_s = 2000.0", "stop_time_s = 5.0"))
+    res = invoke("bench", str(short), "--fmus", fmu_dir, "--repeat", "1")
+    assert res.exit_code == 0, res.output
+    out = res.output
+    assert "400 steps of 0.0125 s, 5.0 s simulated" in out
+    for label in ("in-process (no FMI):", "FMUs + fmpy master (6 instances):", "FMI cost:",
+                  "6-DOF through the FMUs:", "6-DOF in-process (JSBSim floor):",
+                  f"rendezvous run {short} (whole):"):
+        line = next((x for x in out.splitlines() if label in x), None)
+        assert line is not None, (label, out)
+    assert "results identical:" in out and "yes (every recorded series" in out
+    assert out.count("load average") >= 4
+    assert "target <= 10" in out and "target >= 100" in out
 
 
 def test_an_fmu_error_in_a_step_reaches_the_output_and_summary_with_its_own_text(

@@ -84,3 +84,11 @@ def test_max_segments():
 def test_commands_reject_non_finite_time():
     with pytest.raises(ValueError, match="t = nan"):
         FlightPlan().commands(math.nan)
+
+
+def test_commands_take_ints_and_reject_non_finite_times():
+    plan = FlightPlan([(10.0, 5.0, 0.02, 0.1)])
+    assert plan.commands(12) == plan.commands(12.0) == (0.02, 0.1)
+    for bad in (math.nan, math.inf, "soon"):
+        with pytest.raises(ValueError, match="t = "):
+            plan.commands(bad)

@@ -274,3 +274,34 @@ def test_import_plant_models_loads_no_third_party_module():
     lines = res.stdout.strip().splitlines()
     assert lines[0] == "[]", res.stdout
     assert "plant_models.point_mass" in lines[1]
+
+
+def test_step_accepts_ints_and_float_subclasses_as_the_plain_check_did():
+    """The fast input check takes plain floats only; anything else goes the checked
+    way and gives the same state."""
+    import numpy as np
+    a, b, c = (PointMassAircraft(0.0, 0.0, 0.3, 200.0) for _ in range(3))
+    a.step(0.01, 0.1, 5.0, -2.0, 0.5)
+    b.step(np.float64(0.01), np.float64(0.1), np.float64(5.0), np.float64(-2.0), 0.5)
+    c.step(0.01, 0.1, 5, -2, 0.5)
+    assert a.get_state() == b.get_state() == c.get_state()
+    assert all(type(v) is float for v in c.get_state().values())
+
+
+@pytest.mark.parametrize("name, index", [("heading_rate_cmd", 0), ("accel_cmd", 1),
+                                         ("wind_north", 2), ("wind_east", 3), ("dt", 4)])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, "x"])
+def test_step_names_the_bad_input_and_keeps_the_state(name, index, bad):
+    ac = PointMassAircraft(0.0, 0.0, 0.3, 200.0)
+    before = ac.get_state()
+    args = [0.01, 0.1, 5.0, -2.0, 0.5]
+    args[index] = bad
+    with pytest.raises(ValueError, match=name):
+        ac.step(*args)
+    assert ac.get_state() == before
+
+
+def test_step_with_finite_inputs_whose_sum_overflows():
+    ac = PointMassAircraft(0.0, 0.0, 0.3, 200.0)
+    ac.step(0.0, 0.0, 1e308, 1e308, 0.5)
+    assert math.isfinite(ac.north) and math.isfinite(ac.east)

@@ -96,3 +96,14 @@ def test_at_rejects_non_finite_position():
         w.at(0.0, math.nan)
     with pytest.raises(ValueError, match="north"):
         w.at(math.inf, 0.0)
+
+
+def test_at_takes_ints_as_floats_and_names_a_bad_position():
+    """The fast position check takes two finite floats; anything else is checked one
+    by one, as before."""
+    w = WindProfile([0.0, 10.0], [0.0, 10.0], [1.0, -1.0], uniform_north=0.5)
+    assert w.at(0, 5) == w.at(0.0, 5.0) == (5.5, 0.0)
+    with pytest.raises(ValueError, match="north"):
+        w.at("x", 0.0)
+    with pytest.raises(ValueError, match="east.*not finite"):
+        w.at(0.0, -math.inf)
