@@ -719,14 +719,20 @@ class Master:
                 columns[ref].append(values[inst][i])
             columns["time"].append(t)   # last: a row is complete once its time is there
 
+        steppers: list = []     # (name, instance, its write plan), made at the first step
+
         def advance(t, h):
             nonlocal values
             if order is None:
-                for name in names:
-                    self._write(name, values)
-                for name in names:
-                    instances[name].do_step(t, h)
-                values = {name: self._read(name) for name in names}
+                if not steppers:
+                    steppers.extend((name, instances[name], self._writes.get(name))
+                                    for name in names)
+                for _, inst, plan in steppers:
+                    if plan is not None:
+                        inst.write([values[s][i] for s, i in plan[1]])
+                for _, inst, _ in steppers:
+                    inst.do_step(t, h)
+                values = {name: inst.read() for name, inst, _ in steppers}
             else:
                 for name in order:
                     self._write(name, values)

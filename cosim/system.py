@@ -123,8 +123,13 @@ def recorded(case: Case) -> list[str]:
             + [f"guidance.{v}" for v in GUIDANCE_RECORDED])
 
 
+#: ("receiver.north", ...) per aircraft: the watched names, made once (not per step)
+_WATCHED_KEYS = {who: tuple((v, f"{who}.{v}") for v in AIRCRAFT_WATCHED)
+                 for who in ("receiver", "tanker")}
+
+
 def _aircraft(watched: dict, who: str) -> dict:
-    return {v: watched[f"{who}.{v}"] for v in AIRCRAFT_WATCHED}
+    return {v: watched[key] for v, key in _WATCHED_KEYS[who]}
 
 
 def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None) -> Master:

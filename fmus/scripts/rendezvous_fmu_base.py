@@ -101,7 +101,6 @@ from __future__ import annotations
 
 import json
 import math
-import operator
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -273,36 +272,48 @@ class _IntegerVar(Integer):
         return node
 
 
-def _tuple_getter(names):
-    """A function of a mapping: the values of ``names`` in order, always a tuple."""
-    if len(names) == 1:
-        name = names[0]
-        return lambda mapping: (mapping[name],)
-    if not names:
-        return lambda mapping: ()
-    return operator.itemgetter(*names)
-
-
 class _StepPlan:
     """What doStep reads and checks, from the registered variables, made once per
-    instance (variables are registered in the constructor only)."""
+    instance (variables are registered in the constructor only).
 
-    __slots__ = ("inputs", "get_inputs", "get_unbounded", "bounded", "real_outputs",
-                 "get_real_outputs", "other_outputs")
+    ``read_inputs(values)`` returns (the inputs dict, the sum of the unbounded Real
+    inputs) and ``convert_outputs(outs)`` the converted outputs, or None if one is
+    missing, not a number or not finite (the caller's checked loop then says which).
+    Both are generated as straight-line code from the variable names, as
+    ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
+    ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
+
+    __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs")
 
     def __init__(self, slave: "FmuSlaveBase") -> None:
         meta = slave._meta
         self.inputs = tuple(slave._input_names)
-        self.get_inputs = _tuple_getter(self.inputs)
         real_in = [n for n in self.inputs if meta[n].kind == "real"]
-        self.get_unbounded = _tuple_getter(
-            [n for n in real_in if meta[n].min is None and meta[n].max is None])
+        unbounded = [n for n in real_in if meta[n].min is None and meta[n].max is None]
         self.bounded = tuple((n, meta[n]) for n in real_in
                              if meta[n].min is not None or meta[n].max is not None)
-        self.real_outputs = tuple(n for n in slave._output_names if meta[n].kind == "real")
-        self.get_real_outputs = _tuple_getter(self.real_outputs)
-        self.other_outputs = tuple((n, int if meta[n].kind == "integer" else bool)
-                                   for n in slave._output_names if meta[n].kind != "real")
+        reals = [n for n in slave._output_names if meta[n].kind == "real"]
+        others = [n for n in slave._output_names if meta[n].kind != "real"]
+        var = {n: f"v{i}" for i, n in enumerate(self.inputs)}
+        total = " + ".join(var[n] for n in unbounded) or "0.0"
+        src = ["def read_inputs(values):"]
+        src += [f"    {var[n]} = values[{n!r}]" for n in self.inputs]
+        src.append("    return {" + ", ".join(f"{n!r}: {var[n]}" for n in self.inputs)
+                   + f"}}, {total}")
+        out = {n: f"r{i}" for i, n in enumerate(reals)}
+        src.append("def convert_outputs(outs):")
+        src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
+        src.append(f"    total = {' + '.join(out.values()) or '0.0'}")
+        src.append("    if total - total != 0.0:")
+        src.append("        return None")
+        items = [f"{n!r}: {out[n]}" for n in reals]
+        items += [f"{n!r}: {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
+                  for n in others]
+        src.append("    return {" + ", ".join(items) + "}")
+        namespace: Dict[str, Any] = {}
+        exec("\n".join(src) + "\n", namespace)  # noqa: S102 - built from variable names
+        self.read_inputs = namespace["read_inputs"]
+        self.convert_outputs = namespace["convert_outputs"]
 
 
 class FmuSlaveBase(Fmi2Slave):
@@ -616,12 +627,8 @@ class FmuSlaveBase(Fmi2Slave):
         if plan is None:
             plan = self._step_plan = _StepPlan(self)
         try:    # fast path: every output there, the Reals convert and their sum is finite
-            reals = tuple(map(float, plan.get_real_outputs(outs)))
-            total = sum(reals)
-            if total - total == 0.0:
-                converted = dict(zip(plan.real_outputs, reals))
-                for name, convert in plan.other_outputs:
-                    converted[name] = convert(outs[name])
+            converted = plan.convert_outputs(outs)
+            if converted is not None:
                 return converted, []
         except Exception:
             pass    # the loop below says what is wrong
@@ -696,11 +703,10 @@ class FmuSlaveBase(Fmi2Slave):
         plan = self._step_plan
         if plan is None:
             plan = self._step_plan = _StepPlan(self)
-        inputs = dict(zip(plan.inputs, plan.get_inputs(values)))
         # Fast check: the finite sum of the unbounded Real inputs and each bounded
         # one within its range; anything else goes through the loop below, which
         # names every input that is wrong.
-        total = sum(plan.get_unbounded(values))
+        inputs, total = plan.read_inputs(values)
         ok = total - total == 0.0
         if ok:
             for name, meta in plan.bounded:
