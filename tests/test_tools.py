@@ -78,3 +78,18 @@ def test_bench_sweep_runs_a_tiny_campaign(fmus):
     assert "every run gave the same results: yes; case errors: 0" in text, text
     row = next(line.split() for line in text.splitlines() if line.split()[:1] == ["1"])
     assert float(row[1]) > 0 and float(row[2]) > 0      # wall time, sim-s per wall-s
+
+
+def test_bench_campaign_runs_the_first_cases_and_reports_the_rate(fmus, tmp_path):
+    """On a two-case campaign of 5 s cases: the cases' rate and CPU, the load; the
+    projection is printed for the envelope only."""
+    fmu_dir = next(iter(fmus.values())).path.parent
+    camp = tmp_path / "tiny.toml"
+    camp.write_text('name = "tiny"\nbase = "fig2"\nseed = 3\nsamples = 2\n'
+                    '[set]\n"simulation.stop_time_s" = 5.0\n'
+                    '[vary]\n"receiver.heading_deg" = { uniform = [0.0, 360.0] }\n')
+    text = run_tool("bench_campaign.py", "--campaign", camp, "--cases", 2, "--workers", 1,
+                    "--fmus", fmu_dir)
+    assert "campaign tiny: first 2 of 2 cases on 1 worker(s)" in text, text
+    assert "2 cases, 10 s simulated in" in text and "0 case error(s)" in text, text
+    assert text.count("load average") == 2 and "projection" not in text, text
