@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, fields
 
 from . import estimator, pn, velocity
 from .geometry import heading_unit, line_of_sight
+from .fastpath import clamp, fast_init
 
 FT = 0.3048
 
@@ -110,6 +111,7 @@ class GuidanceParams:
                 f"gain_max = {self.gain_max!r}")
 
 
+@fast_init
 @dataclass(frozen=True)
 class AircraftState:
     """What the guidance knows of one aircraft at one instant (SI units).
@@ -126,6 +128,7 @@ class AircraftState:
     turn_rate: float = 0.0
 
 
+@fast_init
 @dataclass(frozen=True)
 class GuidanceOutput:
     """Commands and diagnostics of one guidance update (SI units)."""
@@ -225,17 +228,23 @@ class RendezvousGuidance:
         infinite, and ValueError if dt is not a positive finite number.  For any
         finite inputs the outputs are finite and within the command limits.
         """
-        _check_finite("receiver", receiver)
-        _check_finite("tanker", tanker)
+        r, t = receiver, tanker
+        total = (r.north + r.east + r.v_north + r.v_east + r.heading + r.airspeed
+                 + r.turn_rate + t.north + t.east + t.v_north + t.v_east + t.heading
+                 + t.airspeed + t.turn_rate)
+        if total - total != 0.0:    # a NaN or an infinity (or a sum that overflowed)
+            _check_finite("receiver", receiver)     # raises, naming the input
+            _check_finite("tanker", tanker)
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"guidance step dt = {dt!r} s must be a positive finite number")
         p = self.params
 
-        rec_vg = max(math.hypot(receiver.v_east, receiver.v_north), _MIN_SPEED)
+        rec_vg = math.hypot(receiver.v_east, receiver.v_north)
+        rec_vg = _MIN_SPEED if _MIN_SPEED > rec_vg else rec_vg       # max(rec_vg, _MIN_SPEED)
         aim_e, aim_n, aim_ve, aim_vn = self.aim_point(tanker)
         tgt_vg = math.hypot(aim_ve, aim_vn)
         tgt_course = math.atan2(aim_ve, aim_vn) if tgt_vg > 0.0 else tanker.heading
-        tgt_vg_floor = max(tgt_vg, _MIN_SPEED)
+        tgt_vg_floor = _MIN_SPEED if _MIN_SPEED > tgt_vg else tgt_vg  # max(tgt_vg, _MIN_SPEED)
 
         # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5).
         est = estimator.estimate_rendezvous(
@@ -264,7 +273,7 @@ class RendezvousGuidance:
             self.engaged = False
         if not self.engaged and gain_req > 2.0:
             self.engaged = True
-            self.gain = min(max(gain_req, p.gain_min), p.gain_max)
+            self.gain = clamp(gain_req, p.gain_min, p.gain_max)
         if self.engaged:
             cmd = pn.pn_command(self.gain, phi_dot)                       # Eq. (1)
             gain_used = self.gain
@@ -276,7 +285,7 @@ class RendezvousGuidance:
             cmd = pn.reorientation_command(p.turn_rate_max, phi, est.los)  # Eq. (6)
             gain_used = self.gain
             mode = MODE_REORIENT
-        heading_rate_cmd = min(max(cmd, -p.turn_rate_max), p.turn_rate_max)
+        heading_rate_cmd = clamp(cmd, -p.turn_rate_max, p.turn_rate_max)
 
         # Velocity controller, Eqs. (15)-(21).
         t_r = velocity.time_to_point(s_rz, rec_vg, receiver.heading, est.heading)
@@ -298,21 +307,21 @@ class RendezvousGuidance:
         dvn = aim_vn - receiver.v_north
         closure = -(de * dve + dn * dvn) / rng if rng > 0.0 else -math.hypot(dve, dvn)
 
-        return GuidanceOutput(
-            heading_rate_cmd=heading_rate_cmd,
-            acceleration_cmd=accel_cmd,
-            mode=mode,
-            gain=gain_used,
-            gain_required=min(max(gain_req, -_GAIN_CLIP), _GAIN_CLIP),
-            t_hat=est.t_hat,
-            rz_north=est.north,
-            rz_east=est.east,
-            rz_heading=est.heading,
-            aim_north=pt_n,
-            aim_east=pt_e,
-            los_angle=phi,
-            los_final=est.los,
-            range=rng,
-            closure_rate=closure,
-            target_speed=v_target,
+        return GuidanceOutput(      # positional, in field order (keywords cost 1 us)
+            heading_rate_cmd,                               # heading_rate_cmd
+            accel_cmd,                                      # acceleration_cmd
+            mode,                                           # mode
+            gain_used,                                      # gain
+            clamp(gain_req, -_GAIN_CLIP, _GAIN_CLIP),       # gain_required
+            est.t_hat,                                      # t_hat
+            est.north,                                      # rz_north
+            est.east,                                       # rz_east
+            est.heading,                                    # rz_heading
+            pt_n,                                           # aim_north
+            pt_e,                                           # aim_east
+            phi,                                            # los_angle
+            est.los,                                        # los_final
+            rng,                                            # range
+            closure,                                        # closure_rate
+            v_target,                                       # target_speed
         )

@@ -272,6 +272,50 @@ class _IntegerVar(Integer):
         return node
 
 
+class _StepPlan:
+    """What doStep reads and checks, from the registered variables, made once per
+    instance (variables are registered in the constructor only).
+
+    ``read_inputs(values)`` returns (the inputs dict, the sum of the unbounded Real
+    inputs) and ``convert_outputs(outs)`` the converted outputs, or None if one is
+    missing, not a number or not finite (the caller's checked loop then says which).
+    Both are generated as straight-line code from the variable names, as
+    ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
+    ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
+
+    __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs")
+
+    def __init__(self, slave: "FmuSlaveBase") -> None:
+        meta = slave._meta
+        self.inputs = tuple(slave._input_names)
+        real_in = [n for n in self.inputs if meta[n].kind == "real"]
+        unbounded = [n for n in real_in if meta[n].min is None and meta[n].max is None]
+        self.bounded = tuple((n, meta[n]) for n in real_in
+                             if meta[n].min is not None or meta[n].max is not None)
+        reals = [n for n in slave._output_names if meta[n].kind == "real"]
+        others = [n for n in slave._output_names if meta[n].kind != "real"]
+        var = {n: f"v{i}" for i, n in enumerate(self.inputs)}
+        total = " + ".join(var[n] for n in unbounded) or "0.0"
+        src = ["def read_inputs(values):"]
+        src += [f"    {var[n]} = values[{n!r}]" for n in self.inputs]
+        src.append("    return {" + ", ".join(f"{n!r}: {var[n]}" for n in self.inputs)
+                   + f"}}, {total}")
+        out = {n: f"r{i}" for i, n in enumerate(reals)}
+        src.append("def convert_outputs(outs):")
+        src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
+        src.append(f"    total = {' + '.join(out.values()) or '0.0'}")
+        src.append("    if total - total != 0.0:")
+        src.append("        return None")
+        items = [f"{n!r}: {out[n]}" for n in reals]
+        items += [f"{n!r}: {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
+                  for n in others]
+        src.append("    return {" + ", ".join(items) + "}")
+        namespace: Dict[str, Any] = {}
+        exec("\n".join(src) + "\n", namespace)  # noqa: S102 - built from variable names
+        self.read_inputs = namespace["read_inputs"]
+        self.convert_outputs = namespace["convert_outputs"]
+
+
 class FmuSlaveBase(Fmi2Slave):
     """Base class of the project's co-simulation slaves.
 
@@ -339,6 +383,7 @@ class FmuSlaveBase(Fmi2Slave):
         # model state to restore before the model is used again (set when a
         # step was interrupted, see _do_step); None = the model is up to date
         self._pending_restore: Optional[list] = None
+        self._step_plan: Optional[_StepPlan] = None   # made at the first use
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -578,6 +623,15 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _convert_outputs(self, outs: Mapping[str, Any]):
         """(converted values, problems): every output present, Reals finite numbers."""
+        plan = self._step_plan
+        if plan is None:
+            plan = self._step_plan = _StepPlan(self)
+        try:    # fast path: every output there, the Reals convert and their sum is finite
+            converted = plan.convert_outputs(outs)
+            if converted is not None:
+                return converted, []
+        except Exception:
+            pass    # the loop below says what is wrong
         problems = []
         converted = {}
         meta = self._meta
@@ -625,7 +679,12 @@ class FmuSlaveBase(Fmi2Slave):
             return False
         clock = self._time
         if t != clock:
-            tol = min(TIME_TOLERANCE * max(1.0, abs(clock)), 0.5 * h)
+            # min(TIME_TOLERANCE * max(1.0, |clock|), h / 2), written out (a master's
+            # t = n h differs from the clock's (n - 1) h + h on most steps)
+            scale = abs(clock)
+            tol = TIME_TOLERANCE * (scale if scale > 1.0 else 1.0)
+            half = 0.5 * h
+            tol = half if half < tol else tol
             if not abs(t - clock) <= tol:
                 self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
                             f"does not continue this instance's time {format_value(clock)} s "
@@ -641,11 +700,22 @@ class FmuSlaveBase(Fmi2Slave):
                         f"(take several steps); state and outputs kept at their last values")
             return False
         values = self._values
-        inputs = {}
+        plan = self._step_plan
+        if plan is None:
+            plan = self._step_plan = _StepPlan(self)
+        # Fast check: the finite sum of the unbounded Real inputs and each bounded
+        # one within its range; anything else goes through the loop below, which
+        # names every input that is wrong.
+        inputs, total = plan.read_inputs(values)
+        ok = total - total == 0.0
+        if ok:
+            for name, meta in plan.bounded:
+                if meta.check(values[name]) is not None:
+                    ok = False
+                    break
         bad = []
-        for name in self._input_names:
+        for name in (() if ok else self._input_names):
             v = values[name]
-            inputs[name] = v
             meta = self._meta[name]
             if (v - v == 0.0 and meta.min is None and meta.max is None) or meta.kind != "real":
                 continue                    # finite and unbounded: the common case
