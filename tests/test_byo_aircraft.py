@@ -310,3 +310,77 @@ def test_export_fmu_takes_an_own_fmu_through_its_port_map(uav, fmu_dir, tmp_path
                        output=["receiver.north"])
     assert res["receiver.north"][0] == case.receiver["north"]
     assert res["receiver.north"][-1] != res["receiver.north"][0]
+
+
+# --- campaigns over a base scenario with an own FMU -----------------------------------
+def _own_campaign(tmp_path, uav) -> Path:
+    """A 2-case campaign (20 s each) whose base scenario, in another folder, flies the
+    receiver on a copy of the UAV FMU beside it, given relative to that scenario."""
+    (tmp_path / "base").mkdir()
+    base = _scenario_file(tmp_path / "base", uav, 'file = "uav.fmu"\n[receiver.fmu.ports]\n'
+                          + _ports_toml() + "[receiver.fmu.parameters]\ncommand_lag = 0.0\n")
+    camp = tmp_path / "camp" / "own_camp.toml"
+    camp.parent.mkdir()
+    camp.write_text(f'name = "own"\nbase = "../base/{base.name}"\n[set]\n'
+                    f'"simulation.stop_time_s" = 20.0\n'
+                    f'[vary]\n"receiver.heading_deg" = {{ grid = [0.0, 90.0] }}\n')
+    return camp
+
+
+def test_a_campaign_ships_the_own_fmu_to_its_workers(uav, fmu_dir, tmp_path):
+    """The FMU, found beside the base scenario, travels in the bundle: a worker without
+    the original file flies the case on its copy, as a fresh run of the case does."""
+    from cosim.campaigns import campaign, runner
+
+    camp = campaign.load(_own_campaign(tmp_path, uav))
+    spec = camp.case(1)
+    own = tmp_path / "base" / "uav.fmu"
+    assert spec.scenario["receiver"]["fmu"]["file"] == str(own.resolve())
+    assert runner.own_fmu_files(spec.scenario) == [str(own.resolve())]
+    fresh = cosim.run(spec.scenario, fmu_dir=fmu_dir)
+    bundle = runner.fmu_bundle(fmu_dir, runner.own_fmu_files(spec.scenario))
+    assert bundle[runner.OWN_FMU_PREFIX + str(own.resolve())] == uav.read_bytes()
+    own.unlink()                       # as on another host
+    worker = runner.CaseRunner(bundle)
+    try:
+        rows = [worker.run(spec.index, spec.scenario) for _ in range(2)]
+        assert worker.masters_built == 1
+        comps = {c.name: c for c in worker.master.components}
+        assert Path(comps["receiver"].fmu).parent.parent == worker.dir / "own"
+    finally:
+        worker.close()
+    from cosim.report import SUMMARY_FIELDS
+    for row in rows:
+        assert row["error"] is None, row["error"]
+        for k in SUMMARY_FIELDS:
+            if k not in ("wall_time_s", "real_time_factor"):
+                assert row[k] == fresh.summary[k], k
+
+
+def test_a_sweep_over_an_own_fmu_gives_what_run_gives_for_each_case(uav, fmu_dir, tmp_path):
+    """`rendezvous sweep` on the local pool, then `rendezvous run` of each case's
+    written-out scenario: the same summary."""
+    from cosim import report
+    from cosim.campaigns import campaign, store
+
+    camp = _own_campaign(tmp_path, uav)
+    out_dir = tmp_path / "out"
+    code, out = invoke("sweep", camp, "--out", out_dir, "--fmus", fmu_dir, "--workers", 1,
+                       "--worst", 2, "--quiet")
+    assert code in (0, 1), out
+    rows = store.CasesFile(out_dir / "cases.csv", store.columns(campaign.load(camp))).read()
+    assert sorted(rows) == [0, 1]
+    assert all(r["error"] is None for r in rows.values()), rows
+    assert rows[0]["final_distance_ft"] != rows[1]["final_distance_ft"]
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert sorted(w["case"] for w in summary["worst"]) == [0, 1]
+    for entry in summary["worst"]:
+        row = rows[entry["case"]]
+        run_out = tmp_path / f"run_{entry['case']}"
+        code, out = invoke("run", entry["file"], "--quiet", "--fmus", fmu_dir,
+                           "--out", run_out)
+        assert code == (0 if row["rendezvous"] else 1), out
+        s = json.loads((run_out / "summary.json").read_text())
+        for k in report.SUMMARY_FIELDS:
+            if k not in ("wall_time_s", "real_time_factor"):
+                assert s[k] == row[k], k

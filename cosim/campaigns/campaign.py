@@ -285,6 +285,8 @@ class Campaign:
     fixed: dict = field(default_factory=dict)          #: [set]: key -> value
     vary: list[Distribution] = field(default_factory=list)
     source: Path | None = None
+    #: the base scenario's folder: an aircraft's ``fmu.file`` is relative to it
+    base_dir: Path | None = None
 
     @property
     def grid(self) -> list[Distribution]:
@@ -325,6 +327,7 @@ class Campaign:
             else:
                 inputs[d.key] = d.draw(random.Random(f"{self.seed}/{index}/{d.key}"))
         data = copy.deepcopy(self.base)
+        _absolute_fmu_files(data, self.base_dir)
         values = dict(self.fixed)
         values.update(inputs)
         north, east = apply(data, values)
@@ -340,6 +343,16 @@ class Campaign:
 
     def cases(self) -> list[CaseSpec]:
         return list(self.iter_cases())
+
+
+def _absolute_fmu_files(data: dict, base_dir: Path | None) -> None:
+    """An own aircraft FMU's ``fmu.file`` (relative to the base scenario's folder) made
+    absolute in a case's scenario dict, so the case reads the same file wherever it runs
+    (a worker's folder, a worst case written out for ``rendezvous run``)."""
+    for who in ("receiver", "tanker"):
+        table = data.get(who, {}).get("fmu") if isinstance(data.get(who), dict) else None
+        if isinstance(table, dict) and isinstance(table.get("file"), str):
+            table["file"] = str((Path(base_dir or ".") / table["file"]).resolve())
 
 
 def _grid_point(grid: list[Distribution], g: int) -> tuple:
@@ -447,7 +460,7 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
     try:
         base_path = scenario_mod.resolve(candidate if candidate.is_file() else base_name)
         base = scenario_mod.read_toml(base_path, "scenario")
-        scenario_mod.parse(base, default_name=base_path.stem)
+        scenario_mod.parse(base, default_name=base_path.stem, base_dir=base_path.parent)
     except (ScenarioError, tomllib.TOMLDecodeError) as exc:
         raise CampaignError(f"'base' = {base_name!r}: {exc}") from None
     seed = data.get("seed", 0)
@@ -467,7 +480,8 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
         if key in fixed:
             raise CampaignError(f"key '{key}' is both in [set] and [vary]")
         vary.append(Distribution.from_spec(key, spec))
-    camp = Campaign(name, base_name, base, seed, samples, fixed, vary, source)
+    camp = Campaign(name, base_name, base, seed, samples, fixed, vary, source,
+                    base_path.parent)
     if not any(d.random for d in vary) and samples != 1:
         raise CampaignError(f"'samples' = {samples}: no random key is varied, so each grid "
                             f"point would repeat the same case; use samples = 1")

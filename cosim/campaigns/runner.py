@@ -3,7 +3,9 @@
 Between cases the runner resets the instances (fmi2Reset) and initialises them again
 with the next case's parameters, so nothing is rebuilt or re-extracted per case.  It
 receives the FMUs as bytes (:func:`fmu_bundle`), so cluster workers need the project
-installed but not the FMU files.  A case that fails (invalid scenario, FMU failure) is
+installed but not the FMU files; an own aircraft FMU of the cases (``[receiver.fmu]``,
+``[tanker.fmu]``) travels in the bundle too, under its path (:data:`OWN_FMU_PREFIX`),
+and each case flies the worker's copy of it.  A case that fails (invalid scenario, FMU failure) is
 a row with its ``error``.
 """
 
@@ -21,12 +23,31 @@ from ..report import SUMMARY_FIELDS
 from . import scratch
 
 MAX_ERROR_CHARS = 4000
+#: Bundle key of an own aircraft FMU: this prefix and the file's absolute path, as the
+#: cases' ``fmu.file`` names it (see :func:`cosim.campaigns.campaign.Campaign.case`).
+OWN_FMU_PREFIX = "file:"
 
 
-def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR) -> dict[str, bytes]:
-    """The FMUs a case needs, as bytes (built first if missing or stale)."""
+def own_fmu_files(scenario: dict) -> list[str]:
+    """The ``fmu.file`` of a case's own aircraft FMUs (``[receiver.fmu]``,
+    ``[tanker.fmu]``) that exist, as written in the case's scenario dict."""
+    out = []
+    for who in ("receiver", "tanker"):
+        sec = scenario.get(who)
+        table = sec.get("fmu") if isinstance(sec, dict) else None
+        file = table.get("file") if isinstance(table, dict) else None
+        if isinstance(file, str) and Path(file).is_file() and file not in out:
+            out.append(file)
+    return out
+
+
+def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR, own=()) -> dict[str, bytes]:
+    """The FMUs a case needs, as bytes (built first if missing or stale); ``own``: the
+    files of own aircraft FMUs (:func:`own_fmu_files`) to ship as well."""
     system.ensure_fmus(fmu_dir)
-    return {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in system.FMU_NAMES}
+    bundle = {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in system.FMU_NAMES}
+    bundle.update({OWN_FMU_PREFIX + str(f): Path(f).read_bytes() for f in own})
+    return bundle
 
 
 def _one_line(text: str) -> str:
@@ -51,8 +72,16 @@ class CaseRunner:
             self.dir = Path(work_dir)
             self.dir.mkdir(parents=True, exist_ok=True)
         self.extracted = {}
-        for name, data in bundle.items():
-            f = self.dir / f"{name}.fmu"
+        self.own = {}      # an own FMU's path in the cases -> this worker's copy
+        for k, (name, data) in enumerate(bundle.items()):
+            if name.startswith(OWN_FMU_PREFIX):
+                path = name.removeprefix(OWN_FMU_PREFIX)
+                f = self.dir / "own" / str(k) / Path(path).name   # its name kept: errors say it
+                f.parent.mkdir(parents=True, exist_ok=True)
+                self.own[path] = str(f.resolve())
+                name = f"own_{k}"
+            else:
+                f = self.dir / f"{name}.fmu"
             f.write_bytes(data)
             self.extracted[str(f.resolve())] = extract(str(f), unzipdir=str(self.dir / name))
         self.master = None
@@ -63,14 +92,27 @@ class CaseRunner:
     def _master_for(self, case):
         from ..master import Master
         comps = system.components(case, self.dir)
-        if self.master is not None and self.master.step == case.step:
+        if (self.master is not None and self.master.step == case.step
+                and [str(c.fmu) for c in self.master.components] == [str(c.fmu) for c in comps]):
             self.master.reset({c.name: c.parameters for c in comps})
             return self.master
         self.close_master()
-        self.master = Master(comps, system.connections(), step=case.step,
+        self.master = Master(comps, system.connections(case), step=case.step,
                              extracted=self.extracted)
         self.masters_built += 1
         return self.master
+
+    def _local_fmus(self, scenario: dict) -> dict:
+        """``scenario`` with each shipped own FMU's ``fmu.file`` this worker's copy."""
+        out = scenario
+        for who in ("receiver", "tanker"):
+            sec = scenario.get(who)
+            table = sec.get("fmu") if isinstance(sec, dict) else None
+            if isinstance(table, dict) and table.get("file") in self.own:
+                if out is scenario:
+                    out = dict(scenario)
+                out[who] = dict(sec, fmu=dict(table, file=self.own[table["file"]]))
+        return out
 
     def close_master(self) -> None:
         if self.master is not None:
@@ -97,7 +139,7 @@ class CaseRunner:
             return row
 
         try:
-            sc = scenario_mod.parse(scenario)
+            sc = scenario_mod.parse(self._local_fmus(scenario))
         except scenario_mod.ScenarioError as exc:
             return finish(error=f"invalid scenario: {exc}")
         row["plant"] = sc.plant

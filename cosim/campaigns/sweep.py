@@ -27,7 +27,7 @@ from ..report import _atomic
 from .campaign import Campaign, CampaignError
 from .dask_executor import run_dask
 from .pool import LocalPool, WorkerStartError  # noqa: F401 (the CLI's)
-from .runner import fmu_bundle
+from .runner import fmu_bundle, own_fmu_files
 from .store import CasesFile, _cell, columns, parse_cell
 
 
@@ -195,7 +195,7 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
                 bar.update(1)
 
         if todo:
-            bundle = fmu_bundle(fmu_dir)
+            bundle = fmu_bundle(fmu_dir, own_fmu_files(campaign.case(0).scenario))
             if scheduler is not None or client is not None:
                 run_dask(scheduler, bundle, handed_out(), on_row, client=client)
             else:
