@@ -29,8 +29,8 @@ from . import engines, report, scenario as scenario_mod
 from .case import Case, Result
 from .scenario import Scenario, ScenarioError
 
-__all__ = ["COUPLINGS", "Run", "ScenarioError", "load", "run", "simulate", "to_array",
-           "units", "read_cases"]
+__all__ = ["COUPLINGS", "Run", "ScenarioError", "load", "own_fmus", "run", "simulate",
+           "to_array", "units", "read_cases"]
 
 #: Master couplings of the ``fmi`` engine (see :mod:`cosim.master`).
 COUPLINGS = ("jacobi", "gauss-seidel")
@@ -56,6 +56,13 @@ def load(scenario) -> Scenario:
                     f"or a dict")
 
 
+def own_fmus(case: Case) -> list[str]:
+    """The scenario keys of ``case``'s own aircraft FMUs (``"receiver.fmu"``,
+    ``"tanker.fmu"``; :mod:`cosim.aircraft_fmu`): the aircraft only the ``fmi`` engine
+    flies, whatever the plant."""
+    return [f"{who}.fmu" for who in ("receiver", "tanker") if getattr(case, f"{who}_fmu")]
+
+
 def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
              fmu_dir: str | Path = "fmus", build: bool = True, progress=None,
              on_master=None, record_every: int = 1) -> Result:
@@ -70,7 +77,7 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
         raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(map(repr, COUPLINGS))}")
     if engine not in engines.ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, engines.ENGINES))}")
-    own = [f"{who}.fmu" for who in ("receiver", "tanker") if getattr(case, f"{who}_fmu")]
+    own = own_fmus(case)
     if engine == "reference" and own:
         raise ScenarioError(f"engine 'reference' flies the project's own models in-process "
                             f"and cannot fly an aircraft FMU ('{own[0]}'); use engine 'fmi'")

@@ -6,6 +6,12 @@ The machine may be shared, so every figure is measured as CPU time of this proce
 (``time.process_time``: what the run itself cost, whatever else runs) and as wall time
 (what a user waits), and the engines run interleaved, ``repeats`` times each; the best
 and the median are printed.  The targets are issue 14's.
+
+Every run goes through the Python API (:func:`cosim.api.simulate`), as ``rendezvous
+run`` does.  A case with an own aircraft FMU (``[receiver.fmu]``, ``[tanker.fmu]``)
+is timed through the FMUs only: the in-process engine flies the project's own models
+and cannot fly it, so the in-process figure, the FMI cost, the results comparison and
+the 6-DOF figures (the project's plant) are left out with a note saying why.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import reference, system
+from . import api
 from .case import Case
 
 #: Issue 14's targets: us per step in-process and through the FMUs (6 instances), the
@@ -65,14 +71,28 @@ def _timed(run):
     return result, time.process_time() - c0
 
 
+def in_process_note(case: Case) -> str | None:
+    """Why ``case`` cannot be timed in-process (it has an own aircraft FMU), or None."""
+    own = api.own_fmus(case)
+    if not own:
+        return None
+    return (f"not measured: '{own[0]}' is an own FMU, which only the FMU path flies "
+            f"(the in-process engine flies the project's own models)")
+
+
 def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3):
     """(in-process Timing, FMU Timing, results identical) of ``case``, the two engines
-    interleaved ``repeats`` times.  Raises RuntimeError if a run fails."""
-    ref, fmi = Timing(), Timing()
-    identical = True
+    interleaved ``repeats`` times; with an own aircraft FMU (:func:`in_process_note`)
+    only the FMU path: (None, FMU Timing, None).  Raises RuntimeError if a run fails.
+    The FMUs in ``fmu_dir`` must be built."""
+    fmi = Timing()
+    ref = Timing() if in_process_note(case) is None else None
+    identical = True if ref is not None else None
+    engines = [(fmi, lambda: api.simulate(case, "fmi", fmu_dir=fmu_dir, build=False))]
+    if ref is not None:
+        engines.insert(0, (ref, lambda: api.simulate(case, "reference")))
     for _ in range(repeats):
-        for timing, run in ((ref, lambda: reference.simulate(case)),
-                            (fmi, lambda: system.simulate(case, fmu_dir))):
+        for timing, run in engines:
             result, cpu = _timed(run)
             if result.error:
                 raise RuntimeError(result.error)
@@ -83,14 +103,15 @@ def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3):
                 ref_columns = result.columns
             else:
                 identical = identical and result.columns == ref_columns
-    return ref, fmi, identical
+    return ref, fmi, identical if ref is not None else None
 
 
 def measure_sixdof(case: Case, fmu_dir: Path):
     """(through the FMUs, in-process) Timings of ``case`` with the 6-DOF plant, once each."""
     six = dataclasses.replace(case, plant="jsbsim")
     out = []
-    for run in (lambda: system.simulate(six, fmu_dir), lambda: reference.simulate(six)):
+    for run in (lambda: api.simulate(six, "fmi", fmu_dir=fmu_dir, build=False),
+                lambda: api.simulate(six, "reference")):
         result, cpu = _timed(run)
         if result.error:
             raise RuntimeError(result.error)
@@ -125,16 +146,23 @@ def _mark(value: float, target: float, below: bool = True) -> str:
     return f"target {'<=' if below else '>='} {target:g}: {'met' if met else 'missed'}"
 
 
-def engine_lines(ref: Timing, fmi: Timing, identical: bool, instances: int) -> list[str]:
-    """The printed lines of :func:`measure_engines`' figures."""
+def engine_lines(ref: Timing | None, fmi: Timing, identical: bool | None, instances: int,
+                 note: str | None = None) -> list[str]:
+    """The printed lines of :func:`measure_engines`' figures; without the in-process
+    timing (``ref`` None) the FMU line and ``note`` (:func:`in_process_note`)."""
     lines = []
     for label, t, target in (("in-process (no FMI)", ref, TARGET_IN_PROCESS_US),
                              (f"FMUs + fmpy master ({instances} instances)", fmi,
                               TARGET_FMU_US)):
+        if t is None:
+            lines.append(f"  {label + ':':34s} {note}")
+            continue
         us = t.us_per_step()
         lines.append(f"  {label + ':':34s} {us:6.1f} us/step {t.real_time_factor():7.0f}x "
                      f"real time (CPU, best; median {t.us_per_step(how=statistics.median):.1f}"
                      f" us; wall best {t.us_per_step('wall'):.1f} us)   {_mark(us, target)}")
+    if ref is None:
+        return lines
     cost = min(fmi.cpu) / min(ref.cpu)
     per_instance = (fmi.us_per_step() - ref.us_per_step()) / instances
     lines.append(f"  {'FMI cost:':34s} {cost:6.2f}x the in-process CPU time "

@@ -147,9 +147,14 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
 
 def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
          coupling: str, fmu_dir: Path, quiet: bool, compare: bool) -> None:
+    from . import api
     sc = load_scenario(scenario)
     plant = plant or sc.plant
     case = dataclasses.replace(sc.case, plant=plant)
+    if compare and len(api.own_fmus(case)) == 2:
+        _fail("--compare flies the project's aircraft on the other plant (point mass or "
+              "6-DOF), but both fly own FMUs ('receiver.fmu', 'tanker.fmu'): both runs "
+              "would be the same; leave --compare out")
     given = out_dir is not None
     out_dir = out_dir or Path("results") / slug(sc.case.name)
     prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
@@ -188,14 +193,16 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
             from . import compare as compare_mod
             other = "point-mass" if plant == "jsbsim" else "jsbsim"
             results = {plant: result}
-            results[other] = _run_plant(case, other, engine, fmu_dir)
+            results[other] = _run_plant(case, other, engine, coupling, fmu_dir)
             if results[other].error and results[other].error.startswith("interrupted"):
                 raise KeyboardInterrupt
             with interrupts.allowed():
                 ordered = {p: results[p] for p in compare_mod.PLANTS}
                 compare_mod.plot_comparison(out_dir / "pointmass_vs_6dof.png", ordered,
                                             sc.case.name)
-            click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}")
+            click.echo(f"  compared with: {compare_mod.summary_line(other, results[other])}"
+                       + "".join(f" ({k}: the same own FMU in both runs)"
+                                 for k in api.own_fmus(case)))
         interrupts.check()
     except OSError as exc:      # disk full, the folder removed or made read-only meanwhile
         _fail(f"could not write the outputs ({phase}) into {out_dir}: "
@@ -277,9 +284,11 @@ def _interrupted_result(master, wall_time: float, result=None):
     return Result(columns, False, None, t, steps, wall_time, {}, error)
 
 
-def _run_plant(case, plant: str, engine: str, fmu_dir: Path):
-    """``case`` flown with ``plant`` (no progress bar), for --compare."""
-    return engines.simulate(dataclasses.replace(case, plant=plant), engine, fmu_dir)
+def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
+    """``case`` flown with ``plant`` (no progress bar), for --compare: through the API,
+    so an aircraft with its own FMU flies it in this run too."""
+    from . import api
+    return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir)
 
 
 @main.command()
@@ -295,13 +304,18 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
     command, with the machine's load average beside them.  Figures are CPU time of the
     run (robust on a shared machine) with the wall time beside it, against issue 14's
-    targets.  The campaign figure: python tools/bench_campaign.py."""
+    targets.  The campaign figure: python tools/bench_campaign.py.
+
+    A scenario with an own aircraft FMU ([receiver.fmu], [tanker.fmu]) is timed
+    through the FMUs only (the in-process engine cannot fly it); the figures that
+    need the in-process engine or the project's 6-DOF plant say so instead."""
     from . import benchmark, system
     from .master import MasterError
     sc = load_scenario(scenario)
     case = sc.case
+    note = benchmark.in_process_note(case)
     ensure_fmus(fmu_dir)
-    if not no_sixdof:
+    if not no_sixdof and note is None:
         ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF)
     instances = len(system.components(case, fmu_dir))
     click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved")
@@ -313,10 +327,13 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     except MasterError as exc:
         _fail(str(exc))
     click.echo(f"  {fmi.steps} steps of {case.step:g} s, {fmi.sim_time:.1f} s simulated")
-    for line in benchmark.engine_lines(ref, fmi, same, instances):
+    for line in benchmark.engine_lines(ref, fmi, same, instances, note):
         click.echo(line)
     click.echo(f"  {benchmark.load_text()}")
-    if not no_sixdof:
+    if not no_sixdof and note is not None:
+        click.echo(f"  {'6-DOF (the project plant):':34s} not measured: the scenario flies "
+                   f"an own aircraft FMU")
+    elif not no_sixdof:
         try:
             six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir)
         except (FMUFileError, RuntimeError) as exc:

@@ -384,3 +384,77 @@ def test_a_sweep_over_an_own_fmu_gives_what_run_gives_for_each_case(uav, fmu_dir
         for k in report.SUMMARY_FIELDS:
             if k not in ("wall_time_s", "real_time_factor"):
                 assert s[k] == row[k], k
+
+
+# --- bench and run --compare with an own FMU (through the API) ------------------------
+def _short_own_scenario(tmp_path, uav, tanker_too: bool = False) -> Path:
+    """own.toml (the UAV as receiver, optionally as tanker too), stopped at 5 s."""
+    table = 'file = "uav.fmu"\n[receiver.fmu.ports]\n' + _ports_toml()
+    path = _scenario_file(tmp_path, uav, table)
+    text = path.read_text().replace("stop_time_s = 2000.0", "stop_time_s = 5.0")
+    if tanker_too:
+        text += '\n[tanker.fmu]\nfile = "uav.fmu"\n[tanker.fmu.ports]\n' + _ports_toml()
+    path.write_text(text)
+    assert "stop_time_s = 5.0" in text
+    return path
+
+
+def test_bench_times_an_own_fmu_through_the_fmus_and_says_what_it_leaves_out(
+        uav, fmu_dir, tmp_path):
+    path = _short_own_scenario(tmp_path, uav)
+    code, out = invoke("bench", path, "--fmus", fmu_dir, "--repeat", "1")
+    assert code == 0, out
+    assert "400 steps of 0.0125 s, 5.0 s simulated" in out
+    fmu_line = next(ln for ln in out.splitlines() if "FMUs + fmpy master (6 instances):" in ln)
+    assert "us/step" in fmu_line and "target <= 40: " in fmu_line
+    note = next(ln for ln in out.splitlines() if "in-process (no FMI):" in ln)
+    assert "not measured: 'receiver.fmu' is an own FMU" in note
+    assert "FMI cost:" not in out and "results identical:" not in out
+    assert "6-DOF (the project plant):" in out and "6-DOF through the FMUs:" not in out
+    assert f"rendezvous run {path} (whole):" in out
+    assert out.count("load average") == 3      # before, after the engines, after
+
+
+def test_bench_measures_an_own_fmu_case_on_the_fmu_path_only(uav, fmu_dir):
+    from cosim import benchmark
+
+    data = fig2(receiver=uav_table(uav, command_lag=0.0), tanker=uav_table(uav))
+    data["simulation"]["stop_time_s"] = 1.0
+    case = cosim.load(data).case
+    ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeats=2)
+    assert ref is None and same is None
+    assert fmi.steps == 80 and len(fmi.cpu) == len(fmi.wall) == 2
+    plain = cosim.load("fig2").case
+    assert benchmark.in_process_note(plain) is None
+    ref, fmi2, same = benchmark.measure_engines(
+        cosim.load(dict(cosim.load("fig2").source, simulation={"stop_time_s": 1.0})).case,
+        fmu_dir, repeats=1)
+    assert same is True and ref.steps == fmi2.steps == 80
+
+
+def test_run_compare_flies_the_other_plant_with_the_own_fmu_in_both_runs(
+        uav, fmu_dir, tmp_path):
+    path = _short_own_scenario(tmp_path, uav)
+    out_dir = tmp_path / "out"
+    code, out = invoke("run", path, "--compare", "--quiet", "--fmus", fmu_dir,
+                       "--out", out_dir)
+    assert code == 1, out          # 5 s: no rendezvous
+    line = next(ln for ln in out.splitlines() if "compared with:" in ln)
+    assert "6-DOF" in line and "(receiver.fmu: the same own FMU in both runs)" in line
+    assert (out_dir / "pointmass_vs_6dof.png").read_bytes()[:4] == b"\x89PNG"
+    # the 6-DOF run is what the API gives for the same case with the other plant
+    sc = cosim.load(path)
+    six = cosim.run(path, plant="jsbsim", fmu_dir=fmu_dir)
+    assert six.error is None and "tanker.altitude" in six.series.dtype.names
+    assert "receiver.altitude" not in six.series.dtype.names     # the UAV's columns
+    assert f"final distance {six.result.final['distance'] / 0.3048:.3g} ft" in line
+    assert sc.case.receiver_fmu is not None
+
+
+def test_run_compare_with_both_aircraft_own_fmus_exits_2(uav, fmu_dir, tmp_path):
+    path = _short_own_scenario(tmp_path, uav, tanker_too=True)
+    code, out = invoke("run", path, "--compare", "--quiet", "--fmus", fmu_dir,
+                       "--out", tmp_path / "out")
+    assert code == 2, out
+    assert "both runs would be the same; leave --compare out" in one_error_line(out)
+    assert not (tmp_path / "out" / "summary.json").exists()
