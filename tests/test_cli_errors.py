@@ -264,6 +264,25 @@ def test_a_syntax_error_in_an_fmu_script_exits_3_with_one_line(good_fmus, tmp_pa
     assert summary["ending"] == "FMU failure" and "def broken(:" in summary["error"]
 
 
+@pytest.mark.parametrize("command, suffix", [("export-ssp", "ssp"), ("export-fmu", "fmu")])
+def test_an_export_with_a_syntax_error_in_an_fmu_script_exits_3_with_one_line(
+        good_fmus, tmp_path, command, suffix):
+    """The exports start the FMUs as run does, so a script that does not compile is
+    refused, not packed (a process of its own, as for run)."""
+    import subprocess
+    d = _broken_copy(good_fmus, tmp_path, "syntax error")
+    out_file = tmp_path / f"x.{suffix}"
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", command, "fig2", "--fmus",
+                           str(d), "--out", str(out_file)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    line = one_error_line(proc.stdout + proc.stderr)
+    assert (f"instance 'wind_receiver': FMU file {d}/WindField.fmu does not instantiate: "
+            f"fmi2Instantiate: cannot create the slave of wind_field_fmu.py: SyntaxError: "
+            f"invalid syntax (wind_field_fmu.py, line ") in line
+    assert not out_file.exists()
+
+
 def test_a_50_mb_model_description_is_refused_without_reading_it(good_fmus, tmp_path):
     import tracemalloc
     d = _broken_copy(good_fmus, tmp_path, "huge description")
@@ -300,7 +319,7 @@ def test_bench_and_exports_on_broken_input_exit_2_or_3_with_one_line(
 
 @pytest.mark.parametrize("command", ["export-ssp", "export-fmu"])
 @pytest.mark.parametrize("where, message", [
-    ("folder", "Invalid value for '--out': File '{t}/folder' is a directory."),   # click's
+    ("folder", "--out {t}/folder: is a folder; give a file name (say, {t}/folder/system."),
     ("fifo", "exists and is not a regular file; give a file name"),
     ("file/x.out", "cannot write in {t}/file: a file is in the way; give another --out"),
     ("/proc/x.out", "--out /proc/x.out: cannot write in /proc:"),
@@ -314,9 +333,8 @@ def test_an_export_to_an_unusable_out_exits_2_and_replaces_nothing(
     target = where if where.startswith("/") else tmp_path / where
     code, out = run(command, "fig2", "--out", target, "--fmus", good_fmus)
     assert code == 2, out
-    assert "Traceback" not in out
-    assert message.format(t=tmp_path) in [ln for ln in out.splitlines()
-                                          if ln.lower().startswith("error: ")][0]
+    assert message.format(t=tmp_path) in one_error_line(out)
+    assert "Usage:" not in out and len(out.strip().splitlines()) == 1, out
     assert (tmp_path / "folder").is_dir() and not os.path.isfile(tmp_path / "fifo")
     assert (tmp_path / "file").read_text() == "x"
 

@@ -12,13 +12,16 @@ from ..cli_common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NOT_MET, EXIT_OK, 
                           fail, fmus_option, load_scenario, prepare_out_dir, slug)
 
 
-def _check_out_file(out_file: Path) -> None:
+def _check_out_file(out_file: Path, suffix: str) -> None:
     """``--out`` must name a regular file (or none yet) in a folder that can be written:
     checked before anything is exported (exit 2).  A device or a folder there is never
     replaced."""
     import os
     import tempfile
 
+    if out_file.is_dir():
+        fail(f"--out {out_file}: is a folder; give a file name (say, "
+             f"{out_file / ('system' + suffix)})")
     if out_file.exists() and not out_file.is_file():
         fail(f"--out {out_file}: exists and is not a regular file; give a file name")
     try:
@@ -33,19 +36,25 @@ def _check_out_file(out_file: Path) -> None:
              f"give another --out")
 
 
-def _export_setup(scenario: str, fmu_dir: Path, out_file: Path):
-    """The scenario's case, a writable ``--out`` and up-to-date FMUs that open (a broken
-    one in ``--fmus`` exits 3 in one line) for an export command."""
-    from .. import system
-    from ..master import FMUFileError, MasterError
+def _export_setup(scenario: str, fmu_dir: Path, out_file: Path, suffix: str):
+    """The scenario's case, a writable ``--out`` and up-to-date FMUs that instantiate
+    and initialise with the scenario's parameters, as ``rendezvous run`` starts them (a
+    broken one in ``--fmus``, say a syntax error in its script, exits 3 in one line)
+    for an export command: what is exported would not run otherwise."""
+    from .. import interrupts, system
+    from ..master import FMUFailure, FMUFileError, MasterError
 
     case = load_scenario(scenario).case
-    _check_out_file(out_file)
+    _check_out_file(out_file, suffix)
     ensure_fmus(fmu_dir)
     try:
-        system.build_master(case, fmu_dir).close()   # reads every model description
+        # Ctrl-C only noted while the FMUs' own code runs, acted on between instances
+        with interrupts.held(), system.build_master(case, fmu_dir) as master:
+            master.start()      # reads every model description, instantiates, initialises
     except FMUFileError as exc:
         fail(str(exc), EXIT_FAILED)
+    except FMUFailure as exc:
+        fail(str(exc).splitlines()[0], EXIT_FAILED)
     except MasterError as exc:
         fail(str(exc))
     return case
@@ -62,7 +71,7 @@ def _export(what: str, out_file: Path, write):
 
 @click.command("export-ssp")
 @click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", type=click.Path(path_type=Path),
               required=True, help="the .ssp file to write")
 @fmus_option()
 def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
@@ -70,7 +79,7 @@ def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     connectors with units, connections and the scenario's parameter values (SSV
     parameter set 'scenario')."""
     from . import ssp
-    case = _export_setup(scenario, fmu_dir, out_file)
+    case = _export_setup(scenario, fmu_dir, out_file, ".ssp")
     path = _export("SSP archive", out_file, lambda: ssp.export_ssp(case, fmu_dir, out_file))
     click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): parameter set "
                f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
@@ -78,14 +87,14 @@ def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
 
 @click.command("export-fmu")
 @click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", type=click.Path(path_type=Path),
               required=True, help="the .fmu file to write")
 @fmus_option()
 def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     """Write SCENARIO's whole system as one FMU (fmpy's Container FMU, FMI 2.0
     co-simulation, fixed internal step = the scenario's step)."""
     from . import container
-    case = _export_setup(scenario, fmu_dir, out_file)
+    case = _export_setup(scenario, fmu_dir, out_file, ".fmu")
     path = _export("container FMU", out_file,
                    lambda: container.container_fmu(case, fmu_dir, out_file))
     click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): internal step "
