@@ -5,8 +5,8 @@ with the next case's parameters, so nothing is rebuilt or re-extracted per case.
 receives the FMUs as bytes (:func:`fmu_bundle`), so cluster workers need the project
 installed but not the FMU files; an own aircraft FMU of the cases (``[receiver.fmu]``,
 ``[tanker.fmu]``) travels in the bundle too, under its path (:data:`OWN_FMU_PREFIX`),
-and each case flies the worker's copy of it.  A case that fails (invalid scenario, FMU failure) is
-a row with its ``error``.
+and each case flies the worker's copy of it.  A case that fails (invalid scenario, FMU
+failure) is a row with its ``error``.
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ class CaseRunner:
         for k, (name, data) in enumerate(bundle.items()):
             if name.startswith(OWN_FMU_PREFIX):
                 path = name.removeprefix(OWN_FMU_PREFIX)
-                f = self.dir / "own" / str(k) / Path(path).name   # its name kept: errors say it
+                # its own name kept: the port map's errors name the file
+                f = self.dir / "own" / str(k) / Path(path).name
                 f.parent.mkdir(parents=True, exist_ok=True)
                 self.own[path] = str(f.resolve())
                 name = f"own_{k}"
@@ -92,8 +93,9 @@ class CaseRunner:
     def _master_for(self, case):
         from ..master import Master
         comps = system.components(case, self.dir)
-        if (self.master is not None and self.master.step == case.step
-                and [str(c.fmu) for c in self.master.components] == [str(c.fmu) for c in comps]):
+        same_fmus = self.master is not None and \
+            [str(c.fmu) for c in self.master.components] == [str(c.fmu) for c in comps]
+        if same_fmus and self.master.step == case.step:
             self.master.reset({c.name: c.parameters for c in comps})
             return self.master
         self.close_master()
