@@ -109,6 +109,9 @@ _SCHEMA = {
         "gain_max": Key(1.0, 0.0, 1e4, low_open=True),
         "stopping_fraction": Key(1.0, 0.0, 1e6, low_open=True),
         "speed_time_constant_s": Key(1.0, 0.0, 1e6),
+        "turnback": Key(None),                       # true / false (guidance_fmu/turnback.py)
+        "turnback_margin_s": Key(1.0, 0.0, 1e5),
+        "turnback_gap_ft": Key(FT, 0.0, 300000.0),
     },
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
@@ -123,7 +126,8 @@ _GUIDANCE_FIELDS = {
     "airspeed_max_fps": "airspeed_max", "standoff_behind_ft": "standoff_behind",
     "lookahead_ft": "lookahead_distance", "gain_min": "gain_min", "gain_max": "gain_max",
     "stopping_fraction": "stopping_fraction",
-    "speed_time_constant_s": "speed_time_constant",
+    "speed_time_constant_s": "speed_time_constant", "turnback": "turnback",
+    "turnback_margin_s": "turnback_margin", "turnback_gap_ft": "turnback_gap",
 }
 
 
@@ -277,7 +281,12 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
         raise ScenarioError(f"'wind': {exc}") from None
 
     g_sec = _section(data.get("guidance", {}), "guidance.", _SCHEMA["guidance"])
-    g_kw = {_GUIDANCE_FIELDS[k]: v * _SCHEMA["guidance"][k].factor
+    if g_sec["turnback"] is not None:
+        if not isinstance(g_sec["turnback"], bool):
+            raise ScenarioError(f"'guidance.turnback' = {g_sec['turnback']!r} must be true "
+                                f"or false (turn back instead of waiting ahead of the tanker)")
+        g_sec["turnback"] = float(g_sec["turnback"])
+    g_kw = {_GUIDANCE_FIELDS[k]: v * (_SCHEMA["guidance"][k].factor or 1.0)
             for k, v in g_sec.items() if v is not None}
     try:
         guidance = GuidanceParams(**g_kw)

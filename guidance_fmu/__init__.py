@@ -8,6 +8,7 @@ from .law import (
     MODE_PN,
     MODE_PN_LOOKAHEAD,
     MODE_REORIENT,
+    MODE_TURN_BACK,
     PARAMETERS,
     AircraftState,
     GuidanceOutput,
@@ -18,7 +19,7 @@ from .law import (
 )
 
 __all__ = [
-    "MODE_PN", "MODE_PN_LOOKAHEAD", "MODE_REORIENT", "PARAMETERS", "AircraftState",
+    "MODE_PN", "MODE_PN_LOOKAHEAD", "MODE_REORIENT", "MODE_TURN_BACK", "PARAMETERS", "AircraftState",
     "GuidanceOutput", "GuidanceParams", "NonFiniteInputError", "ParameterSpec",
     "RendezvousGuidance",
 ]

@@ -29,7 +29,7 @@ TANKER_TURN_RATE = ("tanker_turn_rate", "rad/s",
 
 #: Description of the one integer output, ``mode``.
 MODE_DESCRIPTION = ("0 = reorientation turn (Eq. 6), 1 = PN on the rendezvous point, "
-                    "2 = PN on the look-ahead point")
+                    "2 = PN on the look-ahead point, 3 = turn-back maneuver (turnback.py)")
 
 #: (name, unit, description) of the Real outputs, in GuidanceOutput order.
 OUTPUTS = (

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-from . import estimator, pn, velocity
+from . import estimator, pn, turnback, velocity
 from .geometry import heading_unit, line_of_sight
 
 FT = 0.3048
@@ -19,6 +19,7 @@ FT = 0.3048
 MODE_REORIENT = 0      #: Eq. (6) turn, PN not yet engaged
 MODE_PN = 1            #: PN toward the rendezvous point
 MODE_PN_LOOKAHEAD = 2  #: PN toward the look-ahead point on the tanker's path
+MODE_TURN_BACK = 3     #: the turn-back maneuver flies (guidance_fmu/turnback.py)
 
 
 class NonFiniteInputError(ValueError):
@@ -75,7 +76,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "distant receivers still follow the target speed (0 disables)"),
     ParameterSpec("stopping_fraction", "1", 0.1, 0.0, 1e6, False,
                   "rho of the stopping-distance bound on the target speed"),
-)
+) + tuple(ParameterSpec(*spec) for spec in turnback.PARAMETER_SPECS)
 
 _SPECS = {p.name: p for p in PARAMETERS}
 
@@ -96,6 +97,9 @@ class GuidanceParams:
     gain_max: float = _SPECS["gain_max"].default
     speed_time_constant: float = _SPECS["speed_time_constant"].default
     stopping_fraction: float = _SPECS["stopping_fraction"].default
+    turnback: float = _SPECS["turnback"].default
+    turnback_margin: float = _SPECS["turnback_margin"].default
+    turnback_gap: float = _SPECS["turnback_gap"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -108,6 +112,7 @@ class GuidanceParams:
             raise ValueError(
                 f"guidance parameter gain_min = {self.gain_min!r} must be below "
                 f"gain_max = {self.gain_max!r}")
+        turnback.check_params(self)
 
 
 @dataclass(frozen=True)
@@ -196,15 +201,17 @@ class RendezvousGuidance:
         """Back to the initial state: not engaged, gain at gain_min."""
         self.engaged = False
         self.gain = self.params.gain_min
+        self.turn_back = turnback.TurnBack()
 
     def get_state(self) -> dict:
         """All internal state as a plain dict (for FMU state save/restore)."""
-        return {"engaged": self.engaged, "gain": self.gain}
+        return {"engaged": self.engaged, "gain": self.gain, **self.turn_back.get_state()}
 
     def set_state(self, state: dict) -> None:
         """Restore a dict from :meth:`get_state`."""
         self.engaged = bool(state["engaged"])
         self.gain = float(state["gain"])
+        self.turn_back.set_state(state)
 
     # --- the law --------------------------------------------------------------
     def aim_point(self, tanker: AircraftState) -> tuple[float, float, float, float]:
@@ -289,6 +296,14 @@ class RendezvousGuidance:
         accel_cmd = velocity.acceleration_command(receiver.airspeed, v_target, s_rz,
                                                   p.k, p.accel_max, _DISTANCE_FLOOR,
                                                   p.speed_time_constant)
+
+        if p.turnback:                                     # the addition, turnback.py
+            heading_rate_cmd, accel_cmd, restart = self.turn_back.step(
+                p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, accel_cmd)
+            if restart:
+                self.engaged, self.gain = False, p.gain_min
+            elif self.turn_back.phase != turnback.IDLE:
+                mode = MODE_TURN_BACK
 
         # Diagnostics: range and closure rate to the tanker aim point.
         de = aim_e - receiver.east

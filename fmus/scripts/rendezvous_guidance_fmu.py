@@ -48,8 +48,10 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
 
     def set_model_state(self, model, state):
         """The law's state, checked first: ``engaged`` a boolean, ``gain`` finite
-        within [gain_min, gain_max] (the law keeps it there)."""
-        if not isinstance(state, dict) or set(state) != {"engaged", "gain"}:
+        within [gain_min, gain_max] (the law keeps it there), and optionally the
+        turn-back's phase and sense (``guidance_fmu/turnback.py``; checked there)."""
+        if not isinstance(state, dict) or not {"engaged", "gain"} <= set(state) \
+                or not set(state) <= set(model.get_state()):
             raise ValueError(f"not a guidance law state: {state!r}")
         engaged, gain = state["engaged"], state["gain"]
         p = model.params

@@ -291,7 +291,8 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
             except ValueError as exc:
                 raise bad(f"the law's parameters are rejected: {exc}") from None
             ls = law["state"]
-            if not isinstance(ls, dict) or set(ls) != {"engaged", "gain"}:
+            if not isinstance(ls, dict) or not {"engaged", "gain"} <= set(ls) \
+                    or not set(ls) <= set(model.get_state()):
                 raise bad(f"{ls!r} is not a guidance law state")
             engaged, gain = ls["engaged"], ls["gain"]
             p = model.params
@@ -300,7 +301,10 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
             if not _real(gain) or not p.gain_min <= gain <= p.gain_max:
                 raise bad(f"gain = {gain!r} is out of range; allowed range is "
                           f"[{p.gain_min!r}, {p.gain_max!r}] (gain_min..gain_max)")
-            model.set_state({"engaged": engaged, "gain": float(gain)})
+            try:
+                model.set_state(dict(ls, gain=float(gain)))      # checks the turn-back's
+            except ValueError as exc:
+                raise bad(str(exc)) from None
             law = model
         return float(time), values, error, law
 

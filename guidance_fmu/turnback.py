@@ -1,0 +1,206 @@
+"""Turn-back: an addition to the note's law for a receiver waiting ahead of the tanker.
+
+A receiver that ends up ahead of the tanker on its track can only wait: the law slows
+it to the airspeed floor (600 ft/s) and the tanker (670 ft/s) closes at 70 ft/s, which
+from 20 nmi takes about half an hour.  A pilot would instead turn back, pass the tanker
+on the reciprocal heading, and turn in behind it.  This module predicts the time of
+both and, when turning back is quicker by more than a margin, flies the maneuver:
+
+1. ``TURN_OUT``: a full-rate turn (``turn_rate_max``) away from the tanker's track
+   until the receiver's heading is within 90 deg of the tanker's reciprocal;
+2. ``OUTBOUND``: a saturated heading hold on the reciprocal until the turn-in point;
+3. ``TURN_IN``: a full-rate turn in the same sense, started when the rest of the turn
+   is predicted to end ``turnback_gap`` behind the tanker, until the heading is within
+   90 deg of the tanker's;
+4. ``ROLL_OUT``: the heading hold on the tanker's heading until within
+   :data:`HANDBACK_HEADING` of it; then the note's law takes over again, as from a
+   fresh start (not engaged, gain at ``gain_min``), in trail.
+
+During the maneuver the airspeed is held at the tanker's (within the airspeed limits),
+so that the receiver ends in trail at the tanker's speed.  Two 180 deg turns in the
+same sense bring the receiver back to the lateral offset it started from; if the
+tanker is closer than the turns take, the two turns join into one 360 deg orbit.
+
+Hysteresis: the maneuver begins only when its predicted time is shorter than the
+predicted wait by ``turnback_margin``; once begun it is flown to the end (a decision
+is made once, not re-taken every step), unless the tanker starts to turn, which
+invalidates the prediction: then the law takes over at once.
+
+Predicted times (straight tanker, both aircraft in the same wind, so that relative
+motion is that of the air-mass frame):
+
+* wait: close the along-track distance ``D`` at V_T - V_min;
+* turn back: a full loop 2 pi / omega, during which the receiver's own along-track
+  displacement is zero and the tanker advances V_T 2 pi / omega, plus the reciprocal
+  leg (D + gap - V_T 2 pi / omega) / (V_T + V_m) if that is positive, plus closing the
+  gap (or the larger distance behind if the loop alone overshoots) at V_max - V_T.
+
+Each closing is limited near the end by the law's stopping-distance bound,
+closure <= sqrt(2 rho a_max R), as the law's velocity controller does.  SI units;
+standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .geometry import heading_unit, wrap_angle
+
+HALF_PI = 0.5 * math.pi
+TWO_PI = 2.0 * math.pi
+
+#: Phases of the maneuver, reported in ``GuidanceOutput.mode`` as ``MODE_BASE + phase``.
+IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT = range(5)
+PHASE_NAMES = ("idle", "turn out", "outbound", "turn in", "roll out")
+
+#: A turn-back is considered only while the receiver's heading is within this of the
+#: tanker's (rad, 30 deg): it is then flying the tanker's track, waiting.
+ALIGNED_HEADING = math.radians(30.0)
+#: ... and only while the tanker flies straight: |turn rate| below this (rad/s,
+#: 0.1 deg/s).  A tanker turn during the maneuver hands control back to the law.
+STRAIGHT_TURN_RATE = math.radians(0.1)
+#: The law takes over again once the heading is within this of the tanker's (rad).
+HANDBACK_HEADING = math.radians(5.0)
+#: Time constant of the saturated heading hold, s.
+HEADING_TIME_CONSTANT = 10.0
+
+#: The parameters, as (name, unit, default, minimum, maximum, minimum inclusive,
+#: description); :data:`guidance_fmu.law.PARAMETERS` makes them guidance parameters.
+PARAMETER_SPECS = (
+    ("turnback", "1", 1.0, 0.0, 1.0, True,
+     "turn-back addition: 1 = on (choose between waiting ahead of the tanker and "
+     "turning back behind it), 0 = off (the note's law alone)"),
+    ("turnback_margin", "s", 60.0, 0.0, 1e5, True,
+     "hysteresis: a turn-back begins only if predicted quicker than waiting by this"),
+    ("turnback_gap", "m", 3000.0 * 0.3048, 0.0, 1e5, True,
+     "distance behind the tanker the turn-back aims to end at"),
+)
+
+
+def check_params(params) -> None:
+    """The checks beyond the ranges: the switch is 0 or 1."""
+    if params.turnback not in (0.0, 1.0):
+        raise ValueError(f"guidance parameter turnback = {params.turnback!r} must be "
+                         f"0 (off) or 1 (on)")
+
+
+def closing_time(distance: float, closure_max: float, stop_k: float) -> float:
+    """Time to close ``distance`` at ``closure_max``, slowed near the end by the
+    stopping-distance bound closure <= sqrt(stop_k R), stop_k = 2 rho a_max."""
+    if distance <= 0.0:
+        return 0.0
+    if closure_max <= 0.0:
+        return math.inf
+    if stop_k <= 0.0:
+        return distance / closure_max
+    r_star = closure_max * closure_max / stop_k     # where the bound equals closure_max
+    if distance <= r_star:
+        return 2.0 * math.sqrt(distance / stop_k)
+    return (distance - r_star) / closure_max + 2.0 * r_star / closure_max
+
+
+def predicted_times(ahead: float, tanker_airspeed: float, turn_rate_max: float,
+                    airspeed_min: float, airspeed_max: float, stop_k: float,
+                    gap: float) -> tuple[float, float]:
+    """(wait, turn back): predicted times to close on the tanker for a receiver
+    ``ahead`` (m, along the tanker's track) of it, flying its heading.  See the module
+    docstring for the model."""
+    v_t = tanker_airspeed
+    wait = closing_time(ahead, v_t - airspeed_min, stop_k)
+    v_m = min(max(v_t, airspeed_min), airspeed_max)
+    t_loop = TWO_PI / turn_rate_max
+    leg = ahead + gap - v_t * t_loop
+    if leg >= 0.0:
+        turn = t_loop + leg / (v_t + v_m) + closing_time(gap, airspeed_max - v_t, stop_k)
+    else:
+        turn = t_loop + closing_time(gap - leg, airspeed_max - v_t, stop_k)
+    return wait, turn
+
+
+class TurnBack:
+    """The turn-back decision and maneuver; state: ``phase`` and ``sense`` (+1 =
+    turning right, -1 = left, 0 when idle)."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = IDLE
+        self.sense = 0
+
+    def get_state(self) -> dict:
+        return {"turnback_phase": self.phase, "turnback_sense": self.sense}
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state`'s keys from ``state``; a state without them (one
+        saved before this addition existed) is idle.  Raises ValueError naming the
+        values if they are not a turn-back state."""
+        phase = state.get("turnback_phase", IDLE)
+        sense = state.get("turnback_sense", 0)
+        ok = (all(isinstance(v, int) and not isinstance(v, bool) for v in (phase, sense))
+              and phase in range(5) and sense in (-1, 0, 1)
+              and (phase == IDLE) == (sense == 0))
+        if not ok:
+            raise ValueError(f"turnback_phase = {phase!r}, turnback_sense = {sense!r} is "
+                             f"not a turn-back state (phase 0-4 with sense -1 or 1, or "
+                             f"phase 0 with sense 0)")
+        self.phase, self.sense = phase, sense
+
+    def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
+             heading_rate_cmd: float, accel_cmd: float) -> tuple[float, float, bool]:
+        """The commands for this instant: the law's (``heading_rate_cmd``,
+        ``accel_cmd``) unless a turn-back is flown.  Returns (heading rate, acceleration,
+        handed_back); ``handed_back`` is True on the step the maneuver ends, when the
+        law must restart from its initial state.  ``p`` is the GuidanceParams,
+        ``aim_*`` the tanker aim point."""
+        psi_t = tanker.heading
+        rel_heading = wrap_angle(receiver.heading - psi_t)
+        straight = abs(tanker.turn_rate) < STRAIGHT_TURN_RATE
+        ue, un = heading_unit(psi_t)
+        de = receiver.east - aim_east
+        dn = receiver.north - aim_north
+        ahead = de * ue + dn * un          # receiver ahead of the aim point, along track
+        omega = p.turn_rate_max
+
+        if self.phase == IDLE:
+            lateral = de * un - dn * ue    # + = right of the tanker's track
+            if not (straight and ahead > abs(lateral) and abs(rel_heading) < ALIGNED_HEADING):
+                return heading_rate_cmd, accel_cmd, False
+            wait, turn = predicted_times(ahead, tanker.airspeed, omega, p.airspeed_min,
+                                         p.airspeed_max,
+                                         2.0 * p.stopping_fraction * p.accel_max,
+                                         p.turnback_gap)
+            if not turn + p.turnback_margin < wait:
+                return heading_rate_cmd, accel_cmd, False
+            self.phase = TURN_OUT
+            self.sense = 1 if lateral >= 0.0 else -1      # turn away from the track
+        elif not straight:
+            self.reset()                                   # prediction void: hand back
+            return heading_rate_cmd, accel_cmd, True
+
+        if self.phase == TURN_OUT and abs(wrap_angle(rel_heading - math.pi)) <= HALF_PI:
+            self.phase = OUTBOUND
+        if self.phase == OUTBOUND:
+            # remaining turn from here to the tanker's heading, in the turn's sense
+            to_go = (-self.sense * rel_heading) % TWO_PI
+            own = -receiver.airspeed * math.sin(rel_heading) / (self.sense * omega)
+            if ahead + own - tanker.airspeed * to_go / omega <= -p.turnback_gap:
+                self.phase = TURN_IN
+        if self.phase == TURN_IN and abs(rel_heading) <= HALF_PI:
+            self.phase = ROLL_OUT
+        if self.phase == ROLL_OUT and abs(rel_heading) < HANDBACK_HEADING:
+            self.reset()
+            return heading_rate_cmd, accel_cmd, True
+
+        if self.phase in (TURN_OUT, TURN_IN):
+            cmd = self.sense * omega
+        else:
+            target = psi_t + math.pi if self.phase == OUTBOUND else psi_t
+            err = wrap_angle(target - receiver.heading)
+            cmd = min(max(err / HEADING_TIME_CONSTANT, -omega), omega)
+        v_m = min(max(tanker.airspeed, p.airspeed_min), p.airspeed_max)
+        dv = v_m - receiver.airspeed
+        tau = p.speed_time_constant
+        accel = dv / tau if tau > 0.0 else math.copysign(p.accel_max, dv)
+        accel = min(max(accel, -p.accel_max), p.accel_max)
+        return cmd, accel, False
