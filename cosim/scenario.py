@@ -112,6 +112,7 @@ _SCHEMA = {
         "turnback": Key(None),                       # true / false (guidance_fmu/turnback.py)
         "turnback_margin_s": Key(1.0, 0.0, 1e5),
         "turnback_gap_ft": Key(FT, 0.0, 300000.0),
+        "turnback_intercept_time_s": Key(1.0, 0.0, 1e6),
     },
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
@@ -128,6 +129,7 @@ _GUIDANCE_FIELDS = {
     "stopping_fraction": "stopping_fraction",
     "speed_time_constant_s": "speed_time_constant", "turnback": "turnback",
     "turnback_margin_s": "turnback_margin", "turnback_gap_ft": "turnback_gap",
+    "turnback_intercept_time_s": "turnback_intercept_time",
 }
 
 

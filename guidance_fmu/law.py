@@ -100,6 +100,7 @@ class GuidanceParams:
     turnback: float = _SPECS["turnback"].default
     turnback_margin: float = _SPECS["turnback_margin"].default
     turnback_gap: float = _SPECS["turnback_gap"].default
+    turnback_intercept_time: float = _SPECS["turnback_intercept_time"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -298,11 +299,9 @@ class RendezvousGuidance:
                                                   p.speed_time_constant)
 
         if p.turnback:                                     # the addition, turnback.py
-            heading_rate_cmd, accel_cmd, restart = self.turn_back.step(
+            heading_rate_cmd, accel_cmd = self.turn_back.step(
                 p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, accel_cmd)
-            if restart:
-                self.engaged, self.gain = False, p.gain_min
-            elif self.turn_back.phase != turnback.IDLE:
+            if self.turn_back.phase != turnback.IDLE:
                 mode = MODE_TURN_BACK
 
         # Diagnostics: range and closure rate to the tanker aim point.

@@ -50,8 +50,8 @@ HALF_PI = 0.5 * math.pi
 TWO_PI = 2.0 * math.pi
 
 #: Phases of the maneuver, reported in ``GuidanceOutput.mode`` as ``MODE_BASE + phase``.
-IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT = range(5)
-PHASE_NAMES = ("idle", "turn out", "outbound", "turn in", "roll out")
+IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT, INTERCEPT = range(6)
+PHASE_NAMES = ("idle", "turn out", "outbound", "turn in", "roll out", "intercept")
 
 #: A turn-back is considered only while the receiver's heading is within this of the
 #: tanker's (rad, 30 deg): it is then flying the tanker's track, waiting.
@@ -74,6 +74,9 @@ PARAMETER_SPECS = (
      "hysteresis: a turn-back begins only if predicted quicker than waiting by this"),
     ("turnback_gap", "m", 3000.0 * 0.3048, 0.0, 1e5, True,
      "distance behind the tanker the turn-back aims to end at"),
+    ("turnback_intercept_time", "s", 1200.0, 0.0, 1e6, True,
+     "a receiver behind the tanker flies the straight intercept course at the upper "
+     "airspeed limit while the intercept is predicted to take longer than this"),
 )
 
 
@@ -97,6 +100,25 @@ def closing_time(distance: float, closure_max: float, stop_k: float) -> float:
     if distance <= r_star:
         return 2.0 * math.sqrt(distance / stop_k)
     return (distance - r_star) / closure_max + 2.0 * r_star / closure_max
+
+
+def intercept(rel_east: float, rel_north: float, tanker_heading: float,
+              tanker_airspeed: float, speed: float) -> tuple[float, float]:
+    """(time, heading) of the straight collision course at ``speed`` onto a point at
+    ``rel_*`` from the receiver that moves at the tanker's air velocity (both aircraft
+    in the same wind, so the air-mass frame).  Time inf if ``speed`` does not exceed
+    the tanker's airspeed."""
+    ue, un = heading_unit(tanker_heading)
+    ve, vn = tanker_airspeed * ue, tanker_airspeed * un
+    a = speed * speed - tanker_airspeed * tanker_airspeed
+    if a <= 0.0:
+        return math.inf, tanker_heading
+    rv = rel_east * ve + rel_north * vn
+    r2 = rel_east * rel_east + rel_north * rel_north
+    t = (rv + math.sqrt(rv * rv + a * r2)) / a
+    if t <= 0.0:
+        return 0.0, tanker_heading
+    return t, math.atan2(rel_east / t + ve, rel_north / t + vn)
 
 
 def predicted_times(ahead: float, tanker_airspeed: float, turn_rate_max: float,
@@ -138,11 +160,11 @@ class TurnBack:
         phase = state.get("turnback_phase", IDLE)
         sense = state.get("turnback_sense", 0)
         ok = (all(isinstance(v, int) and not isinstance(v, bool) for v in (phase, sense))
-              and phase in range(5) and sense in (-1, 0, 1)
+              and phase in range(6) and sense in (-1, 0, 1)
               and (phase == IDLE) == (sense == 0))
         if not ok:
             raise ValueError(f"turnback_phase = {phase!r}, turnback_sense = {sense!r} is "
-                             f"not a turn-back state (phase 0-4 with sense -1 or 1, or "
+                             f"not a turn-back state (phase 1-5 with sense -1 or 1, or "
                              f"phase 0 with sense 0)")
         self.phase, self.sense = phase, sense
 
@@ -162,21 +184,38 @@ class TurnBack:
         ahead = de * ue + dn * un          # receiver ahead of the aim point, along track
         omega = p.turn_rate_max
 
+        if self.phase in (IDLE, INTERCEPT) and ahead < 0.0 and straight:
+            t_int, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
+                                       psi_t, tanker.airspeed, p.airspeed_max)
+            if self.phase == IDLE and t_int > p.turnback_intercept_time:
+                self.phase, self.sense = INTERCEPT, 1
+            elif self.phase == INTERCEPT and t_int < p.turnback_intercept_time - p.turnback_margin:
+                self.reset()
+                return heading_rate_cmd, accel_cmd
+            if self.phase == INTERCEPT:
+                err = wrap_angle(psi_int - receiver.heading)
+                cmd = min(max(err / HEADING_TIME_CONSTANT, -omega), omega)
+                return cmd, self._hold_speed(p, receiver, p.airspeed_max)
+        if self.phase == INTERCEPT:                       # no longer behind, or turning
+            self.reset()
+            return heading_rate_cmd, accel_cmd
         if self.phase == IDLE:
             lateral = de * un - dn * ue    # + = right of the tanker's track
-            if not (straight and ahead > abs(lateral) and abs(rel_heading) < ALIGNED_HEADING):
-                return heading_rate_cmd, accel_cmd, False
+            settled = abs(heading_rate_cmd) < STRAIGHT_TURN_RATE
+            if not (straight and settled and ahead > abs(lateral)
+                    and abs(rel_heading) < ALIGNED_HEADING):
+                return heading_rate_cmd, accel_cmd
             wait, turn = predicted_times(ahead, tanker.airspeed, omega, p.airspeed_min,
                                          p.airspeed_max,
                                          2.0 * p.stopping_fraction * p.accel_max,
                                          p.turnback_gap)
             if not turn + p.turnback_margin < wait:
-                return heading_rate_cmd, accel_cmd, False
+                return heading_rate_cmd, accel_cmd
             self.phase = TURN_OUT
             self.sense = 1 if lateral >= 0.0 else -1      # turn away from the track
         elif not straight:
             self.reset()                                   # prediction void: hand back
-            return heading_rate_cmd, accel_cmd, True
+            return heading_rate_cmd, accel_cmd
 
         if self.phase == TURN_OUT and abs(wrap_angle(rel_heading - math.pi)) <= HALF_PI:
             self.phase = OUTBOUND
@@ -190,7 +229,7 @@ class TurnBack:
             self.phase = ROLL_OUT
         if self.phase == ROLL_OUT and abs(rel_heading) < HANDBACK_HEADING:
             self.reset()
-            return heading_rate_cmd, accel_cmd, True
+            return heading_rate_cmd, accel_cmd
 
         if self.phase in (TURN_OUT, TURN_IN):
             cmd = self.sense * omega
@@ -199,8 +238,12 @@ class TurnBack:
             err = wrap_angle(target - receiver.heading)
             cmd = min(max(err / HEADING_TIME_CONSTANT, -omega), omega)
         v_m = min(max(tanker.airspeed, p.airspeed_min), p.airspeed_max)
-        dv = v_m - receiver.airspeed
+        return cmd, self._hold_speed(p, receiver, v_m)
+
+    @staticmethod
+    def _hold_speed(p, receiver, speed: float) -> float:
+        """Acceleration toward ``speed``: |dV| / speed_time_constant within a_max."""
+        dv = speed - receiver.airspeed
         tau = p.speed_time_constant
         accel = dv / tau if tau > 0.0 else math.copysign(p.accel_max, dv)
-        accel = min(max(accel, -p.accel_max), p.accel_max)
-        return cmd, accel, False
+        return min(max(accel, -p.accel_max), p.accel_max)

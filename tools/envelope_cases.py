@@ -26,6 +26,7 @@ import math
 import multiprocessing
 import sys
 import time
+import tomllib
 
 from cosim import reference, report, scenario
 from cosim.campaigns import campaign as campaign_mod
@@ -56,11 +57,13 @@ def parse_cases(tokens: list[str], n_cases: int) -> list[int]:
 
 def run_case(task) -> dict:
     """Fly one case; returns its row (note's units)."""
-    camp_name, index, turnback, stop_time = task
+    camp_name, index, turnback, stop_time, settings = task
     spec = campaign_mod.load(camp_name).case(index)
     data = spec.scenario
     if turnback is not None:
         data.setdefault("guidance", {})["turnback"] = turnback
+    for key, value in settings:
+        campaign_mod.set_path(data, key, value)
     if stop_time is not None:
         data.setdefault("simulation", {})["stop_time_s"] = stop_time
     row = dict(spec.inputs)
@@ -102,6 +105,9 @@ def main(argv=None) -> int:
                     help="with --from-csv: only cases slower than S seconds or not met")
     ap.add_argument("--turnback", choices=("on", "off", "scenario"), default="scenario")
     ap.add_argument("--stop-time", type=float, metavar="S", help="override the stop time")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="scenario keys to set in every case, e.g. "
+                         "guidance.turnback_margin_s=120 (a TOML value)")
     ap.add_argument("--processes", type=int, default=1)
     ap.add_argument("--csv", metavar="PATH", help="write one row per case here")
     args = ap.parse_args(argv)
@@ -118,9 +124,19 @@ def main(argv=None) -> int:
                  if args.slower_than is None or r["rendezvous"] != "True"
                  or float(r["time_s"]) > args.slower_than]
     turnback = {"on": True, "off": False, "scenario": None}[args.turnback]
-    tasks = [(args.campaign, i, turnback, args.stop_time) for i in cases]
+    settings = []
+    for item in args.set:
+        key, eq, value = item.partition("=")
+        try:
+            settings.append((key.strip(), tomllib.loads(f"v = {value}")["v"]))
+        except (tomllib.TOMLDecodeError, ValueError):
+            raise SystemExit(f"--set: {item!r} is not KEY=VALUE with a TOML value") from None
+        if not eq:
+            raise SystemExit(f"--set: {item!r} is not KEY=VALUE")
+    tasks = [(args.campaign, i, turnback, args.stop_time, settings) for i in cases]
     keys = camp.keys
     print(f"{camp.name}: {len(tasks)} cases, turnback {args.turnback}, "
+          f"{' '.join(args.set) or 'no other settings'}, "
           f"{args.processes} process(es)", flush=True)
     print("  ".join(["case"] + [k.split(".")[-1] for k in keys]
                     + ["met", "time_s", "dist_ft", "turnback_s", "wall_s"]), flush=True)

@@ -1,0 +1,198 @@
+"""The turn-back addition (guidance_fmu/turnback.py): its predictions, its parameters
+and state, and what it does to whole runs (in-process reference engine)."""
+
+import math
+import tomllib
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cosim import scenario
+from cosim.reference import simulate
+from cosim.units import FPS, FT
+from guidance_fmu import MODE_TURN_BACK, GuidanceParams, RendezvousGuidance
+from guidance_fmu import turnback
+
+NMI_FT = 6076.12
+
+
+# --- predictions ------------------------------------------------------------------------
+def test_closing_time_is_distance_over_closure_without_the_stopping_bound():
+    assert turnback.closing_time(7000.0, 70.0, 0.0) == pytest.approx(100.0)
+    assert turnback.closing_time(0.0, 70.0, 0.1) == 0.0
+    assert turnback.closing_time(10.0, 0.0, 0.1) == math.inf
+
+
+def test_closing_time_is_continuous_where_the_stopping_bound_takes_over():
+    k, c = 0.2, 20.0
+    r_star = c * c / k
+    below = turnback.closing_time(r_star * (1 - 1e-9), c, k)
+    above = turnback.closing_time(r_star * (1 + 1e-9), c, k)
+    assert below == pytest.approx(above, rel=1e-6)
+    # inside r_star: dR/dt = -sqrt(k R), so t = 2 sqrt(R / k)
+    assert turnback.closing_time(r_star / 4, c, k) == pytest.approx(2 * math.sqrt(r_star / 4 / k))
+
+
+def test_wait_and_turn_back_predictions_follow_the_model():
+    v_t, v_min, v_max, omega = 204.0, 183.0, 244.0, math.radians(2.0)
+    loop = 2 * math.pi / omega
+    far = 40000.0 + v_t * loop                 # the reciprocal leg flies 40 km of closure
+    wait, turn = turnback.predicted_times(far, v_t, omega, v_min, v_max, 0.0, 0.0)
+    assert wait == pytest.approx(far / (v_t - v_min))
+    assert turn == pytest.approx(loop + 40000.0 / (v_t + v_t))
+    # closer than a loop's worth: the loop overshoots and the receiver chases
+    near = 0.5 * v_t * loop
+    _, turn = turnback.predicted_times(near, v_t, omega, v_min, v_max, 0.0, 0.0)
+    assert turn == pytest.approx(loop + (v_t * loop - near) / (v_max - v_t))
+    # a receiver that cannot fly slower than the tanker cannot wait
+    wait, _ = turnback.predicted_times(far, v_t, omega, v_t, v_max, 0.0, 0.0)
+    assert wait == math.inf
+
+
+def test_intercept_in_trail_flies_the_tankers_heading():
+    # point 10 km ahead (north) of the receiver, moving north at 200 m/s; 250 m/s
+    t, psi = turnback.intercept(0.0, 10000.0, 0.0, 200.0, 250.0)
+    assert t == pytest.approx(10000.0 / 50.0)
+    assert psi == pytest.approx(0.0, abs=1e-12)
+    # abeam: the collision course leads the target, |r + v t| = V t
+    t, psi = turnback.intercept(10000.0, 0.0, 0.0, 200.0, 250.0)
+    assert math.hypot(10000.0, 200.0 * t) == pytest.approx(250.0 * t)
+    assert 0.0 < psi < 0.5 * math.pi
+    assert turnback.intercept(0.0, 10000.0, 0.0, 200.0, 200.0)[0] == math.inf
+
+
+# --- parameters and state ----------------------------------------------------------------
+def test_the_switch_is_0_or_1():
+    assert GuidanceParams(turnback=0.0).turnback == 0.0
+    with pytest.raises(ValueError, match=r"turnback = 0.5 must be 0 \(off\) or 1 \(on\)"):
+        GuidanceParams(turnback=0.5)
+    with pytest.raises(ValueError, match="turnback_margin = -1.0 s is out of range"):
+        GuidanceParams(turnback_margin=-1.0)
+
+
+def _fig2(**guidance):
+    data = tomllib.loads(scenario.resolve("fig2").read_text())
+    data["guidance"] = guidance
+    return data
+
+
+def test_scenario_keys_in_the_notes_units():
+    case = scenario.parse(_fig2(turnback=False, turnback_margin_s=30.0, turnback_gap_ft=2000.0,
+                                turnback_intercept_time_s=900.0)).case
+    g = case.guidance
+    assert (g.turnback, g.turnback_margin, g.turnback_intercept_time) == (0.0, 30.0, 900.0)
+    assert g.turnback_gap == pytest.approx(2000.0 * FT)
+    assert scenario.parse(_fig2()).case.guidance.turnback == 1.0     # the default: on
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("turnback", 1, r"'guidance.turnback' = 1 must be true or false"),
+    ("turnback_margin_s", -5.0, r"'guidance.turnback_margin_s' = -5.0 is out of range"),
+    ("turnback_gap_ft", "far", r"'guidance.turnback_gap_ft' = 'far' must be a number"),
+    ("turnback_gap", 10.0, r"unknown key 'guidance.turnback_gap'; did you mean "
+                           r"'guidance.turnback_gap_ft'"),
+])
+def test_bad_scenario_keys_name_the_key(key, value, message):
+    with pytest.raises(scenario.ScenarioError, match=message):
+        scenario.parse(_fig2(**{key: value}))
+
+
+def test_state_round_trips_and_bad_states_are_rejected():
+    law = RendezvousGuidance()
+    law.turn_back.phase, law.turn_back.sense = turnback.OUTBOUND, -1
+    saved = law.get_state()
+    other = RendezvousGuidance()
+    other.set_state(saved)
+    assert other.get_state() == saved
+    other.set_state({"engaged": True, "gain": 3.0})          # saved before the addition
+    assert other.turn_back.phase == turnback.IDLE
+    for phase, sense in ((6, 1), (turnback.OUTBOUND, 0), (turnback.IDLE, 1), (True, 1)):
+        with pytest.raises(ValueError, match="is not a turn-back state"):
+            other.set_state(dict(saved, turnback_phase=phase, turnback_sense=sense))
+
+
+# --- whole runs ------------------------------------------------------------------------
+STEP_S = 0.05        # 20 Hz: a quarter of the shipped 80 Hz, to keep the runs cheap
+
+
+def _case(north_ft, east_ft, heading_deg, airspeed_fps, turn_dps=0.0, stop_s=1500.0,
+          **guidance):
+    data = {
+        "name": "turn-back test",
+        "simulation": {"step_s": STEP_S, "stop_time_s": stop_s},
+        "receiver": {"north_ft": north_ft, "east_ft": east_ft, "heading_deg": heading_deg,
+                     "airspeed_fps": airspeed_fps},
+        "tanker": {"north_ft": 0.0, "east_ft": 0.0, "heading_deg": 0.0, "airspeed_fps": 670.0},
+        "guidance": guidance,
+    }
+    if turn_dps:
+        data["tanker"]["maneuver"] = [{"start_s": 30.0, "duration_s": 90.0,
+                                       "turn_rate_dps": turn_dps}]
+    return scenario.parse(data).case
+
+
+def _starts(modes):
+    """How often the addition took over (mode entering MODE_TURN_BACK)."""
+    return sum(1 for a, b in zip(modes, modes[1:]) if b == MODE_TURN_BACK != a)
+
+
+def test_a_receiver_waiting_ahead_turns_back_and_meets_much_sooner():
+    # 15 nmi ahead on the tanker's track at 600 ft/s: waiting closes at 70 ft/s
+    kw = dict(north_ft=15 * NMI_FT, east_ft=0.0, heading_deg=0.0, airspeed_fps=600.0,
+              stop_s=2500.0)
+    off = simulate(_case(**kw, turnback=False), record_every=20)
+    on = simulate(_case(**kw), record_every=1)
+    assert off.rendezvous and on.rendezvous
+    assert on.time < off.time - 500.0, (on.time, off.time)
+    modes = on.columns["guidance.mode"]
+    assert _starts(modes) == 1
+    assert MODE_TURN_BACK not in off.columns["guidance.mode"]
+    f = on.final
+    assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
+
+
+ALLOWANCE_S = 600.0   # extra stop time the run with the addition gets
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(kind=st.sampled_from(["ahead", "behind", "any"]),
+       along_nmi=st.floats(3.0, 12.0), lateral_nmi=st.floats(-4.0, 4.0),
+       heading_deg=st.floats(-180.0, 180.0), airspeed_fps=st.floats(600.0, 800.0),
+       turn_dps=st.sampled_from([0.0, 1.0, -1.0]))
+def test_the_addition_never_makes_a_case_that_met_fail_to_meet(
+        kind, along_nmi, lateral_nmi, heading_deg, airspeed_fps, turn_dps):
+    """Bounded form of "a case that met the tanker before still meets it".
+
+    A run can only be checked to a finite stop time, and the addition may make a case
+    slower (its prediction is a model), so the property tested is: for a random start,
+    if the law alone meets the tanker within 1,500 s, the law with the addition meets
+    it within 1,500 + 600 s, inside the note's end state, and takes over at most twice
+    (no dithering).  Starts: "ahead" on the tanker's track, nearly on its heading (the
+    turn-back), "behind" it (the intercept, engaged here from 300 s to go instead of the
+    default 1,200 s so that it happens within the short runs), or anywhere; with a
+    straight tanker or its 90 deg turn from 30 s (which aborts a maneuver under way).
+    20 Hz instead of 80 Hz, and 8 examples, to keep the suite fast: a cheap check of
+    the property, not a proof; the envelope campaign measures it on 500 starts.
+    """
+    if kind == "ahead":
+        north, east = along_nmi * NMI_FT, lateral_nmi * 0.25 * NMI_FT
+        heading_deg = heading_deg / 9.0                       # within 20 deg
+    elif kind == "behind":
+        north, east = -along_nmi * NMI_FT, lateral_nmi * NMI_FT
+    else:
+        b = math.radians(heading_deg * 2.0 + 17.0)
+        north, east = along_nmi * NMI_FT * math.cos(b), along_nmi * NMI_FT * math.sin(b)
+    kw = dict(north_ft=north, east_ft=east, heading_deg=heading_deg,
+              airspeed_fps=airspeed_fps, turn_dps=turn_dps, turnback_intercept_time_s=300.0)
+    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
+    if not off.rendezvous:
+        return                              # nothing to keep: the property holds
+    on = simulate(_case(**kw, stop_s=1500.0 + ALLOWANCE_S), record_every=1)
+    assert on.rendezvous, (kind, north, east, heading_deg, off.time, on.final)
+    f = on.final
+    assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
+    assert _starts(on.columns["guidance.mode"]) <= 2
