@@ -5,7 +5,7 @@ import math
 import tomllib
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from cosim import scenario
@@ -91,7 +91,7 @@ def test_scenario_keys_in_the_notes_units():
     ("turnback_margin_s", -5.0, r"'guidance.turnback_margin_s' = -5.0 is out of range"),
     ("turnback_gap_ft", "far", r"'guidance.turnback_gap_ft' = 'far' must be a number"),
     ("turnback_gap", 10.0, r"unknown key 'guidance.turnback_gap'; did you mean "
-                           r"'guidance.turnback_gap_ft'"),
+                           r"'turnback_gap_ft'"),
 ])
 def test_bad_scenario_keys_name_the_key(key, value, message):
     with pytest.raises(scenario.ScenarioError, match=message):
@@ -189,10 +189,13 @@ def test_the_addition_never_makes_a_case_that_met_fail_to_meet(
               airspeed_fps=airspeed_fps, turn_dps=turn_dps, turnback_intercept_time_s=300.0)
     off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
     if not off.rendezvous:
+        event("the law alone did not meet within 1,500 s")
         return                              # nothing to keep: the property holds
     on = simulate(_case(**kw, stop_s=1500.0 + ALLOWANCE_S), record_every=1)
     assert on.rendezvous, (kind, north, east, heading_deg, off.time, on.final)
     f = on.final
     assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
     assert f["airspeed_error"] / FPS < 0.7
-    assert _starts(on.columns["guidance.mode"]) <= 2
+    starts = _starts(on.columns["guidance.mode"])
+    event(f"{kind}: the addition took over {starts} time(s)")   # --hypothesis-show-statistics
+    assert starts <= 2

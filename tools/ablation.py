@@ -31,7 +31,9 @@ Variants (``--variants`` keys; see :data:`VARIANTS`):
     signed_rate         12. Eq. (8) rate kappa (ds/dt) / s with signed ds/dt
     pn_latched          13. PN latched for good (no disengage when the target is behind)
     signed_rate_latched 12 and 13 together
-    all_printed         11. 1-9, 12 and 13 together (Eq. 8 signed and by Euler)
+    no_turnback         14. without the turn-back addition (guidance_fmu/turnback.py)
+    all_printed         11. 1-9, 12 and 13 together (Eq. 8 signed and by Euler), and
+                        without the turn-back addition
 
 ``--maneuvers`` replaces each scenario's tanker maneuver by each plan of
 :data:`MANEUVERS` (a single turn from 30 s: right or left at 1.5 deg/s for 120 or
@@ -139,7 +141,8 @@ MANEUVERS: tuple[Maneuver, ...] = (
 )
 MANEUVER_BY_KEY = {m.key: m for m in MANEUVERS}
 #: variants run by --maneuvers unless --variants is given
-MANEUVER_VARIANTS = ("baseline", "signed_rate", "pn_latched", "signed_rate_latched")
+MANEUVER_VARIANTS = ("baseline", "signed_rate", "pn_latched", "signed_rate_latched",
+                     "no_turnback")
 
 
 # --- the printed forms ----------------------------------------------------------------
@@ -331,6 +334,7 @@ NO_LOOKAHEAD = {"lookahead_distance": 0.0}
 NO_GAIN_CLAMP = {"gain_min": 1e-6, "gain_max": 1e4}
 NO_STOPPING_BOUND = {"stopping_fraction": 1e6}
 NO_SPEED_FLOOR = {"speed_time_constant": 0.0}
+NO_TURNBACK = {"turnback": 0.0}
 
 VARIANTS: tuple[Variant, ...] = (
     Variant("baseline", "baseline", "the project's law, nothing reverted"),
@@ -381,12 +385,16 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("signed_rate_latched", "12+13. signed ds/dt rate and PN latched",
             "12 and 13 together: Eq. (8) with signed ds/dt (exact exponential) and PN "
             "latched for good", patches=(P_SIGNED_RATE, P_LATCHED)),
+    Variant("no_turnback", "14. no turn-back addition",
+            "turnback = 0: neither the turn-back nor the intercept of "
+            "guidance_fmu/turnback.py, the law alone", params=NO_TURNBACK),
     Variant("all_printed", "11. all printed forms (1-9, 12, 13)",
             "1-9, 12 and 13 together: printed Eq. (9), no look-ahead, gain not clamped, "
             "printed dpsi, no stopping bound, groundspeed V_T, no speed floor, Eq. (8) "
-            "with signed ds/dt by explicit Euler, PN latched for good",
+            "with signed ds/dt by explicit Euler, PN latched for good; and no turn-back "
+            "addition (14)",
             params={**NO_LOOKAHEAD, **NO_GAIN_CLAMP, **NO_STOPPING_BOUND,
-                    **NO_SPEED_FLOOR},
+                    **NO_SPEED_FLOOR, **NO_TURNBACK},
             patches=(P_T_HAT, P_GAIN_REQ, P_EULER_PRINTED, P_VT_GROUND, P_LATCHED)),
 )
 VARIANT_BY_KEY = {v.key: v for v in VARIANTS}
