@@ -1,43 +1,61 @@
-"""Turn-back: an addition to the note's law for a receiver waiting ahead of the tanker.
+"""Turn-back and intercept: an addition to the note's law for the slow starts.
 
-A receiver that ends up ahead of the tanker on its track can only wait: the law slows
-it to the airspeed floor (600 ft/s) and the tanker (670 ft/s) closes at 70 ft/s, which
-from 20 nmi takes about half an hour.  A pilot would instead turn back, pass the tanker
-on the reciprocal heading, and turn in behind it.  This module predicts the time of
-both and, when turning back is quicker by more than a margin, flies the maneuver:
+The note's law spends the longest times on the tanker's track at an airspeed limit.
+A receiver that ends up *ahead* of the tanker can only wait: the law slows it to the
+airspeed floor (600 ft/s) and the tanker (670 ft/s) closes at 70 ft/s, which from
+20 nmi takes about half an hour.  A pilot would turn back, pass the tanker on the
+reciprocal heading, and turn in behind it.  A receiver far *behind* can close at no
+more than 800 - 670 = 130 ft/s, and every second its path does not point along the
+tanker's is lost; there the law's rendezvous point lies far ahead and its PN arcs
+slowly (0.1 deg/s) across, while the range opens.  This module adds, switchable
+(parameter ``turnback``):
+
+**Turn-back** (receiver ahead).  While the tanker flies straight, the receiver is
+ahead of it inside a 90 deg cone, within :data:`ALIGNED_HEADING` of its heading and
+the law flies straight (waiting), the predicted times of waiting and of turning back
+are compared; the maneuver begins only if it is quicker by ``turnback_margin``:
 
 1. ``TURN_OUT``: a full-rate turn (``turn_rate_max``) away from the tanker's track
-   until the receiver's heading is within 90 deg of the tanker's reciprocal;
+   until the heading is within 90 deg of the tanker's reciprocal;
 2. ``OUTBOUND``: a saturated heading hold on the reciprocal until the turn-in point;
-3. ``TURN_IN``: a full-rate turn in the same sense, started when the rest of the turn
-   is predicted to end ``turnback_gap`` behind the tanker, until the heading is within
+3. ``TURN_IN``: a full-rate turn in the same sense, begun when the rest of the turn is
+   predicted to end ``turnback_gap`` behind the tanker, until the heading is within
    90 deg of the tanker's;
 4. ``ROLL_OUT``: the heading hold on the tanker's heading until within
-   :data:`HANDBACK_HEADING` of it; then the note's law takes over again, as from a
-   fresh start (not engaged, gain at ``gain_min``), in trail.
+   :data:`HANDBACK_HEADING` of it; then the note's law flies again, in trail.
 
-During the maneuver the airspeed is held at the tanker's (within the airspeed limits),
-so that the receiver ends in trail at the tanker's speed.  Two 180 deg turns in the
-same sense bring the receiver back to the lateral offset it started from; if the
-tanker is closer than the turns take, the two turns join into one 360 deg orbit.
+The airspeed is held at the tanker's meanwhile (within the limits), so the receiver
+ends in trail at the tanker's speed.  Two 180 deg turns in the same sense bring it
+back to the lateral offset it started from; if the tanker is closer than the turns
+take, the two join into one 360 deg orbit.
 
-Hysteresis: the maneuver begins only when its predicted time is shorter than the
-predicted wait by ``turnback_margin``; once begun it is flown to the end (a decision
-is made once, not re-taken every step), unless the tanker starts to turn, which
-invalidates the prediction: then the law takes over at once.
+**Intercept** (receiver behind).  While the tanker flies straight and the receiver is
+behind it (along its track), the receiver flies the straight collision course at the
+upper airspeed limit onto the point ``turnback_gap`` behind the tanker (the
+time-optimal path at that speed, bar the turns), as long as that intercept is
+predicted to take longer than ``turnback_intercept_time``; once it is predicted
+shorter than that by ``turnback_margin``, the law flies again.
+
+Hysteresis: each maneuver is chosen once, with a margin in seconds, and then flown to
+its end; it is abandoned only when the tanker starts to turn (the predictions assume a
+straight tanker), and the law takes over at once.  The law runs all along (its
+engage latch and gain follow the geometry flown); the addition only replaces its two
+commands while a maneuver flies (``GuidanceOutput.mode`` 3).
 
 Predicted times (straight tanker, both aircraft in the same wind, so that relative
 motion is that of the air-mass frame):
 
-* wait: close the along-track distance ``D`` at V_T - V_min;
+* wait: close the along-track distance D at V_T - V_min;
 * turn back: a full loop 2 pi / omega, during which the receiver's own along-track
   displacement is zero and the tanker advances V_T 2 pi / omega, plus the reciprocal
   leg (D + gap - V_T 2 pi / omega) / (V_T + V_m) if that is positive, plus closing the
-  gap (or the larger distance behind if the loop alone overshoots) at V_max - V_T.
+  gap (or the larger distance behind if the loop alone overshoots) at V_max - V_T;
+* intercept: the collision course, |r + v_T t| = V_max t.
 
-Each closing is limited near the end by the law's stopping-distance bound,
-closure <= sqrt(2 rho a_max R), as the law's velocity controller does.  SI units;
-standard library only.
+Each closing is slowed near the end by the law's stopping-distance bound,
+closure <= sqrt(2 rho a_max R), as the law's velocity controller is.  SI units;
+standard library only.  Measured in ``docs/results.md`` (the envelope) and
+``tools/ablation.py`` (variant 14).
 """
 
 from __future__ import annotations
@@ -140,8 +158,8 @@ def predicted_times(ahead: float, tanker_airspeed: float, turn_rate_max: float,
 
 
 class TurnBack:
-    """The turn-back decision and maneuver; state: ``phase`` and ``sense`` (+1 =
-    turning right, -1 = left, 0 when idle)."""
+    """The decisions and maneuvers; state: ``phase`` (one of :data:`PHASE_NAMES`) and
+    ``sense`` (+1 = turning right, -1 = left, 1 for the intercept, 0 when idle)."""
 
     def __init__(self) -> None:
         self.reset()
@@ -169,12 +187,11 @@ class TurnBack:
         self.phase, self.sense = phase, sense
 
     def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
-             heading_rate_cmd: float, accel_cmd: float) -> tuple[float, float, bool]:
-        """The commands for this instant: the law's (``heading_rate_cmd``,
-        ``accel_cmd``) unless a turn-back is flown.  Returns (heading rate, acceleration,
-        handed_back); ``handed_back`` is True on the step the maneuver ends, when the
-        law must restart from its initial state.  ``p`` is the GuidanceParams,
-        ``aim_*`` the tanker aim point."""
+             heading_rate_cmd: float, accel_cmd: float) -> tuple[float, float]:
+        """The commands for this instant, (heading rate, acceleration): the law's
+        (``heading_rate_cmd``, ``accel_cmd``) unless a maneuver flies.  ``p`` is the
+        GuidanceParams, ``aim_*`` the tanker aim point (the tanker moved
+        ``standoff_behind`` back).  Advances :attr:`phase`."""
         psi_t = tanker.heading
         rel_heading = wrap_angle(receiver.heading - psi_t)
         straight = abs(tanker.turn_rate) < STRAIGHT_TURN_RATE
