@@ -134,7 +134,8 @@ def test_guidance_fmu_with_non_default_parameters_matches_plain_law(fmus, open_i
     params = dict(kappa=2.5, k=1.0, turn_rate_max=math.radians(3.0), accel_max=0.9,
                   airspeed_min=170.0, airspeed_max=250.0, standoff_behind=45.0,
                   lookahead_distance=2500.0, gain_min=2.5, gain_max=20.0,
-                  speed_time_constant=0.0, stopping_fraction=0.3)
+                  speed_time_constant=0.0, stopping_fraction=0.3, turnback=0.0,
+                  turnback_margin=30.0, turnback_gap=500.0, turnback_intercept_time=900.0)
     assert set(params) == {p.name for p in PARAMETERS}
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
@@ -619,6 +620,9 @@ def test_zero_or_negative_airspeed_inputs_are_rejected(tmp_path, trajectory, nam
     ({"engaged": True, "gain": 1e6}, "gain = 1000000.0 is out of range"),
     ({"engaged": 1, "gain": 3.0}, "engaged = 1 is not a boolean"),
     ({"gain": 3.0}, "not a guidance law state"),
+    ({"engaged": True, "gain": 3.0, "turnback_phase": 9, "turnback_sense": 1},
+     "is not a turn-back state"),
+    ({"engaged": True, "gain": 3.0, "turnback_phase": 1, "spare": 0}, "not a guidance law state"),
 ])
 def test_a_guidance_state_out_of_the_laws_range_is_rejected(tmp_path, model_state, message):
     s = _guidance_slave(tmp_path)
