@@ -86,12 +86,13 @@ HEADING_TIME_CONSTANT = 10.0
 #: description); :data:`guidance_fmu.law.PARAMETERS` makes them guidance parameters.
 PARAMETER_SPECS = (
     ("turnback", "1", 1.0, 0.0, 1.0, True,
-     "turn-back addition: 1 = on (choose between waiting ahead of the tanker and "
-     "turning back behind it), 0 = off (the note's law alone)"),
+     "turn-back addition: 1 = on (turn back instead of waiting ahead of the tanker, "
+     "intercept when far behind it), 0 = off (the note's law alone)"),
     ("turnback_margin", "s", 60.0, 0.0, 1e5, True,
-     "hysteresis: a turn-back begins only if predicted quicker than waiting by this"),
+     "hysteresis: a turn-back begins only if predicted quicker than waiting by this; an "
+     "intercept ends this much below turnback_intercept_time"),
     ("turnback_gap", "m", 3000.0 * 0.3048, 0.0, 1e5, True,
-     "distance behind the tanker the turn-back aims to end at"),
+     "distance behind the tanker both maneuvers aim at (3,000 ft)"),
     ("turnback_intercept_time", "s", 1200.0, 0.0, 1e6, True,
      "a receiver behind the tanker flies the straight intercept course at the upper "
      "airspeed limit while the intercept is predicted to take longer than this"),
