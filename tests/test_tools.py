@@ -78,3 +78,23 @@ def test_bench_sweep_runs_a_tiny_campaign(fmus):
     assert "every run gave the same results: yes; case errors: 0" in text, text
     row = next(line.split() for line in text.splitlines() if line.split()[:1] == ["1"])
     assert float(row[1]) > 0 and float(row[2]) > 0      # wall time, sim-s per wall-s
+
+
+def test_envelope_cases_runs_the_campaigns_own_cases_in_process(tmp_path):
+    import csv
+
+    from cosim.campaigns import campaign
+    out = tmp_path / "cases.csv"
+    proc = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "55",
+                           "--stop-time", "5", "--turnback", "off", "--csv", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-3000:]     # 5 s: not met, and says so
+    assert "0/1 met" in proc.stdout
+    (row,) = list(csv.DictReader(out.open()))
+    spec = campaign.load("envelope").case(55)
+    assert row["case"] == "55" and row["rendezvous"] == "False"
+    assert float(row["receiver.range_nmi"]) == spec.inputs["receiver.range_nmi"]
+    assert float(row["turnback_s"]) == 0.0
+    bad = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "500"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode != 0 and "the campaign has cases 0-499" in bad.stderr
