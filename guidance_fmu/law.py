@@ -210,9 +210,9 @@ class RendezvousGuidance:
 
     def set_state(self, state: dict) -> None:
         """Restore a dict from :meth:`get_state`."""
+        self.turn_back.set_state(state)            # checks its part first
         self.engaged = bool(state["engaged"])
         self.gain = float(state["gain"])
-        self.turn_back.set_state(state)
 
     # --- the law --------------------------------------------------------------
     def aim_point(self, tanker: AircraftState) -> tuple[float, float, float, float]:
