@@ -93,3 +93,23 @@ def test_bench_campaign_runs_the_first_cases_and_reports_the_rate(fmus, tmp_path
     assert "campaign tiny: first 2 of 2 cases on 1 worker(s)" in text, text
     assert "2 cases, 10 s simulated in" in text and "0 case error(s)" in text, text
     assert text.count("load average") == 2 and "projection" not in text, text
+
+
+def test_envelope_cases_runs_the_campaigns_own_cases_in_process(tmp_path):
+    import csv
+
+    from cosim.campaigns import campaign
+    out = tmp_path / "cases.csv"
+    proc = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "55",
+                           "--stop-time", "5", "--turnback", "off", "--csv", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-3000:]     # 5 s: not met, and says so
+    assert "0/1 met" in proc.stdout
+    (row,) = list(csv.DictReader(out.open()))
+    spec = campaign.load("envelope").case(55)
+    assert row["case"] == "55" and row["rendezvous"] == "False"
+    assert float(row["receiver.range_nmi"]) == spec.inputs["receiver.range_nmi"]
+    assert float(row["turnback_s"]) == 0.0
+    bad = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "500"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode != 0 and "the campaign has cases 0-499" in bad.stderr
