@@ -113,6 +113,7 @@ FMU_SPECS: List[FmuSpec] = [
     FmuSpec("JSBSimAircraft", "jsbsim_aircraft_fmu.py", requires=("jsbsim",)),
     FmuSpec("RendezvousGuidanceFmi3", "rendezvous_guidance_fmu3.py",
             packages=("guidance_fmu",), fmi=3),
+    FmuSpec("Datalink", "datalink_fmu.py"),
 ]
 
 

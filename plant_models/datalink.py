@@ -46,7 +46,7 @@ import random
 from dataclasses import dataclass, fields, replace
 
 __all__ = ["LinkParams", "Datalink", "LINK_PARAMETERS", "NAVIGATION_DEFAULTS",
-           "STATE_FIELDS", "AIRSPEED_FLOOR", "ParameterSpec"]
+           "STATE_FIELDS", "AIRSPEED_FLOOR", "PLACEHOLDER", "ParameterSpec"]
 
 _FT = 0.3048
 _DEG = math.pi / 180.0
@@ -55,6 +55,10 @@ _DEG = math.pi / 180.0
 STATE_FIELDS = ("north", "east", "v_north", "v_east", "heading", "airspeed", "turn_rate")
 #: Lowest airspeed a noisy message reports, m/s.
 AIRSPEED_FLOOR = 1.0
+#: The state outputs before the first message arrives (valid = 0): zeros, and an
+#: airspeed of AIRSPEED_FLOOR, so that a consumer that requires an airspeed > 0
+#: accepts them.
+PLACEHOLDER = (0.0, 0.0, 0.0, 0.0, 0.0, AIRSPEED_FLOOR, 0.0)
 #: Relative tolerance of the sampling and arrival times (as the flight plan's).
 TIME_TOLERANCE = 1e-9
 #: Largest seed (the FMU's seed is an FMI Integer).
@@ -201,6 +205,14 @@ class Datalink:
         self.valid = False
         self.sent = 0
         self.lost = 0
+
+    def outputs(self) -> dict:
+        """The newest message (or :data:`PLACEHOLDER`), its time of validity and the
+        valid flag (1.0 once a message has arrived, else 0.0), by output name."""
+        out = dict(zip(STATE_FIELDS, self.message if self.valid else PLACEHOLDER))
+        out["time_of_validity"] = self.time_of_validity
+        out["valid"] = 1.0 if self.valid else 0.0
+        return out
 
     # --- one step ------------------------------------------------------------------
     def step(self, t: float, h: float, state) -> None:

@@ -34,7 +34,7 @@ from fmpy.fmi2 import (
 
 #: Every FMU the project builds (fmus.build.FMU_SPECS names).
 FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
-             "JSBSimAircraft")
+             "JSBSimAircraft", "Datalink")
 FMI_DISCARD = 2
 FMI_ERROR = 3
 
