@@ -61,6 +61,8 @@ INPUTS = {
                            "tanker_north": 0.0, "tanker_east": 0.0,
                            "tanker_v_north": 204.0, "receiver_v_east": 220.0,
                            "tanker_heading": 0.0, "receiver_heading": math.pi / 2},
+    "Datalink": {"true_north": 100.0, "true_east": -2000.0, "true_v_north": 204.0,
+                 "true_airspeed": 204.0, "true_turn_rate": 0.01},
 }
 STEPS, H = 160, 0.0125
 
