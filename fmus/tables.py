@@ -53,7 +53,7 @@ END_MARKER = "<!-- fmu-variables:end -->"
 
 #: FMUs in the order the README lists them: the guidance first, then the plants.
 FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "JSBSimAircraft", "WindField",
-             "FlightPlan")
+             "FlightPlan", "Datalink")
 
 _HEADER = ("| name | causality | unit | start | description |\n"
            "|---|---|---|---|---|\n")

@@ -29,7 +29,25 @@ TANKER_TURN_RATE = ("tanker_turn_rate", "rad/s",
 
 #: Description of the one integer output, ``mode``.
 MODE_DESCRIPTION = ("0 = reorientation turn (Eq. 6), 1 = PN on the rendezvous point, "
-                    "2 = PN on the look-ahead point")
+                    "2 = PN on the look-ahead point, 3 = hold course (no usable state "
+                    "over the datalink, see guidance_fmu.link)")
+
+#: (name, unit, start, description) of the inputs of the link-aware guidance
+#: (:mod:`guidance_fmu.link`), after :func:`inputs`.  Their start values mean a perfect
+#: link: the receiver and tanker inputs are true now, and valid.
+LINK_INPUTS = (
+    ("receiver_turn_rate", "rad/s", 0.0,
+     "receiver heading rate (+ = right); used only when receiver_time_of_validity is "
+     "not negative"),
+    ("receiver_time_of_validity", "s", -1.0,
+     "time at which the receiver inputs were true (navigation output); negative: true now"),
+    ("receiver_valid", "1", 1.0,
+     "1: the receiver inputs hold a state; 0: none yet (the guidance holds course)"),
+    ("tanker_time_of_validity", "s", -1.0,
+     "time at which the tanker inputs were true (datalink message); negative: true now"),
+    ("tanker_valid", "1", 1.0,
+     "1: the tanker inputs hold a received message; 0: none yet (the guidance holds course)"),
+)
 
 #: (name, unit, description) of the Real outputs, in GuidanceOutput order.
 OUTPUTS = (

@@ -130,8 +130,13 @@ def test_fmi3_model_description_declares_units_natively_and_matches_fmi2(fmu3, f
     assert not any(f.startswith("resources/guidance_fmu/rendezvous_guidance_fmu") for f in files)
 
     # the interface is the FMI 2.0 FMU's: names, causalities, units, descriptions, starts
+    # (less the FMI 2.0 FMU's datalink inputs and tracking parameters, guidance_fmu.link:
+    # the FMI 3.0 FMU flies on a perfect link only)
+    from guidance_fmu.interface import LINK_INPUTS
+    from guidance_fmu.link import TRACKING_PARAMETERS
+    link_only = {n for n, *_ in LINK_INPUTS} | {p.name for p in TRACKING_PARAMETERS}
     md2 = {v.name: v for v in read_model_description(str(fmus["RendezvousGuidance"].path))
-           .modelVariables}
+           .modelVariables if v.name not in link_only}
     md3 = {v.name: v for v in read_model_description(str(fmu3)).modelVariables
            if v.causality != "independent"}
     assert list(md3) == list(md2)

@@ -30,6 +30,8 @@ from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noq
 from cosim import case as case_mod, reference, scenario  # noqa: E402
 from fmus import tables as fmu_tables  # noqa: E402
 from fmus.build import UNIT_EXPONENTS  # noqa: E402
+from guidance_fmu.interface import LINK_INPUTS  # noqa: E402
+from guidance_fmu.link import TRACKING_PARAMETERS  # noqa: E402
 from guidance_fmu import (MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, PARAMETERS,  # noqa: E402
                           AircraftState, GuidanceOutput, GuidanceParams, RendezvousGuidance)
 from plant_models import FlightPlan, WindProfile  # noqa: E402
@@ -158,8 +160,8 @@ def test_guidance_model_description(fmus):
     by_causality = {}
     for v in md.modelVariables:
         by_causality.setdefault(v.causality, []).append(v.name)
-    assert by_causality["parameter"] == [p.name for p in PARAMETERS]
-    assert by_causality["input"] == INPUTS
+    assert by_causality["parameter"] == [p.name for p in PARAMETERS + TRACKING_PARAMETERS]
+    assert by_causality["input"] == INPUTS + [name for name, *_ in LINK_INPUTS]
     assert by_causality["output"] == ["mode"] + REAL_OUTPUTS
     units = {u.name for u in md.unitDefinitions}
     for v in md.modelVariables:
@@ -177,6 +179,9 @@ def test_guidance_model_description(fmus):
     for name in INPUTS:   # the airspeeds must be > 0, also at initialization
         want = 204.216 if name.endswith("_airspeed") else 0.0
         assert float(fmu.vars[name].start) == want, name
+    for name, unit, start, _ in LINK_INPUTS:    # a perfect link unless connected
+        assert (float(fmu.vars[name].start), fmu.vars[name].unit) == (start, unit), name
+    assert fmu.vars["tanker_valid"].start in ("1.0", "1")
     outputs = set(by_causality["output"])
     assert {u.variable.name for u in md.outputs} == outputs
     assert {u.variable.name for u in md.initialUnknowns} == outputs
@@ -615,10 +620,17 @@ def test_zero_or_negative_airspeed_inputs_are_rejected(tmp_path, trajectory, nam
     assert s.do_step(REC_STEP, REC_STEP) is True
 
 
+_TRACKS = {"tanker_track": {"estimate": None, "time": 0.0, "last_validity": 0.0},
+           "receiver_track": {"estimate": None, "time": 0.0, "last_validity": 0.0}}
+
+
 @pytest.mark.parametrize("model_state, message", [
-    ({"engaged": True, "gain": 1e6}, "gain = 1000000.0 is out of range"),
-    ({"engaged": 1, "gain": 3.0}, "engaged = 1 is not a boolean"),
+    ({"engaged": True, "gain": 1e6, **_TRACKS}, "gain = 1000000.0 is out of range"),
+    ({"engaged": 1, "gain": 3.0, **_TRACKS}, "engaged = 1 is not a boolean"),
     ({"gain": 3.0}, "not a guidance law state"),
+    ({"engaged": True, "gain": 3.0}, "not a guidance law state"),
+    ({"engaged": True, "gain": 3.0, **dict(_TRACKS, tanker_track={"estimate": [1.0],
+      "time": 0.0, "last_validity": 0.0})}, "not a state tracker state"),
 ])
 def test_a_guidance_state_out_of_the_laws_range_is_rejected(tmp_path, model_state, message):
     s = _guidance_slave(tmp_path)

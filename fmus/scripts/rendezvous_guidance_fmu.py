@@ -6,6 +6,11 @@ the commands it returns are the outputs after the step, to be held over the next
 one (sample and hold; in a Jacobi master that is one step of delay).  Before the
 first step the outputs are zero.
 
+Over a datalink (:mod:`guidance_fmu.link`): the inputs ``*_time_of_validity`` and
+``*_valid`` (``interface.LINK_INPUTS``) say when the receiver and tanker inputs were
+true and whether they hold a state yet; at their start values (-1 s, 1) the inputs
+are true now and the law runs exactly as without a link.
+
 The airspeed inputs must be > 0 (``interface.AIRSPEED_INPUTS``): a step with a zero
 or negative airspeed is rejected (discard) naming the input.  Their start value is
 ``interface.AIRSPEED_START`` instead of 0.
@@ -18,9 +23,13 @@ Not imported by ``guidance_fmu/__init__``: only the FMU (and its build) load it.
 from rendezvous_fmu_base import FmuSlaveBase
 
 from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START, MODE_DESCRIPTION, OUTPUTS
+from guidance_fmu.interface import LINK_INPUTS
 from guidance_fmu.interface import STATE_INPUTS as _STATE_INPUTS
 from guidance_fmu.interface import inputs as input_variables
-from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams, RendezvousGuidance
+from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams
+from guidance_fmu.link import TRACKING_PARAMETERS, LinkGuidance, TrackingParams
+
+_LAW_PARAMETERS = frozenset(spec.name for spec in PARAMETERS)
 
 
 class RendezvousGuidanceSlave(FmuSlaveBase):
@@ -30,7 +39,7 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         "estimator and a coupled velocity controller (SI units)")
 
     def define_variables(self):
-        for spec in PARAMETERS:
+        for spec in PARAMETERS + TRACKING_PARAMETERS:
             self.add_parameter(spec.name, spec.default, spec.unit, spec.description,
                                min=spec.minimum, max=spec.maximum,
                                min_open=not spec.min_inclusive)
@@ -39,17 +48,23 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
                 self.add_input(name, AIRSPEED_START, unit, text, min=0.0, min_open=True)
             else:
                 self.add_input(name, 0.0, unit, text)
+        for name, unit, start, text in LINK_INPUTS:
+            self.add_input(name, start, unit, text)
         self.add_integer_output("mode", MODE_DESCRIPTION)
         for name, unit, text in OUTPUTS:
             self.add_output(name, unit, text)
 
     def create_model(self, params, inputs):
-        return RendezvousGuidance(GuidanceParams(**params))
+        law = {k: v for k, v in params.items() if k in _LAW_PARAMETERS}
+        tracking = {k: v for k, v in params.items() if k not in _LAW_PARAMETERS}
+        return LinkGuidance(GuidanceParams(**law), TrackingParams(**tracking))
 
     def set_model_state(self, model, state):
         """The law's state, checked first: ``engaged`` a boolean, ``gain`` finite
-        within [gain_min, gain_max] (the law keeps it there)."""
-        if not isinstance(state, dict) or set(state) != {"engaged", "gain"}:
+        within [gain_min, gain_max] (the law keeps it there); the trackers' checked
+        by the trackers."""
+        if not isinstance(state, dict) or set(state) != {"engaged", "gain", "tanker_track",
+                                                         "receiver_track"}:
             raise ValueError(f"not a guidance law state: {state!r}")
         engaged, gain = state["engaged"], state["gain"]
         p = model.params
@@ -74,7 +89,10 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         def state(who, turn_rate=0.0):
             return AircraftState(*(inputs[f"{who}_{n}"] for n, _, _ in _STATE_INPUTS),
                                  turn_rate)
-        out = model.update(state("receiver"), state("tanker", inputs["tanker_turn_rate"]), h)
+        out = model.update(state("receiver", inputs["receiver_turn_rate"]),
+                           state("tanker", inputs["tanker_turn_rate"]), h, t,
+                           inputs["receiver_time_of_validity"], inputs["receiver_valid"] > 0.5,
+                           inputs["tanker_time_of_validity"], inputs["tanker_valid"] > 0.5)
         values = {name: getattr(out, name) for name, _, _ in OUTPUTS}
         values["mode"] = out.mode
         return values

@@ -1,0 +1,157 @@
+"""Bringing a late, noisy state forward to now: prediction and a complementary filter.
+
+The guidance law (:mod:`guidance_fmu.law`) wants the tanker's and its own state *now*.
+Over a datalink it gets the tanker's state as it was at the message's time of
+validity, with noise; from a navigation system it gets its own, with noise.  This
+module turns such messages into an estimate at the current time.  SI units, standard
+library only.
+
+Prediction (:func:`propagate`)
+------------------------------
+The aircraft flies on at its airspeed and turn rate, in the wind its message implies
+(wind = ground velocity - airspeed * nose direction, held constant): the heading
+advances by r dt, the air velocity turns with it, the position moves along the arc
+plus the wind drift.  Exact for a constant turn in a uniform wind.  The tanker's
+message carries its turn rate; a change of it (the start or end of a turn) is only
+known when the next message says so.
+
+Filter (:class:`StateTracker`)
+------------------------------
+A complementary (alpha) filter per component, aided by the prediction: between
+messages the estimate is predicted forward; when a new message arrives (a time of
+validity later than the last one's) it is predicted to now, z, and the estimate x
+moves toward it, x += alpha (z - x), with alpha = 1 - exp(-dt / tau): dt is the time
+between the two messages' times of validity and tau the component's time constant
+(0: take the message as it is).  Position, ground velocity, heading and airspeed each
+have their own tau; the turn rate is taken from the message.  As the prediction uses
+the estimate's own velocity and turn rate, a steady flight, straight or turning,
+leaves no lag; what is filtered is the noise.  On white noise of 1-sigma s per
+message the estimate keeps s * sqrt(alpha / (2 - alpha)): with 10 messages a second
+and tau = 10 s, a 3 ft position noise leaves 0.21 ft.  After an outage dt is long and
+alpha near 1: the first new message resets the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from .law import AircraftState
+
+_SMALL_TURN = 1e-12   # |r dt| below which the arc is flown as a straight line
+
+
+def _wrap(angle: float) -> float:
+    if -math.pi <= angle < math.pi:
+        return angle
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def propagate(s: AircraftState, dt: float) -> AircraftState:
+    """``s`` flown on for ``dt`` seconds at constant airspeed and turn rate in the wind
+    it implies (see the module docstring).  ``dt = 0`` returns ``s`` itself."""
+    if dt == 0.0:
+        return s
+    se, ce = math.sin(s.heading), math.cos(s.heading)
+    wind_e = s.v_east - s.airspeed * se
+    wind_n = s.v_north - s.airspeed * ce
+    turn = s.turn_rate * dt
+    psi = s.heading + turn
+    if abs(turn) < _SMALL_TURN:
+        chord = s.airspeed * dt
+    else:
+        chord = s.airspeed * dt * math.sin(0.5 * turn) / (0.5 * turn)
+    mid = s.heading + 0.5 * turn
+    s1, c1 = math.sin(psi), math.cos(psi)
+    return AircraftState(north=s.north + wind_n * dt + chord * math.cos(mid),
+                         east=s.east + wind_e * dt + chord * math.sin(mid),
+                         v_north=wind_n + s.airspeed * c1,
+                         v_east=wind_e + s.airspeed * s1,
+                         heading=_wrap(psi), airspeed=s.airspeed, turn_rate=s.turn_rate)
+
+
+@dataclass(frozen=True)
+class FilterTimes:
+    """Time constants of a :class:`StateTracker`, s (0: no smoothing)."""
+
+    position: float = 0.0
+    velocity: float = 0.0
+    heading: float = 0.0
+    airspeed: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"filter time constant {f.name} = {v!r} s must be a "
+                                 f"finite number >= 0")
+
+
+def _alpha(dt: float, tau: float) -> float:
+    return 1.0 if tau <= 0.0 else -math.expm1(-dt / tau)
+
+
+class StateTracker:
+    """The estimate of one aircraft's state now, from messages with times of validity.
+
+    :meth:`update` once per guidance step with the newest message, its time of
+    validity and the current time; it returns the estimate at the current time."""
+
+    def __init__(self, times: FilterTimes | None = None) -> None:
+        self.times = times if times is not None else FilterTimes()
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimate: AircraftState | None = None
+        self.time = 0.0              #: time of the estimate
+        self.last_validity = 0.0     #: time of validity of the last message used
+
+    def update(self, message: AircraftState, validity: float, t: float) -> AircraftState:
+        """The estimate at ``t`` after ``message`` (true at ``validity`` <= ``t``)."""
+        if self.estimate is None:
+            self.estimate = propagate(message, t - validity)
+            self.time = t
+            self.last_validity = validity
+            return self.estimate
+        x = propagate(self.estimate, t - self.time)
+        if validity > self.last_validity:
+            z = propagate(message, t - validity)
+            dt = validity - self.last_validity
+            k = self.times
+            ap, av = _alpha(dt, k.position), _alpha(dt, k.velocity)
+            ah, aa = _alpha(dt, k.heading), _alpha(dt, k.airspeed)
+            x = AircraftState(
+                north=x.north + ap * (z.north - x.north),
+                east=x.east + ap * (z.east - x.east),
+                v_north=x.v_north + av * (z.v_north - x.v_north),
+                v_east=x.v_east + av * (z.v_east - x.v_east),
+                heading=_wrap(x.heading + ah * _wrap(z.heading - x.heading)),
+                airspeed=x.airspeed + aa * (z.airspeed - x.airspeed),
+                turn_rate=z.turn_rate)
+            self.last_validity = validity
+        self.estimate = x
+        self.time = t
+        return x
+
+    def get_state(self) -> dict:
+        est = self.estimate
+        return {"estimate": None if est is None else [getattr(est, f.name)
+                                                      for f in fields(AircraftState)],
+                "time": self.time, "last_validity": self.last_validity}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a dict from :meth:`get_state`; ValueError (nothing changed) if it is
+        not one."""
+        if not isinstance(state, dict) or set(state) != {"estimate", "time",
+                                                         "last_validity"}:
+            raise ValueError(f"not a state tracker state: {state!r}")
+        est = state["estimate"]
+        values = [est] if est is None else list(est) if isinstance(est, list) else None
+        nums = [state["time"], state["last_validity"]] + ([] if est is None else values)
+        if values is None or (est is not None and len(values) != len(fields(AircraftState))) \
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in nums):
+            raise ValueError(f"not a state tracker state: {state!r}")
+        self.estimate = None if est is None else AircraftState(*(float(v) for v in est))
+        self.time = float(state["time"])
+        self.last_validity = float(state["last_validity"])
