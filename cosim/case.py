@@ -37,6 +37,12 @@ class Case:
     plant: str = "point-mass"          #: "point-mass" or "jsbsim" (6-DOF, both aircraft)
     receiver_altitude: float = 24000.0 * FT   #: m, used by the 6-DOF plant
     tanker_altitude: float = 25000.0 * FT     #: m, used by the 6-DOF plant
+    #: the datalink between the tanker and the guidance (plant_models.datalink.LinkParams);
+    #: None: a perfect link, as in the note
+    datalink: object = None
+    #: the receiver's own navigation error (LinkParams); None: the guidance knows the
+    #: receiver's true state
+    navigation: object = None
 
 
 class RendezvousMonitor:

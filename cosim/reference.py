@@ -29,6 +29,46 @@ def _state(out: dict) -> AircraftState:
                          out["heading"], out["airspeed"], out["turn_rate"])
 
 
+def _links(case: Case, law):
+    """(LinkGuidance over ``law``, datalink model or None, navigation model or None),
+    or None for a case with neither (the law is then fed the true states)."""
+    if case.datalink is None and case.navigation is None:
+        return None
+    from guidance_fmu.link import LinkGuidance
+    from plant_models.datalink import Datalink
+
+    guidance = LinkGuidance(case.guidance)
+    guidance.law = law
+    return (guidance, *(None if p is None else Datalink(p)
+                        for p in (case.datalink, case.navigation)))
+
+
+_LINKED = ("north", "east", "v_north", "v_east", "heading", "airspeed", "turn_rate")
+
+
+def _linked_update(links, rec_in: dict, tnk_in: dict, t: float, h: float):
+    """One guidance update through the link models (as the FMUs are wired in
+    :func:`cosim.system.connections`): the guidance reads each link's outputs at t,
+    then every link steps from t with its aircraft's state at t."""
+    guidance, datalink, navigation = links
+    args = []
+    for link, out in ((navigation, rec_in), (datalink, tnk_in)):
+        if link is None:
+            args.append((_state(out), -1.0, True))
+        else:
+            m = link.outputs()
+            args.append((AircraftState(*(m[k] for k in _LINKED)), m["time_of_validity"],
+                         m["valid"] > 0.5))
+    (rec, rec_tov, rec_ok), (tnk, tnk_tov, tnk_ok) = args
+    if navigation is None:
+        rec = AircraftState(*(rec_in[k] for k in _LINKED[:-1]), 0.0)
+    out = guidance.update(rec, tnk, h, t, rec_tov, rec_ok, tnk_tov, tnk_ok)
+    for link, state in ((navigation, rec_in), (datalink, tnk_in)):
+        if link is not None:
+            link.step(t, h, [state[k] for k in _LINKED])
+    return out
+
+
 def simulate(case: Case, record_every: int = 1, progress=None,
              guidance_factory=RendezvousGuidance) -> Result:
     """Run one case to rendezvous (or stop time) with Jacobi coupling at ``case.step``.
@@ -48,6 +88,9 @@ def simulate(case: Case, record_every: int = 1, progress=None,
         raise ValueError(f"plant = {case.plant!r}; allowed: 'point-mass', 'jsbsim'")
     recorded = aircraft_recorded(case)
     guidance = guidance_factory(case.guidance)
+    links = _links(case, guidance)
+    if links is not None:
+        guidance = links[0]
     monitor = RendezvousMonitor.for_case(case)
     h = case.step
     n_steps = int(math.ceil(case.stop_time / h - 1e-9))
@@ -89,7 +132,10 @@ def simulate(case: Case, record_every: int = 1, progress=None,
             t = n * h
             # Jacobi: every component reads the others' outputs at t.
             rec_in, tnk_in = rec_out, tnk_out
-            out = guidance.update(_state(rec_in), _state(tnk_in), h)
+            if links is None:
+                out = guidance.update(_state(rec_in), _state(tnk_in), h)
+            else:
+                out = _linked_update(links, rec_in, tnk_in, t, h)
             new_cmd = (out.heading_rate_cmd, out.acceleration_cmd)
             new_wind_rec = case.wind.at(rec_in["north"], rec_in["east"])
             new_wind_tnk = case.wind.at(tnk_in["north"], tnk_in["east"])

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from guidance_fmu import GuidanceParams
 from plant_models import MAX_POINTS, FlightPlan, Segment, WindProfile
+from plant_models.datalink import LINK_PARAMETERS, NAVIGATION_DEFAULTS, SEED_MAX, LinkParams
 
 from .case import DEFAULT_STEP, Case
 from .units import DEG, FPS, FPS2, FT
@@ -116,7 +117,38 @@ _SCHEMA = {
         "range_max_ft": Key(FT, 0.0, 1e7, low_open=True, default=100.0),
     },
 }
-_TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous"}
+#: [datalink] and [navigation] keys (the note's units) -> (LinkParams field, factor to SI).
+LINK_KEYS = {
+    "rate_hz": ("rate", 1.0), "latency_s": ("latency", 1.0), "jitter_s": ("jitter", 1.0),
+    "loss_nd": ("loss", 1.0), "outage_mean_s": ("outage_mean", 1.0),
+    "position_noise_ft": ("position_noise", FT), "velocity_noise_fps": ("velocity_noise", FPS),
+    "heading_noise_deg": ("heading_noise", DEG), "airspeed_noise_fps": ("airspeed_noise", FPS),
+    "position_bias_north_ft": ("position_bias_north", FT),
+    "position_bias_east_ft": ("position_bias_east", FT),
+    "velocity_bias_north_fps": ("velocity_bias_north", FPS),
+    "velocity_bias_east_fps": ("velocity_bias_east", FPS),
+    "heading_bias_deg": ("heading_bias", DEG), "airspeed_bias_fps": ("airspeed_bias", FPS),
+    "correlation_time_s": ("correlation_time", 1.0),
+}
+_LINK_SPECS = {spec.name: spec for spec in LINK_PARAMETERS}
+
+
+def _link_schema(defaults: dict) -> dict:
+    """The schema of a [datalink] or [navigation] table: each key's range is the link
+    model's, in the file's unit; absent keys take the model's (or ``defaults``')."""
+    out = {}
+    for key, (name, factor) in LINK_KEYS.items():
+        spec = _LINK_SPECS[name]
+        default = defaults.get(name, spec.default) / factor
+        out[key] = Key(factor, spec.minimum / factor, spec.maximum / factor, default=default)
+    out["seed"] = Key(None, default=defaults.get("seed", 1))
+    return out
+
+
+_SCHEMA["datalink"] = _link_schema({})
+_SCHEMA["navigation"] = _link_schema(NAVIGATION_DEFAULTS)
+_TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous",
+        "datalink", "navigation"}
 _GUIDANCE_FIELDS = {
     "kappa": "kappa", "k": "k", "turn_rate_max_dps": "turn_rate_max",
     "accel_max_fps2": "accel_max", "airspeed_min_fps": "airspeed_min",
@@ -223,6 +255,23 @@ def _aircraft(sec: dict, path: str) -> dict:
     return kw
 
 
+def _link(data, name: str) -> LinkParams:
+    """A [datalink] or [navigation] table as the link model's SI parameters."""
+    sec = _section(data, f"{name}.", _SCHEMA[name])
+    seed = sec.pop("seed")      # an FMI Integer: not a float
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise ScenarioError(f"'{name}.seed' = {seed!r} is out of range: must be an "
+                            f"integer in [0, {SEED_MAX}]")
+    # keys not given take the model's defaults as they are (not through the file unit)
+    kw = {LINK_KEYS[k][0]: sec[k] * LINK_KEYS[k][1] for k in data if k in LINK_KEYS}
+    try:
+        if name == "navigation":
+            return LinkParams.navigation(seed=seed, **kw)
+        return LinkParams(seed=seed, **kw)
+    except ValueError as exc:       # not reached: the ranges above are the model's
+        raise ScenarioError(f"'{name}': {exc}") from None
+
+
 @dataclass
 class Scenario:
     """A validated scenario: the SI case plus what only the file form carries."""
@@ -284,6 +333,8 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
     except ValueError as exc:
         raise ScenarioError(f"'guidance': {exc}") from None
 
+    links = {name: _link(data[name], name) for name in ("datalink", "navigation")
+             if name in data}
     rdv = _section(data.get("rendezvous", {}), "rendezvous.", _SCHEMA["rendezvous"])
     if "altitude_ft" not in data["receiver"]:
         # as in practice: the receiver 1,000 ft below the tanker unless told otherwise
@@ -298,7 +349,8 @@ def parse(data: dict, default_name: str = "scenario") -> Scenario:
                 stop_time=sim["stop_time_s"], closure_threshold=rdv["closure_fps"] * FPS,
                 hold_time=rdv["hold_s"], range_max=rdv["range_max_ft"] * FT, name=name,
                 plant=sim["plant"], receiver_altitude=rec["altitude_ft"] * FT,
-                tanker_altitude=tnk["altitude_ft"] * FT)
+                tanker_altitude=tnk["altitude_ft"] * FT, datalink=links.get("datalink"),
+                navigation=links.get("navigation"))
     return Scenario(case, sim["plant"], rec["altitude_ft"], tnk["altitude_ft"], data)
 
 

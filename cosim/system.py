@@ -23,9 +23,16 @@ FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan
 FMU_NAMES_6DOF = ("RendezvousGuidance", "JSBSimAircraft", "WindField", "FlightPlan")
 
 
+#: The FMU of a datalink or a navigation error (added when the case has one).
+LINK_FMU = "Datalink"
+
+
 def fmu_names(case: Case) -> tuple:
-    """The FMUs a run of ``case`` needs (its plant's)."""
-    return FMU_NAMES_6DOF if case.plant == "jsbsim" else FMU_NAMES
+    """The FMUs a run of ``case`` needs (its plant's, and Datalink for a link)."""
+    names = FMU_NAMES_6DOF if case.plant == "jsbsim" else FMU_NAMES
+    if case.datalink is not None or case.navigation is not None:
+        names += (LINK_FMU,)
+    return names
 
 
 STATE_OUTPUTS = ("north", "east", "v_north", "v_east", "heading", "airspeed")
@@ -88,6 +95,7 @@ def components(case: Case, fmu_dir: Path) -> list[Component]:
         tnk_params = aircraft_parameters(case.tanker)
     return [
         Component("guidance", fmu("RendezvousGuidance"), dataclasses.asdict(case.guidance)),
+        *link_components(case, fmu),
         Component("receiver", fmu(aircraft_fmu), rec_params),
         Component("tanker", fmu(aircraft_fmu), tnk_params),
         Component("wind_receiver", fmu("WindField"), wind_parameters(case.wind)),
@@ -96,10 +104,41 @@ def components(case: Case, fmu_dir: Path) -> list[Component]:
     ]
 
 
-def connections() -> list[Connection]:
+#: The instance between each aircraft and the guidance, when the case has one: the
+#: tanker's datalink, the receiver's navigation error (both Datalink.fmu).
+LINK_INSTANCES = {"tanker": "datalink", "receiver": "navigation"}
+
+
+def link_components(case: Case, fmu) -> list[Component]:
+    """The Datalink.fmu instances of ``case`` (none without [datalink]/[navigation])."""
+    out = []
+    for who, inst in LINK_INSTANCES.items():
+        params = getattr(case, inst)
+        if params is not None:
+            out.append(Component(inst, fmu(LINK_FMU), dataclasses.asdict(params)))
+    return out
+
+
+def _link_connections(case: Case, who: str) -> list[Connection]:
+    """Aircraft ``who`` -> its link instance -> the guidance."""
+    inst = LINK_INSTANCES[who]
+    c = [Connection(f"{who}.{v}", f"{inst}.true_{v}") for v in STATE_OUTPUTS + ("turn_rate",)]
+    c += [Connection(f"{inst}.{v}", f"guidance.{who}_{v}")
+          for v in STATE_OUTPUTS + ("turn_rate", "time_of_validity", "valid")]
+    return c
+
+
+def connections(case: Case | None = None) -> list[Connection]:
+    """The system's connections; with a ``case`` that has a datalink or a navigation
+    error, that aircraft's state reaches the guidance through it."""
+    linked = [who for who, inst in LINK_INSTANCES.items()
+              if case is not None and getattr(case, inst) is not None]
     c = [Connection(f"{who}.{v}", f"guidance.{who}_{v}")
-         for who in ("receiver", "tanker") for v in STATE_OUTPUTS]
-    c.append(Connection("tanker.turn_rate", "guidance.tanker_turn_rate"))
+         for who in ("receiver", "tanker") if who not in linked for v in STATE_OUTPUTS]
+    if "tanker" not in linked:
+        c.append(Connection("tanker.turn_rate", "guidance.tanker_turn_rate"))
+    for who in linked:
+        c += _link_connections(case, who)
     for cmd in ("heading_rate_cmd", "acceleration_cmd"):
         c.append(Connection(f"guidance.{cmd}", f"receiver.{cmd}"))
         c.append(Connection(f"flight_plan.{cmd}", f"tanker.{cmd}"))
@@ -128,7 +167,7 @@ def _aircraft(watched: dict, who: str) -> dict:
 
 
 def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None) -> Master:
-    return Master(components(case, fmu_dir), connections(), step=case.step, order=order)
+    return Master(components(case, fmu_dir), connections(case), step=case.step, order=order)
 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,

@@ -107,10 +107,12 @@ LINK_PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 _SPECS = {p.name: p for p in LINK_PARAMETERS}
 #: The navigation error's defaults: the receiver's own state at every step of an 80 Hz
-#: system, not late, never lost, with the datalink's 3 ft of position noise.
+#: system, not late, never lost, with the datalink's 3 ft of position noise, and
+#: another seed than the datalink's default (the same seed would give both the same
+#: noise, which would cancel in the relative position).
 NAVIGATION_DEFAULTS = {"rate": 80.0, "latency": 0.0, "jitter": 0.0, "loss": 0.0,
                        "outage_mean": 0.0, "velocity_noise": 0.0, "heading_noise": 0.0,
-                       "airspeed_noise": 0.0}
+                       "airspeed_noise": 0.0, "seed": 2}
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,9 @@ MAX_ERROR_CHARS = 4000
 
 def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR) -> dict[str, bytes]:
     """The FMUs a case needs, as bytes (built first if missing or stale)."""
-    system.ensure_fmus(fmu_dir)
-    return {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in system.FMU_NAMES}
+    names = system.FMU_NAMES + (system.LINK_FMU,)      # cases with a link need Datalink
+    system.ensure_fmus(fmu_dir, names)
+    return {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in names}
 
 
 def _one_line(text: str) -> str:
@@ -59,11 +60,12 @@ class CaseRunner:
     def _master_for(self, case):
         from ..master import Master
         comps = system.components(case, self.dir)
-        if self.master is not None and self.master.step == case.step:
+        if self.master is not None and self.master.step == case.step \
+                and [c.name for c in self.master.components] == [c.name for c in comps]:
             self.master.reset({c.name: c.parameters for c in comps})
             return self.master
         self.close_master()
-        self.master = Master(comps, system.connections(), step=case.step,
+        self.master = Master(comps, system.connections(case), step=case.step,
                              extracted=self.extracted)
         self.masters_built += 1
         return self.master
