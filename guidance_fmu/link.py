@@ -41,15 +41,18 @@ MODE_HOLD = 3
 
 #: The tracking parameters of the link-aware guidance: unit, default, range, meaning.
 TRACKING_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("tanker_position_tau", "s", 10.0, 0.0, 1e4, True,
+    ParameterSpec("tanker_position_tau", "s", 20.0, 0.0, 1e4, True,
                   "time constant of the tanker position filter (0 = none)"),
-    ParameterSpec("tanker_velocity_tau", "s", 2.0, 0.0, 1e4, True,
+    ParameterSpec("tanker_velocity_tau", "s", 0.0, 0.0, 1e4, True,
                   "time constant of the tanker ground-velocity filter (0 = none)"),
     ParameterSpec("tanker_heading_tau", "s", 5.0, 0.0, 1e4, True,
                   "time constant of the tanker heading filter (0 = none)"),
     ParameterSpec("tanker_airspeed_tau", "s", 2.0, 0.0, 1e4, True,
                   "time constant of the tanker airspeed filter (0 = none)"),
-    ParameterSpec("receiver_position_tau", "s", 10.0, 0.0, 1e4, True,
+    ParameterSpec("tanker_wind_rate_tau", "s", 0.5, 0.0, 1e4, True,
+                  "time constant of the estimate of the rate of change of the wind at "
+                  "the tanker (0 = wind held constant)"),
+    ParameterSpec("receiver_position_tau", "s", 20.0, 0.0, 1e4, True,
                   "time constant of the receiver's own position filter (0 = none)"),
     ParameterSpec("coast_limit", "s", 30.0, 0.0, 1e4, True,
                   "hold course once the newest tanker message is older than this"),
@@ -65,6 +68,7 @@ class TrackingParams:
     tanker_velocity_tau: float = _SPECS["tanker_velocity_tau"].default
     tanker_heading_tau: float = _SPECS["tanker_heading_tau"].default
     tanker_airspeed_tau: float = _SPECS["tanker_airspeed_tau"].default
+    tanker_wind_rate_tau: float = _SPECS["tanker_wind_rate_tau"].default
     receiver_position_tau: float = _SPECS["receiver_position_tau"].default
     coast_limit: float = _SPECS["coast_limit"].default
 
@@ -83,7 +87,7 @@ class LinkGuidance:
         k = self.tracking
         self.tanker_track = StateTracker(FilterTimes(
             k.tanker_position_tau, k.tanker_velocity_tau, k.tanker_heading_tau,
-            k.tanker_airspeed_tau))
+            k.tanker_airspeed_tau, k.tanker_wind_rate_tau))
         self.receiver_track = StateTracker(FilterTimes(position=k.receiver_position_tau))
 
     @property

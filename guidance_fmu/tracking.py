@@ -47,14 +47,21 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def propagate(s: AircraftState, dt: float) -> AircraftState:
+def propagate(s: AircraftState, dt: float, wind_rate=(0.0, 0.0)) -> AircraftState:
     """``s`` flown on for ``dt`` seconds at constant airspeed and turn rate in the wind
-    it implies (see the module docstring).  ``dt = 0`` returns ``s`` itself."""
+    it implies, changing at ``wind_rate`` (north, east; m/s2) (see the module
+    docstring).  ``dt = 0`` returns ``s`` itself."""
     if dt == 0.0:
         return s
     se, ce = math.sin(s.heading), math.cos(s.heading)
     wind_e = s.v_east - s.airspeed * se
     wind_n = s.v_north - s.airspeed * ce
+    if wind_rate[0] != 0.0 or wind_rate[1] != 0.0:
+        # the drift of a wind changing linearly: the mean wind over dt, and the end wind
+        mid_n, mid_e = wind_n + 0.5 * wind_rate[0] * dt, wind_e + 0.5 * wind_rate[1] * dt
+        end_n, end_e = wind_n + wind_rate[0] * dt, wind_e + wind_rate[1] * dt
+    else:
+        mid_n, mid_e = end_n, end_e = wind_n, wind_e
     turn = s.turn_rate * dt
     psi = s.heading + turn
     if abs(turn) < _SMALL_TURN:
@@ -63,21 +70,23 @@ def propagate(s: AircraftState, dt: float) -> AircraftState:
         chord = s.airspeed * dt * math.sin(0.5 * turn) / (0.5 * turn)
     mid = s.heading + 0.5 * turn
     s1, c1 = math.sin(psi), math.cos(psi)
-    return AircraftState(north=s.north + wind_n * dt + chord * math.cos(mid),
-                         east=s.east + wind_e * dt + chord * math.sin(mid),
-                         v_north=wind_n + s.airspeed * c1,
-                         v_east=wind_e + s.airspeed * s1,
+    return AircraftState(north=s.north + mid_n * dt + chord * math.cos(mid),
+                         east=s.east + mid_e * dt + chord * math.sin(mid),
+                         v_north=end_n + s.airspeed * c1,
+                         v_east=end_e + s.airspeed * s1,
                          heading=_wrap(psi), airspeed=s.airspeed, turn_rate=s.turn_rate)
 
 
 @dataclass(frozen=True)
 class FilterTimes:
-    """Time constants of a :class:`StateTracker`, s (0: no smoothing)."""
+    """Time constants of a :class:`StateTracker`, s (0: no smoothing; for
+    ``wind_rate``, 0: the wind is held constant, its rate is not estimated)."""
 
     position: float = 0.0
     velocity: float = 0.0
     heading: float = 0.0
     airspeed: float = 0.0
+    wind_rate: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -105,6 +114,8 @@ class StateTracker:
         self.estimate: AircraftState | None = None
         self.time = 0.0              #: time of the estimate
         self.last_validity = 0.0     #: time of validity of the last message used
+        self.last_message: AircraftState | None = None   #: that message, as received
+        self.wind_rate = (0.0, 0.0)  #: estimated rate of change of the wind, m/s2
 
     def update(self, message: AircraftState, validity: float, t: float) -> AircraftState:
         """The estimate at ``t`` after ``message`` (true at ``validity`` <= ``t``)."""
@@ -112,12 +123,20 @@ class StateTracker:
             self.estimate = propagate(message, t - validity)
             self.time = t
             self.last_validity = validity
+            self.last_message = message
             return self.estimate
-        x = propagate(self.estimate, t - self.time)
+        x = propagate(self.estimate, t - self.time, self.wind_rate)
         if validity > self.last_validity:
-            z = propagate(message, t - validity)
             dt = validity - self.last_validity
             k = self.times
+            if k.wind_rate > 0.0:
+                # the velocity change the constant-wind prediction misses, per second
+                p = propagate(self.last_message, dt)
+                aw = _alpha(dt, k.wind_rate)
+                wn, we = self.wind_rate
+                self.wind_rate = (wn + aw * ((message.v_north - p.v_north) / dt - wn),
+                                  we + aw * ((message.v_east - p.v_east) / dt - we))
+            z = propagate(message, t - validity, self.wind_rate)
             ap, av = _alpha(dt, k.position), _alpha(dt, k.velocity)
             ah, aa = _alpha(dt, k.heading), _alpha(dt, k.airspeed)
             x = AircraftState(
@@ -129,29 +148,39 @@ class StateTracker:
                 airspeed=x.airspeed + aa * (z.airspeed - x.airspeed),
                 turn_rate=z.turn_rate)
             self.last_validity = validity
+            self.last_message = message
         self.estimate = x
         self.time = t
         return x
 
     def get_state(self) -> dict:
-        est = self.estimate
-        return {"estimate": None if est is None else [getattr(est, f.name)
-                                                      for f in fields(AircraftState)],
-                "time": self.time, "last_validity": self.last_validity}
+        def plain(s):
+            return None if s is None else [getattr(s, f.name) for f in fields(AircraftState)]
+        return {"estimate": plain(self.estimate), "time": self.time,
+                "last_validity": self.last_validity, "last_message": plain(self.last_message),
+                "wind_rate": list(self.wind_rate)}
 
     def set_state(self, state: dict) -> None:
         """Restore a dict from :meth:`get_state`; ValueError (nothing changed) if it is
         not one."""
-        if not isinstance(state, dict) or set(state) != {"estimate", "time",
-                                                         "last_validity"}:
+        keys = {"estimate", "time", "last_validity", "last_message", "wind_rate"}
+        if not isinstance(state, dict) or set(state) != keys:
             raise ValueError(f"not a state tracker state: {state!r}")
-        est = state["estimate"]
-        values = [est] if est is None else list(est) if isinstance(est, list) else None
-        nums = [state["time"], state["last_validity"]] + ([] if est is None else values)
-        if values is None or (est is not None and len(values) != len(fields(AircraftState))) \
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                           and math.isfinite(v) for v in nums):
+
+        def numbers(v, n):
+            return (isinstance(v, list) and len(v) == n
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                            and math.isfinite(x) for x in v))
+
+        n = len(fields(AircraftState))
+        est, msg = state["estimate"], state["last_message"]
+        if not (numbers([state["time"], state["last_validity"]], 2)
+                and numbers(state["wind_rate"], 2)
+                and (est is None or numbers(est, n)) and (msg is None or numbers(msg, n))
+                and (est is None) == (msg is None)):
             raise ValueError(f"not a state tracker state: {state!r}")
         self.estimate = None if est is None else AircraftState(*(float(v) for v in est))
+        self.last_message = None if msg is None else AircraftState(*(float(v) for v in msg))
         self.time = float(state["time"])
         self.last_validity = float(state["last_validity"])
+        self.wind_rate = tuple(float(v) for v in state["wind_rate"])

@@ -75,6 +75,24 @@ def test_the_filter_reduces_position_noise_as_documented():
     assert statistics.pstdev(errors) < 0.1
 
 
+def test_the_wind_rate_estimate_removes_the_lag_of_a_late_message_in_a_changing_wind():
+    """A straight flight in a wind that grows 0.3 m/s per second, 10 Hz messages 0.3 s
+    late: held constant, the wind leaves the estimate 0.09 m/s slow; estimated, not."""
+    ac = PointMassAircraft(north=0.0, east=0.0, heading=0.0, airspeed=204.0)
+    states = []
+    for k in range(4000):
+        ac.step(0.0, 0.0, 0.3 * k * H, 0.0, H)
+        states.append(_state(ac))
+    errors = {}
+    for tau in (0.0, 0.5):
+        track = StateTracker(FilterTimes(position=20.0, wind_rate=tau))
+        for k in range(24, len(states)):
+            tov_k = ((k - 24) // 8) * 8
+            est = track.update(states[tov_k], tov_k * H, k * H)
+        errors[tau] = abs(est.v_north - states[-1].v_north)
+    assert errors[0.0] > 0.08 and errors[0.5] < 0.005
+
+
 REC = AircraftState(4000.0, -9000.0, 0.0, 220.0, math.pi / 2, 220.0)
 TNK = AircraftState(0.0, 0.0, 204.0, 0.0, 0.0, 204.0, 0.01)
 
