@@ -29,6 +29,17 @@ leaves no lag; what is filtered is the noise.  On white noise of 1-sigma s per
 message the estimate keeps s * sqrt(alpha / (2 - alpha)): with 10 messages a second
 and tau = 10 s, a 3 ft position noise leaves 0.21 ft.  After an outage dt is long and
 alpha near 1: the first new message resets the estimate.
+
+The wind along the tanker's path is not constant (the shipped wind stand-in changes
+by 80 ft/s over 50,000 ft of east position: 1.07 ft/s per second for a tanker flying
+east at 670 ft/s).  Held constant over a message's latency, it leaves the estimated
+ground velocity stale by the wind change over the latency (0.21 ft/s, 0.018 deg of
+course, at 0.2 s), and the position filter integrates that.  So the tracker also
+estimates the wind's rate of change: the velocity change between two messages that
+the constant-wind prediction misses, divided by the time between them, smoothed with
+its own time constant (``wind_rate``; 0: not estimated), and used in every prediction
+(the wind then changes linearly).  The defaults (:data:`guidance_fmu.link.TRACKING_PARAMETERS`)
+were chosen on the Fig. 2 and Table 2 starts, see docs/datalink.md.
 """
 
 from __future__ import annotations
