@@ -133,6 +133,9 @@ LINK_KEYS = {
 _LINK_SPECS = {spec.name: spec for spec in LINK_PARAMETERS}
 
 
+_UNIT_NAMES = {"s": "s", "hz": "Hz", "nd": "", "ft": "ft", "fps": "ft/s", "deg": "deg"}
+
+
 def _link_schema(defaults: dict) -> dict:
     """The schema of a [datalink] or [navigation] table: each key's range is the link
     model's, in the file's unit; absent keys take the model's (or ``defaults``')."""
@@ -140,7 +143,9 @@ def _link_schema(defaults: dict) -> dict:
     for key, (name, factor) in LINK_KEYS.items():
         spec = _LINK_SPECS[name]
         default = defaults.get(name, spec.default) / factor
-        out[key] = Key(factor, spec.minimum / factor, spec.maximum / factor, default=default)
+        unit = _UNIT_NAMES[key.rsplit("_", 1)[1]]
+        out[key] = Key(factor, spec.minimum / factor, spec.maximum / factor, default=default,
+                       note=f" {unit}" if unit else "")
     out["seed"] = Key(None, default=defaults.get("seed", 1))
     return out
 
