@@ -98,7 +98,7 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
         return attrs.evolve(v, type=fmi3_type.get(v.type, v.type))
 
     connections = []
-    for con in system.connections():
+    for con in system.connections(case):
         (si, sv), (ti, tv) = con.source.split(".", 1), con.target.split(".", 1)
         connections.append(Connection(components[si], [typed(variables[si][sv])],
                                       components[ti], [typed(variables[ti][tv])]))

@@ -142,7 +142,7 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
 
     comps = list(components if components is not None else system.components(case, fmu_dir))
     conns: list[Connection] = list(connections if connections is not None
-                                   else system.connections())
+                                   else system.connections(case))
     interfaces: dict[Path, _FmuInterface] = {}
     files: dict[str, bytes | Path] = {}
     per_instance: dict[str, _FmuInterface] = {}
