@@ -218,6 +218,27 @@ def test_scenario_files_written_out_read_back_identically():
 
 
 # --- running: reuse, the pool, Dask ----------------------------------------------------
+LINKED = MIX.replace('"simulation.stop_time_s" = 30.0',
+                     '"simulation.stop_time_s" = 30.0\n"datalink.latency_s" = 0.5')
+
+
+def test_a_worker_builds_a_new_master_when_a_case_adds_a_link(fmu_dir, tmp_path):
+    plain = campaign.load(write(tmp_path, MIX)).case(0)
+    linked = campaign.load(write(tmp_path, LINKED, "linked.toml")).case(0)
+    bundle = case_runner.fmu_bundle(fmu_dir)
+    runner, fresh = case_runner.CaseRunner(bundle), case_runner.CaseRunner(bundle)
+    try:
+        rows = [runner.run(s.index, s.scenario) for s in (plain, linked, plain)]
+        assert runner.masters_built == 3 and all(r["error"] is None for r in rows)
+        alone = fresh.run(linked.index, linked.scenario)
+    finally:
+        runner.close()
+        fresh.close()
+    strip = lambda r: {k: v for k, v in r.items() if k not in TIMING_FIELDS}  # noqa: E731
+    assert strip(rows[1]) == strip(alone)
+    assert strip(rows[0]) == strip(rows[2]) and strip(rows[0]) != strip(rows[1])
+
+
 def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_dir, tmp_path):
     camp = campaign.load(write(tmp_path, MIX))
     a, b = camp.case(0), camp.case(3)
@@ -227,7 +248,7 @@ def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_di
         master = runner.master
         assert runner.masters_built == 1 and runner.cases_run == 3
         extracted = sorted(p.name for p in runner.dir.iterdir() if p.is_dir())
-        assert extracted == sorted(system.FMU_NAMES)
+        assert extracted == sorted(system.FMU_NAMES + (system.LINK_FMU,))
     finally:
         runner.close()
     assert not runner.dir.exists()
