@@ -49,7 +49,7 @@ def main(argv=None) -> int:
             met = r.rendezvous and all(x < lim for x, lim in zip(e, END_STATE))
             missed += not met
             held = sum(1 for m in r.columns["guidance.mode"] if m == 3) * 8 * case.step
-            print(f"| {case.name} | {plant} | {r.time if r.rendezvous else '-'} | {e[0]:.3g} "
+            print(f"| {case.name} | {plant} | {f'{r.time:.1f}' if r.rendezvous else '-'} | {e[0]:.3g} "
                   f"| {e[1]:.2g} | {e[2]:.2g} | {held:.2f} | {'yes' if met else 'NO'} |",
                   flush=True)
             print(f"  ({args.engine} engine, wall {time.perf_counter() - wall:.1f} s, "
