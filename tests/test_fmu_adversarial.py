@@ -45,7 +45,7 @@ IS_OK = (OK, WARNING)
 IS_ERROR = (ERROR,)
 IS_REJECTED = (DISCARD, ERROR)
 FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
-             "JSBSimAircraft")
+             "JSBSimAircraft", "Datalink")
 
 #: Parameters and (constant) inputs of every FMU's reference run.
 SCENARIOS = {
@@ -76,6 +76,12 @@ SCENARIOS = {
                    "tanker_north": 0.0, "tanker_east": 0.0, "tanker_v_north": 204.216,
                    "tanker_v_east": 0.0, "tanker_heading": 0.0, "tanker_airspeed": 204.216,
                    "tanker_turn_rate": 0.0}},
+    "Datalink": {   # a message every step, late and jittered, some lost, noisy
+        "params": {"rate": 80.0, "latency": 0.0125, "jitter": 0.02, "loss": 0.2,
+                   "outage_mean": 0.05, "correlation_time": 0.1, "seed": 7},
+        "inputs": {"true_north": 100.0, "true_east": -50.0, "true_v_north": 200.0,
+                   "true_v_east": 5.0, "true_heading": 0.1, "true_airspeed": 201.0,
+                   "true_turn_rate": 0.01}},
     "JSBSimAircraft": {
         "params": {"aircraft": 1, "initial_north": 1000.0, "initial_east": -2000.0,
                    "initial_heading": 0.5},
@@ -765,7 +771,7 @@ _json_garbage("outputs_nan", _outputs_nan)
 _json_garbage("all_numbers_nan", _all_numbers(math.nan))
 _json_garbage("all_numbers_inf", _all_numbers(math.inf))
 #: The FMUs whose state has a model part (WindField and FlightPlan are stateless).
-STATEFUL = ("PointMassAircraft", "JSBSimAircraft", "RendezvousGuidance")
+STATEFUL = ("PointMassAircraft", "JSBSimAircraft", "RendezvousGuidance", "Datalink")
 _json_garbage("model_state_nan", _under("model_state", math.nan), fmus=STATEFUL)
 _json_garbage("time_nan", _key("time", math.nan, _is_float))
 _json_garbage("bogus_mode", _key("mode", "bogus", lambda v: isinstance(v, str)))
