@@ -78,3 +78,31 @@ def test_bench_sweep_runs_a_tiny_campaign(fmus):
     assert "every run gave the same results: yes; case errors: 0" in text, text
     row = next(line.split() for line in text.splitlines() if line.split()[:1] == ["1"])
     assert float(row[1]) > 0 and float(row[2]) > 0      # wall time, sim-s per wall-s
+
+
+def test_datalink_study_tables_and_plots_its_runs(tmp_path):
+    """--plot-only on a small runs.csv: the table counts, the four figures are PNGs."""
+    sys.path.insert(0, str(TOOLS))
+    try:
+        import datalink_study
+    finally:
+        sys.path.remove(str(TOOLS))
+    rows = []
+    for axis, value, case, met in [("default", 0.0, 0, True), ("default", 0.0, 1, True),
+                                   ("latency_s", 5.0, 0, True), ("latency_s", 5.0, 1, False),
+                                   ("rate_hz", 1.0, 0, True), ("loss_nd", 0.5, 0, False),
+                                   ("loss_nd_outage_5s", 0.3, 0, False),
+                                   ("noise_x", 30.0, 0, False)]:
+        rows.append({"axis": axis, "value": value, "case": case, "rendezvous": True,
+                     "time_s": 700.0, "final_distance_ft": 1.0 if met else 30.0,
+                     "final_heading_error_deg": 0.001, "final_airspeed_error_fps": 0.01,
+                     "end_state_met": met, "holds_s": 0.2, "error": "", "wall_s": 1.0})
+    import csv
+    with (tmp_path / "runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, datalink_study.FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    text = run_tool("datalink_study.py", "--plot-only", "--out", tmp_path, "--docs", tmp_path)
+    assert "| latency_s = 5 | 2 | 2 | 1 |" in text and "| default link | 2 | 2 | 2 |" in text
+    for name in ("latency", "rate", "loss", "noise_x"):
+        assert (tmp_path / f"datalink_{name}.png").read_bytes()[:4] == b"\x89PNG"
