@@ -23,6 +23,7 @@ import argparse
 import csv
 import math
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -147,7 +148,7 @@ def table(rows: list[dict]) -> str:
 
         def med_max(k):
             v = sorted(r[k] for r in ok)
-            return f"{v[len(v) // 2]:.3g} / {v[-1]:.3g}" if v else "-"
+            return f"{statistics.median(v):.3g} / {v[-1]:.3g}" if v else "-"
         name = "default link" if axis == "default" else f"{axis} = {value:g}"
         lines.append(f"| {name} | {len(sel)} | {len(ok)} | {sum(r['end_state_met'] for r in sel)} "
                      f"| {med_max('final_distance_ft')} | {med_max('final_heading_error_deg')} "
@@ -195,7 +196,7 @@ def plot(rows: list[dict], docs: Path) -> list[Path]:
                 med = []
                 for v in vals:
                     s = sorted(r[key] for r in ax_rows if r["value"] == v and r["rendezvous"])
-                    med.append(s[len(s) // 2] if s else math.nan)
+                    med.append(statistics.median(s) if s else math.nan)
                 ax.plot(vals, med, style, color="black" if style == "o-" else "tab:orange",
                         lw=1, label="median" + (f", {label}" if label else ""))
         axes[0].set_ylim(-5, 105)
