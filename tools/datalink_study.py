@@ -212,6 +212,7 @@ def plot(rows: list[dict], docs: Path) -> list[Path]:
             ax.axvline(DEFAULT_VALUE[axis], color="tab:green", lw=0.8, alpha=0.5)
             if axis in ("rate_hz", "noise_x"):
                 ax.set_xscale("symlog", linthresh=1.0)
+                ax.set_xlim(*((0.0, 40.0) if axis == "noise_x" else (0.8, 100.0)))
         n = len({r["case"] for r in sel})
         fig.suptitle(f"{LABEL[axis]}: {n} envelope starts, the realistic link otherwise "
                      f"(green line: its value)", fontsize=10)
