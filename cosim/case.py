@@ -40,6 +40,12 @@ class Case:
     #: a user's aircraft FMU in place of the plant's (cosim.aircraft_fmu.AircraftFmu)
     receiver_fmu: object = None
     tanker_fmu: object = None
+    #: the datalink between the tanker and the guidance (plant_models.datalink.LinkParams);
+    #: None: a perfect link, as in the note
+    datalink: object = None
+    #: the receiver's own navigation error (LinkParams); None: the guidance knows the
+    #: receiver's true state
+    navigation: object = None
 
 
 class RendezvousMonitor:

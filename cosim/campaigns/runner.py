@@ -44,8 +44,9 @@ def own_fmu_files(scenario: dict) -> list[str]:
 def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR, own=()) -> dict[str, bytes]:
     """The FMUs a case needs, as bytes (built first if missing or stale); ``own``: the
     files of own aircraft FMUs (:func:`own_fmu_files`) to ship as well."""
-    system.ensure_fmus(fmu_dir)
-    bundle = {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in system.FMU_NAMES}
+    names = system.FMU_NAMES + (system.LINK_FMU,)      # cases with a link need Datalink
+    system.ensure_fmus(fmu_dir, names)
+    bundle = {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in names}
     bundle.update({OWN_FMU_PREFIX + str(f): Path(f).read_bytes() for f in own})
     return bundle
 
@@ -94,7 +95,8 @@ class CaseRunner:
         from ..master import Master
         comps = system.components(case, self.dir)
         same_fmus = self.master is not None and \
-            [str(c.fmu) for c in self.master.components] == [str(c.fmu) for c in comps]
+            [(c.name, str(c.fmu)) for c in self.master.components] == \
+            [(c.name, str(c.fmu)) for c in comps]
         if same_fmus and self.master.step == case.step:
             self.master.reset({c.name: c.parameters for c in comps})
             return self.master

@@ -6,6 +6,11 @@ the commands it returns are the outputs after the step, to be held over the next
 one (sample and hold; in a Jacobi master that is one step of delay).  Before the
 first step the outputs are zero.
 
+Over a datalink (:mod:`guidance_fmu.link`): the inputs ``*_time_of_validity`` and
+``*_valid`` (``interface.LINK_INPUTS``) say when the receiver and tanker inputs were
+true and whether they hold a state yet; at their start values (-1 s, 1) the inputs
+are true now and the law runs exactly as without a link.
+
 The airspeed inputs must be > 0 (``interface.AIRSPEED_INPUTS``): a step with a zero
 or negative airspeed is rejected (discard) naming the input.  Their start value is
 ``interface.AIRSPEED_START`` instead of 0.
@@ -20,9 +25,13 @@ import operator
 from rendezvous_fmu_base import FmuSlaveBase
 
 from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START, MODE_DESCRIPTION, OUTPUTS
+from guidance_fmu.interface import LINK_INPUTS
 from guidance_fmu.interface import STATE_INPUTS as _STATE_INPUTS
 from guidance_fmu.interface import inputs as input_variables
-from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams, RendezvousGuidance
+from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams
+from guidance_fmu.link import TRACKING_PARAMETERS, LinkGuidance, TrackingParams
+
+_LAW_PARAMETERS = frozenset(spec.name for spec in PARAMETERS)
 
 
 class RendezvousGuidanceSlave(FmuSlaveBase):
@@ -32,7 +41,7 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         "estimator and a coupled velocity controller (SI units)")
 
     def define_variables(self):
-        for spec in PARAMETERS:
+        for spec in PARAMETERS + TRACKING_PARAMETERS:
             self.add_parameter(spec.name, spec.default, spec.unit, spec.description,
                                min=spec.minimum, max=spec.maximum,
                                min_open=not spec.min_inclusive)
@@ -41,18 +50,24 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
                 self.add_input(name, AIRSPEED_START, unit, text, min=0.0, min_open=True)
             else:
                 self.add_input(name, 0.0, unit, text)
+        for name, unit, start, text in LINK_INPUTS:
+            self.add_input(name, start, unit, text)
         self.add_integer_output("mode", MODE_DESCRIPTION)
         for name, unit, text in OUTPUTS:
             self.add_output(name, unit, text)
 
     def create_model(self, params, inputs):
-        return RendezvousGuidance(GuidanceParams(**params))
+        law = {k: v for k, v in params.items() if k in _LAW_PARAMETERS}
+        tracking = {k: v for k, v in params.items() if k not in _LAW_PARAMETERS}
+        return LinkGuidance(GuidanceParams(**law), TrackingParams(**tracking))
 
     def set_model_state(self, model, state):
         """The law's state, checked first: ``engaged`` a boolean, ``gain`` finite
-        within [gain_min, gain_max] (the law keeps it there), and optionally the
-        turn-back's phase and sense (``guidance_fmu/turnback.py``; checked there)."""
-        if not isinstance(state, dict) or not {"engaged", "gain"} <= set(state) \
+        within [gain_min, gain_max] (the law keeps it there), optionally the turn-back's
+        phase and sense (``guidance_fmu/turnback.py``; checked there), and the trackers'
+        (checked by the trackers)."""
+        if not isinstance(state, dict) \
+                or not {"engaged", "gain", "tanker_track", "receiver_track"} <= set(state) \
                 or not set(state) <= set(model.get_state()):
             raise ValueError(f"not a guidance law state: {state!r}")
         engaged, gain = state["engaged"], state["gain"]
@@ -75,9 +90,10 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         return out
 
     def advance(self, model, t, h, inputs):
-        receiver = AircraftState(*_RECEIVER_INPUTS(inputs))
-        tanker = AircraftState(*_TANKER_INPUTS(inputs))
-        out = model.update(receiver, tanker, h)
+        out = model.update(AircraftState(*_RECEIVER_INPUTS(inputs)),
+                           AircraftState(*_TANKER_INPUTS(inputs)), h, t,
+                           inputs["receiver_time_of_validity"], inputs["receiver_valid"] > 0.5,
+                           inputs["tanker_time_of_validity"], inputs["tanker_valid"] > 0.5)
         values = dict(zip(_OUTPUT_NAMES, _OUTPUT_VALUES(out)))
         values["mode"] = out.mode
         return values
@@ -85,7 +101,8 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
 
 # What advance reads from the inputs and the law's output, in AircraftState and
 # OUTPUTS order (made once: no names are built per step).
-_RECEIVER_INPUTS = operator.itemgetter(*(f"receiver_{n}" for n, _, _ in _STATE_INPUTS))
+_RECEIVER_INPUTS = operator.itemgetter(*(f"receiver_{n}" for n, _, _ in _STATE_INPUTS),
+                                       "receiver_turn_rate")
 _TANKER_INPUTS = operator.itemgetter(*(f"tanker_{n}" for n, _, _ in _STATE_INPUTS),
                                      "tanker_turn_rate")
 _OUTPUT_NAMES = tuple(name for name, _, _ in OUTPUTS)
