@@ -621,8 +621,9 @@ def test_zero_or_negative_airspeed_inputs_are_rejected(tmp_path, trajectory, nam
     assert s.do_step(REC_STEP, REC_STEP) is True
 
 
-_TRACKS = {"tanker_track": {"estimate": None, "time": 0.0, "last_validity": 0.0},
-           "receiver_track": {"estimate": None, "time": 0.0, "last_validity": 0.0}}
+_TRACK = {"estimate": None, "time": 0.0, "last_validity": 0.0, "last_message": None,
+          "wind_rate": [0.0, 0.0]}      # a tracker before its first message
+_TRACKS = {"tanker_track": _TRACK, "receiver_track": _TRACK}
 
 
 @pytest.mark.parametrize("model_state, message", [

@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from cosim import cli, reference, scenario as scenario_mod, system
 from cosim.campaigns import campaign
+from guidance_fmu.link import MODE_HOLD
 from plant_models.datalink import LinkParams
 
 FIG2 = (scenario_mod.SCENARIO_DIR / "fig2.toml").read_text()
@@ -93,7 +94,7 @@ def test_both_engines_are_bit_identical_with_a_link(fmus):
     fmi = system.simulate(case, fmu_dir)
     ref = reference.simulate(case)
     assert fmi.error is None and fmi.columns == ref.columns
-    assert 3.0 in fmi.columns["guidance.mode"][:5]        # holds course before a message
+    assert MODE_HOLD in fmi.columns["guidance.mode"][:5]  # holds course before a message
 
 
 @pytest.mark.parametrize("name", ["fig2", "table2_square", "table2_diamond", "table2_circle"])
