@@ -22,7 +22,9 @@ import pytest
 from click.testing import CliRunner
 
 from cosim import cli, system
-from cosim.campaigns import campaign, report, scratch, store, sweep
+from cosim.campaigns import campaign, report, store, sweep
+from cosim.campaigns.runner import SCRATCH_PREFIX
+from fmus import scratch
 from cosim.campaigns.campaign import CampaignError
 
 # cases of 1 s simulated time: a worker's start (extracting the FMUs) costs more
@@ -308,17 +310,21 @@ def test_the_folder_of_a_killed_sweep_is_removed_by_the_next(fmu_dir, tmp_path):
     proc.wait(timeout=30)
     err.close()
     left = list(scratch_dir.glob("rendezvous-sweep-*"))
-    assert len(left) == 1 and (left[0] / scratch.LOCK).exists()
-    # another process's folder, in use, and one of an earlier version, a day old
-    held_code = ("import sys, time; from cosim.campaigns import scratch; "
-                 "d, h = scratch.make(); print(d, flush=True); time.sleep(600)")
-    holder = subprocess.Popen([sys.executable, "-c", held_code], stdout=subprocess.PIPE,
-                              text=True, env=env)
+    assert len(left) == 1 and left[0].name.startswith(f"{SCRATCH_PREFIX}{proc.pid}-")
+    # a folder in use (its maker is dead, a live process holds it), and one of an
+    # earlier version, a day old
+    in_use = scratch_dir / f"{SCRATCH_PREFIX}{proc.pid}-held"
+    in_use.mkdir()
+    held_code = ("import sys, time; from fmus import scratch; "
+                 "h = scratch.Folder.join(sys.argv[1]); print(h.path, flush=True); "
+                 "time.sleep(600)")
+    holder = subprocess.Popen([sys.executable, "-c", held_code, str(in_use)],
+                              stdout=subprocess.PIPE, text=True, env=env)
     try:
-        in_use = Path(holder.stdout.readline().strip())
+        assert holder.stdout.readline().strip() == str(in_use)
         legacy = scratch_dir / "rendezvous-sweep-legacy"
         (legacy / "w1").mkdir(parents=True)
-        old = time.time() - scratch.UNLOCKED_AGE_S - 60
+        old = time.time() - scratch.OLD_STYLE_AGE_S - 60
         os.utime(legacy, (old, old))
         young = scratch_dir / "rendezvous-sweep-young"
         young.mkdir()
@@ -331,7 +337,7 @@ def test_the_folder_of_a_killed_sweep_is_removed_by_the_next(fmu_dir, tmp_path):
     finally:
         holder.kill()
         holder.wait()
-    assert scratch.remove_stale(scratch_dir) == [in_use]     # its holder is gone now
+    assert scratch.remove_stale(SCRATCH_PREFIX, scratch_dir) == [str(in_use)]   # holder gone
 
 
 # --- cases.csv: repaired without losing a row, or refused with what to do -----------------

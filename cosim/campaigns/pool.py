@@ -16,9 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
-from . import scratch
+from fmus import scratch
+
 from .campaign import CaseSpec
-from .runner import CaseRunner
+from .runner import SCRATCH_PREFIX, CaseRunner
 
 
 def _worker_main(conn, bundle: dict, work_dir: str, parent_pid: int) -> None:
@@ -29,13 +30,13 @@ def _worker_main(conn, bundle: dict, work_dir: str, parent_pid: int) -> None:
     quietly."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
     work = Path(work_dir)
-    held = scratch.hold(work.parent)
+    held = scratch.Folder.join(work.parent)
     if held is None:     # the parent ended before this process started
         return
 
     def clean() -> None:
         shutil.rmtree(work, ignore_errors=True)
-        scratch.remove_if_unowned(work.parent, held)   # the last one out: the pool's folder
+        held.leave()   # the last one out: the pool's folder
 
     def watch_parent() -> None:
         while os.getppid() == parent_pid:
@@ -86,14 +87,14 @@ class LocalPool:
         self.bundle = bundle
         self.n = max(1, int(workers))
         self._ctx = multiprocessing.get_context("spawn")
-        self._root = self._hold = None   # the workers' folder, made by run
+        self._root = None   # the workers' folder (a scratch.Folder), made by run
         self._count = 0
         self.workers: list[_Worker] = []
 
     def _start(self) -> _Worker:
         parent, child = self._ctx.Pipe()
         self._count += 1
-        work_dir = self._root / f"w{self._count}"
+        work_dir = Path(self._root.path) / f"w{self._count}"
         proc = self._ctx.Process(target=_worker_main, daemon=True,
                                  args=(child, self.bundle, str(work_dir), os.getpid()),
                                  name=f"rendezvous-sweep-worker-{self._count}")
@@ -121,8 +122,7 @@ class LocalPool:
         first = collections.deque(itertools.islice(pending, self.n))   # also put back
         if not first:
             return
-        scratch.remove_stale()   # the folders of sweeps that were killed
-        self._root, self._hold = scratch.make()
+        self._root = scratch.Folder(SCRATCH_PREFIX)   # killed sweeps' folders removed first
         try:
             self.workers = [self._start() for _ in range(len(first))]
             for w in self.workers:
@@ -199,6 +199,5 @@ class LocalPool:
             w.conn.close()
         self.workers = []
         if self._root is not None:
-            shutil.rmtree(self._root, ignore_errors=True)
-            self._hold.close()
-            self._root = self._hold = None
+            self._root.remove()
+            self._root = None

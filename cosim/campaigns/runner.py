@@ -12,20 +12,22 @@ failure) is a row with its ``error``.
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import time
 import traceback
 from pathlib import Path
 
+from fmus import scratch
+
 from .. import report, scenario as scenario_mod, system
 from ..report import SUMMARY_FIELDS
-from . import scratch
 
 MAX_ERROR_CHARS = 4000
 #: Bundle key of an own aircraft FMU: this prefix and the file's absolute path, as the
 #: cases' ``fmu.file`` names it (see :func:`cosim.campaigns.campaign.Campaign.case`).
 OWN_FMU_PREFIX = "file:"
+#: Name prefix of a sweep's temporary folders (the FMUs extracted for its workers)
+SCRATCH_PREFIX = "rendezvous-sweep-"
 
 
 def own_fmu_files(scenario: dict) -> list[str]:
@@ -67,7 +69,8 @@ class CaseRunner:
         self._own_dir = work_dir is None
         self._hold = None
         if work_dir is None:   # a folder of its own, removed when this process is gone
-            self.dir, self._hold = scratch.make()
+            self._hold = scratch.Folder(SCRATCH_PREFIX)
+            self.dir = Path(self._hold.path)
         else:
             self.dir = Path(work_dir)
             self.dir.mkdir(parents=True, exist_ok=True)
@@ -163,5 +166,4 @@ class CaseRunner:
     def close(self) -> None:
         self.close_master()
         if self._own_dir:
-            shutil.rmtree(self.dir, ignore_errors=True)
-            self._hold.close()
+            self._hold.remove()
