@@ -30,7 +30,7 @@ def _child(code, *args):
 
 
 def _waits_for_a_lock(pid: int) -> bool:
-    with open("/proc/locks") as f:     # a waiter's line: "1: -> FLOCK ADVISORY READ <pid> ..."
+    with open("/proc/locks") as f:     # a waiter: "1: -> FLOCK ADVISORY READ <pid> ..."
         return any(line.split()[1:2] == ["->"] and line.split()[5:6] == [str(pid)]
                    for line in f)
 

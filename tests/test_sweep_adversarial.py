@@ -23,9 +23,9 @@ from click.testing import CliRunner
 
 from cosim import cli, system
 from cosim.campaigns import campaign, report, store, sweep
+from cosim.campaigns.campaign import CampaignError
 from cosim.campaigns.runner import SCRATCH_PREFIX
 from fmus import scratch
-from cosim.campaigns.campaign import CampaignError
 
 # cases of 1 s simulated time: a worker's start (extracting the FMUs) costs more
 QUICK = """name = "quick"
