@@ -48,6 +48,35 @@ def sigint_default():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def interrupt_once_simulated(args: list, seconds: float) -> tuple[int, str, str]:
+    """Run ``python -m cosim.cli ARGS`` in its own process, send it SIGINT once its
+    progress bar (tqdm, on stderr) shows at least ``seconds`` simulated, and return its
+    (exit code, stdout, stderr).  Fails the test if it ends before that."""
+    import re
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=sigint_default)
+    seen = b""
+    try:
+        while True:
+            chunk = os.read(proc.stderr.fileno(), 4096)
+            assert chunk, f"the run ended before {seconds:g} s were simulated: {seen[-500:]!r}"
+            seen += chunk
+            done = [int(x) for x in re.findall(rb"\| (\d+)/\d+ ", seen)]
+            if done and max(done) >= seconds:
+                break
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, stdout.decode("utf-8", "replace"), \
+        (seen + stderr).decode("utf-8", "replace")
+
+
 def fmu_script(module: str):
     """An FMU script (or the FMU base) of ``fmus/scripts/`` imported in this process,
     as the FMU's bridge imports it: with that folder on ``sys.path``, so that the

@@ -7,7 +7,7 @@ import shutil
 import pytest
 from click.testing import CliRunner
 
-from fmu_support import sigint_default
+from fmu_support import interrupt_once_simulated, sigint_default
 
 from cosim import cli, system
 
@@ -344,33 +344,10 @@ def test_sigint_from_outside_during_the_run_exits_130_with_partial_results(fmu_d
                                                                            tmp_path):
     """The real thing: `rendezvous run` in its own process, SIGINT sent once its
     progress bar shows at least 20 s simulated (wherever that lands)."""
-    import os
-    import re
-    import signal
-    import subprocess
-    import sys
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "table2_square",
-                             "--fmus", str(fmu_dir), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=sigint_default)
-    seen = b""
-    try:
-        while True:
-            chunk = os.read(proc.stderr.fileno(), 4096)
-            assert chunk, f"the run ended before 20 s were simulated: {seen[-500:]!r}"
-            seen += chunk
-            done = [int(x) for x in re.findall(rb"\| (\d+)/\d+ s", seen)]
-            if done and max(done) >= 20:
-                break
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    stderr = (seen + stderr).decode("utf-8", "replace")
-    assert proc.returncode == 130, stdout.decode() + stderr
+    code, stdout, stderr = interrupt_once_simulated(
+        ["run", "table2_square", "--fmus", fmu_dir, "--out", out], 20)
+    assert code == 130, stdout + stderr
     assert "Traceback" not in stderr
     summary, data = _check_partial_outputs(out)
     assert summary["sim_time_s"] >= 20.0 and len(data) >= 1601

@@ -399,35 +399,11 @@ def test_a_scenario_with_its_own_aircraft_fmu_exports_it_through_its_port_map(
 
 
 def test_ctrl_c_writes_the_partial_results_and_exits_130(exported, tmp_path):
-    import os
-    import re
-    import signal
-    import subprocess
-    import sys
-
-    from fmu_support import sigint_default
+    from fmu_support import interrupt_once_simulated
 
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run-ssp", str(exported),
-                             "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, preexec_fn=sigint_default)
-    seen = b""
-    try:
-        while True:      # the progress bar (tqdm, on stderr) past 10 simulated seconds
-            chunk = os.read(proc.stderr.fileno(), 4096)
-            assert chunk, f"the run ended before 10 s were simulated: {seen[-500:]!r}"
-            seen += chunk
-            done = [int(x) for x in re.findall(rb"\| (\d+)/\d+ ", seen)]
-            if done and max(done) >= 10:
-                break
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    stderr = (seen + stderr).decode("utf-8", "replace")
-    assert proc.returncode == 130, stdout.decode() + stderr
+    code, stdout, stderr = interrupt_once_simulated(["run-ssp", exported, "--out", out], 10)
+    assert code == 130, stdout + stderr
     assert "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["error"].startswith("interrupted at t = ")
