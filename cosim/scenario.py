@@ -387,19 +387,31 @@ def _own_fmu(section, who: str, given: dict, base_dir: Path | None):
         raise ScenarioError(str(exc)) from None
 
 
-def resolve(path_or_name: str | Path) -> Path:
-    """A scenario path, or the name of a shipped scenario (``fig2``, ``table2_square``)."""
+def resolve_file(path_or_name: str | Path, folder: Path, what: str, error) -> Path:
+    """The ``what`` file a user named: a path, or the bare name of one shipped in
+    ``folder``. A file at the path wins; then a shipped file of that name, so that a
+    folder named like a shipped one (an output folder ``fig2``, say) does not hide it;
+    then anything else at the path, for :func:`read_toml` to say what it is."""
     p = Path(path_or_name)
+    if p.is_file():
+        return p
+    shipped = folder / f"{p.name.removesuffix('.toml')}.toml"
+    if p.name == str(path_or_name) and shipped.is_file():
+        return shipped
     if p.exists():
         return p
-    shipped = SCENARIO_DIR / f"{p.name.removesuffix('.toml')}.toml"
-    if shipped.exists():
+    if shipped.is_file():
         return shipped
-    names = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
+    names = sorted(f.stem for f in folder.glob("*.toml"))
     close = difflib.get_close_matches(p.stem, names, n=1)
     hint = f"; did you mean '{close[0]}'?" if close else ""
-    raise ScenarioError(f"scenario '{path_or_name}' not found: not a file and not a shipped "
-                        f"scenario{hint} (shipped: {', '.join(names)})")
+    raise error(f"{what} '{path_or_name}' not found: not a file and not a shipped "
+                f"{what}{hint} (shipped: {', '.join(names)})")
+
+
+def resolve(path_or_name: str | Path) -> Path:
+    """A scenario path, or the name of a shipped scenario (``fig2``, ``table2_square``)."""
+    return resolve_file(path_or_name, SCENARIO_DIR, "scenario", ScenarioError)
 
 
 def load(path_or_name: str | Path) -> Scenario:

@@ -80,6 +80,25 @@ def test_unknown_scenario_name_suggests_a_shipped_one():
     assert res.exit_code == 2 and "did you mean 'table2_square'" in res.output
 
 
+def test_a_folder_named_like_a_shipped_scenario_or_campaign_does_not_hide_it(tmp_path,
+                                                                             monkeypatch):
+    # `rendezvous run fig2 --out fig2` leaves a folder fig2; the next `run fig2` in the same
+    # place must still mean the shipped scenario, and `sweep envelope` the shipped campaign.
+    from cosim import scenario
+    from cosim.campaigns import campaign
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "fig2").mkdir()
+    (tmp_path / "envelope").mkdir()
+    assert scenario.resolve("fig2") == scenario.SCENARIO_DIR / "fig2.toml"
+    assert campaign.resolve("envelope") == campaign.CAMPAIGN_DIR / "envelope.toml"
+    # A path to the folder is still the folder, and says so.
+    assert scenario.resolve("./fig2").resolve() == tmp_path / "fig2"
+    res = CliRunner().invoke(cli.main, ["run", "./fig2", "--quiet"])
+    assert res.exit_code == 2 and "is a folder, not a scenario file" in res.output
+    res = CliRunner().invoke(cli.main, ["sweep", "envelop"])
+    assert res.exit_code == 2 and "did you mean 'envelope'" in res.output
+
+
 def test_fmu_failure_exits_3_with_log_and_partial_results(fmu_dir, tmp_path, monkeypatch):
     real = system.components
 

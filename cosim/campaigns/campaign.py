@@ -406,15 +406,7 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
 
 def resolve(path_or_name: str | Path) -> Path:
     """A campaign file, or the name of a shipped campaign (``envelope``)."""
-    p = Path(path_or_name)
-    if p.is_file():
-        return p
-    shipped = CAMPAIGN_DIR / f"{p.name.removesuffix('.toml')}.toml"
-    if shipped.is_file():
-        return shipped
-    names = sorted(f.stem for f in CAMPAIGN_DIR.glob("*.toml"))
-    raise CampaignError(f"campaign '{path_or_name}' not found: not a file and not a "
-                        f"shipped campaign (shipped: {', '.join(names)})")
+    return scenario_mod.resolve_file(path_or_name, CAMPAIGN_DIR, "campaign", CampaignError)
 
 
 def load(path_or_name: str | Path) -> Campaign:
