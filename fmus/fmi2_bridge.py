@@ -42,6 +42,7 @@ fmi2Error, with the reason logged).
 from __future__ import annotations
 
 import importlib.util
+import operator
 import os
 
 
@@ -113,7 +114,16 @@ class Instance(_common.InstanceBase):
 
     def __init__(self, slave_class, instance_name, resources, logging_on, visible):
         super().__init__(slave_class, instance_name, resources, logging_on, visible)
+        self._layout = None     # the Real variables the C side buffers (buffer_layout)
+        self._store = None
+        self._outputs = self._all = None
         self.create()
+
+    def create(self, **kwargs):
+        slave = super().create(**kwargs)
+        if self._layout is not None:    # fmi2Reset: the same class, the same layout
+            self._store = slave.real_buffer()[4]
+        return slave
 
     # ----------------------------------------------------------- life cycle
     def set_debug_logging(self, on):
@@ -165,6 +175,50 @@ class Instance(_common.InstanceBase):
         self.time = t + h
         return OK
 
+    # ------------------------------------------- the Real values kept in C
+    # The C side (fmi2_python.c) keeps every Real variable of a slave that offers
+    # ``real_buffer()`` (the FMU base) in a buffer of its own, once the instance has
+    # stepped: fmi2GetReal and fmi2SetReal of the inputs are then served in C, and
+    # this one call per step receives the inputs set since the last step and returns
+    # the outputs.  See docs/fmu-binary.md, "The Real values in C".
+    def buffer_layout(self):
+        """``(vrs, input names, n_outputs, n_inputs)`` of the slave's Real variables
+        (outputs, inputs, parameters), or None if the slave offers no buffer."""
+        layout = getattr(self.slave, "real_buffer", None)
+        if layout is None:
+            return None
+        vrs, names, n_out, n_in, store = layout()
+        self._layout = (tuple(names), n_out)
+        self._store = store
+        self._outputs = _tuple_getter(names[:n_out])
+        self._all = _tuple_getter(names)
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in
+
+    def do_step_buffered(self, t, h, inputs, full):  # hot: called every step
+        """fmi2DoStep with the buffer: store ``inputs`` (a dict of Real input name ->
+        value set in C since the last step, or None), step, and return
+        ``(status, values)``: after an OK step the outputs (all the Real values if
+        ``full``), after a step that leaves the instance in step mode (discard) all
+        of them, otherwise None (the C side then stops serving from its buffer)."""
+        if inputs is not None:          # the C side buffers only in step mode
+            self._store.update(inputs)
+        if self.state != STEP:
+            return self.refuse("fmi2DoStep"), None
+        try:
+            ok = self.slave.do_step(t, h)
+        except BaseException as exc:
+            return self.failed("fmi2DoStep", exc), None
+        if ok:
+            self.time = t + h
+            if not full:
+                return OK, self._outputs(self._store)
+            status = OK
+        else:
+            status = DISCARD
+        if self.state != STEP or self._store is None:
+            return status, None
+        return status, self._all(self._store)
+
     # ------------------------------------------------------------ variables
     def get_real(self, vrs):            # hot: called every step
         try:
@@ -189,3 +243,14 @@ class Instance(_common.InstanceBase):
     set_integer = _common.setter("fmi2SetInteger", "set_integer")
     set_boolean = _common.setter("fmi2SetBoolean", "set_boolean")
     set_string = _common.setter("fmi2SetString", "set_string")
+
+
+def _tuple_getter(names):
+    """A function of a dict giving the tuple of its values at ``names`` (in C:
+    ``operator.itemgetter``, which returns a bare value for one name)."""
+    if len(names) >= 2:
+        return operator.itemgetter(*names)
+    if names:
+        one = operator.itemgetter(names[0])
+        return lambda store: (one(store),)
+    return lambda store: ()

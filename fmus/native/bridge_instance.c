@@ -230,6 +230,188 @@ static PyObj *new_instance(PyObj *ns, const RuntimeConfig *cfg, const char *inst
     return inst;
 }
 
+/* ------------------------------------------------------------ the Real buffer */
+static void free_buffer(RealBuffer *rb) {
+    for (size_t k = 0; rb->name && k < rb->nin; ++k) py.Py_DecRef(rb->name[k]);
+    free(rb->vr); free(rb->slot); free(rb->value); free(rb->dirty); free(rb->dirty_list);
+    free(rb->name);
+    memset(rb, 0, sizeof *rb);
+}
+
+/* rb from the bridge's buffer_layout() result (vrs, input names, n_out, n_in):
+ * 0, or -1 (rb left empty: no buffer). */
+static int fill_buffer(RealBuffer *rb, PyObj *layout) {
+    PyObj *vrs = py.PyTuple_GetItem(layout, 0), *names = py.PyTuple_GetItem(layout, 1);
+    PyObj *o_out = py.PyTuple_GetItem(layout, 2), *o_in = py.PyTuple_GetItem(layout, 3);
+    if (!vrs || !names || !o_out || !o_in) return -1;
+    PySsize n = py.PyList_Size(vrs), nn = py.PyList_Size(names);
+    long nout = py.PyLong_AsLong(o_out), nin = py.PyLong_AsLong(o_in);
+    if (py.PyErr_Occurred() || n < 0 || nout < 0 || nin < 0 || nn != nin || nout + nin > n)
+        return -1;
+    rb->n = (size_t)n;
+    rb->nout = (size_t)nout;
+    rb->nin = (size_t)nin;
+    rb->vr = calloc(rb->n + 1, sizeof *rb->vr);
+    rb->value = calloc(rb->n + 1, sizeof *rb->value);
+    rb->dirty = calloc(rb->nin + 1, 1);
+    rb->dirty_list = calloc(rb->nin + 1, sizeof *rb->dirty_list);
+    rb->name = calloc(rb->nin + 1, sizeof *rb->name);
+    if (!rb->vr || !rb->value || !rb->dirty || !rb->dirty_list || !rb->name) return -1;
+    uint32_t top = 0;
+    for (size_t i = 0; i < rb->n; ++i) {
+        long v = py.PyLong_AsLong(py.PyList_GetItem(vrs, (PySsize)i));
+        if (py.PyErr_Occurred() || v < 0 || v > 0xFFFFFF) return -1;   /* dense, small */
+        rb->vr[i] = (uint32_t)v;
+        if (rb->vr[i] >= top) top = rb->vr[i] + 1;
+    }
+    rb->nslot = top;
+    rb->slot = malloc((top + 1) * sizeof *rb->slot);
+    if (!rb->slot) return -1;
+    for (size_t v = 0; v <= top; ++v) rb->slot[v] = -1;
+    for (size_t i = 0; i < rb->n; ++i) {
+        if (rb->slot[rb->vr[i]] != -1) return -1;   /* a value reference twice */
+        rb->slot[rb->vr[i]] = (int32_t)i;
+    }
+    for (size_t k = 0; k < rb->nin; ++k) {
+        PyObj *name = py.PyList_GetItem(names, (PySsize)k);
+        if (!name) return -1;
+        py.Py_IncRef(name);
+        rb->name[k] = name;
+    }
+    return 0;
+}
+
+/* Take the bridge's buffer layout if its slave offers one (no buffer otherwise:
+ * every call takes the bridge's path, as for the FMI 3.0 binary). */
+static void open_buffer(BridgeInstance *b) {
+    if (!b->flavour->hot_step_buffered) return;
+    PyObj *m = py.PyObject_GetAttrString(b->inst, b->flavour->hot_step_buffered);
+    PyObj *f = m ? py.PyObject_GetAttrString(b->inst, "buffer_layout") : NULL;
+    PyObj *layout = f ? py.PyObject_CallFunctionObjArgs(f, NULL) : NULL;
+    py.Py_DecRef(f);
+    if (layout && layout != py.none && fill_buffer(&b->buf, layout) == 0) {
+        b->m_step_buffered = m;
+        m = NULL;
+    } else {
+        free_buffer(&b->buf);
+    }
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    py.Py_DecRef(layout);
+    py.Py_DecRef(m);
+}
+
+/* The buffer slot of value reference v, or -1. */
+static inline long slot_of(const RealBuffer *rb, uint32_t v) {
+    return v < rb->nslot ? rb->slot[v] : -1;
+}
+
+int bi_buffer_get(BridgeInstance *b, const uint32_t vr[], size_t n, double out[]) {
+    const RealBuffer *rb = &b->buf;
+    if (!rb->valid) return 0;
+    for (size_t i = 0; i < n; ++i)
+        if (slot_of(rb, vr[i]) < 0) return 0;
+    for (size_t i = 0; i < n; ++i) out[i] = rb->value[rb->slot[vr[i]]];
+    return 1;
+}
+
+int bi_buffer_set(BridgeInstance *b, const uint32_t vr[], size_t n, const double in[]) {
+    RealBuffer *rb = &b->buf;
+    if (!rb->valid) return 0;
+    for (size_t i = 0; i < n; ++i) {
+        long s = slot_of(rb, vr[i]);
+        if (s < (long)rb->nout || s >= (long)(rb->nout + rb->nin)) return 0;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        size_t s = (size_t)rb->slot[vr[i]];
+        rb->value[s] = in[i];
+        size_t k = s - rb->nout;
+        if (!rb->dirty[k]) {
+            rb->dirty[k] = 1;
+            rb->dirty_list[rb->ndirty++] = k;
+        }
+    }
+    return 1;
+}
+
+int bi_buffer_flush(BridgeInstance *b, const char *function) {
+    RealBuffer *rb = &b->buf;
+    if (!rb->ndirty) return BI_OK;
+    size_t n = rb->ndirty;
+    uint32_t vr[n];
+    PyObj *values = py.PyList_New((PySsize)n);
+    for (size_t j = 0; j < n; ++j) {
+        size_t k = rb->dirty_list[j];
+        vr[j] = rb->vr[rb->nout + k];
+        if (values) py.PyList_SetItem(values, (PySsize)j, py.PyFloat_FromDouble(rb->value[rb->nout + k]));
+        rb->dirty[k] = 0;
+    }
+    rb->ndirty = 0;
+    return bi_set_values(b, b->m_set, NULL, function, vr, n, values);
+}
+
+int bi_buffer_leave(BridgeInstance *b, const char *function) {
+    int s = bi_buffer_flush(b, function);
+    b->buf.valid = 0;
+    return s;
+}
+
+int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function) {
+    RealBuffer *rb = &b->buf;
+    PyObj *inputs = NULL;
+    if (rb->ndirty) {
+        inputs = py.PyDict_New();
+        for (size_t j = 0; inputs && j < rb->ndirty; ++j) {
+            size_t k = rb->dirty_list[j];
+            PyObj *v = py.PyFloat_FromDouble(rb->value[rb->nout + k]);
+            if (!v || py.PyDict_SetItem(inputs, rb->name[k], v) != 0) {
+                py.Py_DecRef(inputs);
+                inputs = NULL;
+            }
+            py.Py_DecRef(v);
+            rb->dirty[k] = 0;
+        }
+        rb->ndirty = 0;
+        if (!inputs) {          /* out of memory: the step cannot see its inputs */
+            if (py.PyErr_Occurred()) py.PyErr_Clear();
+            rb->valid = 0;
+            bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
+            return BI_ERROR;
+        }
+    }
+    int full = !rb->valid;
+    PyObj *pt = py.PyFloat_FromDouble(t);
+    PyObj *ph = py.PyFloat_FromDouble(h);
+    PyObj *pf = py.PyBool_FromLong(full);
+    PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_step_buffered, pt, ph,
+                                               inputs ? inputs : py.none, pf, NULL);
+    py.Py_DecRef(pt);
+    py.Py_DecRef(ph);
+    py.Py_DecRef(pf);
+    py.Py_DecRef(inputs);
+    rb->valid = 0;
+    if (!r) return bi_status_of(b, NULL, function);   /* logs the exception, drains */
+    /* (status, values or None): the values are the outputs, or all of them */
+    PyObj *st = py.PyTuple_GetItem(r, 0);
+    PyObj *values = py.PyTuple_GetItem(r, 1);
+    if (st) py.Py_IncRef(st);
+    if (values && values != py.none) {
+        PySsize n = py.PyTuple_Size(values);
+        if (n == (PySsize)rb->n || (!full && n == (PySsize)rb->nout)) {
+            for (PySsize i = 0; i < n; ++i)
+                rb->value[i] = py.PyFloat_AsDouble(py.PyTuple_GetItem(values, i));
+            rb->valid = !py.PyErr_Occurred();
+        }
+    }
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    py.Py_DecRef(r);
+    if (!st) {
+        bi_log(b, BI_ERROR, "%s: the FMU's bridge returned no status", function);
+        bi_drain(b);
+        return BI_ERROR;
+    }
+    return bi_status_of(b, st, function);
+}
+
 /* ------------------------------------------------------------ life */
 /* Fill b (zeroed, flavour and logger set) from a new bridge instance: 0, or -1 with
  * err and nothing of b to release. */
@@ -256,6 +438,7 @@ static int open_instance(BridgeInstance *b, const char *resources, const Runtime
         free(b->name);
         return -1;
     }
+    open_buffer(b);
     bi_drain(b);
     return 0;
 }
@@ -302,6 +485,8 @@ void bi_close(BridgeInstance *b) {
     py.Py_DecRef(b->m_get);
     py.Py_DecRef(b->m_set);
     py.Py_DecRef(b->m_do_step);
+    py.Py_DecRef(b->m_step_buffered);
+    free_buffer(&b->buf);
     py.Py_DecRef(b->pending);
     py.Py_DecRef(b->inst);
     py.PyGILState_Release(gil);

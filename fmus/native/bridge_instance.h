@@ -27,6 +27,9 @@ typedef void (*BridgeLogger)(void);   /* the host's logger, of the binary's FMI 
 typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
+    /* its doStep that takes and returns the buffered Real values (see RealBuffer),
+     * or NULL: no buffer */
+    const char *hot_step_buffered;
     const char *state_word;         /* "FMUstate" or "FMUState", in messages */
     int debug_needs_logging;        /* a bridge message marked debug only with logging on */
     int count_detail;               /* a wrong number of values names both counts */
@@ -43,6 +46,26 @@ typedef struct BridgeState {
     PyObj *bytes;   /* its serialization, made on demand */
 } BridgeState;
 
+/* The Real variables of an instance kept in C (docs/fmu-binary.md, "The Real
+ * values in C"), for a slave that offers a layout (the FMU base's real_buffer).
+ * Slots: the outputs, then the inputs, then the parameters.  While `valid` the
+ * values mirror the slave's: fmi2GetReal of any of them and fmi2SetReal of inputs
+ * are served here without Python; an input set is marked dirty and handed to the
+ * bridge with the next doStep (or flushed through the bridge's setter before any
+ * other call), and each doStep returns the outputs.  `valid` is set by a doStep
+ * that returned the values and cleared by every call that may change them. */
+typedef struct {
+    size_t n, nout, nin;     /* slots, outputs, inputs */
+    uint32_t *vr;            /* slot -> value reference */
+    int32_t *slot;           /* value reference -> slot or -1, for value refs < nslot */
+    size_t nslot;
+    double *value;           /* slot -> value */
+    unsigned char *dirty;    /* input slot set since the last doStep */
+    size_t *dirty_list, ndirty;
+    PyObj **name;            /* input k (slot nout + k) -> its name */
+    int valid;
+} RealBuffer;
+
 struct BridgeInstance {
     struct BridgeInstance *next;
     const BridgeFlavour *flavour;
@@ -53,6 +76,8 @@ struct BridgeInstance {
     PyObj *inst;        /* bridge Instance */
     PyObj *pending;     /* inst.pending: log messages to forward */
     PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
+    PyObj *m_step_buffered;            /* NULL: no buffer */
+    RealBuffer buf;
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
 };
@@ -113,6 +138,25 @@ PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
 /* A bridge setter called with (vrs, values) (values consumed): its status. */
 int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
                   const uint32_t vr[], size_t nvr, PyObj *values);
+
+/* ------------------------------------------------------------ the Real buffer */
+/* fmi2GetReal from the buffer (no GIL needed): 1 if every value reference is a
+ * buffered variable and the buffer is valid (values copied), else 0 (nothing done;
+ * take the bridge's path). */
+int bi_buffer_get(BridgeInstance *b, const uint32_t vr[], size_t n, double out[]);
+/* fmi2SetReal into the buffer (no GIL needed): 1 if every value reference is a
+ * buffered input and the buffer is valid (values stored, marked dirty), else 0
+ * (nothing done). */
+int bi_buffer_set(BridgeInstance *b, const uint32_t vr[], size_t n, const double in[]);
+/* Hand the dirty inputs to the bridge's setter (as an fmi2SetReal would have):
+ * its status (BI_OK if there were none). */
+int bi_buffer_flush(BridgeInstance *b, const char *function);
+/* Flush, and stop serving from the buffer until the next doStep: before any call
+ * that may change the values or the life-cycle state.  Its status. */
+int bi_buffer_leave(BridgeInstance *b, const char *function);
+/* doStep through the buffer (b->m_step_buffered set): the dirty inputs go with it,
+ * the outputs come back.  Its status; drains. */
+int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function);
 
 /* ------------------------------------------------------------ FMU states */
 /* The handle's state if it is one of b's, else NULL. */

@@ -73,6 +73,7 @@ static const BridgeFlavour FMI2 = {
     .bridge_file = "rendezvous_fmi2_bridge.py",
     .hot_get = "get_real",
     .hot_set = "set_real",
+    .hot_step_buffered = "do_step_buffered",
     .state_word = "FMUstate",
     .debug_needs_logging = 0,
     .count_detail = 0,
@@ -93,6 +94,18 @@ static const BridgeFlavour FMI2 = {
         py.PyGILState_Release(gil);                                             \
         return leave_status_;                                                   \
     } while (0)
+
+/* The Real buffer (bridge_instance.h, RealBuffer) before a call through the bridge:
+ * READ hands it the inputs set in C first (a call that changes no value), CHANGE
+ * also stops serving from the buffer until the next doStep (a call that may change
+ * values or the life-cycle state). */
+#define ENTER_READ(function)                                                    \
+    ENTER(function);                                                            \
+    if (bi_buffer_flush(comp, "fmi2SetReal") > fmi2Warning) LEAVE(fmi2Error)
+
+#define ENTER_CHANGE(function)                                                  \
+    ENTER(function);                                                            \
+    if (bi_buffer_leave(comp, "fmi2SetReal") > fmi2Warning) LEAVE(fmi2Error)
 
 /* ------------------------------------------------------------ FMI functions */
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -145,21 +158,21 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
                                       const fmi2String categories[]) {
     (void)nCategories;
     (void)categories;
-    ENTER("fmi2SetDebugLogging");
+    ENTER_READ("fmi2SetDebugLogging");
     LEAVE(bi_set_logging(comp, loggingOn, "fmi2SetDebugLogging"));
 }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                       fmi2Real tolerance, fmi2Real startTime,
                                       fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    ENTER("fmi2SetupExperiment");
+    ENTER_CHANGE("fmi2SetupExperiment");
     LEAVE(bi_call_experiment(comp, "setup_experiment", "fmi2SetupExperiment", toleranceDefined,
                              tolerance, startTime, stopTimeDefined, stopTime));
 }
 
 #define SIMPLE_CALL(fmi_name, method)                                           \
     EXPORT fmi2Status fmi_name(fmi2Component c) {                               \
-        ENTER(#fmi_name);                                                       \
+        ENTER_CHANGE(#fmi_name);                                                \
         LEAVE(bi_call_status(comp, method, #fmi_name, NULL, NULL, NULL));       \
     }
 
@@ -169,13 +182,16 @@ SIMPLE_CALL(fmi2Terminate, "terminate")
 SIMPLE_CALL(fmi2Reset, "reset")
 
 /* ------------------------------------------------------------ variables */
-/* fmi2Get<Type>: the bridge getter's list, each item converted by CONVERT(item) while
- * no Python error is raised; a raised one is fmi2Error with "the slave returned a
- * value that is not WHAT". */
-#define GETTER(fmi_name, T, hot, method, CONVERT, what)                                 \
+/* fmi2Get<Type>: FAST(instance) if it served the call (the Real buffer), else the
+ * bridge getter's list, each item converted by CONVERT(item) while no Python error
+ * is raised; a raised one is fmi2Error with "the slave returned a value that is not
+ * WHAT". */
+#define GETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                           \
     EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
                                T value[]) {                                             \
-        ENTER(#fmi_name);                                                               \
+        BridgeInstance *fast_ = (!nvr || (vr && value)) ? bi_checked(c) : NULL;         \
+        if (fast_ && FAST(fast_)) return fmi2OK;                                         \
+        ENTER_READ(#fmi_name);                                                          \
         if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
         PyObj *r = bi_get_values(comp, hot, method, #fmi_name, vr, nvr, nvr);           \
         if (!r) LEAVE(fmi2Error);                                                       \
@@ -193,12 +209,14 @@ SIMPLE_CALL(fmi2Reset, "reset")
     }
 
 #define AS_INTEGER(o) ((fmi2Integer)py.PyLong_AsLong(o))
-GETTER(fmi2GetReal, fmi2Real, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
-GETTER(fmi2GetInteger, fmi2Integer, NULL, "get_integer", AS_INTEGER, "an integer")
+#define REAL_FROM_BUFFER(b) bi_buffer_get(b, vr, nvr, value)
+#define NOT_BUFFERED(b) 0
+GETTER(fmi2GetReal, fmi2Real, REAL_FROM_BUFFER, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
+GETTER(fmi2GetInteger, fmi2Integer, NOT_BUFFERED, NULL, "get_integer", AS_INTEGER, "an integer")
 
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                  fmi2Boolean value[]) {
-    ENTER("fmi2GetBoolean");
+    ENTER_READ("fmi2GetBoolean");
     if (nvr && (!vr || !value)) LEAVE(fmi2Error);
     PyObj *r = bi_get_values(comp, NULL, "get_boolean", "fmi2GetBoolean", vr, nvr, nvr);
     if (!r) LEAVE(fmi2Error);
@@ -211,7 +229,7 @@ EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[],
 
 EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                 fmi2String value[]) {
-    ENTER("fmi2GetString");
+    ENTER_READ("fmi2GetString");
     if (nvr && (!vr || !value)) LEAVE(fmi2Error);
     PyObj *r = bi_get_values(comp, NULL, "get_string", "fmi2GetString", vr, nvr, nvr);
     if (!r) LEAVE(fmi2Error);
@@ -230,12 +248,15 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
     LEAVE(s);
 }
 
-/* fmi2Set<Type>: the values converted by CONVERT(value) into a list for the bridge
- * setter; a value CONVERT fails on (a string that is not UTF-8) is fmi2Error. */
-#define SETTER(fmi_name, T, hot, method, CONVERT, what)                                 \
+/* fmi2Set<Type>: FAST(instance) if it served the call (the Real buffer), else the
+ * values converted by CONVERT(value) into a list for the bridge setter; a value
+ * CONVERT fails on (a string that is not UTF-8) is fmi2Error. */
+#define SETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                           \
     EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
                                const T value[]) {                                       \
-        ENTER(#fmi_name);                                                               \
+        BridgeInstance *fast_ = (!nvr || (vr && value)) ? bi_checked(c) : NULL;         \
+        if (fast_ && FAST(fast_)) return fmi2OK;                                         \
+        ENTER_CHANGE(#fmi_name);                                                        \
         if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
         PyObj *values = py.PyList_New((PySsize)nvr);                                    \
         for (size_t i = 0; values && i < nvr; ++i)                                      \
@@ -250,16 +271,20 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
     }
 
 #define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
-SETTER(fmi2SetReal, fmi2Real, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
-SETTER(fmi2SetInteger, fmi2Integer, NULL, "set_integer", py.PyLong_FromLong, "an integer")
-SETTER(fmi2SetBoolean, fmi2Boolean, NULL, "set_boolean", py.PyBool_FromLong, "a boolean")
-SETTER(fmi2SetString, fmi2String, NULL, "set_string", FROM_STRING, "UTF-8 text")
+#define REAL_INTO_BUFFER(b) bi_buffer_set(b, vr, nvr, value)
+SETTER(fmi2SetReal, fmi2Real, REAL_INTO_BUFFER, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
+SETTER(fmi2SetInteger, fmi2Integer, NOT_BUFFERED, NULL, "set_integer", py.PyLong_FromLong, "an integer")
+SETTER(fmi2SetBoolean, fmi2Boolean, NOT_BUFFERED, NULL, "set_boolean", py.PyBool_FromLong, "a boolean")
+SETTER(fmi2SetString, fmi2String, NOT_BUFFERED, NULL, "set_string", FROM_STRING, "UTF-8 text")
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                              fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi2DoStep");
+    if (comp->m_step_buffered)
+        LEAVE(bi_do_step_buffered(comp, currentCommunicationPoint, communicationStepSize,
+                                  "fmi2DoStep"));
     PyObj *r = bi_do_step(comp, currentCommunicationPoint, communicationStepSize);
     LEAVE(bi_status_of(comp, r, "fmi2DoStep"));
 }
@@ -272,35 +297,35 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
 
 /* ------------------------------------------------------------ FMU state */
 EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    ENTER("fmi2GetFMUstate");
+    ENTER_READ("fmi2GetFMUstate");
     LEAVE(bi_get_state(comp, state, "fmi2GetFMUstate"));
 }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    ENTER("fmi2SetFMUstate");
+    ENTER_CHANGE("fmi2SetFMUstate");
     LEAVE(bi_set_state(comp, state, "fmi2SetFMUstate"));
 }
 
 EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    ENTER("fmi2FreeFMUstate");
+    ENTER_READ("fmi2FreeFMUstate");
     LEAVE(bi_free_state(comp, state, "fmi2FreeFMUstate"));
 }
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    ENTER("fmi2SerializedFMUstateSize");
+    ENTER_READ("fmi2SerializedFMUstateSize");
     LEAVE(bi_serialized_size(comp, state, size, "fmi2SerializedFMUstateSize"));
 }
 
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
                                         fmi2Byte serializedState[], size_t size) {
-    ENTER("fmi2SerializeFMUstate");
+    ENTER_READ("fmi2SerializeFMUstate");
     LEAVE(bi_serialize_state(comp, state, serializedState, size, "fmi2SerializeFMUstate",
                              "fmi2SerializedFMUstateSize"));
 }
 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                           size_t size, fmi2FMUstate *state) {
-    ENTER("fmi2DeSerializeFMUstate");
+    ENTER_READ("fmi2DeSerializeFMUstate");
     LEAVE(bi_deserialize_state(comp, serializedState, size, state, "fmi2DeSerializeFMUstate"));
 }
 

@@ -110,6 +110,9 @@ static int resolve(void *handle, char *missing, size_t len) {
     NEED(PyList_SetItem);
     NEED(PyList_SetSlice);
     NEED(PyTuple_GetItem);
+    NEED(PyTuple_Size);
+    NEED(PyDict_New);
+    NEED(PyDict_SetItem);
     NEED(PyDict_GetItemString);
     NEED(PyUnicode_FromString);
     NEED(PyUnicode_AsUTF8);

@@ -61,6 +61,9 @@ typedef struct {
     int (*PyList_SetItem)(PyObj *, PySsize, PyObj *);
     int (*PyList_SetSlice)(PyObj *, PySsize, PySsize, PyObj *);
     PyObj *(*PyTuple_GetItem)(PyObj *, PySsize);
+    PySsize (*PyTuple_Size)(PyObj *);
+    PyObj *(*PyDict_New)(void);
+    int (*PyDict_SetItem)(PyObj *, PyObj *, PyObj *);
     PyObj *(*PyDict_GetItemString)(PyObj *, const char *);
     PyObj *(*PyUnicode_FromString)(const char *);
     const char *(*PyUnicode_AsUTF8)(PyObj *);
