@@ -22,6 +22,7 @@ import collections
 import ctypes
 import difflib
 import math
+import operator
 import os
 import shutil
 import threading
@@ -271,6 +272,21 @@ def drive(state: RunState, h: float, n_steps: int, advance: Callable[[float, flo
             break
 
 
+def _picker(indices: Sequence[int]) -> Callable[[list], tuple]:
+    """``f(values)``: the tuple of ``values`` at ``indices`` (operator.itemgetter, which
+    gives a bare value for one index and needs at least one)."""
+    if len(indices) >= 2:
+        return operator.itemgetter(*indices)
+    if indices:
+        i = indices[0]
+        return lambda values: (values[i],)
+    return lambda values: ()
+
+
+def _nothing(flat) -> None:
+    """The write of an instance without connected inputs."""
+
+
 def _unit(variable) -> str | None:
     if getattr(variable, "unit", None):
         return variable.unit
@@ -441,6 +457,45 @@ class _Instance:
         status = self._set_real(c, self._vr[3], self._counts[3], buf)
         if status > 1:
             self._check("fmi2SetReal", status)
+
+    def writer(self, pick: Callable[[list], tuple]) -> Callable[[list], None]:
+        """``write(flat)``: set the connected inputs to ``pick(flat)``, as :meth:`write`
+        does, with everything looked up once (the handle may not change while it runs:
+        a run does not reset)."""
+        if not self._bare:
+            return lambda flat: self.write(pick(flat))
+        buf, vrs, count, set_real = self._buf[3], self._vr[3], self._counts[3], self._set_real
+        c = self._component_arg()
+        check = self._check
+
+        def write(flat):
+            buf[:] = pick(flat)
+            status = set_real(c, vrs, count, buf)
+            if status > 1:
+                check("fmi2SetReal", status)
+        return write
+
+    def reader(self, offset: int) -> Callable[[list], None]:
+        """``read(flat)``: the outputs :meth:`read` gives, put into ``flat`` from
+        ``offset`` on."""
+        n = sum(self._n[:3])
+        end = offset + n
+        if n == 0:
+            return _nothing
+        if not (self._bare and n == self._n[0]):    # Integer or Boolean outputs too
+            def read_any(flat):
+                flat[offset:end] = self.read()
+            return read_any
+        buf, vrs, count, get_real = self._buf[0], self._vr[0], self._counts[0], self._get[0]
+        c = self._component_arg()
+        check = self._check
+
+        def read(flat):
+            status = get_real(c, vrs, count, buf)
+            if status > 1:
+                check("fmi2GetReal", status)
+            flat[offset:end] = buf
+        return read
 
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(self.slave.component, t, h, 1)
@@ -650,13 +705,16 @@ class Master:
                 [x for x in o if x[1].type == "Boolean"]
             for i, (ref, _) in enumerate(ordered):
                 self._read_index[ref] = i
-        self._writes: dict[str, tuple[list[int], list[tuple[str, int]]]] = {}
+        #: instance -> (input value references, (source instance, index in its read
+        #: list) per input, the source "instance.variable" per input)
+        self._writes: dict[str, tuple[list[int], list[tuple[str, int]], list[str]]] = {}
         for con in self.connections:
             inst, v = self._variable(con.target, "connection target")
             src_inst = con.source.split(".", 1)[0]
-            vrs, srcs = self._writes.setdefault(inst, ([], []))
+            vrs, srcs, refs = self._writes.setdefault(inst, ([], [], []))
             vrs.append(v.valueReference)
             srcs.append((src_inst, self._read_index[con.source]))
+            refs.append(con.source)
         names = [c.name for c in self.components]
         self._sequence = names if self.order is None else (
             self.order + [n for n in names if n not in self.order])
@@ -666,11 +724,6 @@ class Master:
 
     def _read(self, name: str) -> list[float]:
         return self._instances[name].read()
-
-    def _write(self, name: str, values: dict) -> None:
-        plan = self._writes.get(name)
-        if plan is not None:
-            self._instances[name].write([values[s][i] for s, i in plan[1]])
 
     def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
             stop_condition: Callable[[float, dict], bool] | None = None,
@@ -688,59 +741,64 @@ class Master:
         KeyboardInterrupt of its own (its log says so) is an interruption too, not an
         FMU failure.  ``self.columns`` holds the series recorded so far also while the
         run is going."""
-        columns = self.columns = new_columns(record)
+        record = list(dict.fromkeys(record))
+        self._rows = rows = []          # (time, recorded values...) per recorded step
+        self._row_names = ["time"] + record
         h = self.step
         n_steps = step_count(stop_time, h)
         names = [c.name for c in self.components]
-        order = None        # Gauss-Seidel sequence, once planned
         state = RunState()
         failure = None
         interrupted = False
         wall0 = time.perf_counter()
-        rec_idx: list = []
-        watch_idx: list = []
-        values: dict = {}
-        instances = self._instances
+        # Every instance's outputs that are read, in one flat list (instances in
+        # definition order, each one's values as its read() lists them); the inputs
+        # each instance sets, the recorded and the watched values are picked from it
+        # by operator.itemgetter (C), made once the instances are planned.
+        flat: list = []
+        rec_of = watch_of = None
+        watch_names: tuple = ()
+        steppers: list = []     # per instance in stepping order: see _steppers
 
         def snapshot(t):
-            for ref, inst, i in rec_idx:
-                columns[ref].append(values[inst][i])
-            columns["time"].append(t)   # last: a row is complete once its time is there
-
-        steppers: list = []     # (name, instance, its write plan), made at the first step
+            rows.append((t,) + rec_of(flat))
 
         def advance(t, h):
-            nonlocal values
-            if order is None:
-                if not steppers:
-                    steppers.extend((name, instances[name], self._writes.get(name))
-                                    for name in names)
-                for _, inst, plan in steppers:
-                    if plan is not None:
-                        inst.write([values[s][i] for s, i in plan[1]])
-                for _, inst, _ in steppers:
-                    inst.do_step(t, h)
-                values = {name: inst.read() for name, inst, _ in steppers}
+            if jacobi:
+                for step in steppers:
+                    step[0](flat)
+                for step in steppers:
+                    step[1](t, h)
+                for step in steppers:
+                    step[2](flat)
             else:
-                for name in order:
-                    self._write(name, values)
-                    instances[name].do_step(t, h)
-                    values[name] = self._read(name)
+                for write, do_step, read in steppers:
+                    write(flat)
+                    do_step(t, h)
+                    read(flat)
 
         def watched():
-            return {ref: values[inst][i] for ref, inst, i in watch_idx}
+            return dict(zip(watch_names, watch_of(flat)))
 
+        jacobi = self.order is None
         try:
             with interrupts.held():
                 try:
                     self.start()
-                    self._plan(list(record) + list(watch))
-                    order = self._sequence if self.order is not None else None
-                    rec_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
-                               for ref in record]
-                    watch_idx = [(ref, ref.split(".", 1)[0], self._read_index[ref])
-                                 for ref in watch]
-                    values = {name: self._read(name) for name in names}
+                    self._plan(record + list(watch))
+                    offsets, n = {}, 0
+                    for name in names:
+                        offsets[name] = n
+                        flat.extend(self._read(name))
+                        n = len(flat)
+
+                    def at(ref):
+                        return offsets[ref.split(".", 1)[0]] + self._read_index[ref]
+
+                    steppers.extend(self._steppers(offsets, at))
+                    rec_of = _picker([at(ref) for ref in record])
+                    watch_of = _picker([at(ref) for ref in watch])
+                    watch_names = tuple(watch)
                     snapshot(0.0)
                     drive(state, h, n_steps, advance, watched, snapshot, record_every,
                           stop_condition, progress)
@@ -753,7 +811,9 @@ class Master:
         except KeyboardInterrupt:
             interrupted = True
         interrupts.clear()      # acted on: this result says so
-        self._trim(columns)
+        columns = self.columns
+        self._rows = None
+        self.columns = columns
         if interrupted:
             where = f" (in {failure.instance}'s {failure.call})" if failure else ""
             error = interrupted_at(state, h, where)
@@ -763,10 +823,34 @@ class Master:
         return MasterResult(columns, state.n, state.n * h, time.perf_counter() - wall0,
                             state.stopped, error, failure)
 
-    @staticmethod
-    def _trim(columns: dict) -> None:
-        """Cut every series to the rows whose time was recorded (an interrupt can land
-        between appending a row's values and its time)."""
-        k = len(columns["time"])
-        for series in columns.values():
-            del series[k:]
+    @property
+    def columns(self) -> dict:
+        """The series of the last run, "time" and each recorded ``instance.variable``
+        -> list of floats: while a run goes, those recorded so far (made from its rows
+        when read); after it, the run's result."""
+        rows = getattr(self, "_rows", None)
+        if rows is None:
+            return self.__dict__.get("_columns", {"time": []})
+        k = len(rows)           # rows are appended whole: every one is complete
+        series = list(zip(*rows[:k])) if k else [()] * len(self._row_names)
+        return {name: list(values) for name, values in zip(self._row_names, series)}
+
+    @columns.setter
+    def columns(self, value: dict) -> None:
+        self.__dict__["_columns"] = value
+
+    def _steppers(self, offsets: dict, at) -> list:
+        """Per instance in stepping order (definition order for Jacobi coupling, the
+        Gauss-Seidel order otherwise): ``(write(flat), do_step(t, h), read(flat))``
+        for the run's loop.  ``write`` sets the instance's connected inputs from the
+        flat list of outputs, ``read`` puts its outputs back into it at its offset;
+        Real-only instances call the bare FMI functions on preallocated arrays
+        directly (no method call, no list of the values to set)."""
+        out = []
+        for name in self._sequence:
+            inst = self._instances[name]
+            plan = self._writes.get(name)
+            out.append((inst.writer(_picker([at(ref) for ref in plan[2]]))
+                        if plan is not None else _nothing,
+                        inst.do_step, inst.reader(offsets[name])))
+        return out

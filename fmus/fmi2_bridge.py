@@ -122,7 +122,7 @@ class Instance(_common.InstanceBase):
     def create(self, **kwargs):
         slave = super().create(**kwargs)
         if self._layout is not None:    # fmi2Reset: the same class, the same layout
-            self._store = slave.real_buffer()[4]
+            self._store = slave.value_buffer()[5]
         return slave
 
     # ----------------------------------------------------------- life cycle
@@ -175,24 +175,26 @@ class Instance(_common.InstanceBase):
         self.time = t + h
         return OK
 
-    # ------------------------------------------- the Real values kept in C
-    # The C side (fmi2_python.c) keeps every Real variable of a slave that offers
-    # ``real_buffer()`` (the FMU base) in a buffer of its own, once the instance has
-    # stepped: fmi2GetReal and fmi2SetReal of the inputs are then served in C, and
-    # this one call per step receives the inputs set since the last step and returns
-    # the outputs.  See docs/fmu-binary.md, "The Real values in C".
+    # ------------------------------------------------ the values kept in C
+    # The C side (fmi2_python.c) keeps the Real variables and the Integer outputs of
+    # a slave that offers ``value_buffer()`` (the FMU base) in a buffer of its own,
+    # once the instance has stepped: fmi2GetReal, fmi2SetReal of the Real inputs and
+    # fmi2GetInteger of the outputs are then served in C, and this one call per step
+    # receives the inputs set since the last step and returns the outputs.  See
+    # docs/fmu-binary.md, "The values in C".
     def buffer_layout(self):
-        """``(vrs, input names, n_outputs, n_inputs)`` of the slave's Real variables
-        (outputs, inputs, parameters), or None if the slave offers no buffer."""
-        layout = getattr(self.slave, "real_buffer", None)
+        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs)`` of the
+        buffered variables (the outputs, Integer ones last, then the Real inputs,
+        then the Real parameters), or None if the slave offers no buffer."""
+        layout = getattr(self.slave, "value_buffer", None)
         if layout is None:
             return None
-        vrs, names, n_out, n_in, store = layout()
+        vrs, names, n_out, n_int, n_in, store = layout()
         self._layout = (tuple(names), n_out)
         self._store = store
         self._outputs = _tuple_getter(names[:n_out])
         self._all = _tuple_getter(names)
-        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int
 
     def do_step_buffered(self, t, h, inputs, full):  # hot: called every step
         """fmi2DoStep with the buffer: store ``inputs`` (a dict of Real input name ->

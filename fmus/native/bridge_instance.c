@@ -230,27 +230,31 @@ static PyObj *new_instance(PyObj *ns, const RuntimeConfig *cfg, const char *inst
     return inst;
 }
 
-/* ------------------------------------------------------------ the Real buffer */
-static void free_buffer(RealBuffer *rb) {
+/* ------------------------------------------------------------ the value buffer */
+static void free_buffer(ValueBuffer *rb) {
     for (size_t k = 0; rb->name && k < rb->nin; ++k) py.Py_DecRef(rb->name[k]);
     free(rb->vr); free(rb->slot); free(rb->value); free(rb->dirty); free(rb->dirty_list);
     free(rb->name);
     memset(rb, 0, sizeof *rb);
 }
 
-/* rb from the bridge's buffer_layout() result (vrs, input names, n_out, n_in):
- * 0, or -1 (rb left empty: no buffer). */
-static int fill_buffer(RealBuffer *rb, PyObj *layout) {
+/* rb from the bridge's buffer_layout() result (vrs, input names, n_out, n_in,
+ * n_int): 0, or -1 (rb left empty: no buffer). */
+static int fill_buffer(ValueBuffer *rb, PyObj *layout) {
     PyObj *vrs = py.PyTuple_GetItem(layout, 0), *names = py.PyTuple_GetItem(layout, 1);
     PyObj *o_out = py.PyTuple_GetItem(layout, 2), *o_in = py.PyTuple_GetItem(layout, 3);
-    if (!vrs || !names || !o_out || !o_in) return -1;
+    PyObj *o_int = py.PyTuple_GetItem(layout, 4);
+    if (!vrs || !names || !o_out || !o_in || !o_int) return -1;
     PySsize n = py.PyList_Size(vrs), nn = py.PyList_Size(names);
     long nout = py.PyLong_AsLong(o_out), nin = py.PyLong_AsLong(o_in);
-    if (py.PyErr_Occurred() || n < 0 || nout < 0 || nin < 0 || nn != nin || nout + nin > n)
+    long nint = py.PyLong_AsLong(o_int);
+    if (py.PyErr_Occurred() || n < 0 || nout < 0 || nin < 0 || nint < 0 || nint > nout ||
+        nn != nin || nout + nin > n)
         return -1;
     rb->n = (size_t)n;
     rb->nout = (size_t)nout;
     rb->nin = (size_t)nin;
+    rb->nint = (size_t)nint;
     rb->vr = calloc(rb->n + 1, sizeof *rb->vr);
     rb->value = calloc(rb->n + 1, sizeof *rb->value);
     rb->dirty = calloc(rb->nin + 1, 1);
@@ -301,21 +305,41 @@ static void open_buffer(BridgeInstance *b) {
 }
 
 /* The buffer slot of value reference v, or -1. */
-static inline long slot_of(const RealBuffer *rb, uint32_t v) {
+static inline long slot_of(const ValueBuffer *rb, uint32_t v) {
     return v < rb->nslot ? rb->slot[v] : -1;
 }
 
+/* Is slot s an Integer output? */
+static inline int integer_slot(const ValueBuffer *rb, long s) {
+    return s >= (long)(rb->nout - rb->nint) && s < (long)rb->nout;
+}
+
 int bi_buffer_get(BridgeInstance *b, const uint32_t vr[], size_t n, double out[]) {
-    const RealBuffer *rb = &b->buf;
+    const ValueBuffer *rb = &b->buf;
     if (!rb->valid) return 0;
-    for (size_t i = 0; i < n; ++i)
-        if (slot_of(rb, vr[i]) < 0) return 0;
+    for (size_t i = 0; i < n; ++i) {
+        long s = slot_of(rb, vr[i]);
+        if (s < 0 || integer_slot(rb, s)) return 0;
+    }
     for (size_t i = 0; i < n; ++i) out[i] = rb->value[rb->slot[vr[i]]];
     return 1;
 }
 
+int bi_buffer_get_integer(BridgeInstance *b, const uint32_t vr[], size_t n, int out[]) {
+    const ValueBuffer *rb = &b->buf;
+    if (!rb->valid) return 0;
+    for (size_t i = 0; i < n; ++i) {
+        long s = slot_of(rb, vr[i]);
+        /* in the int range (else the bridge's path converts as it always did) */
+        if (!integer_slot(rb, s) || !(rb->value[s] >= -2147483648.0 && rb->value[s] <= 2147483647.0))
+            return 0;
+    }
+    for (size_t i = 0; i < n; ++i) out[i] = (int)rb->value[rb->slot[vr[i]]];
+    return 1;
+}
+
 int bi_buffer_set(BridgeInstance *b, const uint32_t vr[], size_t n, const double in[]) {
-    RealBuffer *rb = &b->buf;
+    ValueBuffer *rb = &b->buf;
     if (!rb->valid) return 0;
     for (size_t i = 0; i < n; ++i) {
         long s = slot_of(rb, vr[i]);
@@ -334,7 +358,7 @@ int bi_buffer_set(BridgeInstance *b, const uint32_t vr[], size_t n, const double
 }
 
 int bi_buffer_flush(BridgeInstance *b, const char *function) {
-    RealBuffer *rb = &b->buf;
+    ValueBuffer *rb = &b->buf;
     if (!rb->ndirty) return BI_OK;
     size_t n = rb->ndirty;
     uint32_t vr[n];
@@ -356,7 +380,7 @@ int bi_buffer_leave(BridgeInstance *b, const char *function) {
 }
 
 int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function) {
-    RealBuffer *rb = &b->buf;
+    ValueBuffer *rb = &b->buf;
     PyObj *inputs = NULL;
     if (rb->ndirty) {
         inputs = py.PyDict_New();

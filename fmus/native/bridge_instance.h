@@ -27,8 +27,8 @@ typedef void (*BridgeLogger)(void);   /* the host's logger, of the binary's FMI 
 typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
-    /* its doStep that takes and returns the buffered Real values (see RealBuffer),
-     * or NULL: no buffer */
+    /* its doStep that takes and returns the buffered values (see ValueBuffer), or
+     * NULL: no buffer */
     const char *hot_step_buffered;
     const char *state_word;         /* "FMUstate" or "FMUState", in messages */
     int debug_needs_logging;        /* a bridge message marked debug only with logging on */
@@ -46,25 +46,27 @@ typedef struct BridgeState {
     PyObj *bytes;   /* its serialization, made on demand */
 } BridgeState;
 
-/* The Real variables of an instance kept in C (docs/fmu-binary.md, "The Real
- * values in C"), for a slave that offers a layout (the FMU base's real_buffer).
- * Slots: the outputs, then the inputs, then the parameters.  While `valid` the
- * values mirror the slave's: fmi2GetReal of any of them and fmi2SetReal of inputs
- * are served here without Python; an input set is marked dirty and handed to the
- * bridge with the next doStep (or flushed through the bridge's setter before any
- * other call), and each doStep returns the outputs.  `valid` is set by a doStep
- * that returned the values and cleared by every call that may change them. */
+/* The values of an instance kept in C (docs/fmu-binary.md, "The values in C"), for
+ * a slave that offers a layout (the FMU base's value_buffer): its Real variables and
+ * its Integer outputs.  Slots: the outputs (the Integer ones last), then the Real
+ * inputs, then the Real parameters.  While `valid` the values mirror the slave's:
+ * fmi2GetReal of a Real variable, fmi2GetInteger of an Integer output and
+ * fmi2SetReal of Real inputs are served here without Python; an input set is marked
+ * dirty and handed to the bridge with the next doStep (or through the bridge's
+ * setter before any other call), and each doStep returns the outputs.  `valid` is
+ * set by a doStep that returned the values and cleared by every call that may change
+ * them. */
 typedef struct {
-    size_t n, nout, nin;     /* slots, outputs, inputs */
+    size_t n, nout, nin, nint;  /* slots, outputs, inputs, Integer outputs */
     uint32_t *vr;            /* slot -> value reference */
     int32_t *slot;           /* value reference -> slot or -1, for value refs < nslot */
     size_t nslot;
-    double *value;           /* slot -> value */
+    double *value;           /* slot -> value (an Integer one exactly) */
     unsigned char *dirty;    /* input slot set since the last doStep */
     size_t *dirty_list, ndirty;
     PyObj **name;            /* input k (slot nout + k) -> its name */
     int valid;
-} RealBuffer;
+} ValueBuffer;
 
 struct BridgeInstance {
     struct BridgeInstance *next;
@@ -77,7 +79,7 @@ struct BridgeInstance {
     PyObj *pending;     /* inst.pending: log messages to forward */
     PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
     PyObj *m_step_buffered;            /* NULL: no buffer */
-    RealBuffer buf;
+    ValueBuffer buf;
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
 };
@@ -139,11 +141,13 @@ PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
 int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
                   const uint32_t vr[], size_t nvr, PyObj *values);
 
-/* ------------------------------------------------------------ the Real buffer */
+/* ------------------------------------------------------------ the value buffer */
 /* fmi2GetReal from the buffer (no GIL needed): 1 if every value reference is a
- * buffered variable and the buffer is valid (values copied), else 0 (nothing done;
- * take the bridge's path). */
+ * buffered Real variable and the buffer is valid (values copied), else 0 (nothing
+ * done; take the bridge's path). */
 int bi_buffer_get(BridgeInstance *b, const uint32_t vr[], size_t n, double out[]);
+/* fmi2GetInteger from the buffer, likewise for the Integer outputs. */
+int bi_buffer_get_integer(BridgeInstance *b, const uint32_t vr[], size_t n, int out[]);
 /* fmi2SetReal into the buffer (no GIL needed): 1 if every value reference is a
  * buffered input and the buffer is valid (values stored, marked dirty), else 0
  * (nothing done). */

@@ -95,7 +95,7 @@ static const BridgeFlavour FMI2 = {
         return leave_status_;                                                   \
     } while (0)
 
-/* The Real buffer (bridge_instance.h, RealBuffer) before a call through the bridge:
+/* The value buffer (bridge_instance.h, ValueBuffer) before a call through the bridge:
  * READ hands it the inputs set in C first (a call that changes no value), CHANGE
  * also stops serving from the buffer until the next doStep (a call that may change
  * values or the life-cycle state). */
@@ -182,7 +182,7 @@ SIMPLE_CALL(fmi2Terminate, "terminate")
 SIMPLE_CALL(fmi2Reset, "reset")
 
 /* ------------------------------------------------------------ variables */
-/* fmi2Get<Type>: FAST(instance) if it served the call (the Real buffer), else the
+/* fmi2Get<Type>: FAST(instance) if it served the call (the value buffer), else the
  * bridge getter's list, each item converted by CONVERT(item) while no Python error
  * is raised; a raised one is fmi2Error with "the slave returned a value that is not
  * WHAT". */
@@ -210,9 +210,11 @@ SIMPLE_CALL(fmi2Reset, "reset")
 
 #define AS_INTEGER(o) ((fmi2Integer)py.PyLong_AsLong(o))
 #define REAL_FROM_BUFFER(b) bi_buffer_get(b, vr, nvr, value)
+#define INTEGER_FROM_BUFFER(b) bi_buffer_get_integer(b, vr, nvr, value)
 #define NOT_BUFFERED(b) 0
 GETTER(fmi2GetReal, fmi2Real, REAL_FROM_BUFFER, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
-GETTER(fmi2GetInteger, fmi2Integer, NOT_BUFFERED, NULL, "get_integer", AS_INTEGER, "an integer")
+GETTER(fmi2GetInteger, fmi2Integer, INTEGER_FROM_BUFFER, NULL, "get_integer", AS_INTEGER,
+       "an integer")
 
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                  fmi2Boolean value[]) {
@@ -248,7 +250,7 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
     LEAVE(s);
 }
 
-/* fmi2Set<Type>: FAST(instance) if it served the call (the Real buffer), else the
+/* fmi2Set<Type>: FAST(instance) if it served the call (the value buffer), else the
  * values converted by CONVERT(value) into a list for the bridge setter; a value
  * CONVERT fails on (a string that is not UTF-8) is fmi2Error. */
 #define SETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                           \

@@ -869,26 +869,29 @@ class FmuSlaveBase(Fmi2Slave):
         for name, value in zip(targets, values):
             store[name] = float(value)
 
-    def real_buffer(self):
-        """What the FMU binary needs to serve fmi2GetReal and fmi2SetReal of the Real
-        variables from a C buffer (docs/fmu-binary.md, "The Real values in C"):
-        ``(vrs, names, n_outputs, n_inputs, store)``.
+    def value_buffer(self):
+        """What the FMU binary needs to serve fmi2GetReal, fmi2SetReal of the Real inputs
+        and fmi2GetInteger of the Integer outputs from a C buffer (docs/fmu-binary.md,
+        "The values in C"): ``(vrs, names, n_outputs, n_integer_outputs, n_inputs,
+        store)``.
 
-        ``vrs`` and ``names`` list every Real variable, outputs first, then inputs,
-        then parameters; ``store`` is the dict that holds every variable's value by
-        name (the one :meth:`get_real` reads and :meth:`set_real` writes, never
-        rebound).  The binary relies on what this base guarantees: a successful
-        :meth:`do_step` changes only the outputs in ``store``; an input may be set by
-        storing ``float(value)`` under its name in step mode (what :meth:`set_real`
-        does, with nothing to check); every other change to the values comes from a
-        call the binary does not buffer (initialization, a state, a reset)."""
+        ``vrs`` and ``names`` list the Real outputs, the Integer outputs, the Real
+        inputs and the Real parameters, in that order; ``store`` is the dict that holds
+        every variable's value by name (the one :meth:`get_real` reads and
+        :meth:`set_real` writes, never rebound).  The binary relies on what this base
+        guarantees: a successful :meth:`do_step` changes only the outputs in
+        ``store``; a Real input may be set by storing ``float(value)`` under its name
+        in step mode (what :meth:`set_real` does, with nothing to check); every other
+        change to the values comes from a call the binary does not buffer
+        (initialization, a state, a reset)."""
         meta = self._meta
         groups = [[n for n in self._output_names if meta[n].kind == "real"],
+                  [n for n in self._output_names if meta[n].kind == "integer"],
                   [n for n in self._input_names if meta[n].kind == "real"],
                   [n for n in self._param_names if meta[n].kind == "real"]]
         names = [n for group in groups for n in group]
-        return ([meta[n].vr for n in names], names, len(groups[0]), len(groups[1]),
-                self._values)
+        return ([meta[n].vr for n in names], names, len(groups[0]) + len(groups[1]),
+                len(groups[1]), len(groups[2]), self._values)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, "integer", int)
