@@ -241,3 +241,36 @@ def test_an_instance_with_bad_parameters_discards_every_step_with_the_buffer(fmu
         assert any("east_bp_2" in m for m in error_texts(inst, n))
         inst.set(east=float(k))
         assert inst.get(["east", "wind_north"]) == [float(k), 0.0]
+
+
+def _same(a, b):
+    return len(a) == len(b) and all(x == y or (math.isnan(x) and math.isnan(y))
+                                    for x, y in zip(a, b))
+
+
+@pytest.mark.parametrize("name", ["PointMassAircraft", "WindField", "FlightPlan",
+                                  "RendezvousGuidance", "Datalink"])
+def test_the_buffer_holds_what_the_slave_holds_for_every_variable(fmus, open_instances, name):
+    """Every Real variable and Integer output read from C after a step (from the
+    start values: OK or discard, the instance stays in step mode) equals what the
+    bridge's Python path reads once terminate has ended the buffer."""
+    fmu = fmus[name]
+    inst = open_instances(fmu)
+    inst.initialize()
+    try:
+        inst.step(0.0, H)
+    except FMICallException as exc:
+        assert exc.status == FMI_DISCARD
+    reals = [v.valueReference for v in fmu.md.modelVariables if v.type == "Real"]
+    ints = [v.valueReference for v in fmu.md.modelVariables
+            if v.type == "Integer" and v.causality == "output"]
+    with PythonCalls() as calls:
+        from_c = list(inst.slave.getReal(reals))
+        ints_c = list(inst.slave.getInteger(ints)) if ints else []
+    assert calls.names == []
+    inst.slave.terminate()
+    with PythonCalls() as calls:
+        from_python = list(inst.slave.getReal(reals))
+        ints_python = list(inst.slave.getInteger(ints)) if ints else []
+    assert "get_real" in calls.names
+    assert _same(from_c, from_python) and ints_c == ints_python

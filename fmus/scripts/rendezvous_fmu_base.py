@@ -276,9 +276,11 @@ class _StepPlan:
     """What doStep reads and checks, from the registered variables, made once per
     instance (variables are registered in the constructor only).
 
-    ``read_inputs(values)`` returns (the inputs dict, the sum of the unbounded Real
-    inputs) and ``convert_outputs(outs)`` the converted outputs, or None if one is
-    missing, not a number or not finite (the caller's checked loop then says which).
+    ``read_inputs(values)`` returns (the inputs dict, True if the unbounded Real
+    inputs have a finite sum and each bounded one is finite and within its range, as
+    :meth:`_Meta.check` says) and ``convert_outputs(outs)`` the converted outputs, or
+    None if one is missing, not a number or not finite (the caller's checked loop then
+    says which).
     Both are generated as straight-line code from the variable names, as
     ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
     ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
@@ -296,10 +298,23 @@ class _StepPlan:
         others = [n for n in slave._output_names if meta[n].kind != "real"]
         var = {n: f"v{i}" for i, n in enumerate(self.inputs)}
         total = " + ".join(var[n] for n in unbounded) or "0.0"
+        # (v - v == 0.0) is isfinite(v); the bounds are the registered objects,
+        # compared as _Meta.check compares them
+        namespace: Dict[str, Any] = {}
+        ok = ["total - total == 0.0"]
+        for k, (n, m) in enumerate(self.bounded):
+            ok.append(f"{var[n]} - {var[n]} == 0.0")
+            if m.min is not None:
+                namespace[f"lo{k}"] = m.min
+                ok.append(f"{var[n]} {'>' if m.min_open else '>='} lo{k}")
+            if m.max is not None:
+                namespace[f"hi{k}"] = m.max
+                ok.append(f"{var[n]} {'<' if m.max_open else '<='} hi{k}")
         src = ["def read_inputs(values):"]
         src += [f"    {var[n]} = values[{n!r}]" for n in self.inputs]
+        src.append(f"    total = {total}")
         src.append("    return {" + ", ".join(f"{n!r}: {var[n]}" for n in self.inputs)
-                   + f"}}, {total}")
+                   + f"}}, ({' and '.join(ok)})")
         out = {n: f"r{i}" for i, n in enumerate(reals)}
         src.append("def convert_outputs(outs):")
         src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
@@ -310,7 +325,6 @@ class _StepPlan:
         items += [f"{n!r}: {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
                   for n in others]
         src.append("    return {" + ", ".join(items) + "}")
-        namespace: Dict[str, Any] = {}
         exec("\n".join(src) + "\n", namespace)  # noqa: S102 - built from variable names
         self.read_inputs = namespace["read_inputs"]
         self.convert_outputs = namespace["convert_outputs"]
@@ -706,13 +720,7 @@ class FmuSlaveBase(Fmi2Slave):
         # Fast check: the finite sum of the unbounded Real inputs and each bounded
         # one within its range; anything else goes through the loop below, which
         # names every input that is wrong.
-        inputs, total = plan.read_inputs(values)
-        ok = total - total == 0.0
-        if ok:
-            for name, meta in plan.bounded:
-                if meta.check(values[name]) is not None:
-                    ok = False
-                    break
+        inputs, ok = plan.read_inputs(values)
         bad = []
         for name in (() if ok else self._input_names):
             v = values[name]
@@ -736,7 +744,14 @@ class FmuSlaveBase(Fmi2Slave):
         saved = self.get_model_state(model)
         try:
             outs = self.advance(model, t, h, inputs)
-            converted, problems = self._convert_outputs(outs)
+            try:    # the fast path of _convert_outputs, without its call
+                converted = plan.convert_outputs(outs)
+            except Exception:
+                converted = None
+            if converted is None:
+                converted, problems = self._convert_outputs(outs)
+            else:
+                problems = None
         except ValueError as exc:
             self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
             self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
