@@ -7,7 +7,8 @@ cancelled: the difference of a long and a short run, divided by the steps betwee
 Each run is one fresh interpreter under ``valgrind --tool=callgrind`` flying the
 shipped fig2 scenario to ``--short`` and to ``--long`` seconds (the case's stop time;
 the FMUs must be built).  Instruction counts do not depend on the machine's load, so
-they are the before/after measure of docs/results.md's Speed section.
+they are the before/after measure of docs/results.md's Speed section (with
+``PYTHONHASHSEED=0``, so that two runs of the same code count the same).
 """
 
 from __future__ import annotations
@@ -33,9 +34,12 @@ print("STEPS", len(r.columns["time"]) - 1 if isinstance(r.columns, dict) else -1
 def instructions(stop: float, engine: str, plant: str, fmus: str) -> tuple[int, str]:
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "cg.out")
+        # a fixed hash seed: the same dict layouts in every run (string hashing is
+        # randomised per process otherwise, which moves the count by ~1%)
+        env = dict(os.environ, PYTHONHASHSEED="0")
         proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
                                sys.executable, "-c", CHILD, str(stop), engine, plant, fmus],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, env=env)
         m = re.search(r"Collected : (\d+)", proc.stderr)
         if proc.returncode != 0 or m is None:
             raise SystemExit(f"the run under callgrind failed:\n{proc.stdout}\n{proc.stderr[-3000:]}")
