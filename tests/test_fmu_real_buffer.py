@@ -182,7 +182,6 @@ def test_after_terminate_a_set_is_refused_and_gets_keep_the_last_values(wind):
 
 
 def test_inputs_set_in_c_are_in_the_fmu_state_and_a_restored_state_is_read_back(wind):
-    vr = wind.fmu.vr
     wind.set(north=3.0, east=300.0)             # in C only, until the next call
     saved = wind.slave.getFMUstate()
     wind.set(north=4.0, east=400.0)
@@ -200,7 +199,6 @@ def test_inputs_set_in_c_are_in_the_fmu_state_and_a_restored_state_is_read_back(
     wind.slave.setFMUstate(restored)
     assert wind.get(["east"]) == [300.0]
     wind.slave.freeFMUstate(restored)
-    assert vr["east"] in wind.fmu.vr.values()
 
 
 def test_reset_drops_the_buffer_and_starts_from_the_start_values(wind):

@@ -14,7 +14,6 @@ they are the before/after measure of docs/results.md's Speed section (with
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import re
 import subprocess
