@@ -79,10 +79,12 @@ class RendezvousMonitor:
         psi = tnk["heading"]
         r = tnk["turn_rate"]
         d = self.standoff
-        ae = tnk["east"] - d * math.sin(psi)
-        an = tnk["north"] - d * math.cos(psi)
-        ave = tnk["v_east"] - d * r * math.cos(psi)
-        avn = tnk["v_north"] + d * r * math.sin(psi)
+        sin_psi = math.sin(psi)
+        cos_psi = math.cos(psi)
+        ae = tnk["east"] - d * sin_psi
+        an = tnk["north"] - d * cos_psi
+        ave = tnk["v_east"] - d * r * cos_psi
+        avn = tnk["v_north"] + d * r * sin_psi
         de = ae - rec["east"]
         dn = an - rec["north"]
         rng = math.hypot(de, dn)

@@ -119,7 +119,8 @@ class FlightPlan:
                 raise ValueError(f"t = {t!r} is not a number; expected a finite real") from None
             if not math.isfinite(t):
                 raise ValueError(f"t = {t!r} is not finite; expected a finite real")
-        t += TIME_TOLERANCE * max(1.0, abs(t))
+        scale = abs(t)
+        t += TIME_TOLERANCE * (scale if scale > 1.0 else 1.0)   # max(1.0, abs(t))
         i = bisect.bisect_right(self._starts, t) - 1
         if i < 0:
             return None

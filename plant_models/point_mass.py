@@ -345,8 +345,11 @@ class PointMassAircraft:
 
     def outputs(self) -> dict:
         """All outputs as a dict keyed by :data:`OUTPUT_KEYS`."""
-        v_north = self.v_north
-        v_east = self.v_east
+        # v_north and v_east as their properties compute them, written out (one call
+        # each less on the per-step path)
+        heading = self._heading
+        v_north = self._airspeed * math.cos(heading) + self._wind_north
+        v_east = self._airspeed * math.sin(heading) + self._wind_east
         return {
             "north": self._north,
             "east": self._east,

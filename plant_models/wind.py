@@ -83,29 +83,28 @@ class WindProfile:
         self.uniform_north = _finite("uniform_north", uniform_north)
         self.uniform_east = _finite("uniform_east", uniform_east)
 
-    def _table(self, east: float) -> tuple[float, float]:
-        bps = self.east_breakpoints
-        n = len(bps)
-        if n == 0:
-            return 0.0, 0.0
-        if east <= bps[0]:
-            return self.north_values[0], self.east_values[0]
-        if east >= bps[-1]:
-            return self.north_values[-1], self.east_values[-1]
-        i = bisect.bisect_right(bps, east)  # bps[i-1] <= east < bps[i]
-        x0, x1 = bps[i - 1], bps[i]
-        f = (east - x0) / (x1 - x0)
-        wn = self.north_values[i - 1] + f * (self.north_values[i] - self.north_values[i - 1])
-        we = self.east_values[i - 1] + f * (self.east_values[i] - self.east_values[i - 1])
-        return wn, we
-
     def at(self, north: float, east: float) -> tuple[float, float]:
         """Wind (north, east) components in m/s at the given position in m."""
         if not (type(north) is float and type(east) is float and north - north == 0.0
                 and east - east == 0.0):
             _finite("north", north)     # not two finite floats: check, naming the input
             east = _finite("east", east)
-        wn, we = self._table(east)
+        # the table (runs once per aircraft and step: one method, names bound locally)
+        bps = self.east_breakpoints
+        if not bps:
+            wn, we = 0.0, 0.0
+        elif east <= bps[0]:
+            wn, we = self.north_values[0], self.east_values[0]
+        elif east >= bps[-1]:
+            wn, we = self.north_values[-1], self.east_values[-1]
+        else:
+            i = bisect.bisect_right(bps, east)  # bps[i-1] <= east < bps[i]
+            x0 = bps[i - 1]
+            f = (east - x0) / (bps[i] - x0)
+            nv = self.north_values
+            ev = self.east_values
+            wn = nv[i - 1] + f * (nv[i] - nv[i - 1])
+            we = ev[i - 1] + f * (ev[i] - ev[i - 1])
         return wn + self.uniform_north, we + self.uniform_east
 
     def __repr__(self) -> str:
