@@ -261,35 +261,42 @@ class PointMassAircraft:
         a_cmd = a_max if a_max < a_cmd else a_cmd
 
         # 2. First-order lags, discretised exactly for a held input.
-        if self.turn_rate_tau > 0.0:
-            r = self._turn_rate + (r_cmd - self._turn_rate) * -math.expm1(-dt / self.turn_rate_tau)
+        tau = self.turn_rate_tau
+        if tau > 0.0:
+            r_old = self._turn_rate
+            r = r_old + (r_cmd - r_old) * -math.expm1(-dt / tau)
         else:
             r = r_cmd
-        if self.accel_tau > 0.0:
-            a_lag = self._accel_lag + (a_cmd - self._accel_lag) * -math.expm1(-dt / self.accel_tau)
+        tau = self.accel_tau
+        if tau > 0.0:
+            a_old = self._accel_lag
+            a_lag = a_old + (a_cmd - a_old) * -math.expm1(-dt / tau)
         else:
             a_lag = a_cmd
 
         # 3. Airspeed envelope: no acceleration pushing past a limit.
         v_old = self._airspeed
+        v_max = self.airspeed_max
+        v_min = self.airspeed_min
         a = a_lag
-        if (v_old >= self.airspeed_max and a > 0.0) or (v_old <= self.airspeed_min and a < 0.0):
+        if (v_old >= v_max and a > 0.0) or (v_old <= v_min and a < 0.0):
             a = 0.0
         v_new = v_old + a * dt
-        if v_new > self.airspeed_max:
-            v_new = self.airspeed_max
+        if v_new > v_max:
+            v_new = v_max
             a = (v_new - v_old) / dt
-        elif v_new < self.airspeed_min:
-            v_new = self.airspeed_min
+        elif v_new < v_min:
+            v_new = v_min
             a = (v_new - v_old) / dt
 
         # 4. Air-relative path as a chord of the arc flown at constant rate.
+        heading = self._heading
         half_turn = 0.5 * r * dt
         chord = 0.5 * (v_old + v_new) * dt * sinc(half_turn)
-        mid_heading = self._heading + half_turn
+        mid_heading = heading + half_turn
         self._north += chord * math.cos(mid_heading) + wind_north * dt
         self._east += chord * math.sin(mid_heading) + wind_east * dt
-        self._heading = wrap_heading(self._heading + r * dt)
+        self._heading = wrap_heading(heading + r * dt)
         self._airspeed = v_new
         self._turn_rate = r
         self._accel_lag = a_lag
