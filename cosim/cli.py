@@ -155,6 +155,19 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
         _fail("--compare flies the project's aircraft on the other plant (point mass or "
               "6-DOF), but both fly own FMUs ('receiver.fmu', 'tanker.fmu'): both runs "
               "would be the same; leave --compare out")
+    from . import plot_worker
+    figures = plot_worker.start()   # imports matplotlib on the other core meanwhile
+    try:
+        _run_scenario(sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet, compare,
+                      figures)
+    finally:
+        if figures is not None:
+            figures.close()
+
+
+def _run_scenario(sc, case, plant: str, out_dir: Path | None, engine: str, coupling: str,
+                  fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
+    from . import api, plot_worker
     given = out_dir is not None
     out_dir = out_dir or Path("results") / slug(sc.case.name)
     prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
@@ -186,7 +199,7 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     interrupted = summary["ending"] == "interrupted"
     phase = "output writing"
     try:
-        _write_outputs(out_dir, result.columns, summary, sc)
+        _write_outputs(out_dir, result.columns, summary, sc, figures)
         click.echo(_summary_table(summary))
         if compare and not result.error:
             phase = "the --compare run"
@@ -207,6 +220,8 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     except OSError as exc:      # disk full, the folder removed or made read-only meanwhile
         _fail(f"could not write the outputs ({phase}) into {out_dir}: "
               f"{exc.strerror or exc}; free some space or give another --out", EXIT_FMU_FAILED)
+    except plot_worker.FigureError as exc:  # matplotlib failed (results.csv is written)
+        _fail(f"could not draw the figures into {out_dir}: {exc}", EXIT_FMU_FAILED)
     except KeyboardInterrupt:
         # after the run: results.csv and summary.json are complete (Ctrl-C is only
         # noted while they are written); the summary now says the command was interrupted
@@ -353,22 +368,40 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
         click.echo(f"  {benchmark.load_text()} (after)")
 
 
-def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc) -> None:
+def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc, figures=None) -> None:
     """results.csv and summary.json (Ctrl-C held back until both are written), then
-    the figures (Ctrl-C stops them at once: each is written whole or not at all)."""
+    the figures (Ctrl-C stops them at once: each is written whole or not at all).
+    With ``figures`` (a :class:`cosim.plot_worker.Worker`) the figures are drawn in
+    that process while the files are written; the outcome is the same."""
+    plotted = len(columns.get("time", [])) > 1
+    g = sc.case.guidance
+    args = (sc.case.name, g.turn_rate_max / DEG, g.accel_max / FPS2)
+    if plotted and figures is not None:
+        figures.draw(out_dir, columns, *args)
     with interrupts.deferred():
         report.write_csv(out_dir / "results.csv", columns)
         report.write_summary(out_dir / "summary.json", summary)
-    if len(columns.get("time", [])) > 1:
-        g = sc.case.guidance
+    if plotted:
         with interrupts.allowed():
-            _plot(out_dir, columns, sc, g)
+            if figures is not None:
+                figures.wait()
+            else:
+                _plot(out_dir, columns, *args)
 
 
-def _plot(out_dir: Path, columns: dict, sc, g) -> None:
-    report.plot_trajectory(out_dir / "trajectory.png", columns, sc.case.name)
-    report.plot_controls(out_dir / "controls.png", columns, sc.case.name,
-                         g.turn_rate_max / DEG, g.accel_max / FPS2)
+def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
+          accel_max_fps2: float) -> None:
+    """The figures, drawn in this process; an error other than OSError (matplotlib's
+    own) as FigureError, as from the worker."""
+    from .plot_worker import FIGURES, FigureError
+    try:
+        report.plot_trajectory(out_dir / FIGURES[0], columns, title)
+        report.plot_controls(out_dir / FIGURES[1], columns, title, turn_rate_max_dps,
+                             accel_max_fps2)
+    except (OSError, KeyboardInterrupt):
+        raise
+    except Exception as exc:    # noqa: BLE001 - reported as the worker's are
+        raise FigureError(f"{type(exc).__name__}: {exc}") from exc
 
 
 @main.command("fmu-tables")

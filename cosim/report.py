@@ -57,8 +57,17 @@ def write_csv(path: Path, columns: dict) -> None:
     with _atomic(path, newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
-        for row in zip(*data):
-            w.writerow([repr(v / f) for v, f in zip(row, factors)])
+        if all(set(map(type, values)) <= {float} for values in data):
+            # Every value a plain float (as recorded): each column converted as one
+            # map, v / f by f.__rtruediv__, and the rows joined without the csv
+            # module, which would quote nothing (a float's repr has no comma, quote or
+            # line break): the same bytes at two thirds of the time.
+            cells = [map(repr, map(float(f).__rtruediv__, values))
+                     for values, f in zip(data, factors)]
+            fh.writelines([",".join(row) + "\n" for row in zip(*cells)])
+        else:
+            for row in zip(*data):
+                w.writerow([repr(v / f) for v, f in zip(row, factors)])
 
 
 def _umask() -> int:
@@ -165,6 +174,13 @@ def _save(fig, path: Path) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+#: the recorded series :func:`plot_trajectory` and :func:`plot_controls` draw
+PLOTTED = ("time", *(f"{who}.{name}" for who in ("receiver", "tanker")
+                     for name in ("east", "north", "heading")),
+           *(f"guidance.{name}" for name in ("rz_east", "rz_north", "heading_rate_cmd",
+                                              "acceleration_cmd")))
 
 
 def _series(columns: dict, name: str, factor: float = 1.0) -> list[float]:

@@ -12,6 +12,7 @@ import math
 
 TWO_PI = 2.0 * math.pi
 _PI = math.pi
+_MINUS_HALF_PI = -0.5 * math.pi
 
 
 def wrap_angle(angle: float) -> float:
@@ -58,4 +59,4 @@ def line_of_sight(east: float, north: float, target_east: float,
 def bearing_of_los(phi: float) -> float:
     """Heading (CW from north) of an aircraft flying straight down the line of sight
     phi towards the target: the relation of Eq. (5), psi = -pi/2 - phi."""
-    return wrap_angle(-0.5 * math.pi - phi)
+    return (_MINUS_HALF_PI - phi + _PI) % TWO_PI - _PI    # wrap_angle(-pi/2 - phi)

@@ -11,7 +11,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from . import estimator, pn, turnback, velocity
-from .geometry import heading_unit, line_of_sight
+from .geometry import heading_unit
 from .fastpath import clamp, fast_init
 
 FT = 0.3048
@@ -273,7 +273,7 @@ class RendezvousGuidance:
         pe = receiver.east - pt_e
         pnn = receiver.north - pt_n
         s_pn = math.hypot(pe, pnn)
-        phi = line_of_sight(receiver.east, receiver.north, pt_e, pt_n)
+        phi = math.atan2(pnn, pe)    # geometry.line_of_sight(receiver, PN target)
         phi_dot = pn.los_rate(pe, pnn, receiver.v_east, receiver.v_north)   # Eq. (2)
         gain_req = self.required_gain(receiver.heading, phi, est.los)      # Eq. (4)
 

@@ -177,10 +177,15 @@ import gc, os, signal, sys
 from cosim import cli, master, report, system
 
 mode = sys.argv[1]
+COMMAND = os.getpid()
 
 
 def kill():
-    os.kill(os.getpid(), signal.SIGINT)
+    # as a Ctrl-C in a terminal: to the command, and to the figures' worker process
+    # (cosim.plot_worker) when it is the one that gets here
+    os.kill(COMMAND, signal.SIGINT)
+    if os.getpid() != COMMAND:
+        os.kill(os.getpid(), signal.SIGINT)
 
 
 def before(module, name, when=lambda *a: True):

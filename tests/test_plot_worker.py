@@ -1,0 +1,179 @@
+"""The command's output path made faster (issue 14): results.csv written column-wise
+with the same bytes, and the figures drawn in a worker process
+(:mod:`cosim.plot_worker`) with the same files and the same errors as in-process."""
+
+from __future__ import annotations
+
+import csv
+import errno
+import io
+import math
+import os
+import signal
+import threading
+
+import pytest
+from click.testing import CliRunner
+
+from cosim import cli, plot_worker, report
+from cosim.units import FT
+
+
+def _write_csv_value_by_value(path, columns):
+    """results.csv as written before the column-wise writer: csv module, repr(v / f)."""
+    names = list(columns)
+    header, factors = zip(*(report.column_name(n) for n in names))
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        for row in zip(*(columns[n] for n in names)):
+            w.writerow([repr(v / f) for v, f in zip(row, factors)])
+
+
+EDGE_VALUES = [0.0, -0.0, 1.0, -1.5, 1e-300, 5e-324, -1.7976931348623157e308, math.inf,
+               -math.inf, math.nan, 0.1 + 0.2, 123456789.123456789, 2.0 ** 53 + 1.0]
+
+
+@pytest.mark.parametrize("mode", [0.0, 1])    # floats only; and a column of ints
+def test_results_csv_has_the_bytes_of_the_value_by_value_writer(tmp_path, mode):
+    n = len(EDGE_VALUES)
+    columns = {"time": [0.0125 * i for i in range(n)],
+               "receiver.east": EDGE_VALUES,                 # ft: divided by FT
+               "receiver.heading": EDGE_VALUES[::-1],        # deg
+               "guidance.mode": [mode + i for i in range(n)],  # nd: factor 1.0
+               "guidance.gain": [x * 3.0 for x in EDGE_VALUES]}
+    _write_csv_value_by_value(tmp_path / "old.csv", columns)
+    report.write_csv(tmp_path / "new.csv", columns)
+    new = (tmp_path / "new.csv").read_bytes()
+    assert new == (tmp_path / "old.csv").read_bytes()
+    assert repr(-11125.2 / FT) not in new.decode()      # a real check: the values differ
+    assert new.decode().splitlines()[0].startswith("time_s,receiver_east_ft,")
+
+
+def test_results_csv_of_an_empty_run_is_the_header(tmp_path):
+    report.write_csv(tmp_path / "r.csv", {"time": [], "receiver.east": []})
+    assert (tmp_path / "r.csv").read_text() == "time_s,receiver_east_ft\n"
+
+
+def _columns(n=50):
+    t = [0.5 * i for i in range(n)]
+    cols = {"time": t}
+    for who, k in (("receiver", 1.0), ("tanker", -1.0)):
+        cols[f"{who}.east"] = [k * 100.0 * x for x in t]
+        cols[f"{who}.north"] = [k * 10.0 * x * x for x in t]
+        cols[f"{who}.heading"] = [0.01 * x for x in t]
+    for name in ("rz_east", "rz_north", "heading_rate_cmd", "acceleration_cmd"):
+        cols[f"guidance.{name}"] = [math.sin(x) for x in t]
+    cols["guidance.gain"] = [2.0] * n       # not plotted: not sent to the worker
+    return cols
+
+
+def _worker():
+    worker = plot_worker.start()
+    # on Linux, in a process of one thread (as rendezvous run, as this suite) it forks
+    assert worker is not None, [t.name for t in threading.enumerate()]
+    return worker
+
+
+def test_the_worker_draws_both_figures_whole(tmp_path):
+    worker = _worker()
+    try:
+        worker.draw(tmp_path, _columns(), "t", 2.0, 2.0)
+        worker.wait()
+    finally:
+        worker.close()
+    for name in plot_worker.FIGURES:
+        data = (tmp_path / name).read_bytes()
+        assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82")
+    assert not list(tmp_path.glob(".*.tmp"))
+    assert not worker._process.is_alive() and worker._process.exitcode == 0
+
+
+def test_only_the_plotted_series_are_sent():
+    assert set(report.PLOTTED) == {"time", "receiver.east", "receiver.north",
+                                   "receiver.heading", "tanker.east", "tanker.north",
+                                   "tanker.heading", "guidance.rz_east", "guidance.rz_north",
+                                   "guidance.heading_rate_cmd", "guidance.acceleration_cmd"}
+
+
+def test_an_os_error_of_the_worker_is_raised_as_that_os_error(tmp_path):
+    worker = _worker()
+    try:
+        worker.draw(tmp_path / "gone", _columns(), "t", 2.0, 2.0)
+        with pytest.raises(OSError) as info:
+            worker.wait()
+    finally:
+        worker.close()
+    assert info.value.errno == errno.ENOENT
+
+
+def test_another_error_of_the_worker_is_a_figure_error_naming_it(tmp_path):
+    cols = _columns()
+    del cols["time"]
+    worker = _worker()
+    try:
+        worker.draw(tmp_path, cols, "t", 2.0, 2.0)
+        with pytest.raises(plot_worker.FigureError, match="KeyError: 'time'"):
+            worker.wait()
+    finally:
+        worker.close()
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_worker_that_dies_is_a_figure_error_with_its_exit_code(tmp_path):
+    worker = _worker()
+    try:
+        os.kill(worker._process.pid, signal.SIGKILL)
+        worker._process.join(10)
+        worker.draw(tmp_path, _columns(), "t", 2.0, 2.0)
+        with pytest.raises(plot_worker.FigureError, match=r"exit code -9"):
+            worker.wait()
+    finally:
+        worker.close()
+
+
+def test_close_ends_a_worker_that_waits_for_a_job_and_ignores_sigint():
+    worker = _worker()
+    os.kill(worker._process.pid, signal.SIGINT)     # a terminal's Ctrl-C: the command's
+    worker._process.join(0.5)
+    alive_after_sigint = worker._process.is_alive()
+    worker.close()
+    assert alive_after_sigint
+    assert not worker._process.is_alive()
+
+
+def test_a_failing_figure_fails_the_command_with_exit_3_after_results_csv(
+        tmp_path, monkeypatch):
+    def broken(*a, **kw):
+        raise ValueError("no room for the legend")
+    monkeypatch.setattr(report, "plot_controls", broken)   # in the worker too (forked)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli.main, ["run", "fig2", "--engine", "reference", "--quiet",
+                                        "--out", str(out)])
+    assert res.exit_code == 3, res.output
+    assert (f"could not draw the figures into {out}: ValueError: no room for the legend"
+            in res.output)
+    assert (out / "results.csv").stat().st_size > 1000
+    assert (out / "trajectory.png").exists() and not (out / "controls.png").exists()
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_the_figures_are_drawn_in_process_where_no_worker_can_start(tmp_path, monkeypatch):
+    monkeypatch.setattr(plot_worker, "start", lambda: None)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli.main, ["run", "fig2", "--engine", "reference", "--quiet",
+                                        "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for name in plot_worker.FIGURES:
+        assert (out / name).read_bytes().endswith(b"IEND\xaeB`\x82")
+
+
+def test_the_in_process_figures_fail_the_command_the_same_way(tmp_path, monkeypatch):
+    monkeypatch.setattr(plot_worker, "start", lambda: None)
+    monkeypatch.setattr(report, "plot_trajectory",
+                        lambda *a, **kw: io.StringIO().write(1))   # TypeError
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli.main, ["run", "fig2", "--engine", "reference", "--quiet",
+                                        "--out", str(out)])
+    assert res.exit_code == 3, res.output
+    assert f"could not draw the figures into {out}: TypeError: " in res.output
