@@ -72,6 +72,19 @@ def estimate_rendezvous(rec_east: float, rec_north: float, rec_heading: float,
     ``time_to_go`` replaces :func:`time_to_rendezvous` (Eq. 9) when given, with the
     same arguments (the law passes its own, see ``RendezvousGuidance``).
     """
+    return RendezvousEstimate(*rendezvous_point(
+        rec_east, rec_north, rec_heading, rec_groundspeed, tgt_east, tgt_north,
+        tgt_heading, tgt_course, tgt_groundspeed, tgt_turn_rate, time_to_go))
+
+
+def rendezvous_point(rec_east: float, rec_north: float, rec_heading: float,
+                     rec_groundspeed: float,
+                     tgt_east: float, tgt_north: float, tgt_heading: float,
+                     tgt_course: float, tgt_groundspeed: float,
+                     tgt_turn_rate: float, time_to_go=None) -> tuple:
+    """:func:`estimate_rendezvous` as a plain tuple in the fields' order of
+    :class:`RendezvousEstimate`: the law's per-step form, which unpacks it into
+    names (a record of nine fields costs more than the rest of this function)."""
     de = tgt_east - rec_east
     dn = tgt_north - rec_north
     range_tr = math.hypot(de, dn)                              # Eq. (10)
@@ -84,5 +97,5 @@ def estimate_rendezvous(rec_east: float, rec_north: float, rec_heading: float,
                                              tgt_groundspeed, tgt_turn_rate, t_hat)
     psi_f = wrap_angle(tgt_heading + tgt_turn_rate * t_hat)   # Eq. (3)
     phi_f = bearing_of_los(psi_f)                              # Eq. (5): -pi/2 - Psi_f
-    return RendezvousEstimate(t_hat, rz_east, rz_north, rz_course, psi_f, phi_f,
-                              range_tr, along_track, heading_diff)
+    return (t_hat, rz_east, rz_north, rz_course, psi_f, phi_f, range_tr, along_track,
+            heading_diff)

@@ -254,28 +254,30 @@ class RendezvousGuidance:
         tgt_course = math.atan2(aim_ve, aim_vn) if tgt_vg > 0.0 else tanker.heading
         tgt_vg_floor = _MIN_SPEED if _MIN_SPEED > tgt_vg else tgt_vg  # max(tgt_vg, _MIN_SPEED)
 
-        # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5).
-        est = estimator.estimate_rendezvous(
-            receiver.east, receiver.north, receiver.heading, rec_vg,
-            aim_e, aim_n, tanker.heading, tgt_course, tgt_vg, tanker.turn_rate,
-            self.time_to_rendezvous)
+        # Rendezvous-point estimator, Eqs. (9)-(11), (3), (5): the fields of
+        # estimator.RendezvousEstimate, unpacked (psi_f = Psi_f, phi_f = Phi_f).
+        t_hat, rz_e, rz_n, rz_course, psi_f, phi_f, range_tr, _, _ = \
+            estimator.rendezvous_point(
+                receiver.east, receiver.north, receiver.heading, rec_vg,
+                aim_e, aim_n, tanker.heading, tgt_course, tgt_vg, tanker.turn_rate,
+                self.time_to_rendezvous)
 
         # PN target: the rendezvous point, or a look-ahead point on the tanker's path.
-        rel_e = receiver.east - est.east
-        rel_n = receiver.north - est.north
+        rel_e = receiver.east - rz_e
+        rel_n = receiver.north - rz_n
         s_rz = math.hypot(rel_e, rel_n)
         mode = MODE_PN
-        pt_e, pt_n = est.east, est.north
+        pt_e, pt_n = rz_e, rz_n
         if s_rz < p.lookahead_distance:
-            pt_e, pt_n = pn.lookahead_point(receiver.east, receiver.north, est.east,
-                                            est.north, est.course, p.lookahead_distance)
+            pt_e, pt_n = pn.lookahead_point(receiver.east, receiver.north, rz_e,
+                                            rz_n, rz_course, p.lookahead_distance)
             mode = MODE_PN_LOOKAHEAD
         pe = receiver.east - pt_e
         pnn = receiver.north - pt_n
         s_pn = math.hypot(pe, pnn)
         phi = math.atan2(pnn, pe)    # geometry.line_of_sight(receiver, PN target)
         phi_dot = pn.los_rate(pe, pnn, receiver.v_east, receiver.v_north)   # Eq. (2)
-        gain_req = self.required_gain(receiver.heading, phi, est.los)      # Eq. (4)
+        gain_req = self.required_gain(receiver.heading, phi, phi_f)        # Eq. (4)
 
         if self.engaged and self.should_disengage(gain_req, receiver.heading, phi):
             self.engaged = False
@@ -290,18 +292,18 @@ class RendezvousGuidance:
             self.gain = self.adapt_gain(self.gain, gain_req, p.kappa, range_rate,
                                         s_pn, dt, p.gain_min, p.gain_max)  # Eq. (8)
         else:
-            cmd = pn.reorientation_command(p.turn_rate_max, phi, est.los)  # Eq. (6)
+            cmd = pn.reorientation_command(p.turn_rate_max, phi, phi_f)    # Eq. (6)
             gain_used = self.gain
             mode = MODE_REORIENT
         heading_rate_cmd = clamp(cmd, -p.turn_rate_max, p.turn_rate_max)
 
         # Velocity controller, Eqs. (15)-(21).
-        t_r = velocity.time_to_point(s_rz, rec_vg, receiver.heading, est.heading)
-        range_trz = math.hypot(aim_e - est.east, aim_n - est.north)
-        t_t = velocity.time_to_point(range_trz, tgt_vg_floor, tanker.heading, est.heading)
+        t_r = velocity.time_to_point(s_rz, rec_vg, receiver.heading, psi_f)
+        range_trz = math.hypot(aim_e - rz_e, aim_n - rz_n)
+        t_t = velocity.time_to_point(range_trz, tgt_vg_floor, tanker.heading, psi_f)
         v_target = velocity.limit_target_speed(
             velocity.target_speed(t_r, t_t, tanker.airspeed), tanker.airspeed,
-            est.range_tr, p.accel_max, p.stopping_fraction, p.airspeed_min,
+            range_tr, p.accel_max, p.stopping_fraction, p.airspeed_min,
             p.airspeed_max)
         accel_cmd = velocity.acceleration_command(receiver.airspeed, v_target, s_rz,
                                                   p.k, p.accel_max, _DISTANCE_FLOOR,
@@ -316,7 +318,7 @@ class RendezvousGuidance:
         # Diagnostics: range and closure rate to the tanker aim point.
         de = aim_e - receiver.east
         dn = aim_n - receiver.north
-        rng = est.range_tr
+        rng = range_tr
         dve = aim_ve - receiver.v_east
         dvn = aim_vn - receiver.v_north
         closure = -(de * dve + dn * dvn) / rng if rng > 0.0 else -math.hypot(dve, dvn)
@@ -327,14 +329,14 @@ class RendezvousGuidance:
             mode,                                           # mode
             gain_used,                                      # gain
             clamp(gain_req, -_GAIN_CLIP, _GAIN_CLIP),       # gain_required
-            est.t_hat,                                      # t_hat
-            est.north,                                      # rz_north
-            est.east,                                       # rz_east
-            est.heading,                                    # rz_heading
+            t_hat,                                          # t_hat
+            rz_n,                                           # rz_north
+            rz_e,                                           # rz_east
+            psi_f,                                          # rz_heading
             pt_n,                                           # aim_north
             pt_e,                                           # aim_east
             phi,                                            # los_angle
-            est.los,                                        # los_final
+            phi_f,                                          # los_final
             rng,                                            # range
             closure,                                        # closure_rate
             v_target,                                       # target_speed

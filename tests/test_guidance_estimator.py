@@ -73,3 +73,20 @@ def test_turning_propagation_stays_on_the_circle():
 def test_headings_across_180_are_wrapped():
     a = _estimate(-1000.0, -20000.0, math.radians(179.0), tgt_psi=math.radians(-179.0))
     assert a.heading_diff == pytest.approx(math.radians(-2.0))
+
+
+@given(rec=st.tuples(st.floats(-1e5, 1e5), st.floats(-1e5, 1e5), st.floats(-4.0, 4.0),
+                     st.floats(1.0, 400.0)),
+       tgt=st.tuples(st.floats(-1e5, 1e5), st.floats(-1e5, 1e5), st.floats(-4.0, 4.0),
+                     st.floats(-4.0, 4.0), st.floats(0.0, 400.0), st.floats(-0.1, 0.1)))
+def test_the_laws_tuple_form_is_the_estimate_field_by_field(rec, tgt):
+    """rendezvous_point (what the law calls per step) gives the values of
+    estimate_rendezvous, bit for bit, in RendezvousEstimate's field order."""
+    import dataclasses
+    est = estimator.estimate_rendezvous(*rec, *tgt)
+    values = estimator.rendezvous_point(*rec, *tgt)
+    assert values == dataclasses.astuple(est)
+    assert [f.name for f in dataclasses.fields(est)][:3] == ["t_hat", "east", "north"]
+    twice = lambda *a: 2.0 * estimator.time_to_rendezvous(*a)   # noqa: E731
+    assert estimator.rendezvous_point(*rec, *tgt, twice)[0] == \
+        estimator.estimate_rendezvous(*rec, *tgt, twice).t_hat

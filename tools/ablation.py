@@ -51,9 +51,9 @@ How a deviation is reverted, without touching guidance_fmu:
   ``case.guidance``), where the deviation is a parameter (look-ahead, gain clamp,
   stopping-distance bound, speed floor, k);
 * by replacing a module attribute for the duration of the run, where it is a
-  function: ``law.py`` calls ``estimator.estimate_rendezvous``, ``pn.required_gain``,
+  function: ``law.py`` calls ``estimator.rendezvous_point``, ``pn.required_gain``,
   ``pn.should_disengage`` and ``pn.adapt_gain`` through the module objects, and
-  ``estimator.estimate_rendezvous`` looks up ``time_to_rendezvous`` in its module at
+  ``estimator.rendezvous_point`` looks up ``time_to_rendezvous`` in its module at
   call time, so a replaced attribute is the one that runs.  Every replacement counts
   its calls (a run whose replacement was never called is reported as an error) and
   the calls on which its result differs from the project function's;
