@@ -398,8 +398,8 @@ def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
         report.plot_trajectory(out_dir / FIGURES[0], columns, title)
         report.plot_controls(out_dir / FIGURES[1], columns, title, turn_rate_max_dps,
                              accel_max_fps2)
-    except (OSError, KeyboardInterrupt):
-        raise
+    except OSError:
+        raise                   # reported as before: the outputs could not be written
     except Exception as exc:    # noqa: BLE001 - reported as the worker's are
         raise FigureError(f"{type(exc).__name__}: {exc}") from exc
 

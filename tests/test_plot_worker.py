@@ -68,6 +68,19 @@ def _columns(n=50):
     return cols
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """:func:`plot_worker.start` forks only in a process of one thread (as
+    ``rendezvous run`` is when it starts the worker).  A progress bar of an earlier test
+    in this process may have left tqdm's monitor thread running: stop it."""
+    import tqdm
+    monitor = getattr(tqdm.tqdm, "monitor", None)
+    if monitor is not None:
+        monitor.exit()          # sets its event and joins it
+        tqdm.tqdm.monitor = None
+    yield
+
+
 def _worker():
     worker = plot_worker.start()
     # on Linux, in a process of one thread (as rendezvous run, as this suite) it forks
