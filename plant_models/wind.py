@@ -12,11 +12,81 @@ from __future__ import annotations
 import bisect
 import math
 
-__all__ = ["WindProfile", "MAX_POINTS"]
+__all__ = ["WindProfile", "MAX_POINTS", "airstream_table"]
 
 #: Largest table accepted.  The WindField FMU exposes exactly this many
 #: breakpoint parameters, so every valid profile fits into the FMU.
 MAX_POINTS = 32
+
+
+#: Shortest shear (the ramp between a north and a south airstream) of
+#: :func:`airstream_table`, as a fraction of the half wavelength: its square wave
+#: (``shape = 1``) is a trapezoid with ramps this steep.
+MIN_RAMP = 0.05
+
+
+def airstream_table(strength, wavelength, phase_deg=0.0, shape=0.0, east_min=-1.0,
+                    east_max=1.0, max_points: int = MAX_POINTS):
+    """Breakpoints and north components of alternating north/south airstreams.
+
+    A periodic profile of east position ``e``, peak ``strength`` (north wind at a
+    north airstream's centre, ``-strength`` at a south one's), period ``wavelength``,
+    a north airstream centred at ``e = wavelength * phase_deg / 360`` (and every
+    wavelength from there).  ``shape`` in [0, 1] is the width of the shears: 0 gives
+    the triangle wave (the wind changes linearly across the whole half wavelength),
+    1 the trapezoid whose shears take :data:`MIN_RAMP` of it (nearly a square wave:
+    broad airstreams with thin shears between them); in between the ramp is
+    ``1 - shape * (1 - MIN_RAMP)`` of the half wavelength.
+
+    The breakpoints (the corners of the wave, interpolated linearly by
+    :class:`WindProfile`) cover [east_min, east_max], with the wave's value at both
+    ends; beyond, the profile holds its end values.  When that takes more than
+    ``max_points`` breakpoints the covered interval is shrunk about its centre until
+    they fit.  Lengths in any one unit, speeds in any one unit; returns
+    ``(breakpoints, north_values)``, two lists of equal length.
+    """
+    strength = _finite("strength", strength)
+    wavelength = _finite("wavelength", wavelength)
+    phase_deg = _finite("phase_deg", phase_deg)
+    shape = _finite("shape", shape)
+    lo, hi = _finite("east_min", east_min), _finite("east_max", east_max)
+    if not wavelength > 0.0:
+        raise ValueError(f"wavelength = {wavelength!r} is out of range; allowed range is > 0")
+    if not 0.0 <= shape <= 1.0:
+        raise ValueError(f"shape = {shape!r} is out of range; allowed range is [0, 1]")
+    if not hi > lo:
+        raise ValueError(f"east_max = {hi!r} is out of range; allowed range is > east_min = {lo!r}")
+    if not max_points >= 2:
+        raise ValueError(f"max_points = {max_points!r} is out of range; allowed range is >= 2")
+    half = 0.5 * wavelength
+    ramp = (1.0 - shape * (1.0 - MIN_RAMP)) * half     # width of one shear
+    centre = wavelength * phase_deg / 360.0           # a north airstream's centre
+
+    def value(e: float) -> float:
+        # distance from the nearest north-airstream centre, folded into [0, half]
+        d = abs((e - centre + half) % wavelength - half)
+        plateau = 0.5 * (half - ramp)                  # half width of the flat top
+        if d <= plateau:
+            return strength
+        if d >= half - plateau:
+            return -strength
+        return strength * (1.0 - 2.0 * (d - plateau) / ramp)
+
+    # corners of the wave, relative to a centre: +-plateau (top), half +- plateau (bottom)
+    plateau = 0.5 * (half - ramp)
+    offsets = sorted({round(x, 9) for x in (-plateau, plateau, half - plateau, half + plateau)
+                      if -plateau <= x < wavelength - plateau})
+    while True:
+        k0 = math.floor((lo - centre) / wavelength) - 1
+        k1 = math.ceil((hi - centre) / wavelength) + 1
+        corners = [centre + k * wavelength + off for k in range(k0, k1 + 1) for off in offsets]
+        inner = sorted(c for c in corners if lo < c < hi)
+        points = [lo] + inner + [hi]
+        if len(points) <= max_points:
+            break
+        shrink = 0.5 * min(wavelength / len(offsets), (hi - lo) / 4.0)
+        lo, hi = lo + shrink, hi - shrink
+    return points, [round(value(e), 12) for e in points]
 
 
 def _finite(name: str, value) -> float:

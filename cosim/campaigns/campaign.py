@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
+from plant_models.wind import airstream_table
+
 from .. import scenario as scenario_mod
 from ..scenario import ScenarioError
 
@@ -58,7 +60,21 @@ DERIVED = {
                             "clockwise from north (with receiver.range_nmi)",
     "wind.scale_nd": "factor on every wind speed of the scenario (wind.north_fps, "
                      "wind.east_fps, wind.uniform_north_fps, wind.uniform_east_fps)",
+    # alternating airstreams (plant_models.wind.airstream_table), all four together:
+    # they replace the base's wind table (wind.east_ft, wind.north_fps, wind.east_fps)
+    "wind.airstream_fps": "alternating north/south airstreams: peak north wind, ft/s "
+                          "(with wind.wavelength_ft, wind.phase_deg, wind.shape_nd; "
+                          "sets the wind table)",
+    "wind.wavelength_ft": "alternating airstreams: one north and one south airstream, ft",
+    "wind.phase_deg": "alternating airstreams: a north airstream is centred at east = "
+                      "wavelength x phase / 360",
+    "wind.shape_nd": "alternating airstreams: 0 triangle wave (shears as wide as the "
+                     "airstreams) to 1 near-square wave (thin shears)",
 }
+#: The east span the alternating airstreams' table covers, ft (constant beyond): the
+#: Table 2 and Fig. 2 flights with the tanker turning either way stay inside it.
+AIRSTREAM_SPAN_FT = (-300000.0, 400000.0)
+_AIRSTREAM = ("wind.airstream_fps", "wind.wavelength_ft", "wind.phase_deg", "wind.shape_nd")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
 _TOP = {"name", "base", "seed", "samples", "set", "vary"}
 
@@ -384,6 +400,26 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
         rec = data.setdefault("receiver", {})
         rec["north_ft"] = float(tanker.get("north_ft", 0.0)) + rng * NMI_FT * math.cos(b)
         rec["east_ft"] = float(tanker.get("east_ft", 0.0)) + rng * NMI_FT * math.sin(b)
+    given = [k for k in _AIRSTREAM if k in values]
+    if given:
+        if len(given) != len(_AIRSTREAM):
+            missing = [k for k in _AIRSTREAM if k not in values]
+            raise CampaignError(f"{', '.join(_AIRSTREAM)} go together: "
+                                f"give also {', '.join(missing)} (in [set] or [vary])")
+        args = []
+        for k in _AIRSTREAM:
+            v = values[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise CampaignError(f"'{k}' = {v!r} must be a number")
+            args.append(float(v))
+        try:
+            bps, north = airstream_table(*args, *AIRSTREAM_SPAN_FT)
+        except ValueError as exc:
+            raise CampaignError(f"alternating airstreams ({', '.join(_AIRSTREAM)}): "
+                                f"{exc}") from None
+        wind = data.setdefault("wind", {})
+        wind.pop("east_fps", None)
+        wind["east_ft"], wind["north_fps"] = bps, north
     scale = values.get("wind.scale_nd")
     if scale is not None:
         if isinstance(scale, bool) or not isinstance(scale, (int, float)):
