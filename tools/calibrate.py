@@ -14,6 +14,7 @@ note (:func:`score`).  A measurement script: it asserts nothing.
     python tools/calibrate.py top coarse.csv refine.csv --n 10
     python tools/calibrate.py write --campaign calibration_refine --case 17
     python tools/calibrate.py sensitivity --campaign calibration_refine --case 17
+    python tools/calibrate.py fig2                      # starts around Fig. 2's
     python tools/calibrate.py figure coarse.csv refine.csv --sensitivity sens.csv
 
 ``run`` appends to ``--csv`` and skips the cases already in it (a stopped run resumes).
@@ -402,6 +403,29 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
+# --- the Fig. 2 start: "about 6.5 n mile west-northwest" -----------------------------
+def cmd_fig2(args) -> int:
+    """The calibrated tanker and wind flown from starts around the note's Fig. 2 start:
+    6.5 nmi +- 0.5 at the bearings of the west-northwest sector (292.5 +- 11.25 deg),
+    placed by the campaign's polar keys (receiver.range_nmi, receiver.bearing_deg)."""
+    base = scenario.read_toml(scenario.resolve(args.scenario), "scenario")
+    rec = base["receiver"]
+    rng0 = math.hypot(rec["north_ft"], rec["east_ft"]) / campaign_mod.NMI_FT
+    brg0 = math.degrees(math.atan2(rec["east_ft"], rec["north_ft"])) % 360.0
+    print(f"{args.scenario}: the receiver starts {rng0:.2f} nmi from the tanker at "
+          f"bearing {brg0:.1f} deg (west-northwest: 281.25-303.75 deg)")
+    print("range_nmi  bearing_deg  time_s  final_distance_ft  converge_s")
+    for rng in (6.0, 6.5, 7.0):
+        for brg in (281.25, 292.5, 303.75):
+            d = copy.deepcopy(base)
+            campaign_mod.apply(d, {"receiver.range_nmi": rng, "receiver.bearing_deg": brg})
+            t, result, case = fly(d, args.plant)
+            conv = convergence_time(result.columns, maneuver_end(case))
+            print(f"{rng:9.2f}  {brg:11.2f}  {_fmt(t):>6}  "
+                  f"{result.final['distance'] / FT:17.3f}  {_fmt(conv):>10}", flush=True)
+    return 0
+
+
 # --- figures ----------------------------------------------------------------------------
 def cmd_figure(args) -> int:
     import matplotlib
@@ -515,6 +539,9 @@ def main(argv=None) -> int:
     p.add_argument("--case", type=int, required=True)
     p.add_argument("--processes", type=int, default=1)
     p.add_argument("--csv", required=True)
+    p = sub.add_parser("fig2", help="the calibrated stand-ins from starts around Fig. 2's")
+    p.add_argument("--scenario", default="fig2_calibrated")
+    p.add_argument("--plant", choices=("point-mass", "jsbsim"))
     p = sub.add_parser("figure", help="the figures of docs/calibration.md")
     p.add_argument("csv", nargs="+", help="the run CSVs")
     p.add_argument("--sensitivity", help="the sensitivity CSV")
@@ -525,7 +552,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="docs")
     args = ap.parse_args(argv)
     return {"run": cmd_run, "top": cmd_top, "write": cmd_write,
-            "sensitivity": cmd_sensitivity, "figure": cmd_figure}[args.cmd](args)
+            "sensitivity": cmd_sensitivity, "fig2": cmd_fig2, "figure": cmd_figure}[args.cmd](args)
 
 
 if __name__ == "__main__":
