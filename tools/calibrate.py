@@ -245,7 +245,7 @@ def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return repr(round(v, 6))
+        return repr(v)          # in full: the file flies exactly as the campaign case
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, str):
@@ -266,7 +266,7 @@ def write_scenarios(camp, index: int, out_dir: Path) -> list[Path]:
     data = spec.scenario
     turn = data["tanker"]["maneuver"][0]
     change = turn["turn_rate_dps"] * turn["duration_s"]
-    params = "\n".join(f"#   {k} = {_toml_value(v)}" for k, v in spec.inputs.items())
+    params = "\n".join(f"#   {k} = {v:.6g}" for k, v in spec.inputs.items())
     paths = []
     for name in ("fig2", *(f"table2_{s}" for s in STARTS)):
         src = scenario.read_toml(scenario.resolve(name), "scenario")
@@ -281,7 +281,7 @@ def write_scenarios(camp, index: int, out_dir: Path) -> list[Path]:
             f"{index} of the campaign '{camp.name}'",
             f"# (cosim/campaigns/{Path(camp.source).name}), whose varied values are:",
             params,
-            "# flown with `python tools/calibrate.py write --campaign "
+            "# written by `python tools/calibrate.py write --campaign "
             f"{Path(camp.source).stem} --case {index}`.",
             f'name = {_toml_value(title + ", calibrated")}',
             "",
