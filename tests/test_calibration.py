@@ -168,6 +168,10 @@ def test_calibrated_times_against_the_note(point_mass):
                                       calibrate.maneuver_end(case))
     objective, worst = calibrate.score(times, conv)
     assert worst <= calibrate.ACHIEVED_WORST_ND, (times, conv)
+    # the diamond and the circle within issue 18's 10 %; the square and its transient
+    # are the calibration's shortfall (docs/calibration.md)
+    for s in ("diamond", "circle"):
+        assert abs(times[s] / calibrate.NOTE_TIMES_S[s] - 1.0) <= calibrate.TIME_TOLERANCE_ND
 
 
 @pytest.mark.parametrize("name", ["fig2", *CALIBRATED])

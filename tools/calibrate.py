@@ -46,6 +46,10 @@ NOTE_CONVERGENCE_S = 295.0
 TIME_TOLERANCE_ND = 0.10
 CONVERGENCE_TOLERANCE_S = 30.0
 STARTS = tuple(NOTE_TIMES_S)
+#: What the calibration reached (docs/calibration.md): the calibrated point's worst
+#: normalised error (see :func:`score`) was 2.43, the square's time; rounded up, the bound
+#: tests/test_calibration.py holds the shipped calibrated scenarios to.
+ACHIEVED_WORST_ND = 2.5
 #: The order the starts are flown in: the quickest first, as a start that misses ends the case.
 FLY_ORDER = ("diamond", "square", "circle")
 #: Convergence onto the tanker's flight path: within this distance of the path the
@@ -438,11 +442,11 @@ def cmd_figure(args) -> int:
             and all(math.isfinite(r[f"{s}_time_s"]) for s in STARTS)]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     for ax, (x, y) in zip(axes, (("square", "diamond"), ("square", "circle"))):
-        for src, marker in ((Path(p).stem for p in args.csv), "o."):
+        for src, marker in zip([Path(p).stem for p in args.csv], "oDsv"):
             pts = [r for r in rows if Path(r["source"]).stem == src]
             sc = ax.scatter([r[f"{x}_time_s"] for r in pts], [r[f"{y}_time_s"] for r in pts],
                             c=[r["square_converge_s"] for r in pts], cmap="viridis",
-                            vmin=150, vmax=400, s=14 if marker == "o" else 30,
+                            vmin=150, vmax=400, s=14 if marker == "o" else 18,
                             marker=marker, label=f"{src} ({len(pts)} cases)")
         nx, ny = NOTE_TIMES_S[x], NOTE_TIMES_S[y]
         ax.add_patch(plt.Rectangle((0.9 * nx, 0.9 * ny), 0.2 * nx, 0.2 * ny, fill=False,
@@ -477,13 +481,13 @@ def cmd_figure(args) -> int:
                     r = next((r for r in sens if r["key"] == k and r["step"] * sign > 0), None)
                     v = r[col] - base[col] if r and isinstance(r[col], float) else math.nan
                     vals.append(v if math.isfinite(v) else 0.0)
-                xs = [i + (2 * j + (sign > 0)) * width - 4 * width for i in range(len(keys))]
+                xs = [i + (2 * j + (sign > 0) - 3.5) * width for i in range(len(keys))]
                 ax.bar(xs, vals, width, color=f"C{j}", hatch=hatch,
                        label=f"{s}, step {'+' if sign > 0 else '-'}")
         steps = {k: max(abs(r["step"]) for r in sens if r["key"] == k) for k in keys}
         ax.set_xticks(range(len(keys)))
         ax.set_xticklabels([f"{k.split('.')[-1]}\n+-{steps[k]:g}" for k in keys],
-                           fontsize=7, rotation=0)
+                           fontsize=7, rotation=30)
         ax.axhline(0, color="k", lw=0.8)
         ax.set_ylabel("change from the calibrated point, s")
         ax.set_title("Sensitivity around the calibrated point (point mass): one key "
