@@ -90,7 +90,7 @@ def test_airstream_keys_of_a_campaign_set_the_wind_table(tmp_path):
 
 
 def test_the_calibration_campaigns_expand():
-    for name in ("calibration", "calibration_refine"):
+    for name in ("calibration", "calibration_refine", "calibration_local"):
         camp = campaign.load(name)
         spec = camp.case(camp.n_cases - 1)
         assert "wind.airstream_fps" in spec.inputs
