@@ -47,7 +47,7 @@ TIME_TOLERANCE_ND = 0.10
 CONVERGENCE_TOLERANCE_S = 30.0
 STARTS = tuple(NOTE_TIMES_S)
 #: What the calibration reached (docs/calibration.md): the calibrated point's worst
-#: normalised error (see :func:`score`) was 2.43, the square's convergence time; rounded up, the bound
+#: normalised error (see :func:`score`) was 2.32, the square's convergence time; rounded up, the bound
 #: tests/test_calibration.py holds the shipped calibrated scenarios to.
 ACHIEVED_WORST_ND = 2.5
 #: The order the starts are flown in: the quickest first, as a start that misses ends the case.
