@@ -188,6 +188,9 @@ def _fmt(v) -> str:
 def cmd_run(args) -> int:
     camp = campaign_mod.load(args.campaign)
     cases = range(camp.n_cases) if args.cases is None else args.cases
+    if cases and not (0 <= min(cases) and max(cases) < camp.n_cases):
+        raise SystemExit(f"--cases: {cases.start}-{cases.stop - 1} is out of range: the "
+                         f"campaign '{camp.name}' has cases 0-{camp.n_cases - 1}")
     done = set()
     csv_path = Path(args.csv)
     if csv_path.is_file():
@@ -522,13 +525,22 @@ def cmd_figure(args) -> int:
     return 0
 
 
+def _case_range(text: str) -> range:
+    """'17' or '0-99' (both included) -> the case numbers."""
+    lo, _, hi = text.partition("-")
+    try:
+        return range(int(lo), int(hi or lo) + 1)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a case number or a range a-b") from None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("run", help="fly a calibration campaign's cases from the three starts")
     p.add_argument("--campaign", default="calibration")
-    p.add_argument("--cases", type=lambda s: range(*map(int, s.split("-"))) if "-" in s
-                   else [int(s)], help="a case or a range a-b (b excluded); default all")
+    p.add_argument("--cases", type=_case_range, metavar="A[-B]",
+                   help="a case or a range a-b (both included); default all")
     p.add_argument("--processes", type=int, default=1)
     p.add_argument("--csv", required=True)
     p = sub.add_parser("top", help="the best cases of earlier runs")
