@@ -178,3 +178,9 @@ def test_calibrated_times_against_the_note(point_mass):
 def test_calibrated_starts_meet_the_note_end_state_in_6dof(name):
     pytest.importorskip("jsbsim")
     _end_state(reference.simulate(_calibrated(name, "jsbsim"), record_every=400))
+
+
+def test_the_calibrated_files_are_what_the_calibration_writes(tmp_path):
+    camp = campaign.load("calibration_local")
+    for path in calibrate.write_scenarios(camp, 17, tmp_path):
+        assert path.read_text() == (scenario.SCENARIO_DIR / path.name).read_text(), path.name
