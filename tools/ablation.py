@@ -787,7 +787,8 @@ def main(argv=None) -> int:
                     "scenarios (point mass, 80 Hz, stop time 2000 s), or with "
                     "--maneuvers over a set of tanker turns (stop time 3000 s).")
     ap.add_argument("--cases", nargs="+", default=None,
-                    metavar="NAME", help="shipped scenarios to fly (default: all; with "
+                    metavar="NAME", help="shipped scenarios to fly (default: all but the "
+                    "*_calibrated ones of docs/calibration.md; with "
                     "--maneuvers: " + ", ".join(MANEUVER_SCENARIOS) + ")")
     ap.add_argument("--variants", nargs="+", default=None,
                     choices=[v.key for v in VARIANTS], metavar="KEY",
@@ -807,7 +808,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     if args.cases is None:
-        args.cases = list(MANEUVER_SCENARIOS) if args.maneuvers else scenario.shipped()
+        # The documented ablation is of the note's stand-ins; the calibrated scenarios
+        # (docs/calibration.md) came later and are flown only when named.
+        args.cases = (list(MANEUVER_SCENARIOS) if args.maneuvers else
+                      [n for n in scenario.shipped() if not n.endswith("_calibrated")])
     if args.variants is None:
         args.variants = (list(MANEUVER_VARIANTS) if args.maneuvers
                          else [v.key for v in VARIANTS])
