@@ -115,6 +115,10 @@ _SCHEMA = {
         "turnback_margin_s": Key(1.0, 0.0, 1e5),
         "turnback_gap_ft": Key(FT, 0.0, 300000.0),
         "turnback_intercept_time_s": Key(1.0, 0.0, 1e6),
+        "turnback_brake_fraction": Key(1.0, 0.0, 1e6),
+        "turnback_handback_range_ft": Key(FT, 0.0, 3e6),
+        "turnback_turn_margin_s": Key(1.0, 0.0, 1e5),
+        "turnback_far_range_nmi": Key(1852.0, 0.0, 5000.0),
     },
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
@@ -168,6 +172,10 @@ _GUIDANCE_FIELDS = {
     "speed_time_constant_s": "speed_time_constant", "turnback": "turnback",
     "turnback_margin_s": "turnback_margin", "turnback_gap_ft": "turnback_gap",
     "turnback_intercept_time_s": "turnback_intercept_time",
+    "turnback_brake_fraction": "turnback_brake_fraction",
+    "turnback_handback_range_ft": "turnback_handback_range",
+    "turnback_turn_margin_s": "turnback_turn_margin",
+    "turnback_far_range_nmi": "turnback_far_range",
 }
 
 

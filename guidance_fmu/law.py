@@ -102,6 +102,10 @@ class GuidanceParams:
     turnback_margin: float = _SPECS["turnback_margin"].default
     turnback_gap: float = _SPECS["turnback_gap"].default
     turnback_intercept_time: float = _SPECS["turnback_intercept_time"].default
+    turnback_brake_fraction: float = _SPECS["turnback_brake_fraction"].default
+    turnback_turn_margin: float = _SPECS["turnback_turn_margin"].default
+    turnback_far_range: float = _SPECS["turnback_far_range"].default
+    turnback_handback_range: float = _SPECS["turnback_handback_range"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -309,7 +313,8 @@ class RendezvousGuidance:
 
         if p.turnback:                                     # the addition, turnback.py
             heading_rate_cmd, accel_cmd = self.turn_back.step(
-                p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, accel_cmd)
+                p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, accel_cmd,
+                mode == MODE_REORIENT)
             if self.turn_back.phase != turnback.IDLE:
                 mode = MODE_TURN_BACK
 

@@ -68,8 +68,9 @@ HALF_PI = 0.5 * math.pi
 TWO_PI = 2.0 * math.pi
 
 #: Phases of the maneuver, reported in ``GuidanceOutput.mode`` as ``MODE_BASE + phase``.
-IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT, INTERCEPT = range(6)
-PHASE_NAMES = ("idle", "turn out", "outbound", "turn in", "roll out", "intercept")
+IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT, INTERCEPT, APPROACH, FIRST_TURN = range(8)
+PHASE_NAMES = ("idle", "turn out", "outbound", "turn in", "roll out", "intercept",
+               "approach", "first turn")
 
 #: A turn-back is considered only while the receiver's heading is within this of the
 #: tanker's (rad, 30 deg): it is then flying the tanker's track, waiting.
@@ -96,6 +97,19 @@ PARAMETER_SPECS = (
     ("turnback_intercept_time", "s", 1200.0, 0.0, 1e6, True,
      "a receiver behind the tanker flies the straight intercept course at the upper "
      "airspeed limit while the intercept is predicted to take longer than this"),
+    ("turnback_brake_fraction", "1", 0.5, 0.0, 1e6, True,
+     "approach in trail: the speed excess over the tanker is shed at this fraction of "
+     "accel_max, down to the law's own stopping-distance bound at "
+     "turnback_handback_range (0 or <= stopping_fraction: no approach phase)"),
+    ("turnback_turn_margin", "s", 20.0, 0.0, 1e5, True,
+     "the law's reorientation turn is flown the other way round if a turn that way "
+     "onto the intercept course is predicted quicker by this (0 disables)"),
+    ("turnback_far_range", "m", 20.0 * 1852.0, 0.0, 1e7, True,
+     "the first-turn choice and an approach in trail (not after an intercept) begin only "
+     "beyond this range to the tanker aim point (20 nmi)"),
+    ("turnback_handback_range", "m", 1000.0 * 0.3048, 0.0, 1e6, True,
+     "the approach hands the speed back to the law at this range to the tanker aim "
+     "point (1,000 ft)"),
 )
 
 
@@ -140,6 +154,32 @@ def intercept(rel_east: float, rel_north: float, tanker_heading: float,
     return t, math.atan2(rel_east / t + ve, rel_north / t + vn)
 
 
+def turn_then_intercept(rel_east: float, rel_north: float, heading: float, speed: float,
+                        tanker_heading: float, tanker_airspeed: float, sense: int,
+                        turn_rate: float, intercept_speed: float) -> float:
+    """Predicted time of a full-rate turn in ``sense`` (+1 right) from ``heading`` onto
+    the collision course (:func:`intercept`, at ``intercept_speed``) to a point at
+    ``rel_*`` from the receiver moving with the tanker, plus that intercept.  The turn
+    is a circular arc at ``speed``; its end heading is refined by iterating from the
+    course of now (4 passes).  Time inf if the intercept cannot close."""
+    ue, un = heading_unit(tanker_heading)
+    _, psi = intercept(rel_east, rel_north, tanker_heading, tanker_airspeed,
+                       intercept_speed)
+    radius = speed / turn_rate
+    total = math.inf
+    for _ in range(4):
+        angle = (sense * wrap_angle(psi - heading)) % TWO_PI
+        t_turn = angle / turn_rate
+        end = heading + sense * angle
+        de = sense * radius * (math.cos(heading) - math.cos(end))
+        dn = sense * radius * (math.sin(end) - math.sin(heading))
+        move = tanker_airspeed * t_turn
+        t_int, psi = intercept(rel_east + move * ue - de, rel_north + move * un - dn,
+                               tanker_heading, tanker_airspeed, intercept_speed)
+        total = t_turn + t_int
+    return total
+
+
 def predicted_times(ahead: float, tanker_airspeed: float, turn_rate_max: float,
                     airspeed_min: float, airspeed_max: float, stop_k: float,
                     gap: float) -> tuple[float, float]:
@@ -179,16 +219,17 @@ class TurnBack:
         phase = state.get("turnback_phase", IDLE)
         sense = state.get("turnback_sense", 0)
         ok = (all(isinstance(v, int) and not isinstance(v, bool) for v in (phase, sense))
-              and phase in range(6) and sense in (-1, 0, 1)
+              and phase in range(8) and sense in (-1, 0, 1)
               and (phase == IDLE) == (sense == 0))
         if not ok:
             raise ValueError(f"turnback_phase = {phase!r}, turnback_sense = {sense!r} is "
-                             f"not a turn-back state (phase 1-5 with sense -1 or 1, or "
+                             f"not a turn-back state (phase 1-7 with sense -1 or 1, or "
                              f"phase 0 with sense 0)")
         self.phase, self.sense = phase, sense
 
     def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
-             heading_rate_cmd: float, accel_cmd: float) -> tuple[float, float]:
+             heading_rate_cmd: float, accel_cmd: float,
+             reorienting: bool = False) -> tuple[float, float]:
         """The commands for this instant, (heading rate, acceleration): the law's
         (``heading_rate_cmd``, ``accel_cmd``) unless a maneuver flies.  ``p`` is the
         GuidanceParams, ``aim_*`` the tanker aim point (the tanker moved
@@ -202,18 +243,55 @@ class TurnBack:
         ahead = de * ue + dn * un          # receiver ahead of the aim point, along track
         omega = p.turn_rate_max
 
-        if self.phase in (IDLE, INTERCEPT) and ahead < 0.0 and straight:
+        far = de * de + dn * dn > p.turnback_far_range * p.turnback_far_range
+        if (self.phase == IDLE and reorienting and straight and p.turnback_turn_margin > 0.0
+                and heading_rate_cmd != 0.0 and far):
+            law_sense = 1 if heading_rate_cmd > 0.0 else -1
+            gap_e, gap_n = -de - p.turnback_gap * ue, -dn - p.turnback_gap * un
+            t_law, t_other = (turn_then_intercept(gap_e, gap_n, receiver.heading,
+                                                  receiver.airspeed, psi_t, tanker.airspeed,
+                                                  s, omega, p.airspeed_max)
+                              for s in (law_sense, -law_sense))
+            if t_other + p.turnback_turn_margin < t_law:
+                self.phase, self.sense = FIRST_TURN, -law_sense
+        if self.phase == FIRST_TURN:
+            _, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
+                                   psi_t, tanker.airspeed, p.airspeed_max)
+            if abs(wrap_angle(psi_int - receiver.heading)) > HANDBACK_HEADING:
+                return self.sense * omega, accel_cmd
+            self.reset()                 # on the intercept course: as from idle below
+
+        if self.phase in (IDLE, INTERCEPT) and ahead < 0.0:
             t_int, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
                                        psi_t, tanker.airspeed, p.airspeed_max)
             if self.phase == IDLE and t_int > p.turnback_intercept_time:
                 self.phase, self.sense = INTERCEPT, 1
             elif self.phase == INTERCEPT and t_int < p.turnback_intercept_time - p.turnback_margin:
-                self.reset()
-                return heading_rate_cmd, accel_cmd
+                self.phase = APPROACH
             if self.phase == INTERCEPT:
                 err = wrap_angle(psi_int - receiver.heading)
                 cmd = min(max(err / HEADING_TIME_CONSTANT, -omega), omega)
                 return cmd, self._hold_speed(p, receiver, p.airspeed_max)
+        if (self.phase == IDLE and far and straight and ahead < -abs(de * un - dn * ue)
+                and abs(rel_heading) < ALIGNED_HEADING and self._braking(p, de, dn)):
+            self.phase, self.sense = APPROACH, 1          # a chase in trail
+        if self.phase == APPROACH:
+            # the law steers; the speed follows the braking profile onto the gap point
+            # until the law's own stopping-distance bound allows the speed excess
+            if ahead < 0.0 and straight and self._braking(p, de, dn):
+                rho_b = p.turnback_brake_fraction
+                r_h = p.turnback_handback_range
+                excess = math.sqrt(2.0 * p.accel_max * (p.stopping_fraction * r_h
+                                   + rho_b * (math.hypot(de, dn) - r_h)))
+                v_t = tanker.airspeed
+                if v_t + excess < p.airspeed_max:
+                    target = max(v_t + excess, p.airspeed_min)
+                    feed = -rho_b * p.accel_max
+                else:
+                    target, feed = p.airspeed_max, 0.0
+                return heading_rate_cmd, self._hold_speed(p, receiver, target, feed)
+            self.reset()
+            return heading_rate_cmd, accel_cmd
         if self.phase == INTERCEPT:                       # no longer behind, or turning
             self.reset()
             return heading_rate_cmd, accel_cmd
@@ -259,9 +337,19 @@ class TurnBack:
         return cmd, self._hold_speed(p, receiver, v_m)
 
     @staticmethod
-    def _hold_speed(p, receiver, speed: float) -> float:
-        """Acceleration toward ``speed``: |dV| / speed_time_constant within a_max."""
+    def _braking(p, de: float, dn: float) -> bool:
+        """True while the approach may fly: beyond turnback_handback_range from the aim
+        point ((de, dn) is the receiver from it), with a braking fraction above the
+        law's stopping_fraction (so its profile allows more speed excess than the
+        law's stopping-distance bound)."""
+        return (p.turnback_brake_fraction > p.stopping_fraction
+                and de * de + dn * dn > p.turnback_handback_range ** 2)
+
+    @staticmethod
+    def _hold_speed(p, receiver, speed: float, feed: float = 0.0) -> float:
+        """Acceleration toward ``speed``: ``feed`` (the target's own rate) plus
+        |dV| / speed_time_constant, within a_max."""
         dv = speed - receiver.airspeed
         tau = p.speed_time_constant
-        accel = dv / tau if tau > 0.0 else math.copysign(p.accel_max, dv)
+        accel = feed + (dv / tau if tau > 0.0 else math.copysign(p.accel_max, dv))
         return min(max(accel, -p.accel_max), p.accel_max)
