@@ -219,7 +219,7 @@ class TurnBack:
         phase = state.get("turnback_phase", IDLE)
         sense = state.get("turnback_sense", 0)
         ok = (all(isinstance(v, int) and not isinstance(v, bool) for v in (phase, sense))
-              and phase in range(8) and sense in (-1, 0, 1)
+              and phase in range(len(PHASE_NAMES)) and sense in (-1, 0, 1)
               and (phase == IDLE) == (sense == 0))
         if not ok:
             raise ValueError(f"turnback_phase = {phase!r}, turnback_sense = {sense!r} is "

@@ -107,7 +107,7 @@ def test_state_round_trips_and_bad_states_are_rejected():
     assert other.get_state() == saved
     other.set_state({"engaged": True, "gain": 3.0})          # saved before the addition
     assert other.turn_back.phase == turnback.IDLE
-    for phase, sense in ((6, 1), (turnback.OUTBOUND, 0), (turnback.IDLE, 1), (True, 1)):
+    for phase, sense in ((len(turnback.PHASE_NAMES), 1), (turnback.OUTBOUND, 0), (turnback.IDLE, 1), (True, 1)):
         with pytest.raises(ValueError, match="is not a turn-back state"):
             other.set_state(dict(saved, turnback_phase=phase, turnback_sense=sense))
 
