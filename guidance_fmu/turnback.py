@@ -80,6 +80,10 @@ ALIGNED_HEADING = math.radians(30.0)
 STRAIGHT_TURN_RATE = math.radians(0.1)
 #: The law takes over again once the heading is within this of the tanker's (rad).
 HANDBACK_HEADING = math.radians(5.0)
+#: The first-turn choice is only made for a chase: the intercept course is within 90 deg
+#: of the tanker's heading and more than 90 deg from the receiver's, and the intercept
+#: (from where the receiver is) is predicted to take longer than this (s).
+CHASE_TIME = 400.0
 #: Time constant of the saturated heading hold, s.
 HEADING_TIME_CONSTANT = 10.0
 
@@ -204,13 +208,16 @@ class TurnBack:
 
     def __init__(self) -> None:
         self.reset()
+        #: a first-turn choice has been flown (it is made once a run: the hysteresis)
+        self.first_turned = False
 
     def reset(self) -> None:
         self.phase = IDLE
         self.sense = 0
 
     def get_state(self) -> dict:
-        return {"turnback_phase": self.phase, "turnback_sense": self.sense}
+        return {"turnback_phase": self.phase, "turnback_sense": self.sense,
+                "turnback_first_turned": self.first_turned}
 
     def set_state(self, state: dict) -> None:
         """Restore :meth:`get_state`'s keys from ``state``; a state without them (one
@@ -225,7 +232,10 @@ class TurnBack:
             raise ValueError(f"turnback_phase = {phase!r}, turnback_sense = {sense!r} is "
                              f"not a turn-back state (phase 1-7 with sense -1 or 1, or "
                              f"phase 0 with sense 0)")
-        self.phase, self.sense = phase, sense
+        first = state.get("turnback_first_turned", False)
+        if not isinstance(first, bool):
+            raise ValueError(f"turnback_first_turned = {first!r} is not a boolean")
+        self.phase, self.sense, self.first_turned = phase, sense, first
 
     def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
              heading_rate_cmd: float, accel_cmd: float,
@@ -245,15 +255,19 @@ class TurnBack:
 
         far = de * de + dn * dn > p.turnback_far_range * p.turnback_far_range
         if (self.phase == IDLE and reorienting and straight and p.turnback_turn_margin > 0.0
-                and heading_rate_cmd != 0.0 and far):
+                and heading_rate_cmd != 0.0 and far and not self.first_turned):
             law_sense = 1 if heading_rate_cmd > 0.0 else -1
             gap_e, gap_n = -de - p.turnback_gap * ue, -dn - p.turnback_gap * un
             t_law, t_other = (turn_then_intercept(gap_e, gap_n, receiver.heading,
                                                   receiver.airspeed, psi_t, tanker.airspeed,
                                                   s, omega, p.airspeed_max)
                               for s in (law_sense, -law_sense))
-            if t_other + p.turnback_turn_margin < t_law:
+            t_int, psi_int = intercept(gap_e, gap_n, psi_t, tanker.airspeed, p.airspeed_max)
+            if (t_other + p.turnback_turn_margin < t_law and t_int > CHASE_TIME
+                    and abs(wrap_angle(psi_int - psi_t)) < HALF_PI
+                    and abs(wrap_angle(psi_int - receiver.heading)) > HALF_PI):
                 self.phase, self.sense = FIRST_TURN, -law_sense
+                self.first_turned = True
         if self.phase == FIRST_TURN:
             _, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
                                    psi_t, tanker.airspeed, p.airspeed_max)

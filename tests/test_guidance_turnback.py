@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from cosim import scenario
 from cosim.reference import simulate
 from cosim.units import FPS, FT
-from guidance_fmu import MODE_TURN_BACK, GuidanceParams, RendezvousGuidance
+from guidance_fmu import AircraftState, MODE_TURN_BACK, GuidanceParams, RendezvousGuidance
 from guidance_fmu import turnback
 
 NMI_FT = 6076.12
@@ -199,3 +199,149 @@ def test_the_addition_never_makes_a_case_that_met_fail_to_meet(
     starts = _starts(on.columns["guidance.mode"])
     event(f"{kind}: the addition took over {starts} time(s)")   # --hypothesis-show-statistics
     assert starts <= 2
+
+
+FAR_STOP_S = 3000.0
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(range_nmi=st.floats(20.0, 40.0), bearing_deg=st.floats(0.0, 360.0),
+       heading_deg=st.floats(-180.0, 180.0), airspeed_fps=st.floats(600.0, 800.0),
+       turn_dps=st.sampled_from([0.0, 1.0, -1.0]))
+def test_the_addition_never_makes_a_far_start_that_met_fail_to_meet(
+        range_nmi, bearing_deg, heading_deg, airspeed_fps, turn_dps):
+    """The property above for starts 20-40 nmi out at any bearing and heading (the
+    envelope's far half, beyond ``turnback_far_range``), with the defaults: where the
+    first-turn choice, the intercept and the approach in trail act.  If the law alone
+    meets within 3,000 s, the law with the addition meets within 3,000 + 600 s, inside
+    the note's end state, and takes over at most 3 times (first turn, intercept and
+    approach may follow one another)."""
+    b = math.radians(bearing_deg)
+    kw = dict(north_ft=range_nmi * NMI_FT * math.cos(b),
+              east_ft=range_nmi * NMI_FT * math.sin(b), heading_deg=heading_deg,
+              airspeed_fps=airspeed_fps, turn_dps=turn_dps, stop_s=FAR_STOP_S)
+    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
+    if not off.rendezvous:
+        event("the law alone did not meet within 3,000 s")
+        return
+    kw["stop_s"] = FAR_STOP_S + ALLOWANCE_S
+    on = simulate(_case(**kw), record_every=20)
+    assert on.rendezvous, (kw, off.time, on.final)
+    f = on.final
+    assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
+    starts = _starts(on.columns["guidance.mode"])
+    event(f"the addition took over {starts} time(s), {on.time - off.time:+.0f} s")
+    assert starts <= 3
+
+
+# --- first turn, approach -------------------------------------------------------------
+def test_turn_then_intercept_is_the_intercept_when_already_on_its_course():
+    rel_e, rel_n, v_t, v = 30000.0, -5000.0, 204.0, 244.0
+    t_int, psi = turnback.intercept(rel_e, rel_n, 0.0, v_t, v)
+    omega = math.radians(2.0)
+    for sense in (1, -1):
+        total = turnback.turn_then_intercept(rel_e, rel_n, psi, v, 0.0, v_t, sense, omega, v)
+        assert total == pytest.approx(t_int, rel=1e-9)
+
+
+def test_turn_then_intercept_is_mirror_symmetric():
+    omega, v_t, v = math.radians(2.0), 204.0, 244.0
+    right = turnback.turn_then_intercept(40000.0, -8000.0, math.radians(200.0), 210.0, 0.0,
+                                         v_t, 1, omega, v)
+    left = turnback.turn_then_intercept(-40000.0, -8000.0, math.radians(160.0), 210.0, 0.0,
+                                        v_t, -1, omega, v)
+    assert right == pytest.approx(left, rel=1e-9)
+    # turning 170 deg the short way and 190 deg the long way: the short way is quicker
+    short = turnback.turn_then_intercept(0.0, 60000.0, math.radians(170.0), 210.0, 0.0,
+                                         v_t, -1, omega, v)
+    long_ = turnback.turn_then_intercept(0.0, 60000.0, math.radians(170.0), 210.0, 0.0,
+                                         v_t, 1, omega, v)
+    assert short < long_
+
+
+def _state(north_ft, east_ft, heading_deg, airspeed_fps, turn_rate=0.0):
+    psi = math.radians(heading_deg)
+    v = airspeed_fps * FPS
+    return AircraftState(north_ft * FT, east_ft * FT, v * math.cos(psi), v * math.sin(psi),
+                         psi, v, turn_rate)
+
+
+# envelope case 324 at its start: 36 nmi west of the tanker, heading 198 deg, away
+_FAR_WEST = dict(north_ft=5483.0, east_ft=-36.0 * NMI_FT, heading_deg=197.6,
+                 airspeed_fps=669.0)
+
+
+def test_the_laws_reorientation_turn_is_flown_the_quicker_way_round():
+    p = GuidanceParams()
+    tanker = _state(0.0, 0.0, 0.0, 670.0)
+    receiver = _state(**_FAR_WEST)
+    omega = p.turn_rate_max
+    tb = turnback.TurnBack()
+    # the law turns right (the long way onto the intercept course): the addition turns left
+    cmd, accel = tb.step(p, receiver, tanker, 0.0, 0.0, omega, 0.1, reorienting=True)
+    assert (tb.phase, tb.sense, cmd, accel) == (turnback.FIRST_TURN, -1, -omega, 0.1)
+    # the law already turns left: nothing to change
+    tb = turnback.TurnBack()
+    assert tb.step(p, receiver, tanker, 0.0, 0.0, -omega, 0.1, reorienting=True) == (-omega, 0.1)
+    assert tb.phase == turnback.IDLE
+    # not while PN flies, not inside turnback_far_range, not with the margin at 0 (off)
+    for params, reorienting in ((p, False), (GuidanceParams(turnback_far_range=80000.0), True),
+                                (GuidanceParams(turnback_turn_margin=0.0), True)):
+        tb = turnback.TurnBack()
+        assert tb.step(params, receiver, tanker, 0.0, 0.0, omega, 0.1,
+                       reorienting=reorienting) == (omega, 0.1)
+        assert tb.phase == turnback.IDLE
+    # the turn goes on, in its sense, until the heading is on the intercept course
+    tb = turnback.TurnBack()
+    tb.step(p, receiver, tanker, 0.0, 0.0, omega, 0.1, reorienting=True)
+    _, psi = turnback.intercept(-receiver.east - p.turnback_gap, -receiver.north, 0.0,
+                                tanker.airspeed, p.airspeed_max)
+    on_course = _state(5483.0, -36.0 * NMI_FT, math.degrees(psi), 669.0)
+    assert tb.step(p, on_course, tanker, 0.0, 0.0, omega, 0.1) == (omega, 0.1)
+    assert tb.phase == turnback.IDLE
+
+
+def test_the_approach_brakes_late_and_hands_back_at_the_handback_range():
+    p = GuidanceParams()
+    tanker = _state(0.0, 0.0, 0.0, 670.0)
+    tb = turnback.TurnBack()
+    tb.phase, tb.sense = turnback.APPROACH, 1
+    # far behind: the upper airspeed limit
+    _, accel = tb.step(p, _state(-60000.0, 0.0, 0.0, 790.0), tanker, 0.0, 0.0, 0.01, -0.2)
+    assert accel == pytest.approx(10.0 * FPS / p.speed_time_constant)
+    # on the profile: the profile's own deceleration, rho_b a_max
+    r_h, rho, rho_b, a = (p.turnback_handback_range, p.stopping_fraction,
+                          p.turnback_brake_fraction, p.accel_max)
+    rng = 2000.0
+    excess = math.sqrt(2.0 * a * (rho * r_h + rho_b * (rng - r_h)))
+    cmd, accel = tb.step(p, _state(-rng / FT, 0.0, 0.0, (tanker.airspeed + excess) / FPS),
+                         tanker, 0.0, 0.0, 0.01, -0.2)
+    assert cmd == 0.01                                  # the law steers
+    assert accel == pytest.approx(-rho_b * a)
+    assert tb.phase == turnback.APPROACH
+    # at the handback range the profile meets the law's bound sqrt(2 rho a R), continuous
+    at_h = math.sqrt(2.0 * a * (rho * r_h + rho_b * 0.0))
+    assert at_h == pytest.approx(math.sqrt(2.0 * rho * a * r_h))
+    assert tb.step(p, _state(-0.9 * r_h / FT, 0.0, 0.0, 700.0), tanker, 0.0, 0.0, 0.01,
+                   -0.2) == (0.01, -0.2)
+    assert tb.phase == turnback.IDLE
+    # a braking fraction not above the law's stopping fraction: no approach
+    tb.phase, tb.sense = turnback.APPROACH, 1
+    weak = GuidanceParams(turnback_brake_fraction=0.1)
+    assert tb.step(weak, _state(-60000.0, 0.0, 0.0, 750.0), tanker, 0.0, 0.0, 0.01,
+                   -0.2) == (0.01, -0.2)
+    assert tb.phase == turnback.IDLE
+
+
+def test_a_far_chase_turned_the_quicker_way_meets_much_sooner():
+    # envelope case 324's start, calm, the tanker's 90 deg right turn from 30 s
+    kw = dict(**_FAR_WEST, turn_dps=1.0, stop_s=3500.0)
+    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
+    on = simulate(_case(**kw), record_every=20)
+    assert off.rendezvous and on.rendezvous
+    assert on.time < off.time - 500.0, (on.time, off.time)
+    f = on.final
+    assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
+    assert f["airspeed_error"] / FPS < 0.7
