@@ -118,7 +118,7 @@ _SCHEMA = {
         "turnback_brake_fraction": Key(1.0, 0.0, 1e6),
         "turnback_handback_range_ft": Key(FT, 0.0, 3e6),
         "turnback_turn_margin_s": Key(1.0, 0.0, 1e5),
-        "turnback_far_range_nmi": Key(1852.0, 0.0, 5000.0),
+        "turnback_far_range_ft": Key(FT, 0.0, 3e7),
     },
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
@@ -175,7 +175,7 @@ _GUIDANCE_FIELDS = {
     "turnback_brake_fraction": "turnback_brake_fraction",
     "turnback_handback_range_ft": "turnback_handback_range",
     "turnback_turn_margin_s": "turnback_turn_margin",
-    "turnback_far_range_nmi": "turnback_far_range",
+    "turnback_far_range_ft": "turnback_far_range",
 }
 
 

@@ -29,18 +29,42 @@ ends in trail at the tanker's speed.  Two 180 deg turns in the same sense bring 
 back to the lateral offset it started from; if the tanker is closer than the turns
 take, the two join into one 360 deg orbit.
 
-**Intercept** (receiver behind).  While the tanker flies straight and the receiver is
-behind it (along its track), the receiver flies the straight collision course at the
-upper airspeed limit onto the point ``turnback_gap`` behind the tanker (the
-time-optimal path at that speed, bar the turns), as long as that intercept is
-predicted to take longer than ``turnback_intercept_time``; once it is predicted
-shorter than that by ``turnback_margin``, the law flies again.
+**Intercept** (receiver behind).  While the receiver is behind the tanker (along its
+track), the receiver flies the straight collision course at the upper airspeed limit
+onto the point ``turnback_gap`` behind the tanker (the time-optimal path at that speed,
+bar the turns), as long as that intercept is predicted to take longer than
+``turnback_intercept_time``; once it is predicted shorter than that by
+``turnback_margin``, the approach follows.  The intercept may begin and go on while
+the tanker turns: the course is recomputed every step against its current heading.
+
+**Approach** (receiver in trail, after an intercept, or beyond ``turnback_far_range``
+behind the tanker within 90 deg of its track and heading, with a straight tanker).  The
+law steers; the airspeed stays at the upper limit until the speed excess over the
+tanker must be shed at ``turnback_brake_fraction`` of ``accel_max``, along the profile
+excess = sqrt(2 a_max (rho r_h + rho_b (R - r_h))) (R the range to the aim point,
+rho the law's ``stopping_fraction``, rho_b the brake fraction, r_h =
+``turnback_handback_range``).  At r_h the profile equals the law's own
+stopping-distance bound sqrt(2 rho a_max R), and the law takes the speed back without a
+jump.  The law alone sheds the excess at rho a_max = 0.2 ft/s^2 from about 42,000 ft
+out (130 ft/s of excess); the approach sheds it at 1 ft/s^2 from about 9,000 ft.
+
+**First turn** (a chase, beyond ``turnback_far_range``, tanker straight).  While the
+law flies its Eq. (6) reorientation turn, the predicted time of a full-rate turn onto
+the intercept course and that intercept (:func:`turn_then_intercept`) is compared for
+the two senses; if the other sense is quicker by ``turnback_turn_margin``, the turn is
+flown that way round until the heading is within :data:`HANDBACK_HEADING` of the
+intercept course.  Only for a chase (:data:`CHASE_TIME`), and once a run.  Eq. (6)
+turns toward the sign of Phi_f - phi, which sets up the note's final line of sight;
+for a receiver 30-40 nmi out pointing away from the tanker that can be the long way
+round, by up to 180 deg of turn at 800 ft/s, lost for good in the chase that follows.
 
 Hysteresis: each maneuver is chosen once, with a margin in seconds, and then flown to
-its end; it is abandoned only when the tanker starts to turn (the predictions assume a
-straight tanker), and the law takes over at once.  The law runs all along (its
-engage latch and gain follow the geometry flown); the addition only replaces its two
-commands while a maneuver flies (``GuidanceOutput.mode`` 3).
+its end; the turn-back and the approach are abandoned when the tanker starts to turn
+(their predictions assume a straight tanker), and the law takes over at once.  The
+first-turn choice is made at most once a run.  The law runs all along (its engage
+latch and gain follow the geometry flown); the addition only replaces its commands
+while a maneuver flies (``GuidanceOutput.mode`` 3; in the approach only the
+acceleration).
 
 Predicted times (straight tanker, both aircraft in the same wind, so that relative
 motion is that of the air-mass frame):
@@ -50,7 +74,10 @@ motion is that of the air-mass frame):
   displacement is zero and the tanker advances V_T 2 pi / omega, plus the reciprocal
   leg (D + gap - V_T 2 pi / omega) / (V_T + V_m) if that is positive, plus closing the
   gap (or the larger distance behind if the loop alone overshoots) at V_max - V_T;
-* intercept: the collision course, |r + v_T t| = V_max t.
+* intercept: the collision course, |r + v_T t| = V_max t;
+* first turn: a circular arc at the receiver's airspeed and ``turn_rate_max`` onto the
+  collision course from the arc's end (the tanker advanced meanwhile), then that
+  intercept.
 
 Each closing is slowed near the end by the law's stopping-distance bound,
 closure <= sqrt(2 rho a_max R), as the law's velocity controller is.  SI units;
@@ -66,6 +93,7 @@ from .geometry import heading_unit, wrap_angle
 
 HALF_PI = 0.5 * math.pi
 TWO_PI = 2.0 * math.pi
+NMI = 1852.0            #: metres per nautical mile
 
 #: Phases of the maneuver, reported in ``GuidanceOutput.mode`` as ``MODE_BASE + phase``.
 IDLE, TURN_OUT, OUTBOUND, TURN_IN, ROLL_OUT, INTERCEPT, APPROACH, FIRST_TURN = range(8)
@@ -108,7 +136,7 @@ PARAMETER_SPECS = (
     ("turnback_turn_margin", "s", 20.0, 0.0, 1e5, True,
      "the law's reorientation turn is flown the other way round if a turn that way "
      "onto the intercept course is predicted quicker by this (0 disables)"),
-    ("turnback_far_range", "m", 20.0 * 1852.0, 0.0, 1e7, True,
+    ("turnback_far_range", "m", 20.0 * NMI, 0.0, 1e7, True,
      "the first-turn choice and an approach in trail (not after an intercept) begin only "
      "beyond this range to the tanker aim point (20 nmi)"),
     ("turnback_handback_range", "m", 1000.0 * 0.3048, 0.0, 1e6, True,

@@ -84,6 +84,12 @@ def test_scenario_keys_in_the_notes_units():
     assert (g.turnback, g.turnback_margin, g.turnback_intercept_time) == (0.0, 30.0, 900.0)
     assert g.turnback_gap == pytest.approx(2000.0 * FT)
     assert scenario.parse(_fig2()).case.guidance.turnback == 1.0     # the default: on
+    g = scenario.parse(_fig2(turnback_brake_fraction=0.3, turnback_handback_range_ft=2000.0,
+                             turnback_turn_margin_s=0.0,
+                             turnback_far_range_ft=60000.0)).case.guidance
+    assert (g.turnback_brake_fraction, g.turnback_turn_margin) == (0.3, 0.0)
+    assert g.turnback_handback_range == pytest.approx(2000.0 * FT)
+    assert g.turnback_far_range == pytest.approx(60000.0 * FT)
 
 
 @pytest.mark.parametrize("key, value, message", [
