@@ -101,7 +101,8 @@ def test_envelope_cases_runs_the_campaigns_own_cases_in_process(tmp_path):
     from cosim.campaigns import campaign
     out = tmp_path / "cases.csv"
     proc = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "55",
-                           "--stop-time", "5", "--turnback", "off", "--csv", str(out)],
+                           "--stop-time", "5", "--turnback", "off", "--csv", str(out),
+                           "--tracks", str(tmp_path / "tracks")],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1, proc.stderr[-3000:]     # 5 s: not met, and says so
     assert "0/1 met" in proc.stdout
@@ -110,6 +111,7 @@ def test_envelope_cases_runs_the_campaigns_own_cases_in_process(tmp_path):
     assert row["case"] == "55" and row["rendezvous"] == "False"
     assert float(row["receiver.range_nmi"]) == spec.inputs["receiver.range_nmi"]
     assert float(row["turnback_s"]) == 0.0
+    assert (tmp_path / "tracks" / "case_55.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = subprocess.run([sys.executable, str(TOOLS / "envelope_cases.py"), "--cases", "500"],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode != 0 and "the campaign has cases 0-499" in bad.stderr

@@ -11,11 +11,14 @@ campaign statistics of the cases run.  A measurement script: it asserts nothing.
     python tools/envelope_cases.py --cases 0-99 --turnback off   # the law alone
     python tools/envelope_cases.py --all --processes 2 --csv /tmp/envelope_on.csv
     python tools/envelope_cases.py --from-csv /tmp/envelope_off.csv --slower-than 2000
+    python tools/envelope_cases.py --cases 324 148 --tracks /tmp/tracks   # plots
 
 ``--turnback on|off`` sets ``guidance.turnback`` in every case (the turn-back
 addition, guidance_fmu/turnback.py); ``scenario`` (the default) leaves the campaign's
 own setting, i.e. the guidance default.  ``--from-csv`` takes the cases from an
 earlier ``--csv`` (with ``--slower-than``: those slower than that, or not met).
+``--tracks DIR`` draws each case's tracks (coloured by guidance mode) and its range and
+headings over time into DIR/case_<n>.png.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import argparse
 import csv
 import math
 import multiprocessing
+import pathlib
 import sys
 import time
 import tomllib
@@ -31,7 +35,9 @@ import tomllib
 from cosim import reference, report, scenario
 from cosim.campaigns import campaign as campaign_mod
 from cosim.campaigns import report as campaign_report
-from guidance_fmu import MODE_TURN_BACK
+from cosim.units import FT
+from guidance_fmu import MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, MODE_TURN_BACK
+from guidance_fmu.link import MODE_HOLD
 
 #: One row per case: the campaign's varied inputs, then these.
 RESULT_FIELDS = ("case", "rendezvous", "time_s", "final_distance_ft",
@@ -55,9 +61,18 @@ def parse_cases(tokens: list[str], n_cases: int) -> list[int]:
     return list(dict.fromkeys(out))
 
 
+#: Recorded columns a --tracks plot needs.
+TRACK_COLUMNS = ("time", "receiver.north", "receiver.east", "receiver.heading",
+                 "tanker.north", "tanker.east", "tanker.heading", "guidance.mode")
+MODE_NAMES = {MODE_REORIENT: "reorientation (Eq. 6)", MODE_PN: "PN",
+              MODE_PN_LOOKAHEAD: "PN, look-ahead", MODE_TURN_BACK: "turn-back addition",
+              MODE_HOLD: "course held"}
+
+
 def run_case(task) -> dict:
-    """Fly one case; returns its row (note's units)."""
-    camp_name, index, turnback, stop_time, settings = task
+    """Fly one case; returns its row (note's units), with its 1 Hz track under
+    ``"track"`` if asked for."""
+    camp_name, index, turnback, stop_time, settings, tracks = task
     spec = campaign_mod.load(camp_name).case(index)
     data = spec.scenario
     if turnback is not None:
@@ -83,7 +98,54 @@ def run_case(task) -> dict:
     row.update({k: s[k] for k in RESULT_FIELDS if k in s})
     row["turnback_s"] = sum(1 for m in modes if m == MODE_TURN_BACK) * every * case.step
     row["wall_time_s"] = time.perf_counter() - wall0
+    if tracks:
+        row["track"] = {k: list(result.columns[k]) for k in TRACK_COLUMNS}
     return row
+
+
+def plot_track(row: dict, path) -> None:
+    """The case's tracks in nmi, coloured by guidance mode, and range and headings over
+    time, into ``path`` (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = row["track"]
+    t, modes = tr["time"], tr["guidance.mode"]
+    nmi = campaign_mod.NMI_FT * FT
+    fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(13, 5.5))
+    ax.plot([e / nmi for e in tr["tanker.east"]], [n / nmi for n in tr["tanker.north"]],
+            "k-", lw=1, label="tanker")
+    for mode, name in MODE_NAMES.items():
+        pts = [(e / nmi, n / nmi) for e, n, m in zip(tr["receiver.east"],
+                                                     tr["receiver.north"], modes) if m == mode]
+        if pts:
+            ax.plot(*zip(*pts), ".", ms=2, label=f"receiver: {name}")
+    for k in range(0, len(t), max(1, len(t) // 12)):     # who is where, every ~1/12
+        ax.plot([tr["receiver.east"][k] / nmi, tr["tanker.east"][k] / nmi],
+                [tr["receiver.north"][k] / nmi, tr["tanker.north"][k] / nmi],
+                ":", color="grey", lw=0.6)
+        ax.annotate(f"{t[k]:.0f} s", (tr["receiver.east"][k] / nmi,
+                                      tr["receiver.north"][k] / nmi), fontsize=7)
+    ax.set(xlabel="east, nmi", ylabel="north, nmi", aspect="equal")
+    ax.legend(fontsize=7)
+    met = f"met at {row['time_s']:.0f} s" if row.get("rendezvous") else "not met"
+    ax.set_title(f"envelope case {row['case']}: {met}")
+    rng = [math.hypot(rn - tn, re - te) / nmi for rn, re, tn, te in
+           zip(tr["receiver.north"], tr["receiver.east"], tr["tanker.north"],
+               tr["tanker.east"])]
+    ax_r.plot(t, rng, "C0", label="range, nmi")
+    ax_r.set(xlabel="time, s", ylabel="range, nmi")
+    ax_h = ax_r.twinx()
+    for key, style in (("receiver.heading", "C3"), ("tanker.heading", "k")):
+        ax_h.plot(t, [math.degrees(h) % 360.0 for h in tr[key]], style, lw=0.8,
+                  label=key.replace(".", " "))
+    ax_h.set(ylabel="heading, deg", ylim=(0, 360))
+    ax_r.legend(loc="upper left", fontsize=7)
+    ax_h.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def _fmt(v) -> str:
@@ -110,7 +172,11 @@ def main(argv=None) -> int:
                          "guidance.turnback_margin_s=120 (a TOML value)")
     ap.add_argument("--processes", type=int, default=1)
     ap.add_argument("--csv", metavar="PATH", help="write one row per case here")
+    ap.add_argument("--tracks", metavar="DIR", type=pathlib.Path,
+                    help="draw each case's tracks, range and headings into DIR/case_<n>.png")
     args = ap.parse_args(argv)
+    if args.tracks:
+        args.tracks.mkdir(parents=True, exist_ok=True)
 
     camp = campaign_mod.load(args.campaign)
     if args.all:
@@ -133,7 +199,8 @@ def main(argv=None) -> int:
             raise SystemExit(f"--set: {item!r} is not KEY=VALUE with a TOML value") from None
         if not eq:
             raise SystemExit(f"--set: {item!r} is not KEY=VALUE")
-    tasks = [(args.campaign, i, turnback, args.stop_time, settings) for i in cases]
+    tasks = [(args.campaign, i, turnback, args.stop_time, settings, bool(args.tracks))
+             for i in cases]
     keys = camp.keys
     print(f"{camp.name}: {len(tasks)} cases, turnback {args.turnback}, "
           f"{' '.join(args.set) or 'no other settings'}, "
@@ -164,6 +231,9 @@ def main(argv=None) -> int:
             if writer:
                 writer.writerow(row)
                 fh.flush()
+            if args.tracks and "track" in row:
+                plot_track(row, args.tracks / f"case_{row['case']}.png")
+                del row["track"]
         if pool:
             pool.close()
             pool.join()
