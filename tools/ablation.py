@@ -386,7 +386,7 @@ VARIANTS: tuple[Variant, ...] = (
             "12 and 13 together: Eq. (8) with signed ds/dt (exact exponential) and PN "
             "latched for good", patches=(P_SIGNED_RATE, P_LATCHED)),
     Variant("no_turnback", "14. no turn-back addition",
-            "turnback = 0: neither the turn-back nor the intercept of "
+            "turnback = 0: none of the turn-back, intercept, approach and first turn of "
             "guidance_fmu/turnback.py, the law alone", params=NO_TURNBACK),
     Variant("all_printed", "11. all printed forms (1-9, 12, 13)",
             "1-9, 12 and 13 together: printed Eq. (9), no look-ahead, gain not clamped, "
