@@ -284,18 +284,19 @@ class TurnBack:
         far = de * de + dn * dn > p.turnback_far_range * p.turnback_far_range
         if (self.phase == IDLE and reorienting and straight and p.turnback_turn_margin > 0.0
                 and heading_rate_cmd != 0.0 and far and not self.first_turned):
-            law_sense = 1 if heading_rate_cmd > 0.0 else -1
             gap_e, gap_n = -de - p.turnback_gap * ue, -dn - p.turnback_gap * un
-            t_law, t_other = (turn_then_intercept(gap_e, gap_n, receiver.heading,
-                                                  receiver.airspeed, psi_t, tanker.airspeed,
-                                                  s, omega, p.airspeed_max)
-                              for s in (law_sense, -law_sense))
             t_int, psi_int = intercept(gap_e, gap_n, psi_t, tanker.airspeed, p.airspeed_max)
-            if (t_other + p.turnback_turn_margin < t_law and t_int > CHASE_TIME
-                    and abs(wrap_angle(psi_int - psi_t)) < HALF_PI
-                    and abs(wrap_angle(psi_int - receiver.heading)) > HALF_PI):
-                self.phase, self.sense = FIRST_TURN, -law_sense
-                self.first_turned = True
+            if (t_int > CHASE_TIME and abs(wrap_angle(psi_int - psi_t)) < HALF_PI
+                    and abs(wrap_angle(psi_int - receiver.heading)) > HALF_PI):   # a chase
+                law_sense = 1 if heading_rate_cmd > 0.0 else -1
+                t_law, t_other = (turn_then_intercept(gap_e, gap_n, receiver.heading,
+                                                      receiver.airspeed, psi_t,
+                                                      tanker.airspeed, s, omega,
+                                                      p.airspeed_max)
+                                  for s in (law_sense, -law_sense))
+                if t_other + p.turnback_turn_margin < t_law:
+                    self.phase, self.sense = FIRST_TURN, -law_sense
+                    self.first_turned = True
         if self.phase == FIRST_TURN:
             _, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
                                    psi_t, tanker.airspeed, p.airspeed_max)
@@ -318,8 +319,8 @@ class TurnBack:
                 and abs(rel_heading) < ALIGNED_HEADING and self._braking(p, de, dn)):
             self.phase, self.sense = APPROACH, 1          # a chase in trail
         if self.phase == APPROACH:
-            # the law steers; the speed follows the braking profile onto the gap point
-            # until the law's own stopping-distance bound allows the speed excess
+            # the law steers; the speed follows the braking profile down to the law's
+            # own stopping-distance bound at turnback_handback_range
             if ahead < 0.0 and straight and self._braking(p, de, dn):
                 rho_b = p.turnback_brake_fraction
                 r_h = p.turnback_handback_range
@@ -334,7 +335,7 @@ class TurnBack:
                 return heading_rate_cmd, self._hold_speed(p, receiver, target, feed)
             self.reset()
             return heading_rate_cmd, accel_cmd
-        if self.phase == INTERCEPT:                       # no longer behind, or turning
+        if self.phase == INTERCEPT:                       # no longer behind
             self.reset()
             return heading_rate_cmd, accel_cmd
         if self.phase == IDLE:
