@@ -113,7 +113,11 @@ def test_state_round_trips_and_bad_states_are_rejected():
     assert other.get_state() == saved
     other.set_state({"engaged": True, "gain": 3.0})          # saved before the addition
     assert other.turn_back.phase == turnback.IDLE
-    for phase, sense in ((len(turnback.PHASE_NAMES), 1), (turnback.OUTBOUND, 0), (turnback.IDLE, 1), (True, 1)):
+    assert other.turn_back.first_turned is False
+    with pytest.raises(ValueError, match="turnback_first_turned = 1 is not a boolean"):
+        other.set_state(dict(saved, turnback_first_turned=1))
+    for phase, sense in ((len(turnback.PHASE_NAMES), 1), (turnback.OUTBOUND, 0),
+                         (turnback.IDLE, 1), (True, 1)):
         with pytest.raises(ValueError, match="is not a turn-back state"):
             other.set_state(dict(saved, turnback_phase=phase, turnback_sense=sense))
 
