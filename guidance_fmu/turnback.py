@@ -120,7 +120,8 @@ HEADING_TIME_CONSTANT = 10.0
 PARAMETER_SPECS = (
     ("turnback", "1", 1.0, 0.0, 1.0, True,
      "turn-back addition: 1 = on (turn back instead of waiting ahead of the tanker, "
-     "intercept when far behind it), 0 = off (the note's law alone)"),
+     "intercept when far behind it, approach in trail, first-turn choice), 0 = off (the "
+     "note's law alone)"),
     ("turnback_margin", "s", 60.0, 0.0, 1e5, True,
      "hysteresis: a turn-back begins only if predicted quicker than waiting by this; an "
      "intercept ends this much below turnback_intercept_time"),
