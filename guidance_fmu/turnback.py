@@ -133,7 +133,7 @@ PARAMETER_SPECS = (
     ("turnback_brake_fraction", "1", 0.5, 0.0, 1e6, True,
      "approach in trail: the speed excess over the tanker is shed at this fraction of "
      "accel_max, down to the law's own stopping-distance bound at "
-     "turnback_handback_range (0 or <= stopping_fraction: no approach phase)"),
+     "turnback_handback_range (0, or not above stopping_fraction: no approach phase)"),
     ("turnback_turn_margin", "s", 20.0, 0.0, 1e5, True,
      "the law's reorientation turn is flown the other way round if a turn that way "
      "onto the intercept course is predicted quicker by this (0 disables)"),

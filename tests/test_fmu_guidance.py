@@ -137,7 +137,9 @@ def test_guidance_fmu_with_non_default_parameters_matches_plain_law(fmus, open_i
                   airspeed_min=170.0, airspeed_max=250.0, standoff_behind=45.0,
                   lookahead_distance=2500.0, gain_min=2.5, gain_max=20.0,
                   speed_time_constant=0.0, stopping_fraction=0.3, turnback=0.0,
-                  turnback_margin=30.0, turnback_gap=500.0, turnback_intercept_time=900.0)
+                  turnback_margin=30.0, turnback_gap=500.0, turnback_intercept_time=900.0,
+                  turnback_brake_fraction=0.4, turnback_handback_range=500.0,
+                  turnback_turn_margin=10.0, turnback_far_range=30000.0)
     assert set(params) == {p.name for p in PARAMETERS}
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
