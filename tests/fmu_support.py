@@ -266,13 +266,16 @@ def prebuilt_fmu_dir(fmus, dest: Path) -> Path:
 def fmpy_only_env(root: Path) -> tuple[Path, str]:
     """A virtual environment without system site packages in which only fmpy
     (and its dependencies) is installed: pip install, or, when pip cannot reach
-    an index, links to the installed fmpy and its run-time dependencies."""
+    an index, links to the installed fmpy and its run-time dependencies.
+
+    The environment gets no pip of its own (ensurepip took 5-12 s of the fixture's
+    20 s): this interpreter's pip installs into it with ``--python``."""
     env_dir = root / "venv"
-    venv.EnvBuilder(with_pip=True, system_site_packages=False).create(env_dir)
+    venv.EnvBuilder(with_pip=False, system_site_packages=False).create(env_dir)
     py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
     t0 = time.perf_counter()
-    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "fmpy"], capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
+                           "fmpy"], capture_output=True, text=True, timeout=600)
     if proc.returncode == 0:
         return py, f"pip install fmpy took {time.perf_counter() - t0:.1f} s"
     # offline fallback: expose only fmpy and what it imports, nothing else

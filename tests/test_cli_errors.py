@@ -179,11 +179,11 @@ def dataclasses_replace_stop(case):
 
 
 @pytest.fixture(scope="module")
-def good_fmus(tmp_path_factory):
-    from cosim import system
-    out = tmp_path_factory.mktemp("good_fmus")
-    system.ensure_fmus(out)
-    return out
+def good_fmus(fmus, tmp_path_factory):
+    """The session's FMUs (conftest), stamped with the sources' fingerprint."""
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("good") / "fmus")
 
 
 def _broken_copy(good, tmp_path, how):

@@ -15,11 +15,9 @@ import pytest
 pytest.importorskip("fmpy")
 pytest.importorskip("jsbsim")
 
-from fmpy import extract  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR, BuiltFmu, Instance, fmu_script, run_actions  # noqa: E402
+from fmu_support import FMI_DISCARD, FMI_ERROR, Instance, fmu_script, run_actions  # noqa: E402
 
-from fmus.build import build_fmus  # noqa: E402
 from plant_models.jsbsim_aircraft import OUTPUT_KEYS, JSBSimAircraft  # noqa: E402
 
 H = 1.0 / 80.0
@@ -41,11 +39,9 @@ B737 = {"aircraft": 2, "initial_heading": -1.0, "initial_airspeed": 204.216}
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus_jsbsim")
-    paths = build_fmus(out, ["JSBSimAircraft", "PointMassAircraft"])
-    return {p.stem: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / (p.stem + "_x")))))
-            for p in paths}
+def built(fmus):
+    """The session's JSBSimAircraft and PointMassAircraft FMUs (conftest)."""
+    return {n: fmus[n] for n in ("JSBSimAircraft", "PointMassAircraft")}
 
 
 @pytest.fixture

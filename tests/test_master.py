@@ -7,17 +7,17 @@ from pathlib import Path
 import pytest
 
 from cosim import reference, scenario, system
-from fmus.build import build_fmus
 from cosim.master import Component, Connection, Master, MasterError
 from cosim.case import DEFAULT_STEP
 from cosim.units import FPS, FT
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_fmus(out)
-    return out
+def fmu_dir(fmus, tmp_path_factory):
+    """The session's FMUs (conftest), stamped with the sources' fingerprint: not built again."""
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("master") / "fmus")
 
 
 def _master(comps, conns):

@@ -36,12 +36,25 @@ def check_end_state(name, res):
     assert f["airspeed_error"] / FPS < 0.7
 
 
+@pytest.fixture(scope="module")
+def fig2_reference():
+    """The in-process 6-DOF Fig. 2 run, every step recorded: simulated once for the
+    end-state test and the FMU comparison."""
+    return reference.simulate(six_dof("fig2"))
+
+
 @pytest.mark.parametrize("name", STARTS)
-def test_the_note_starts_in_wind_meet_the_published_end_state_in_6dof(name):
+def test_the_note_starts_in_wind_meet_the_published_end_state_in_6dof(name, request):
     case = six_dof(name)
-    res = reference.simulate(case, record_every=400)
+    if name == "fig2":   # the shared run, all steps recorded: every 400th (and the last) kept
+        res = request.getfixturevalue("fig2_reference")
+        n = len(res.columns["time"])
+        keep = [i for i in range(n) if i % 400 == 0 or i == n - 1]
+        cols = {k: [v[i] for i in keep] for k, v in res.columns.items()}
+    else:
+        res = reference.simulate(case, record_every=400)
+        cols = res.columns
     check_end_state(name, res)
-    cols = res.columns
     # both aircraft held their altitudes (1,000 ft apart) and flew coordinated
     for who, alt in (("receiver", case.receiver_altitude), ("tanker", case.tanker_altitude)):
         assert max(abs(h - alt) for h in cols[f"{who}.altitude"]) < 30.0 * FT
@@ -50,16 +63,17 @@ def test_the_note_starts_in_wind_meet_the_published_end_state_in_6dof(name):
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus_6dof")
-    system.ensure_fmus(out, system.FMU_NAMES_6DOF)
-    return out
+def fmu_dir(fmus, tmp_path_factory):
+    """The session's FMUs (conftest), stamped with the sources' fingerprint: not built again."""
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("sixdof") / "fmus")
 
 
-def test_the_fmu_system_reproduces_the_reference_in_6dof(fmu_dir):
+def test_the_fmu_system_reproduces_the_reference_in_6dof(fmu_dir, fig2_reference):
     case = six_dof("fig2")
     fmi = system.simulate(case, fmu_dir)
-    ref = reference.simulate(case)
+    ref = fig2_reference
     check_end_state("fig2 (FMUs)", fmi)
     assert fmi.steps == ref.steps and fmi.time == ref.time
     assert fmi.columns == ref.columns                     # bit for bit

@@ -63,10 +63,11 @@ def without_timing(rows: dict) -> dict:
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sweep_fmus")
-    system.ensure_fmus(out)
-    return out
+def fmu_dir(fmus, tmp_path_factory):
+    """The session's FMUs (conftest), stamped with the sources' fingerprint: not built again."""
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("sweep") / "fmus")
 
 
 @pytest.fixture(scope="module")

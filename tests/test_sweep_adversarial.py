@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from cosim import cli, system
+from cosim import cli
 from cosim.campaigns import campaign, report, store, sweep
 from cosim.campaigns.campaign import CampaignError
 from cosim.campaigns.runner import SCRATCH_PREFIX
@@ -43,10 +43,11 @@ SLOW = QUICK.replace('"simulation.stop_time_s" = 1.0', '"simulation.stop_time_s"
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("adversarial_fmus")
-    system.ensure_fmus(out)
-    return out
+def fmu_dir(fmus, tmp_path_factory):
+    """The session's FMUs (conftest), stamped with the sources' fingerprint: not built again."""
+    from fmu_support import prebuilt_fmu_dir
+
+    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("adversarial") / "fmus")
 
 
 def write(tmp_path: Path, text: str, name: str = "camp.toml") -> Path:
