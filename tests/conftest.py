@@ -72,3 +72,21 @@ def clean_python(tmp_path_factory):
         """)], capture_output=True, text=True, cwd=root, check=True)
     assert probe.stdout.strip() == "['fmpy']", probe.stdout + probe.stderr
     return py, root
+
+
+@pytest.fixture(scope="session")
+def fig2_cli_run(fmus, tmp_path_factory):
+    """``rendezvous run fig2 --quiet`` on the session's FMUs, run once for the modules
+    that compare another path (the Python API, an exported SSP) with the command line:
+    (exit code, output, outputs folder).  The folder is shared: read it, do not write
+    into it."""
+    from click.testing import CliRunner
+
+    from cosim import cli
+    from fmu_support import prebuilt_fmu_dir
+
+    root = tmp_path_factory.mktemp("fig2_cli_run")
+    fmu_dir = prebuilt_fmu_dir(fmus, root / "fmus")
+    res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(root / "run"), "--fmus",
+                                        str(fmu_dir), "--quiet"], catch_exceptions=False)
+    return res.exit_code, res.output, root / "run"

@@ -121,14 +121,10 @@ def test_fmpy_plot_result_and_write_csv_take_the_series(fig2, tmp_path):
     assert float(rows[-1].split(",")[0]) == fig2.series["time"][-1]
 
 
-def test_the_summary_is_the_command_lines_summary_json(fig2, fmu_dir, tmp_path):
-    from click.testing import CliRunner
-    from cosim import cli
-
-    res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(tmp_path), "--fmus",
-                                        str(fmu_dir), "--quiet"])
-    assert res.exit_code == 0, res.output
-    written = json.loads((tmp_path / "summary.json").read_text())
+def test_the_summary_is_the_command_lines_summary_json(fig2, fig2_cli_run, tmp_path):
+    code, output, run_dir = fig2_cli_run      # `rendezvous run fig2`, run once (conftest)
+    assert code == 0, output
+    written = json.loads((run_dir / "summary.json").read_text())
     timing = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in written.items() if k not in timing} == \
         {k: v for k, v in fig2.summary.items() if k not in timing}
@@ -136,7 +132,7 @@ def test_the_summary_is_the_command_lines_summary_json(fig2, fmu_dir, tmp_path):
     # and the series are the command line's results.csv, in SI
     fig2.save(tmp_path / "api")
     assert (tmp_path / "api" / "results.csv").read_bytes() == \
-        (tmp_path / "results.csv").read_bytes()
+        (run_dir / "results.csv").read_bytes()
 
 
 def test_both_engines_and_couplings_from_python(fig2, fmu_dir):

@@ -65,10 +65,16 @@ def _compare(a, b):
     return worst
 
 
-def test_jacobi_master_matches_the_in_process_reference(fmu_dir):
+@pytest.fixture(scope="module")
+def fig2_jacobi(fmu_dir):
+    """Fig. 2 through the FMUs, Jacobi coupling, to the rendezvous: run once."""
+    return system.simulate(scenario.load("fig2").case, fmu_dir)
+
+
+def test_jacobi_master_matches_the_in_process_reference(fig2_jacobi):
     case = scenario.load("fig2").case
     ref = reference.simulate(case)
-    cos = system.simulate(case, fmu_dir)
+    cos = fig2_jacobi
     assert cos.rendezvous and ref.rendezvous
     assert cos.time == ref.time and cos.steps == ref.steps
     assert _compare(ref.columns, cos.columns) <= 1e-9
@@ -85,10 +91,15 @@ def test_time_is_step_count_times_step_and_no_temp_folder_is_left(fmu_dir):
     assert len(t) == 2401 and all(t[n] == n * case.step for n in range(len(t)))
 
 
-def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir):
+def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir, fig2_jacobi):
     case = scenario.load("fig2").case
     gs = system.simulate(case, fmu_dir, order=system.GAUSS_SEIDEL_ORDER)
-    jac = system.simulate(dataclasses.replace(case, stop_time=60.0), fmu_dir)
+    # Jacobi's first 60 s: the rows of the full run up to t = 60 s (a run stopped at
+    # 60 s records the same rows, bit for bit)
+    n60 = round(60.0 / case.step) + 1
+    jac = dataclasses.replace(fig2_jacobi, columns={k: v[:n60] for k, v in
+                                                    fig2_jacobi.columns.items()})
+    assert jac.columns["time"][-1] == 60.0
     assert gs.rendezvous
     # Gauss-Seidel removes the one-step delays: the same system, not the same numbers
     # (after 60 s and ~14 km flown the tracks are within 1.5 % of the distance flown)

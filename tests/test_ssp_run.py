@@ -47,16 +47,21 @@ def one_error_line(output: str) -> str:
     return lines[0]
 
 
-def roundtrip(tmp_path, fmu_dir, scenario_arg):
-    """(run's outputs folder, run-ssp's outputs folder, their exit codes)."""
-    code_run, out = invoke("run", scenario_arg, "--out", tmp_path / "run", "--fmus", fmu_dir,
-                           "--quiet")
+def roundtrip(tmp_path, fmu_dir, scenario_arg, run=None):
+    """(run's outputs folder, run-ssp's outputs folder, their exit codes); ``run``: the
+    (exit code, output, folder) of a ``run`` of the scenario already made."""
+    if run is None:
+        code_run, out = invoke("run", scenario_arg, "--out", tmp_path / "run", "--fmus",
+                               fmu_dir, "--quiet")
+        run_dir = tmp_path / "run"
+    else:
+        code_run, out, run_dir = run
     code_exp, out2 = invoke("export-ssp", scenario_arg, "--out", tmp_path / "s.ssp",
                             "--fmus", fmu_dir)
     assert code_exp == 0, out2
     code_ssp, out3 = invoke("run-ssp", tmp_path / "s.ssp", "--out", tmp_path / "ssp",
                             "--quiet")
-    return tmp_path / "run", tmp_path / "ssp", code_run, code_ssp, out3
+    return run_dir, tmp_path / "ssp", code_run, code_ssp, out3
 
 
 def same_summary(a: Path, b: Path) -> dict:
@@ -67,8 +72,10 @@ def same_summary(a: Path, b: Path) -> dict:
     return sa
 
 
-def test_an_exported_ssp_runs_to_the_same_results_as_run(fmu_dir, tmp_path):
-    run_dir, ssp_dir, code_run, code_ssp, out = roundtrip(tmp_path, fmu_dir, "fig2")
+def test_an_exported_ssp_runs_to_the_same_results_as_run(fmu_dir, tmp_path, fig2_cli_run):
+    # the `run fig2` half: the session's run (conftest), as test_api compares with too
+    run_dir, ssp_dir, code_run, code_ssp, out = roundtrip(tmp_path, fmu_dir, "fig2",
+                                                          run=fig2_cli_run)
     assert code_run == code_ssp == 0, out
     assert (ssp_dir / "results.csv").read_bytes() == (run_dir / "results.csv").read_bytes()
     summary = same_summary(run_dir, ssp_dir)
