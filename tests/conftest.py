@@ -90,3 +90,15 @@ def fig2_cli_run(fmus, tmp_path_factory):
     res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(root / "run"), "--fmus",
                                         str(fmu_dir), "--quiet"], catch_exceptions=False)
     return res.exit_code, res.output, root / "run"
+
+
+@pytest.fixture(scope="session")
+def fig2_api_run(fmus, tmp_path_factory):
+    """``cosim.run("fig2")`` through the session's FMUs, run once for the modules that
+    check the Python API's run (test_api) or compare an own FMU with the shipped plant
+    (test_byo_aircraft).  Shared: read it, do not change it."""
+    import cosim
+    from fmu_support import prebuilt_fmu_dir
+
+    fmu_dir = prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("fig2_api_run") / "fmus")
+    return cosim.run("fig2", fmu_dir=fmu_dir)

@@ -31,8 +31,9 @@ def fmu_dir(fmus, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def fig2(fmu_dir):
-    return cosim.run("fig2", fmu_dir=fmu_dir)
+def fig2(fig2_api_run):
+    """``cosim.run("fig2")`` through the FMUs (run once per session, conftest)."""
+    return fig2_api_run
 
 
 def readme_example() -> str:

@@ -108,11 +108,11 @@ def test_a_third_party_fmu_flies_both_aircraft_as_the_point_mass_fmu_does(
 
 
 def test_the_own_point_mass_differs_from_the_shipped_plant_only_by_the_initial_wind(
-        own_point_mass, fmu_dir):
+        own_point_mass, fig2_api_run):
     """An own FMU gets the wind at its start position during initialization (as the
     6-DOF plant does for its trim); the shipped point mass starts with zero wind
     inputs, so the first row's ground velocity differs by the wind."""
-    shipped = cosim.run("fig2", fmu_dir=fmu_dir)
+    shipped = fig2_api_run          # cosim.run("fig2") through the FMUs (conftest)
     case = shipped.case
     wn, _ = case.wind.at(case.receiver["north"], case.receiver["east"])
     own0, ship0 = own_point_mass.series[0], shipped.series[0]
