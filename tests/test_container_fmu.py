@@ -19,7 +19,8 @@ from cosim.cli import main as cli_main
 FT = 0.3048
 
 
-def test_container_fmu_of_the_system_reaches_rendezvous_under_fmpy_simulate(fmus, tmp_path):
+def test_container_fmu_of_the_system_reaches_rendezvous_under_fmpy_simulate(fmus, tmp_path,
+                                                                           fig2_api_run):
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
     from fmu_support import prebuilt_fmu_dir
@@ -60,7 +61,9 @@ def test_container_fmu_of_the_system_reaches_rendezvous_under_fmpy_simulate(fmus
     assert all(math.isfinite(v) for col in cols.values() for v in col)
 
     declared, final = container.rendezvous(case, cols)
-    ref = system.simulate(case, fmu_dir, record_every=80)
+    # the master's Fig. 2 run (fmi engine, Jacobi): the session's, conftest
+    assert (fig2_api_run.engine, repr(fig2_api_run.case)) == ("fmi", repr(case))
+    ref = fig2_api_run.result
     print(f"\ncontainer FMU: rendezvous at {declared} s, final distance "
           f"{final['distance'] / FT:.3f} ft; master: {ref.time} s")
     assert declared is not None
