@@ -70,6 +70,7 @@ class Worker:
         self._process = process
         self._conn = conn
         self._out_dir: Path | None = None
+        self._reported = False      # the worker sent its outcome: it is ending by itself
 
     def draw(self, out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
              accel_max_fps2: float) -> None:
@@ -94,6 +95,7 @@ class Worker:
             self._process.join(_TERM_WAIT)
             raise FigureError(f"the figures' process ended before drawing them (exit code "
                               f"{self._process.exitcode})") from None
+        self._reported = True
         if outcome is None:
             return
         kind, message, errno, strerror = outcome
@@ -107,6 +109,10 @@ class Worker:
         with contextlib.suppress(OSError):
             self._conn.close()
         process = self._process
+        if self._reported:
+            # It has sent its outcome and is only exiting: give it the time to do so, or
+            # a SIGTERM would land in its interpreter's shutdown (exit code 143).
+            process.join(_TERM_WAIT)
         if process.is_alive():
             process.terminate()
             process.join(_TERM_WAIT)
