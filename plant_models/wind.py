@@ -61,11 +61,11 @@ def airstream_table(strength, wavelength, phase_deg=0.0, shape=0.0, east_min=-1.
     half = 0.5 * wavelength
     ramp = (1.0 - shape * (1.0 - MIN_RAMP)) * half     # width of one shear
     centre = wavelength * phase_deg / 360.0           # a north airstream's centre
+    plateau = 0.5 * (half - ramp)                      # half width of the flat top
 
     def value(e: float) -> float:
         # distance from the nearest north-airstream centre, folded into [0, half]
         d = abs((e - centre + half) % wavelength - half)
-        plateau = 0.5 * (half - ramp)                  # half width of the flat top
         if d <= plateau:
             return strength
         if d >= half - plateau:
@@ -73,7 +73,6 @@ def airstream_table(strength, wavelength, phase_deg=0.0, shape=0.0, east_min=-1.
         return strength * (1.0 - 2.0 * (d - plateau) / ramp)
 
     # corners of the wave, relative to a centre: +-plateau (top), half +- plateau (bottom)
-    plateau = 0.5 * (half - ramp)
     offsets = sorted({round(x, 9) for x in (-plateau, plateau, half - plateau, half + plateau)
                       if -plateau <= x < wavelength - plateau})
     while True:

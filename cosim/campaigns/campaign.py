@@ -393,10 +393,8 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
                             "give both (in [set] or [vary])")
     tanker = data.get("tanker", {})
     if rng is not None:
-        for k, v in (("receiver.range_nmi", rng), ("receiver.bearing_deg", brg)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise CampaignError(f"'{k}' = {v!r} must be a number")
-        b = math.radians(brg)
+        _derived_number("receiver.range_nmi", rng)
+        b = math.radians(_derived_number("receiver.bearing_deg", brg))
         rec = data.setdefault("receiver", {})
         rec["north_ft"] = float(tanker.get("north_ft", 0.0)) + rng * NMI_FT * math.cos(b)
         rec["east_ft"] = float(tanker.get("east_ft", 0.0)) + rng * NMI_FT * math.sin(b)
@@ -406,12 +404,7 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
             missing = [k for k in _AIRSTREAM if k not in values]
             raise CampaignError(f"{', '.join(_AIRSTREAM)} go together: "
                                 f"give also {', '.join(missing)} (in [set] or [vary])")
-        args = []
-        for k in _AIRSTREAM:
-            v = values[k]
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise CampaignError(f"'{k}' = {v!r} must be a number")
-            args.append(float(v))
+        args = [float(_derived_number(k, values[k])) for k in _AIRSTREAM]
         try:
             bps, north = airstream_table(*args, *AIRSTREAM_SPAN_FT)
         except ValueError as exc:
@@ -422,8 +415,7 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
         wind["east_ft"], wind["north_fps"] = bps, north
     scale = values.get("wind.scale_nd")
     if scale is not None:
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)):
-            raise CampaignError(f"'wind.scale_nd' = {scale!r} must be a number")
+        _derived_number("wind.scale_nd", scale)
         wind = data.get("wind", {})
         for k in ("north_fps", "east_fps"):
             if isinstance(wind.get(k), list):
@@ -438,6 +430,13 @@ def apply(data: dict, values: dict) -> tuple[float, float]:
     except (KeyError, TypeError, ValueError):
         north = east = math.nan
     return north, east
+
+
+def _derived_number(key: str, v):
+    """``v``, the value of the derived key ``key``, unchanged if it is a number."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise CampaignError(f"'{key}' = {v!r} must be a number")
+    return v
 
 
 def resolve(path_or_name: str | Path) -> Path:
