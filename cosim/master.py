@@ -705,15 +705,12 @@ class Master:
                 [x for x in o if x[1].type == "Boolean"]
             for i, (ref, _) in enumerate(ordered):
                 self._read_index[ref] = i
-        #: instance -> (input value references, (source instance, index in its read
-        #: list) per input, the source "instance.variable" per input)
-        self._writes: dict[str, tuple[list[int], list[tuple[str, int]], list[str]]] = {}
+        #: instance -> (input value references, the source "instance.variable" per input)
+        self._writes: dict[str, tuple[list[int], list[str]]] = {}
         for con in self.connections:
             inst, v = self._variable(con.target, "connection target")
-            src_inst = con.source.split(".", 1)[0]
-            vrs, srcs, refs = self._writes.setdefault(inst, ([], [], []))
+            vrs, refs = self._writes.setdefault(inst, ([], []))
             vrs.append(v.valueReference)
-            srcs.append((src_inst, self._read_index[con.source]))
             refs.append(con.source)
         names = [c.name for c in self.components]
         self._sequence = names if self.order is None else (
@@ -850,7 +847,7 @@ class Master:
         for name in self._sequence:
             inst = self._instances[name]
             plan = self._writes.get(name)
-            out.append((inst.writer(_picker([at(ref) for ref in plan[2]]))
+            out.append((inst.writer(_picker([at(ref) for ref in plan[1]]))
                         if plan is not None else _nothing,
                         inst.do_step, inst.reader(offsets[name])))
         return out
