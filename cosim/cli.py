@@ -393,11 +393,9 @@ def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
           accel_max_fps2: float) -> None:
     """The figures, drawn in this process; an error other than OSError (matplotlib's
     own) as FigureError, as from the worker."""
-    from .plot_worker import FIGURES, FigureError
+    from .plot_worker import FigureError, draw_figures
     try:
-        report.plot_trajectory(out_dir / FIGURES[0], columns, title)
-        report.plot_controls(out_dir / FIGURES[1], columns, title, turn_rate_max_dps,
-                             accel_max_fps2)
+        draw_figures(out_dir, columns, title, turn_rate_max_dps, accel_max_fps2)
     except OSError:
         raise                   # reported as before: the outputs could not be written
     except Exception as exc:    # noqa: BLE001 - reported as the worker's are

@@ -124,6 +124,15 @@ class Worker:
             process.join()
 
 
+def draw_figures(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
+                 accel_max_fps2: float) -> None:
+    """The two figures of :data:`FIGURES` into ``out_dir``, in this process (the worker's
+    job, and the command's when it has no worker)."""
+    report.plot_trajectory(out_dir / FIGURES[0], columns, title)
+    report.plot_controls(out_dir / FIGURES[1], columns, title, turn_rate_max_dps,
+                         accel_max_fps2)
+
+
 def _remove_temporaries(out_dir: Path | None) -> None:
     """The temporary files of figures a killed worker was saving (``report._save``)."""
     if out_dir is None:
@@ -160,11 +169,8 @@ def _serve(conn, parent_end) -> None:
     except (EOFError, OSError):     # the command ended without figures
         return
     out_dir, columns, title, turn_rate_max_dps, accel_max_fps2 = job
-    out_dir = Path(out_dir)
     try:
-        report.plot_trajectory(out_dir / FIGURES[0], columns, title)
-        report.plot_controls(out_dir / FIGURES[1], columns, title, turn_rate_max_dps,
-                             accel_max_fps2)
+        draw_figures(Path(out_dir), columns, title, turn_rate_max_dps, accel_max_fps2)
         outcome = None
     except Exception as exc:    # noqa: BLE001 - handed to the command, which reports it
         outcome = (type(exc).__name__ if not isinstance(exc, OSError) else "OSError",
