@@ -48,9 +48,10 @@ from plant_models.wind import airstream_table
 
 from .. import scenario as scenario_mod
 from ..scenario import ScenarioError
+from ..units import FT, NMI
 
 CAMPAIGN_DIR = Path(__file__).parent   #: the shipped campaign files
-NMI_FT = 1852.0 / 0.3048          #: feet per nautical mile
+NMI_FT = NMI / FT                 #: feet per nautical mile
 
 #: derived keys: not scenario keys, but turned into scenario keys for each case
 DERIVED = {
