@@ -48,6 +48,12 @@ class Case:
     navigation: object = None
 
 
+#: The receiver's and the tanker's outputs :meth:`RendezvousMonitor.relative_of` takes,
+#: in its order.
+RELATIVE_RECEIVER = ("north", "east", "v_north", "v_east")
+RELATIVE_TANKER = RELATIVE_RECEIVER + ("heading", "turn_rate")
+
+
 class RendezvousMonitor:
     """The note's rendezvous rule on the aircraft states alone (no guidance
     internals): |closure rate| to the tanker's aim point below a threshold for more
@@ -75,21 +81,30 @@ class RendezvousMonitor:
                    case.range_max)
 
     def relative(self, rec: dict, tnk: dict) -> tuple[float, float, float, float]:
-        """(range, closure rate, east offset, north offset) of the receiver to the aim point."""
-        psi = tnk["heading"]
-        r = tnk["turn_rate"]
+        """(range, closure rate, east offset, north offset) of the receiver to the aim point
+        (``rec`` and ``tnk`` hold the aircraft outputs by name: :meth:`relative_of`)."""
+        return self.relative_of(rec["north"], rec["east"], rec["v_north"], rec["v_east"],
+                                tnk["north"], tnk["east"], tnk["v_north"], tnk["v_east"],
+                                tnk["heading"], tnk["turn_rate"])
+
+    def relative_of(self, rn: float, re: float, rvn: float, rve: float, tn: float, te: float,
+                    tvn: float, tve: float, psi: float, r: float
+                    ) -> tuple[float, float, float, float]:
+        """:meth:`relative` from the values themselves: the receiver's north, east,
+        v_north, v_east, then the tanker's, its heading and its turn rate (SI; the order
+        of :data:`RELATIVE_RECEIVER` and :data:`RELATIVE_TANKER`)."""
         d = self.standoff
         sin_psi = math.sin(psi)
         cos_psi = math.cos(psi)
-        ae = tnk["east"] - d * sin_psi
-        an = tnk["north"] - d * cos_psi
-        ave = tnk["v_east"] - d * r * cos_psi
-        avn = tnk["v_north"] + d * r * sin_psi
-        de = ae - rec["east"]
-        dn = an - rec["north"]
+        ae = te - d * sin_psi
+        an = tn - d * cos_psi
+        ave = tve - d * r * cos_psi
+        avn = tvn + d * r * sin_psi
+        de = ae - re
+        dn = an - rn
         rng = math.hypot(de, dn)
-        dve = ave - rec["v_east"]
-        dvn = avn - rec["v_north"]
+        dve = ave - rve
+        dvn = avn - rvn
         closure = -(de * dve + dn * dvn) / rng if rng > 0.0 else -math.hypot(dve, dvn)
         return rng, closure, de, dn
 

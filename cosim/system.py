@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from pathlib import Path
 
 from .master import Component, Connection, Master, MasterResult
-from .case import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, Case, RendezvousMonitor, Result,
-                   aircraft_recorded, end_state, jsbsim_kwargs)
+from .case import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, RELATIVE_RECEIVER, RELATIVE_TANKER,
+                   Case, RendezvousMonitor, Result, aircraft_recorded, end_state, jsbsim_kwargs)
 
 DEFAULT_FMU_DIR = Path("fmus")
 FMU_NAMES = ("RendezvousGuidance", "PointMassAircraft", "WindField", "FlightPlan")
@@ -203,6 +204,11 @@ _WATCHED_KEYS = {who: tuple((v, f"{who}.{v}") for v in AIRCRAFT_WATCHED)
                  for who in ("receiver", "tanker")}
 
 
+#: The watched values RendezvousMonitor.relative_of takes, from the watched dict
+_RELATIVE_ARGS = operator.itemgetter(*(f"receiver.{v}" for v in RELATIVE_RECEIVER),
+                                     *(f"tanker.{v}" for v in RELATIVE_TANKER))
+
+
 def _aircraft(watched: dict, who: str) -> dict:
     return {v: watched[key] for v, key in _WATCHED_KEYS[who]}
 
@@ -223,14 +229,16 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
     state = {"min": math.inf, "last": None}
     names = {real: port for port, real in ports.items()}
 
-    def stop(t: float, watched: dict) -> bool:
+    relative_of, update = monitor.relative_of, monitor.update
+
+    def stop(t: float, watched: dict) -> bool:     # every step
         if names:
             watched = {names.get(k, k): v for k, v in watched.items()}
-        rec, tnk = _aircraft(watched, "receiver"), _aircraft(watched, "tanker")
-        rng, closure, _, _ = monitor.relative(rec, tnk)
-        state["min"] = min(state["min"], rng)
-        state["last"] = (rec, tnk, rng)
-        return monitor.update(t, rng, closure)
+        rng, closure, _, _ = relative_of(*_RELATIVE_ARGS(watched))
+        if rng < state["min"]:          # min(), without its call (a NaN range is skipped)
+            state["min"] = rng
+        state["last"] = (watched, rng)
+        return update(t, rng, closure)
 
     def on_progress(t: float, watched: dict) -> None:
         if progress is not None and state["last"] is not None:
@@ -242,7 +250,7 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
                                    watch=watch, progress=on_progress)
     cols = {names.get(k, k): v for k, v in res.columns.items()} if names else res.columns
     if state["last"] is not None:
-        rec, tnk, _ = state["last"]
+        rec, tnk = _aircraft(state["last"][0], "receiver"), _aircraft(state["last"][0], "tanker")
     else:   # failed before the first step: final state from what was recorded
         rec = {v: cols[f"receiver.{v}"][-1] for v in STATE_OUTPUTS if cols.get(f"receiver.{v}")}
         tnk = {v: cols[f"tanker.{v}"][-1] for v in STATE_OUTPUTS if cols.get(f"tanker.{v}")}
