@@ -8,10 +8,11 @@ Runs the first ``--cases`` cases with ``rendezvous sweep``'s machinery (local po
 one master per worker reused across its cases) into a temporary folder, and prints
 the wall time, the simulated seconds per wall second, the cases' own CPU time per
 simulated second, and the load average.  The projection for all cases divides the
-simulated time of the whole envelope, 562,609 s (measured when all 500 cases were run,
-docs/results.md; the results, hence the simulated time, are the same at any speed),
+simulated time of the whole envelope, 483,510 s (measured when all 500 cases were run
+with the turn-back addition on, its default: docs/results.md, "The envelope with the
+turn-back addition"; the results, hence the simulated time, are the same at any speed),
 by the measured rate: a projection, not a measurement of the 500 cases.  Cases differ
-in length (386 s to 4,675 s simulated), so a few cases give a rough rate only; the
+in length (183 s to 2,250 s simulated), so a few cases give a rough rate only; the
 start of the workers and the extraction of the FMUs are in the wall time, as a user
 of ``rendezvous sweep`` sees them.  A measurement script, not a test.
 """
@@ -29,8 +30,10 @@ from pathlib import Path
 from cosim import system
 from cosim.campaigns import campaign as campaign_mod, sweep as sweep_mod
 
-#: Simulated seconds of all 500 envelope cases (docs/results.md, "The envelope").
-ENVELOPE_SIMULATED_S = 562_609.0
+#: Simulated seconds of all 500 envelope cases with the turn-back addition on (its
+#: default; docs/results.md, "The envelope with the turn-back addition"; 562,609 s
+#: with the note's law alone).
+ENVELOPE_SIMULATED_S = 483_510.0
 
 
 def _load() -> str:
