@@ -41,7 +41,7 @@ from fmpy import calloc, free
 
 from fmus import scratch
 
-from . import interrupts
+from . import interrupts, stepper as c_stepper
 
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
@@ -497,6 +497,18 @@ class _Instance:
             flat[offset:end] = buf
         return read
 
+    def native_spec(self, offset: int, sources: Sequence[int]) -> tuple | None:
+        """This instance as :class:`cosim.stepper.Stepper` takes it (the handle, the
+        addresses of its FMI functions, its value references; ``sources``: the flat
+        index feeding each written input), or None if its functions are not the bare
+        ones of a loaded library."""
+        if not self._bare:
+            return None
+        fns = (self._set_real, self._do_step) + tuple(self._get)
+        return (self._component_arg(), [ctypes.cast(f, c_void_p).value for f in fns],
+                offset, list(self._vr[3]), list(sources), list(self._vr[0]),
+                list(self._vr[1]), list(self._vr[2]))
+
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(self.slave.component, t, h, 1)
         if status > 1:
@@ -539,6 +551,8 @@ class Master:
         self._extracted = dict(extracted or {})
         self._instances: dict[str, _Instance] = {}
         self._descriptions = {}
+        #: which loop stepped the last run: "c" (cosim.stepper) or "python"
+        self.step_loop: str | None = None
         names = [c.name for c in self.components]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
@@ -756,6 +770,7 @@ class Master:
         rec_of = watch_of = None
         watch_names: tuple = ()
         steppers: list = []     # per instance in stepping order: see _steppers
+        native = None           # or the C loop doing the steps (see _c_loop)
 
         def snapshot(t):
             rows.append((t,) + rec_of(flat))
@@ -792,10 +807,16 @@ class Master:
                     def at(ref):
                         return offsets[ref.split(".", 1)[0]] + self._read_index[ref]
 
-                    steppers.extend(self._steppers(offsets, at))
-                    rec_of = _picker([at(ref) for ref in record])
-                    watch_of = _picker([at(ref) for ref in watch])
                     watch_names = tuple(watch)
+                    loop = self._c_loop(offsets, at, flat, record, watch_names, rows)
+                    if loop is not None:    # the same calls, one C call per step
+                        native, advance, watched, snapshot = loop
+                        self.step_loop = "c"
+                    else:
+                        steppers.extend(self._steppers(offsets, at))
+                        rec_of = _picker([at(ref) for ref in record])
+                        watch_of = _picker([at(ref) for ref in watch])
+                        self.step_loop = "python"
                     snapshot(0.0)
                     drive(state, h, n_steps, advance, watched, snapshot, record_every,
                           stop_condition, progress)
@@ -807,6 +828,9 @@ class Master:
                     raise KeyboardInterrupt
         except KeyboardInterrupt:
             interrupted = True
+        finally:
+            if native is not None:
+                native.close()
         interrupts.clear()      # acted on: this result says so
         columns = self.columns
         self._rows = None
@@ -835,6 +859,53 @@ class Master:
     @columns.setter
     def columns(self, value: dict) -> None:
         self.__dict__["_columns"] = value
+
+    def _c_loop(self, offsets: dict, at, flat: list, record: Sequence[str],
+                watch: tuple, rows: list):
+        """The run's C loop (:class:`cosim.stepper.Stepper`, one ctypes call per
+        communication step) as ``(stepper, advance, watched, snapshot)`` for
+        :func:`drive`, or None when the Python loop is to step: the library is not
+        available (:func:`cosim.stepper.unavailable` says why) or an instance's FMI
+        functions are not the bare ones.  Both loops make the same FMI calls with the
+        same values in the same order; a failed call raises the same FMUFailure."""
+        lib = c_stepper.library()
+        if lib is None:
+            return None
+        specs = []
+        for name in self._sequence:
+            plan = self._writes.get(name)
+            spec = self._instances[name].native_spec(
+                offsets[name], [at(ref) for ref in plan[1]] if plan is not None else [])
+            if spec is None:
+                return None
+            specs.append(spec)
+        picks = [at(ref) for ref in record] + [at(ref) for ref in watch]
+        try:
+            stepper = c_stepper.Stepper(lib, specs, len(flat), self.order is not None, picks)
+        except RuntimeError:
+            return None
+        try:
+            stepper.start(flat)
+        except BaseException:
+            stepper.close()
+            raise
+        step, handle = stepper.step_function()
+        picked = stepper.picked
+        n_rec, n_pick = len(record), len(picks)
+        sequence, instances = self._sequence, self._instances
+
+        def advance(t, h):
+            status = step(handle, t, h)
+            if status:
+                k, call = stepper.failed()
+                instances[sequence[k]]._check(call.format(t=t), status)
+
+        def watched():
+            return dict(zip(watch, picked[n_rec:n_pick]))
+
+        def snapshot(t):
+            rows.append((t, *picked[:n_rec]))
+        return stepper, advance, watched, snapshot
 
     def _steppers(self, offsets: dict, at) -> list:
         """Per instance in stepping order (definition order for Jacobi coupling, the

@@ -1,0 +1,209 @@
+"""The master's communication step in C: compile, cache and load ``native/stepper.c``.
+
+:class:`cosim.master.Master` steps its instances through :class:`Stepper`, one ctypes
+call per communication step (every fmi2SetReal, fmi2DoStep, fmi2GetReal,
+fmi2GetInteger and fmi2GetBoolean of the step made from C, through the FMUs' own
+function pointers), when the library is available; otherwise through its Python loop,
+which makes the same FMI calls with the same values in the same order (same results,
+bit for bit).
+
+The library is pure C (no libpython), compiled with the compiler the FMU build uses
+(:func:`fmus.binary.find_compiler`: ``$CC``, else ``cc``, ``gcc`` or ``clang``) once
+into the user's cache folder, ``$XDG_CACHE_HOME/rendezvous-fmi/`` (default
+``~/.cache/rendezvous-fmi/``), named by a hash of its source and flags: a changed
+source compiles again, concurrent processes (a campaign's workers) never load a
+half-written file.  ``rendezvous build`` compiles it too, so a first run does not.
+
+Set ``RENDEZVOUS_MASTER_LOOP=python`` to make the master use its Python loop.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+import threading
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+from pathlib import Path
+from typing import Sequence
+
+from fmus import scratch
+
+SOURCE = Path(__file__).resolve().parent / "native" / "stepper.c"
+#: No floating-point option that could change a value (the loop only copies doubles
+#: and converts ints): the results are those of the Python loop, bit for bit.
+CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra")
+#: Environment variable: ``python`` makes the master use its Python loop.
+LOOP_ENV = "RENDEZVOUS_MASTER_LOOP"
+#: The FMI functions the C loop calls, in the order rfmi_stepper_instance takes them.
+FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
+             "fmi2GetBoolean")
+#: rfmi_stepper_failed_call's codes -> the call, as the Python loop names it in an
+#: FMUFailure ("{t}": the step's start time)
+CALLS = {1: "fmi2SetReal", 2: "fmi2DoStep at t = {t:.6g} s", 3: "fmi2GetReal",
+         4: "fmi2GetInteger", 5: "fmi2GetBoolean"}
+
+
+def cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/rendezvous-fmi`` (default ``~/.cache/rendezvous-fmi``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "rendezvous-fmi"
+
+
+def library_name() -> str:
+    """The library's file name: ``stepper_<hash of source and flags>.so``."""
+    h = hashlib.sha256(SOURCE.read_bytes())
+    h.update(" ".join(CFLAGS).encode())
+    return f"stepper_{h.hexdigest()[:16]}.so"
+
+
+def compile_library(folder: Path | None = None, cc: str | None = None) -> Path:
+    """The compiled library in ``folder`` (default :func:`cache_dir`), compiled if it is
+    not there yet; its path.  Raises :class:`fmus.binary.CompilerMissing`, OSError, or
+    RuntimeError with the compiler's output."""
+    from fmus.binary import find_compiler
+
+    folder = Path(folder) if folder is not None else cache_dir()
+    out = folder / library_name()
+    if out.is_file():
+        return out
+    cc = cc or find_compiler()
+    folder.mkdir(parents=True, exist_ok=True)
+    partial = scratch.partial_file(out)    # this process's own; renamed when complete
+    cmd = [cc, *CFLAGS, "-o", str(partial), str(SOURCE)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the master's step loop failed ({' '.join(cmd)}):"
+                               f"\n{proc.stderr[-4000:]}")
+        os.replace(partial, out)           # never a half-written library under its name
+    finally:
+        partial.unlink(missing_ok=True)
+    return out
+
+
+def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:
+    sig = {
+        "rfmi_stepper_new": (c_void_p, [c_size_t, c_size_t, c_int, c_size_t, c_void_p]),
+        "rfmi_stepper_instance": (c_int, [c_void_p, c_size_t, c_void_p, c_void_p, c_size_t,
+                                          c_size_t, c_void_p, c_void_p, c_size_t, c_void_p,
+                                          c_size_t, c_void_p, c_size_t, c_void_p]),
+        "rfmi_stepper_flat": (POINTER(c_double), [c_void_p]),
+        "rfmi_stepper_picked": (POINTER(c_double), [c_void_p]),
+        "rfmi_stepper_gather": (None, [c_void_p]),
+        "rfmi_stepper_step": (c_int, [c_void_p, c_double, c_double]),
+        "rfmi_stepper_failed_instance": (c_size_t, [c_void_p]),
+        "rfmi_stepper_failed_call": (c_int, [c_void_p]),
+        "rfmi_stepper_free": (None, [c_void_p]),
+    }
+    for name, (restype, argtypes) in sig.items():
+        fn = getattr(lib, name)
+        fn.restype = restype
+        fn.argtypes = argtypes
+    return lib
+
+
+_LOCK = threading.Lock()
+_LOADED: dict = {}      # "lib": the CDLL, or "error": why there is none (once per process)
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded library (compiled first if needed), or None when the master is to use
+    its Python loop: ``RENDEZVOUS_MASTER_LOOP=python``, or no compiler, or the compile
+    or the load failed (:func:`unavailable` says why).  Tried once per process."""
+    if os.environ.get(LOOP_ENV, "").strip().lower() == "python":
+        return None
+    with _LOCK:
+        if not _LOADED:
+            try:
+                _LOADED["lib"] = _bind(ctypes.CDLL(str(_compiled())))
+            except Exception as exc:    # no compiler, a failed compile, a failed load
+                _LOADED["error"] = " ".join(str(exc).split()) or type(exc).__name__
+        return _LOADED.get("lib")
+
+
+def _compiled() -> Path:
+    """The library in the cache folder, or, if that cannot be written, in a folder of
+    this user's in the temporary directory."""
+    try:
+        return compile_library()
+    except OSError:
+        return compile_library(Path(tempfile.gettempdir()) / f"rendezvous-fmi-{os.getuid()}")
+
+
+def unavailable() -> str | None:
+    """Why :func:`library` gave None (None if it gave the library or was not tried)."""
+    if os.environ.get(LOOP_ENV, "").strip().lower() == "python":
+        return f"{LOOP_ENV}=python"
+    return _LOADED.get("error")
+
+
+def _array(ctype, values):
+    values = list(values)
+    return (ctype * max(1, len(values)))(*values)
+
+
+class Stepper:
+    """One run's C loop: the flat output vector, the instances in stepping order.
+
+    ``instances`` holds, per instance in stepping order, ``(component, functions,
+    offset, vr_write, sources, vr_real, vr_int, vr_bool)``: the fmi2Component handle,
+    the addresses of the :data:`FUNCTIONS`, the flat index of its first output, the
+    value references of its written inputs with the flat index feeding each, and those
+    of its Real, Integer and Boolean outputs.  ``pick`` are the flat indices gathered
+    into :attr:`picked` after every step.  :meth:`close` frees it."""
+
+    def __init__(self, lib: ctypes.CDLL, instances: Sequence[tuple], n_flat: int,
+                 gauss_seidel: bool, pick: Sequence[int]):
+        self._lib = lib
+        pick_arr = _array(c_size_t, pick)
+        handle = lib.rfmi_stepper_new(len(instances), n_flat, int(gauss_seidel), len(pick),
+                                      pick_arr)
+        if not handle:
+            raise RuntimeError("rfmi_stepper_new refused the run's plan")
+        self._handle = c_void_p(handle)
+        try:
+            for k, (comp, fns, offset, vr_write, sources, vr_real, vr_int, vr_bool) in \
+                    enumerate(instances):
+                rc = lib.rfmi_stepper_instance(
+                    self._handle, k, comp, _array(c_void_p, fns), offset,
+                    len(vr_write), _array(c_uint, vr_write), _array(c_size_t, sources),
+                    len(vr_real), _array(c_uint, vr_real), len(vr_int), _array(c_uint, vr_int),
+                    len(vr_bool), _array(c_uint, vr_bool))
+                if rc != 0:
+                    raise RuntimeError(f"rfmi_stepper_instance refused instance {k}")
+        except BaseException:
+            self.close()
+            raise
+        #: the flat output vector and the picked values, as ctypes double arrays (views
+        #: of the C memory: valid until close)
+        self.flat = (c_double * max(1, n_flat)).from_address(
+            ctypes.addressof(lib.rfmi_stepper_flat(self._handle).contents))
+        self.picked = (c_double * max(1, len(pick))).from_address(
+            ctypes.addressof(lib.rfmi_stepper_picked(self._handle).contents))
+        self.n_flat = n_flat
+
+    def start(self, values: Sequence[float]) -> None:
+        """The flat vector before the first step (as the instances' first reads gave
+        it), and the picked values of it."""
+        self.flat[:self.n_flat] = values
+        self._lib.rfmi_stepper_gather(self._handle)
+
+    def step_function(self):
+        """``(step, handle)``: ``step(handle, t, h)`` does one communication step and
+        returns 0, or the status (> 1) of the FMI call that failed (:meth:`failed`)."""
+        return self._lib.rfmi_stepper_step, self._handle
+
+    def failed(self) -> tuple[int, str]:
+        """After a failed step: the failing instance's position in the stepping order
+        and its call (``CALLS``' text, "{t}" still to be filled)."""
+        k = self._lib.rfmi_stepper_failed_instance(self._handle)
+        return k, CALLS[self._lib.rfmi_stepper_failed_call(self._handle)]
+
+    def close(self) -> None:
+        handle, self._handle = getattr(self, "_handle", None), None
+        self.flat = self.picked = None
+        if handle is not None and handle.value:
+            self._lib.rfmi_stepper_free(handle)
