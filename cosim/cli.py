@@ -110,6 +110,8 @@ def build(out_dir: Path, names: tuple) -> None:
     for p in paths:
         click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")
     click.echo(f"built {len(paths)} FMU(s) in {time.perf_counter() - t0:.2f} s")
+    from . import stepper
+    click.echo(f"master's step loop: {stepper.prepare()}")
 
 
 @main.command()

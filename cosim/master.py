@@ -13,6 +13,17 @@ all instances had at that point, then every instance steps.  Each connection
 therefore carries a delay of one step.
 *Gauss-Seidel*: instances step one after another in a given order, each reading
 the outputs its sources have *after* their step, when they come earlier in the order.
+
+Stepping
+--------
+A communication step is one ctypes call into a small C library of the project's
+(:mod:`cosim.stepper`, ``cosim/native/stepper.c``) that makes every fmi2SetReal,
+fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step through the
+FMUs' own function pointers.  Where it cannot be had (no C compiler, the environment
+variable ``RENDEZVOUS_MASTER_LOOP=python``) or an instance's functions are not those of
+a loaded library, the same calls are made one by one from Python.  Both loops make the
+same FMI calls with the same values in the same order: same results, bit for bit, and
+the same :class:`FMUFailure` when a call fails (``Master.step_loop`` says which ran).
 """
 
 from __future__ import annotations

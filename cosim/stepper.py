@@ -140,6 +140,16 @@ def unavailable() -> str | None:
     return _LOADED.get("error")
 
 
+def prepare() -> str:
+    """Compile the library now if it is not in the cache (``rendezvous build`` does, so
+    that a first run does not); one line saying where it is, or why the master will use
+    its Python loop."""
+    lib = library()
+    if lib is None:
+        return f"Python (the C loop is not available: {unavailable()})"
+    return f"C, {lib._name}"
+
+
 def _array(ctype, values):
     values = list(values)
     return (ctype * max(1, len(values)))(*values)

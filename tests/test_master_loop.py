@@ -266,3 +266,19 @@ def test_the_project_fmus_give_the_same_columns_in_both_loops(fmus, tmp_path_fac
     assert runs["c"].columns == runs["python"].columns
     assert len(runs["c"].columns["time"]) == 1601
     assert set(runs["c"].columns["guidance.mode"]) == {0.0, 1.0}   # read by fmi2GetInteger
+
+
+def test_the_library_links_no_python_and_build_reports_it(tmp_path, monkeypatch):
+    lib = stepper.compile_library(tmp_path)
+    needed = subprocess.run(["readelf", "-d", str(lib)], capture_output=True,
+                            text=True).stdout
+    assert "NEEDED" in needed and "libpython" not in needed
+    symbols = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True,
+                             text=True).stdout.split()
+    assert {"rfmi_stepper_new", "rfmi_stepper_step"} <= set(symbols)
+    assert not {"write_inputs", "read_outputs"} & set(symbols)    # only the API
+    said = stepper.prepare()
+    assert said.startswith("C, ") and said.endswith(stepper.library_name())
+    monkeypatch.setenv(stepper.LOOP_ENV, "python")
+    assert stepper.prepare() == \
+        "Python (the C loop is not available: RENDEZVOUS_MASTER_LOOP=python)"
