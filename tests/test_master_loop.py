@@ -282,3 +282,19 @@ def test_the_library_links_no_python_and_build_reports_it(tmp_path, monkeypatch)
     monkeypatch.setenv(stepper.LOOP_ENV, "python")
     assert stepper.prepare() == \
         "Python (the C loop is not available: RENDEZVOUS_MASTER_LOOP=python)"
+
+
+def test_concurrent_processes_compile_into_one_library(tmp_path):
+    """Two processes (a campaign's workers) finding no library compile at once: both
+    load a complete one, and only it is left in the folder."""
+    import sys
+
+    code = ("import ctypes, sys; from pathlib import Path; from cosim import stepper; "
+            "p = stepper.compile_library(Path(sys.argv[1])); ctypes.CDLL(str(p)); print(p)")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(3)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], outs
+    assert {out.strip() for out, _ in outs} == {str(tmp_path / stepper.library_name())}
+    assert [p.name for p in tmp_path.iterdir()] == [stepper.library_name()]
