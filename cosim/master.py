@@ -294,6 +294,11 @@ def _picker(indices: Sequence[int]) -> Callable[[list], tuple]:
     return lambda values: ()
 
 
+def _call(function: str, t: float) -> str:
+    """A step's FMI call as an FMUFailure names it: fmi2DoStep with the step's start."""
+    return f"fmi2DoStep at t = {t:.6g} s" if function == "fmi2DoStep" else function
+
+
 def _nothing(flat) -> None:
     """The write of an instance without connected inputs."""
 
@@ -523,7 +528,7 @@ class _Instance:
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(self.slave.component, t, h, 1)
         if status > 1:
-            self._check(f"fmi2DoStep at t = {t:.6g} s", status)
+            self._check(_call("fmi2DoStep", t), status)
 
     def stop(self) -> None:
         """Terminate and free the instance (once); Ctrl-C waits until it is done."""
@@ -908,8 +913,8 @@ class Master:
         def advance(t, h):
             status = step(handle, t, h)
             if status:
-                k, call = stepper.failed()
-                instances[sequence[k]]._check(call.format(t=t), status)
+                k, function = stepper.failed()
+                instances[sequence[k]]._check(_call(function, t), status)
 
         def watched():
             return dict(zip(watch, picked[n_rec:n_pick]))

@@ -37,13 +37,10 @@ SOURCE = Path(__file__).resolve().parent / "native" / "stepper.c"
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra")
 #: Environment variable: ``python`` makes the master use its Python loop.
 LOOP_ENV = "RENDEZVOUS_MASTER_LOOP"
-#: The FMI functions the C loop calls, in the order rfmi_stepper_instance takes them.
+#: The FMI functions the C loop calls, in the order rfmi_stepper_instance takes them;
+#: rfmi_stepper_failed_call gives the position of the one that failed, from 1.
 FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
              "fmi2GetBoolean")
-#: rfmi_stepper_failed_call's codes -> the call, as the Python loop names it in an
-#: FMUFailure ("{t}": the step's start time)
-CALLS = {1: "fmi2SetReal", 2: "fmi2DoStep at t = {t:.6g} s", 3: "fmi2GetReal",
-         4: "fmi2GetInteger", 5: "fmi2GetBoolean"}
 
 
 def cache_dir() -> Path:
@@ -208,9 +205,9 @@ class Stepper:
 
     def failed(self) -> tuple[int, str]:
         """After a failed step: the failing instance's position in the stepping order
-        and its call (``CALLS``' text, "{t}" still to be filled)."""
+        and the FMI function that failed (one of :data:`FUNCTIONS`)."""
         k = self._lib.rfmi_stepper_failed_instance(self._handle)
-        return k, CALLS[self._lib.rfmi_stepper_failed_call(self._handle)]
+        return k, FUNCTIONS[self._lib.rfmi_stepper_failed_call(self._handle) - 1]
 
     def close(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None
