@@ -344,6 +344,8 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     except MasterError as exc:
         _fail(str(exc))
     click.echo(f"  {fmi.steps} steps of {case.step:g} s, {fmi.sim_time:.1f} s simulated")
+    from . import stepper
+    click.echo(f"  master's step loop: {stepper.prepare()}")
     for line in benchmark.engine_lines(ref, fmi, same, instances, note):
         click.echo(line)
     click.echo(f"  {benchmark.load_text()}")

@@ -161,6 +161,7 @@ def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
         line = next((x for x in out.splitlines() if label in x), None)
         assert line is not None, (label, out)
     assert "results identical:" in out and "yes (every recorded series" in out
+    assert "master's step loop: C, " in out     # the FMUs' compiler built it too
     assert out.count("load average") >= 4
     assert "target <= 10" in out and "target >= 100" in out
 
