@@ -242,7 +242,7 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
 
     def on_progress(t: float, watched: dict) -> None:
         if progress is not None and state["last"] is not None:
-            progress(t, state["last"][2])
+            progress(t, state["last"][1])
 
     record = [ports.get(r, r) for r in recorded(case)] + list(extra_record)
     res: MasterResult = master.run(case.stop_time, record=record,
