@@ -180,12 +180,17 @@ class Instance(_common.InstanceBase):
     # a slave that offers ``value_buffer()`` (the FMU base) in a buffer of its own,
     # once the instance has stepped: fmi2GetReal, fmi2SetReal of the Real inputs and
     # fmi2GetInteger of the outputs are then served in C, and this one call per step
-    # receives the inputs set since the last step and returns the outputs.  See
-    # docs/fmu-binary.md, "The values in C".
+    # receives the inputs set since the last step and returns the outputs.  When the
+    # C side has made doStep's checks itself (the slave's buffered_step), the call is
+    # step_checked, straight to the slave's step.  See docs/fmu-binary.md, "The values
+    # in C".
     def buffer_layout(self):
-        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs)`` of the
-        buffered variables (the outputs, Integer ones last, then the Real inputs,
-        then the Real parameters), or None if the slave offers no buffer."""
+        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs, checks)``
+        of the buffered variables (the outputs, Integer ones last, then the Real
+        inputs, then the Real parameters), or None if the slave offers no buffer.
+        ``checks`` is the slave's ``buffered_step()`` (the input bounds, the largest
+        step size, the time tolerance: the checks of doStep the C side makes itself
+        before it calls :meth:`step_checked`), or None if it offers none."""
         layout = getattr(self.slave, "value_buffer", None)
         if layout is None:
             return None
@@ -194,32 +199,65 @@ class Instance(_common.InstanceBase):
         self._store = store
         self._outputs = _tuple_getter(names[:n_out])
         self._all = _tuple_getter(names)
-        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int
+        plan = getattr(self.slave, "buffered_step", None)
+        checks = plan() if plan is not None else None
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int, checks
 
-    def do_step_buffered(self, t, h, inputs, full):  # hot: called every step
+    def _clock(self):
+        """The time the next doStep must continue for the C side's checks to stand
+        for the slave's (:meth:`step_checked`), or None."""
+        if self.state != STEP:
+            return None
+        clock = getattr(self.slave, "step_clock", None)
+        return clock() if clock is not None else None
+
+    def do_step_buffered(self, t, h, inputs, full):
         """fmi2DoStep with the buffer: store ``inputs`` (a dict of Real input name ->
         value set in C since the last step, or None), step, and return
-        ``(status, values)``: after an OK step the outputs (all the Real values if
-        ``full``), after a step that leaves the instance in step mode (discard) all
-        of them, otherwise None (the C side then stops serving from its buffer)."""
+        ``(status, values, clock)``: after an OK step the outputs (all the Real values
+        if ``full``), after a step that leaves the instance in step mode (discard) all
+        of them, otherwise None (the C side then stops serving from its buffer);
+        ``clock`` is :meth:`_clock` after the step (None: the next step comes here
+        again)."""
         if inputs is not None:          # the C side buffers only in step mode
             self._store.update(inputs)
         if self.state != STEP:
-            return self.refuse("fmi2DoStep"), None
+            return self.refuse("fmi2DoStep"), None, None
         try:
             ok = self.slave.do_step(t, h)
         except BaseException as exc:
-            return self.failed("fmi2DoStep", exc), None
+            return self.failed("fmi2DoStep", exc), None, None
         if ok:
             self.time = t + h
             if not full:
-                return OK, self._outputs(self._store)
+                return OK, self._outputs(self._store), self._clock()
             status = OK
         else:
             status = DISCARD
         if self.state != STEP or self._store is None:
-            return status, None
-        return status, self._all(self._store)
+            return status, None, None
+        return status, self._all(self._store), self._clock()
+
+    def step_checked(self, t, h, inputs):  # hot: called every step
+        """fmi2DoStep whose checks the C side has made on the values it holds (the
+        instance in step mode, the slave's ``step_clock()`` not None, the time, the
+        step size and every input as the slave's ``buffered_step()`` says): store
+        ``inputs`` (every Real input by name) and advance the slave.  The outputs'
+        tuple after an OK step, else the status (discard: the step was rejected,
+        logged, values as they were)."""
+        self._store.update(inputs)
+        slave = self.slave
+        try:
+            out = slave.advance_checked(t, h, inputs)
+        except Exception as exc:        # as the slave's do_step says it
+            slave.step_failed(t, exc)
+            return DISCARD
+        except BaseException as exc:
+            return self.failed("fmi2DoStep", exc)
+        if out is None:
+            return DISCARD
+        self.time = t + h
+        return out
 
     # ------------------------------------------------------------ variables
     def get_real(self, vrs):            # hot: called every step

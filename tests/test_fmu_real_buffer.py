@@ -79,8 +79,10 @@ def test_get_and_set_of_a_stepped_instance_run_no_python(wind):
     assert list(ins) == [10.0, 500.0, 0.5]
     with PythonCalls() as calls:
         wind.step(H, H)
-    assert calls.names[0] == "do_step_buffered"     # the one call of the step
-    assert "set_real" not in calls.names and "get_real" not in calls.names
+    # the one call of the step, its checks made in C: straight to the base's step
+    assert calls.names[:2] == ["step_checked", "advance_checked"]
+    assert not {"set_real", "get_real", "do_step_buffered", "do_step", "_do_step",
+                "read_inputs"} & set(calls.names)
 
 
 def test_get_after_set_returns_the_set_input_and_the_outputs_of_the_last_step(wind):

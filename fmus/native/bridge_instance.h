@@ -66,6 +66,17 @@ typedef struct {
     size_t *dirty_list, ndirty;
     PyObj **name;            /* input k (slot nout + k) -> its name */
     int valid;
+    /* doStep's checks made here (the slave's buffered_step): with `checks` set, a
+     * doStep while `valid` and `fast` whose time, step size and inputs pass them goes
+     * straight to the bridge's step_checked; any other takes do_step_buffered, which
+     * says what failed. */
+    int checks;
+    double *lo, *hi;         /* input k -> its bounds (BOUND_* in `bound` say which) */
+    unsigned char *bound;
+    double max_step;         /* the largest step size (+inf: none) */
+    double tolerance;        /* relative tolerance of the time continuity */
+    int fast;                /* the slave's clock is known: */
+    double clock;            /* the time the next doStep must continue */
 } ValueBuffer;
 
 struct BridgeInstance {
@@ -79,6 +90,7 @@ struct BridgeInstance {
     PyObj *pending;     /* inst.pending: log messages to forward */
     PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
     PyObj *m_step_buffered;            /* NULL: no buffer */
+    PyObj *m_step_checked;             /* NULL: no checks in C (ValueBuffer.checks) */
     ValueBuffer buf;
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
@@ -159,7 +171,8 @@ int bi_buffer_flush(BridgeInstance *b, const char *function);
  * that may change the values or the life-cycle state.  Its status. */
 int bi_buffer_leave(BridgeInstance *b, const char *function);
 /* doStep through the buffer (b->m_step_buffered set): the dirty inputs go with it,
- * the outputs come back.  Its status; drains. */
+ * the outputs come back; when the buffer holds doStep's checks and they pass, through
+ * the bridge's step_checked with every input.  Its status; drains. */
 int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function);
 
 /* ------------------------------------------------------------ FMU states */

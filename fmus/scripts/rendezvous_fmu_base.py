@@ -281,11 +281,17 @@ class _StepPlan:
     :meth:`_Meta.check` says) and ``convert_outputs(outs)`` the converted outputs, or
     None if one is missing, not a number or not finite (the caller's checked loop then
     says which).
-    Both are generated as straight-line code from the variable names, as
+    ``store_outputs(outs, values)`` is ``convert_outputs`` for a step: it stores the
+    converted outputs into ``values`` (only when all of them convert and are finite)
+    and returns them as a tuple in the order of the binary's buffer (the Real outputs,
+    then the Integer ones; :meth:`FmuSlaveBase.value_buffer`), or None with nothing
+    stored; ``buffered_outputs(values)`` is that tuple read from ``values``.
+    They are generated as straight-line code from the variable names, as
     ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
     ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
 
-    __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs")
+    __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs", "store_outputs",
+                 "buffered_outputs")
 
     def __init__(self, slave: "FmuSlaveBase") -> None:
         meta = slave._meta
@@ -325,9 +331,29 @@ class _StepPlan:
         items += [f"{n!r}: {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
                   for n in others]
         src.append("    return {" + ", ".join(items) + "}")
+        # store_outputs: every conversion before the first store (a failing one leaves
+        # values as they were); the tuple in value_buffer's order
+        ints = [n for n in others if meta[n].kind == "integer"]
+        conv = {n: f"c{i}" for i, n in enumerate(others)}
+        src.append("def store_outputs(outs, values):")
+        src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
+        src.append(f"    total = {' + '.join(out.values()) or '0.0'}")
+        src.append("    if total - total != 0.0:")
+        src.append("        return None")
+        src += [f"    {conv[n]} = {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
+                for n in others]
+        src += [f"    values[{n!r}] = {out[n]}" for n in reals]
+        src += [f"    values[{n!r}] = {conv[n]}" for n in others]
+        src.append("    return (" + "".join(f"{v}, " for v in
+                                          [out[n] for n in reals] + [conv[n] for n in ints])
+                   + ")")
+        src.append("def buffered_outputs(values):")
+        src.append("    return (" + "".join(f"values[{n!r}], " for n in reals + ints) + ")")
         exec("\n".join(src) + "\n", namespace)  # noqa: S102 - built from variable names
         self.read_inputs = namespace["read_inputs"]
         self.convert_outputs = namespace["convert_outputs"]
+        self.store_outputs = namespace["store_outputs"]
+        self.buffered_outputs = namespace["buffered_outputs"]
 
 
 class FmuSlaveBase(Fmi2Slave):
@@ -428,13 +454,35 @@ class FmuSlaveBase(Fmi2Slave):
         outputs = getattr(model, "outputs", None)
         return outputs() if callable(outputs) else None
 
+    def snapshot_model(self, model) -> Any:
+        """What :meth:`restore_model` needs to undo one step of ``model`` (taken before
+        every step, so it should be cheap): the model's own ``snapshot()`` if it has
+        one and ``restore()``, else :meth:`get_model_state`."""
+        snapshot = getattr(model, "snapshot", None)
+        if snapshot is not None and getattr(model, "restore", None) is not None:
+            return snapshot()
+        return self.get_model_state(model)
+
+    def restore_model(self, model, saved: Any) -> None:
+        """Put ``model`` back where :meth:`snapshot_model` found it."""
+        if getattr(model, "snapshot", None) is not None \
+                and getattr(model, "restore", None) is not None:
+            model.restore(saved)
+        else:
+            self.set_model_state(model, saved)
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             return self._do_step(current_time, step_size)
         except Exception as exc:  # a bug, not a misuse: log it and reject the step
-            self._error(f"internal error in doStep at t = {format_value(current_time)} s: "
-                        f"{type(exc).__name__}: {exc}; step rejected")
+            self.step_failed(current_time, exc)
             return False
+
+    def step_failed(self, current_time: float, exc: Exception) -> None:
+        """Log an exception that escaped a step (a bug, not a misuse): the step is
+        rejected."""
+        self._error(f"internal error in doStep at t = {format_value(current_time)} s: "
+                    f"{type(exc).__name__}: {exc}; step rejected")
 
     # registration -------------------------------------------------------------
     def _register(self, name, kind, causality, unit, description, start, lo=None, hi=None,
@@ -738,56 +786,104 @@ class FmuSlaveBase(Fmi2Slave):
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
                         f"their last values")
             return False
+        return self.advance_checked(t, h, inputs) is not None
+
+    def advance_checked(self, t: float, h: float, inputs: Dict[str, Any]):
+        """The step from ``t`` to ``t + h`` after :meth:`_do_step`'s checks passed
+        (``inputs`` as its ``read_inputs`` gives them): advance the model, check and
+        store the outputs.  The outputs as :meth:`value_buffer` orders them, or None
+        if the step was rejected (logged; model, outputs and time as they were).  An
+        exception other than ``ValueError`` from the model propagates after the model
+        is restored (:meth:`do_step` logs it: :meth:`step_failed`).
+
+        The FMU binary calls this directly when it has made the checks itself on the
+        values it holds (:meth:`buffered_step`)."""
         if self._pending_restore is not None:
             self._settle()
         model = self._model
-        saved = self.get_model_state(model)
+        saved = self.snapshot_model(model)
+        restore = self.restore_model
+        values = self._values
+        plan = self._step_plan
+        if plan is None:
+            plan = self._step_plan = _StepPlan(self)
         try:
             outs = self.advance(model, t, h, inputs)
-            try:    # the fast path of _convert_outputs, without its call
-                converted = plan.convert_outputs(outs)
+            try:    # every output there, the Reals convert and are finite: stored
+                result = plan.store_outputs(outs, values)
             except Exception:
-                converted = None
-            if converted is None:
+                result = None
+            if result is None:              # the checked loop says what is wrong
                 converted, problems = self._convert_outputs(outs)
             else:
                 problems = None
         except ValueError as exc:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
             self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
                         f"{exc}; state and outputs kept at their last values")
-            return False
+            return None
         except Exception:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
             raise                           # do_step logs it as an internal error
         except BaseException:
             # KeyboardInterrupt (or SystemExit): restore at the next use, return now
-            self._pending_restore = [saved]
+            self._pending_restore = [saved, restore]
             raise
         if problems:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s")
+            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
             for msg in problems:
                 self._error(msg)
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
                         f"their last values")
-            return False
-        values.update(converted)
+            return None
+        if result is None:
+            values.update(converted)
+            result = plan.buffered_outputs(values)
         self._time = t + h
-        return True
+        return result
 
-    def _rollback(self, model, saved, what: str) -> None:
-        """Restore the model state saved before a failed call; if even that fails
-        the instance is *broken* (every doStep rejected until a state is set or
-        fmi2Reset)."""
+    def buffered_step(self):
+        """What the FMU binary needs to make doStep's checks itself, in C, on the values
+        it keeps (docs/fmu-binary.md, "The values in C"), and call
+        :meth:`advance_checked` directly when they pass: ``(bounds, max_step_size,
+        TIME_TOLERANCE)``, ``bounds`` one ``(min, min_open, max, max_open)`` per Real
+        input in :meth:`value_buffer`'s order (None: no bound), ``max_step_size`` None
+        for no bound; or None if the checks cannot be made that way (an input that is
+        not Real).  The checks are those of :meth:`_do_step`: a finite step size > 0 at
+        a finite time, the time continuing :meth:`step_clock` within the tolerance, the
+        step size within ``max_step_size``, every input finite and within its bounds.
+        When one fails the binary takes :meth:`do_step`, which says what failed."""
+        meta = self._meta
+        if any(meta[n].kind != "real" for n in self._input_names):
+            return None
+        bounds = [(meta[n].min, bool(meta[n].min_open), meta[n].max, bool(meta[n].max_open))
+                  for n in self._input_names]
+        return bounds, self.max_step_size, TIME_TOLERANCE
+
+    def step_clock(self) -> Optional[float]:
+        """The time the next doStep must continue, if the checks of
+        :meth:`buffered_step` are all that stands between it and
+        :meth:`advance_checked` (the instance in step mode, no restore pending), else
+        None."""
+        if self._mode == _STEP and self._pending_restore is None:
+            return self._time
+        return None
+
+    def _rollback(self, model, saved, what: str, restore=None) -> None:
+        """Restore the model state saved before a failed call (with ``restore``, by
+        default :meth:`set_model_state`); if even that fails the instance is *broken*
+        (every doStep rejected until a state is set or fmi2Reset)."""
+        if restore is None:
+            restore = self.set_model_state
         try:
-            self.set_model_state(model, saved)
+            restore(model, saved)
         except Exception as exc:
             self._mode = _BROKEN
             self._config_errors = [f"{what}: the model state saved before the call could not "
                                    f"be restored: {type(exc).__name__}: {exc}"]
             self._error(self._config_errors[0])
         except BaseException:
-            self._pending_restore = [saved]
+            self._pending_restore = [saved, restore]
             raise
 
     def _settle(self) -> None:
@@ -797,7 +893,7 @@ class FmuSlaveBase(Fmi2Slave):
             return
         model = self._model
         try:
-            self.set_model_state(model, pending[0])
+            pending[1](model, pending[0])
         except Exception as exc:
             self._pending_restore = None
             self._mode = _BROKEN
@@ -966,9 +1062,9 @@ class FmuSlaveBase(Fmi2Slave):
             if current is not None and self._model_params == model_params:
                 model = current
                 if self._pending_restore is not None:
-                    undo = self._pending_restore[0]     # where the model should be
+                    undo = self._pending_restore        # where the model should be
                 else:
-                    undo = _plain_copy(self.get_model_state(current))
+                    undo = [_plain_copy(self.get_model_state(current)), self.set_model_state]
             else:
                 try:
                     model = self.create_model(dict(model_params),
@@ -987,14 +1083,14 @@ class FmuSlaveBase(Fmi2Slave):
                                              f"{v!r}, not a finite number")
             except Exception as exc:
                 if undo is not None:
-                    self._rollback(model, undo, where)
+                    self._rollback(model, undo[0], where, undo[1])
                     if self._mode != _BROKEN:
                         self._pending_restore = None
                 raise FmuError(f"{where}: the state's model state is rejected: "
                                f"{type(exc).__name__}: {exc}; state unchanged") from None
             except BaseException:
                 if undo is not None:
-                    self._pending_restore = [undo]
+                    self._pending_restore = undo
                 raise
         # commit: nothing below can fail
         self._values.update(values)
