@@ -221,6 +221,16 @@ class RendezvousGuidance:
         self.engaged = bool(state["engaged"])
         self.gain = float(state["gain"])
 
+    def snapshot(self) -> tuple:
+        """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
+        holds, without building dicts (taken before every step, to undo it)."""
+        return (self.engaged, self.gain, self.turn_back.snapshot())
+
+    def restore(self, snapshot: tuple) -> None:
+        """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
+        self.engaged, self.gain, turn_back = snapshot
+        self.turn_back.restore(turn_back)
+
     # --- the law --------------------------------------------------------------
     def aim_point(self, tanker: AircraftState) -> tuple[float, float, float, float]:
         """Tanker aim point (east, north) and its ground velocity (east, north):

@@ -195,3 +195,15 @@ class StateTracker:
         self.time = float(state["time"])
         self.last_validity = float(state["last_validity"])
         self.wind_rate = tuple(float(v) for v in state["wind_rate"])
+
+    def snapshot(self) -> tuple:
+        """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
+        holds (the states are immutable, so they are kept, not copied), without
+        building a dict and lists (taken before every guidance step, to undo it)."""
+        return (self.estimate, self.time, self.last_validity, self.last_message,
+                self.wind_rate)
+
+    def restore(self, snapshot: tuple) -> None:
+        """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
+        (self.estimate, self.time, self.last_validity, self.last_message,
+         self.wind_rate) = snapshot

@@ -266,6 +266,15 @@ class TurnBack:
             raise ValueError(f"turnback_first_turned = {first!r} is not a boolean")
         self.phase, self.sense, self.first_turned = phase, sense, first
 
+    def snapshot(self) -> tuple:
+        """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
+        holds, without building a dict (taken before every guidance step, to undo it)."""
+        return (self.phase, self.sense, self.first_turned)
+
+    def restore(self, snapshot: tuple) -> None:
+        """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
+        self.phase, self.sense, self.first_turned = snapshot
+
     def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
              heading_rate_cmd: float, accel_cmd: float,
              reorienting: bool = False) -> tuple[float, float]:

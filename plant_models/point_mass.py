@@ -209,6 +209,18 @@ class PointMassAircraft:
         self._wind_north = values["wind_north"]
         self._wind_east = values["wind_east"]
 
+    def snapshot(self) -> tuple:
+        """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
+        holds, without building a dict (the FMU takes one before every step, to undo
+        a rejected step)."""
+        return (self._north, self._east, self._heading, self._airspeed, self._turn_rate,
+                self._accel_lag, self._accel, self._wind_north, self._wind_east)
+
+    def restore(self, snapshot: tuple) -> None:
+        """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
+        (self._north, self._east, self._heading, self._airspeed, self._turn_rate,
+         self._accel_lag, self._accel, self._wind_north, self._wind_east) = snapshot
+
     # ------------------------------------------------------------- dynamics
     def step(
         self,

@@ -141,6 +141,33 @@ def test_state_round_trip_through_json_continues_identically():
             other.update(*args, tanker_validity=(k // 8) * 8 * H)
 
 
+def test_a_snapshot_restores_the_whole_state_and_the_run_continues_identically():
+    """snapshot()/restore() (the FMU's per-step undo) hold what get_state holds: the
+    law's gain and engagement, the turn-back's phase, both trackers."""
+    def tanker(k):
+        return propagate(TNK, (k // 8) * 8 * H)
+
+    link = LinkGuidance()
+    for k in range(60):
+        link.update(REC, tanker(k), H, k * H + 0.2, tanker_validity=(k // 8) * 8 * H)
+    state = link.get_state()
+    link.set_state(dict(state, turnback_phase=1, turnback_sense=-1,
+                        turnback_first_turned=True))
+    before = json.dumps(link.get_state())
+    snap = link.snapshot()
+    twin = LinkGuidance()
+    twin.set_state(json.loads(before))
+    for k in range(60, 90):         # the state moves on...
+        link.update(REC, tanker(k), H, k * H + 0.2, tanker_validity=(k // 8) * 8 * H)
+    assert json.dumps(link.get_state()) != before
+    link.restore(snap)              # ...and comes back exactly
+    assert json.dumps(link.get_state()) == before
+    for k in range(60, 120):
+        args = (REC, tanker(k), H, k * H + 0.2)
+        assert link.update(*args, tanker_validity=(k // 8) * 8 * H) == \
+            twin.update(*args, tanker_validity=(k // 8) * 8 * H)
+
+
 @pytest.mark.parametrize("bad", [
     {"estimate": [1.0], "time": 0.0, "last_validity": 0.0},
     {"estimate": None, "time": math.nan, "last_validity": 0.0},

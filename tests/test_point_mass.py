@@ -305,3 +305,22 @@ def test_step_with_finite_inputs_whose_sum_overflows():
     ac = PointMassAircraft(0.0, 0.0, 0.3, 200.0)
     ac.step(0.0, 0.0, 1e308, 1e308, 0.5)
     assert math.isfinite(ac.north) and math.isfinite(ac.east)
+
+
+def test_a_snapshot_restores_the_state_and_the_flight_continues_identically():
+    """snapshot()/restore() (the FMU's per-step undo) hold what get_state holds."""
+    ac = PointMassAircraft(north=10.0, east=-5.0, heading=0.4, airspeed=210.0,
+                           turn_rate_tau=2.0, accel_tau=3.0)
+    fly(ac, 50, 0.0125, r=0.02, a=0.3, wn=4.0, we=-2.0)
+    before = ac.get_state()
+    snap = ac.snapshot()
+    twin = PointMassAircraft(north=0.0, east=0.0, heading=0.0, airspeed=210.0,
+                             turn_rate_tau=2.0, accel_tau=3.0)
+    twin.set_state(before)
+    fly(ac, 30, 0.0125, r=-0.03, a=-0.5, wn=1.0, we=1.0)
+    assert ac.get_state() != before
+    ac.restore(snap)
+    assert ac.get_state() == before
+    fly(ac, 40, 0.0125, r=0.01, a=0.2, wn=3.0, we=0.5)
+    fly(twin, 40, 0.0125, r=0.01, a=0.2, wn=3.0, we=0.5)
+    assert ac.outputs() == twin.outputs()

@@ -99,6 +99,7 @@ beside the scripts in ``fmus/scripts/``.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from typing import Any, Dict, Iterable, List, Mapping, Optional
@@ -385,6 +386,10 @@ class FmuSlaveBase(Fmi2Slave):
     outputs a model state implies, checked to be finite when a state is
     restored; by default the model's own ``outputs()`` if it has one).
 
+    Before every step the base saves what it needs to undo the step if it is
+    rejected: the model's own ``snapshot()`` (restored with its ``restore()``) if the
+    model has both, a cheap exact copy of its state, else ``get_model_state``.
+
     A model that substeps sets :attr:`max_step_size`.
     """
 
@@ -424,6 +429,7 @@ class FmuSlaveBase(Fmi2Slave):
         # step was interrupted, see _do_step); None = the model is up to date
         self._pending_restore: Optional[list] = None
         self._step_plan: Optional[_StepPlan] = None   # made at the first use
+        self._saver: Optional[tuple] = None   # (model, take, restore): _step_saver
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -454,22 +460,26 @@ class FmuSlaveBase(Fmi2Slave):
         outputs = getattr(model, "outputs", None)
         return outputs() if callable(outputs) else None
 
-    def snapshot_model(self, model) -> Any:
-        """What :meth:`restore_model` needs to undo one step of ``model`` (taken before
-        every step, so it should be cheap): the model's own ``snapshot()`` if it has
-        one and ``restore()``, else :meth:`get_model_state`."""
+    def _step_saver(self, model):
+        """``(take, restore)`` of the undo of one step of ``model``, found once per
+        model object: ``take()`` (None: nothing to take) gives what ``restore(model,
+        saved)`` puts back.  The model's own ``snapshot()``/``restore()`` when it has
+        both (taken before every step, so they should be cheap and exact), else
+        :meth:`get_model_state`/:meth:`set_model_state`."""
+        cached = self._saver
+        if cached is not None and cached[0] is model:
+            return cached[1], cached[2]
         snapshot = getattr(model, "snapshot", None)
         if snapshot is not None and getattr(model, "restore", None) is not None:
-            return snapshot()
-        return self.get_model_state(model)
-
-    def restore_model(self, model, saved: Any) -> None:
-        """Put ``model`` back where :meth:`snapshot_model` found it."""
-        if getattr(model, "snapshot", None) is not None \
-                and getattr(model, "restore", None) is not None:
-            model.restore(saved)
+            take, restore = snapshot, _restore_snapshot
         else:
-            self.set_model_state(model, saved)
+            if type(self).get_model_state is FmuSlaveBase.get_model_state:
+                take = getattr(model, "get_state", None)
+            else:
+                take = functools.partial(self.get_model_state, model)
+            restore = self.set_model_state
+        self._saver = (model, take, restore)
+        return take, restore
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
@@ -801,8 +811,8 @@ class FmuSlaveBase(Fmi2Slave):
         if self._pending_restore is not None:
             self._settle()
         model = self._model
-        saved = self.snapshot_model(model)
-        restore = self.restore_model
+        take, restore = self._step_saver(model)
+        saved = take() if take is not None else None
         values = self._values
         plan = self._step_plan
         if plan is None:
@@ -1224,6 +1234,11 @@ class FmuSlaveBase(Fmi2Slave):
             raise FmuError(f"{where}: not a valid state of {self.modelName} "
                            f"({type(exc).__name__}: {exc})") from None
         return state
+
+
+def _restore_snapshot(model, saved) -> None:
+    """Put ``model`` back to its own ``snapshot()`` ``saved``."""
+    model.restore(saved)
 
 
 def _finite_number(v) -> bool:
