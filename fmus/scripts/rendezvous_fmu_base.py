@@ -333,7 +333,10 @@ class _StepPlan:
                   for n in others]
         src.append("    return {" + ", ".join(items) + "}")
         # store_outputs: every conversion before the first store (a failing one leaves
-        # values as they were); the tuple in value_buffer's order
+        # values as they were); the tuple in value_buffer's order.  (One line per
+        # output: tuple(map(float, itemgetter(...)(outs))), sum() and
+        # values.update(zip(...)) took 4.4 times as long for 2 outputs, 1.9 times for
+        # 16: the iterators cost more than the lines.)
         ints = [n for n in others if meta[n].kind == "integer"]
         conv = {n: f"c{i}" for i, n in enumerate(others)}
         src.append("def store_outputs(outs, values):")
@@ -461,14 +464,11 @@ class FmuSlaveBase(Fmi2Slave):
         return outputs() if callable(outputs) else None
 
     def _step_saver(self, model):
-        """``(take, restore)`` of the undo of one step of ``model``, found once per
-        model object: ``take()`` (None: nothing to take) gives what ``restore(model,
-        saved)`` puts back.  The model's own ``snapshot()``/``restore()`` when it has
+        """``(model, take, restore)``: the undo of one step of ``model``, found once per
+        model object (kept in ``_saver``): ``take()`` (None: nothing to take) gives what
+        ``restore(model, saved)`` puts back.  The model's own ``snapshot()``/``restore()`` when it has
         both (taken before every step, so they should be cheap and exact), else
         :meth:`get_model_state`/:meth:`set_model_state`."""
-        cached = self._saver
-        if cached is not None and cached[0] is model:
-            return cached[1], cached[2]
         snapshot = getattr(model, "snapshot", None)
         if snapshot is not None and getattr(model, "restore", None) is not None:
             take, restore = snapshot, _restore_snapshot
@@ -479,7 +479,7 @@ class FmuSlaveBase(Fmi2Slave):
                 take = functools.partial(self.get_model_state, model)
             restore = self.set_model_state
         self._saver = (model, take, restore)
-        return take, restore
+        return self._saver
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
@@ -811,7 +811,10 @@ class FmuSlaveBase(Fmi2Slave):
         if self._pending_restore is not None:
             self._settle()
         model = self._model
-        take, restore = self._step_saver(model)
+        saver = self._saver
+        if saver is None or saver[0] is not model:
+            saver = self._step_saver(model)
+        _, take, restore = saver
         saved = take() if take is not None else None
         values = self._values
         plan = self._step_plan
@@ -868,6 +871,8 @@ class FmuSlaveBase(Fmi2Slave):
             return None
         bounds = [(meta[n].min, bool(meta[n].min_open), meta[n].max, bool(meta[n].max_open))
                   for n in self._input_names]
+        if any(b is not None and float(b) != b for lo, _, hi, _ in bounds for b in (lo, hi)):
+            return None     # a bound a double cannot hold: compared in Python only
         return bounds, self.max_step_size, TIME_TOLERANCE
 
     def step_clock(self) -> Optional[float]:
