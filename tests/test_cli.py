@@ -230,19 +230,21 @@ elif mode == "loop":           # in the master's loop (its stop condition), at t
             return stop_condition(t, watched)
         return real_run(self, *a, stop_condition=cond, **kw)
     master.Master.run = run
-elif mode == "fmu":            # inside the guidance FMU's Python do_step, at t = 5 s
+elif mode == "fmu":            # inside the guidance FMU's Python step, at t = 5 s
     real_start = master.Master.start
     def start(self, *a, **kw):
         real_start(self, *a, **kw)
         for obj in gc.get_objects():
-            if isinstance(getattr(type(obj), "do_step", None), type(start)) and \
+            if isinstance(getattr(type(obj), "advance", None), type(start)) and \
                     getattr(obj, "instance_name", None) == "guidance":
-                def do_step(t, h, _real=obj.do_step):
+                # the slave's advance: what every doStep runs, whether the binary made
+                # the checks (step_checked) or the slave's do_step did
+                def advance(model, t, h, inputs, _real=obj.advance):
                     if t >= 5.0:
                         kill()
                         sum(range(1000))   # the FMU's own Python code: it lands here
-                    return _real(t, h)
-                obj.do_step = do_step
+                    return _real(model, t, h, inputs)
+                obj.advance = advance
     master.Master.start = start
 elif mode == "wrapup":         # after the master's run, in the system's end state
     before(system, "end_state")
