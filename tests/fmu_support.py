@@ -161,6 +161,31 @@ class Instance:
             self.closed = True
 
 
+class PythonCalls:
+    """The Python functions called inside the block (``with PythonCalls(...) as calls``:
+    ``calls.names``, in call order) whose file name ends with one of ``files``, and, if
+    ``names`` is given, whose name is one of those."""
+
+    def __init__(self, files=("rendezvous_fmi2_bridge.py", "rendezvous_fmu_base.py"),
+                 names=None):
+        self.files = tuple(files)
+        self.only = None if names is None else frozenset(names)
+        self.names = []
+
+    def _hook(self, frame, event, arg):
+        if event == "call" and frame.f_code.co_filename.endswith(self.files) \
+                and (self.only is None or frame.f_code.co_name in self.only):
+            self.names.append(frame.f_code.co_name)
+
+    def __enter__(self):
+        self._old = sys.getprofile()
+        sys.setprofile(self._hook)
+        return self
+
+    def __exit__(self, *exc):
+        sys.setprofile(self._old)
+
+
 def assert_close(a, b, tol=1e-12, what=""):
     assert len(a) == len(b)
     for x, y in zip(a, b):

@@ -23,7 +23,7 @@ fmpy = pytest.importorskip("fmpy")
 
 from fmpy import extract  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmu_support import BuiltFmu, Instance  # noqa: E402
+from fmu_support import BuiltFmu, Instance, PythonCalls  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -52,24 +52,10 @@ def slave_class():
     return checked_step_fmu.CheckedStepSlave
 
 
-class Entry:
-    """The bridge function that each doStep inside the block entered first."""
-
-    def __init__(self):
-        self.names = []
-
-    def _hook(self, frame, event, arg):
-        if event == "call" and frame.f_code.co_filename.endswith("rendezvous_fmi2_bridge.py") \
-                and frame.f_code.co_name in (FAST, SLOW):
-            self.names.append(frame.f_code.co_name)
-
-    def __enter__(self):
-        self._old = sys.getprofile()
-        sys.setprofile(self._hook)
-        return self
-
-    def __exit__(self, *exc):
-        sys.setprofile(self._old)
+def bridge_entries():
+    """The bridge function that each doStep inside the block entered first
+    (``with bridge_entries() as calls``: ``calls.names``)."""
+    return PythonCalls(("rendezvous_fmi2_bridge.py",), names=(FAST, SLOW))
 
 
 class PythonSide:
@@ -171,7 +157,7 @@ def test_every_check_and_failure_gives_what_the_python_path_gives(checked_fmu, s
             fmu.set(**inputs)
             t = clock + dt
             want = py.step(t, h)
-            with Entry() as calls:
+            with bridge_entries() as calls:
                 got = fmu.step(t, h)
             assert calls.names == [entry], what
             assert got[0] == want[0] == status, (what, got, want)
@@ -200,7 +186,7 @@ def test_a_restored_state_sets_the_clock_the_checks_in_c_use(checked_fmu, slave_
             assert py.step(k * H, H)[0] == fmu.step(k * H, H)[0] == OK
         saved_py, saved_fmu = py.slave._get_fmu_state(), fmu.inst.slave.getFMUState()
         for k in range(3, 6):
-            with Entry() as calls:
+            with bridge_entries() as calls:
                 assert fmu.step(k * H, H)[0] == OK
             assert calls.names == [FAST]
             py.step(k * H, H)
@@ -211,7 +197,7 @@ def test_a_restored_state_sets_the_clock_the_checks_in_c_use(checked_fmu, slave_
         for t, status, entry, count in [(6 * H, DISCARD, SLOW, 3), (3 * H, OK, FAST, 4),
                                         (4 * H, OK, FAST, 5)]:
             want = py.step(t, H)
-            with Entry() as calls:
+            with bridge_entries() as calls:
                 got = fmu.step(t, H)
             assert calls.names == [entry]
             assert got == want and got[0] == status

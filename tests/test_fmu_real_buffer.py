@@ -11,14 +11,13 @@ sees every Python call the binary makes)."""
 from __future__ import annotations
 
 import math
-import sys
 
 import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR  # noqa: E402
+from fmu_support import FMI_DISCARD, FMI_ERROR, PythonCalls  # noqa: E402
 
 from plant_models.wind import WindProfile  # noqa: E402
 
@@ -32,27 +31,6 @@ def expected_wind(north, east):
     profile = WindProfile(east_breakpoints=[0.0, 1000.0], north_values=[2.0, 6.0],
                           east_values=[-1.0, 3.0], uniform_north=0.5, uniform_east=0.25)
     return list(profile.at(north, east))
-
-
-class PythonCalls:
-    """The Python functions of the FMU's bridge and base called inside the block."""
-
-    def __init__(self):
-        self.names = []
-
-    def _hook(self, frame, event, arg):
-        if event == "call":
-            f = frame.f_code.co_filename
-            if f.endswith(("rendezvous_fmi2_bridge.py", "rendezvous_fmu_base.py")):
-                self.names.append(frame.f_code.co_name)
-
-    def __enter__(self):
-        self._old = sys.getprofile()
-        sys.setprofile(self._hook)
-        return self
-
-    def __exit__(self, *exc):
-        sys.setprofile(self._old)
 
 
 @pytest.fixture

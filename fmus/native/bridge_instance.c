@@ -450,6 +450,15 @@ static int checks_pass(const ValueBuffer *rb, double t, double h) {
     return 1;
 }
 
+/* The inputs' dict for the bridge could not be made (out of memory): the step cannot
+ * see its inputs; BI_ERROR, the buffer given up. */
+static int inputs_lost(BridgeInstance *b, const char *function) {
+    if (py.PyErr_Occurred()) py.PyErr_Clear();
+    b->buf.valid = 0;
+    bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
+    return BI_ERROR;
+}
+
 /* doStep after checks_pass: every input to the bridge's step_checked, which returns
  * the outputs (OK) or a status (discard: the values stay as they were). */
 static int step_checked(BridgeInstance *b, double t, double h, const char *function) {
@@ -466,12 +475,7 @@ static int step_checked(BridgeInstance *b, double t, double h, const char *funct
     for (size_t j = 0; j < rb->ndirty; ++j) rb->dirty[rb->dirty_list[j]] = 0;
     rb->ndirty = 0;
     rb->fast = 0;
-    if (!inputs) {              /* out of memory: the step cannot see its inputs */
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-        rb->valid = 0;
-        bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
-        return BI_ERROR;
-    }
+    if (!inputs) return inputs_lost(b, function);
     PyObj *pt = py.PyFloat_FromDouble(t);
     PyObj *ph = py.PyFloat_FromDouble(h);
     PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_step_checked, pt, ph, inputs, NULL);
@@ -523,12 +527,7 @@ int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *funct
             rb->dirty[k] = 0;
         }
         rb->ndirty = 0;
-        if (!inputs) {          /* out of memory: the step cannot see its inputs */
-            if (py.PyErr_Occurred()) py.PyErr_Clear();
-            rb->valid = 0;
-            bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
-            return BI_ERROR;
-        }
+        if (!inputs) return inputs_lost(b, function);
     }
     int full = !rb->valid;
     PyObj *pt = py.PyFloat_FromDouble(t);
