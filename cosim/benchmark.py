@@ -183,6 +183,7 @@ def sixdof_lines(fmu: Timing, inproc: Timing) -> list[str]:
 
 
 def command_lines(scenario: str, walls: list, cpus: list) -> list[str]:
+    median = (f", median {statistics.median(walls):.2f} s" if len(walls) > 1 else "")
     return [f"  {f'rendezvous run {scenario} (whole):':34s} wall {min(walls):6.2f} s, CPU "
-            f"{min(cpus):.2f} s (best of {len(walls)}; FMUs built)   "
+            f"{min(cpus):.2f} s (best of {len(walls)}{median}; FMUs built)   "
             f"{_mark(min(walls), TARGET_COMMAND_S)}"]

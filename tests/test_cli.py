@@ -166,6 +166,17 @@ def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
     assert "target <= 10" in out and "target >= 100" in out
 
 
+def test_bench_prints_the_whole_commands_best_and_median_wall_time():
+    """The whole command varies from run to run on a shared machine: the target is
+    judged on the best wall time, and the median is printed beside it."""
+    from cosim import benchmark
+    (line,) = benchmark.command_lines("fig2", [1.9, 1.4, 1.6], [2.5, 2.0, 2.2])
+    assert "wall   1.40 s, CPU 2.00 s (best of 3, median 1.60 s" in line
+    assert line.endswith("target <= 1.5: met")
+    (line,) = benchmark.command_lines("fig2", [1.7], [2.5])
+    assert "(best of 1; FMUs built)" in line and line.endswith("target <= 1.5: missed")
+
+
 def test_an_fmu_error_in_a_step_reaches_the_output_and_summary_with_its_own_text(
         fmu_dir, tmp_path):
     """The receiver (6-DOF) rejects a step that is not a whole number of JSBSim steps:
