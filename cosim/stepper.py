@@ -22,14 +22,12 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import subprocess
 import tempfile
 import threading
 from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 from typing import Sequence
 
-from fmus import scratch
 
 SOURCE = Path(__file__).resolve().parent / "native" / "stepper.c"
 #: No floating-point option that could change a value (the loop only copies doubles
@@ -60,25 +58,13 @@ def compile_library(folder: Path | None = None, cc: str | None = None) -> Path:
     """The compiled library in ``folder`` (default :func:`cache_dir`), compiled if it is
     not there yet; its path.  Raises :class:`fmus.binary.CompilerMissing`, OSError, or
     RuntimeError with the compiler's output."""
-    from fmus.binary import find_compiler
+    from fmus.binary import compile_shared
 
     folder = Path(folder) if folder is not None else cache_dir()
     out = folder / library_name()
-    if out.is_file():
-        return out
-    cc = cc or find_compiler()
-    folder.mkdir(parents=True, exist_ok=True)
-    partial = scratch.partial_file(out)    # this process's own; renamed when complete
-    cmd = [cc, *CFLAGS, "-o", str(partial), str(SOURCE)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the master's step loop failed ({' '.join(cmd)}):"
-                               f"\n{proc.stderr[-4000:]}")
-        os.replace(partial, out)           # never a half-written library under its name
-    finally:
-        partial.unlink(missing_ok=True)
-    return out
+    if not out.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+    return compile_shared(out, [SOURCE], CFLAGS, cc=cc, what="the master's step loop")
 
 
 def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:

@@ -111,17 +111,32 @@ def compile_fmi3(out_dir: Path, cc: Optional[str] = None) -> Path:
 
 def _compile(sources, stem: str, out_dir: Path, cc: Optional[str]) -> Path:
     cc = cc or find_compiler()
-    out = Path(out_dir) / f"{stem}_{_digest(sources)}.so"
+    return compile_shared(Path(out_dir) / f"{stem}_{_digest(sources)}.so",
+                          [NATIVE / s for s in sources], CFLAGS, LIBS, cc, "the FMU binary")
+
+
+def compile_shared(out: Path, sources, cflags, libs=(), cc: Optional[str] = None,
+                   what: str = "the library") -> Path:
+    """The shared library ``out`` compiled from the C files ``sources`` with ``cflags``
+    and ``libs``, unless it is there already (its name should say what it was built
+    from); returns ``out``.  Written under a name of this process's own and renamed
+    into place, so concurrent builds never see a half-written library.  Raises
+    :class:`CompilerMissing` (no ``cc`` given and none found), OSError, or
+    RuntimeError with the compiler's output, naming ``what``."""
+    out = Path(out)
     if out.is_file():
         return out
+    cc = cc or find_compiler()
     partial = scratch.partial_file(out)   # this process's own; stale ones removed
-    cmd = [cc, *CFLAGS, "-o", str(partial), *(str(NATIVE / s) for s in sources), *LIBS]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
+    cmd = [cc, *cflags, "-o", str(partial), *(str(s) for s in sources), *libs]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {what} failed ({' '.join(cmd)}):\n"
+                               f"{proc.stderr[-4000:]}")
+        os.replace(partial, out)
+    finally:
         partial.unlink(missing_ok=True)
-        raise RuntimeError(f"compiling the FMU binary failed ({' '.join(cmd)}):\n"
-                           f"{proc.stderr[-4000:]}")
-    os.replace(partial, out)   # concurrent builds never see a half-written library
     return out
 
 
