@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
@@ -49,11 +50,38 @@ def load(scenario) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, Mapping):
+        _check_keys(scenario, "")
         return scenario_mod.parse(dict(scenario))
     if isinstance(scenario, (str, Path)):
         return scenario_mod.load(scenario)
     raise TypeError(f"scenario = {scenario!r}: give a file path, a shipped scenario's name "
                     f"or a dict")
+
+
+def _check_keys(value, where: str) -> None:
+    """Every key of a scenario dict (and of the tables and arrays of tables in it) is
+    a string, as in a file; TypeError naming the first one that is not."""
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                inside = f" in '{where.rstrip('.')}'" if where else ""
+                raise TypeError(f"scenario key {key!r}{inside} is not a string: the keys are "
+                                f"the scenario file's names, such as 'receiver' or "
+                                f"'north_ft'")
+            _check_keys(item, f"{where}{key}.")
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            _check_keys(item, f"{where.rstrip('.')}[{i}].")
+
+
+def _check_record_every(record_every) -> None:
+    """``record_every`` must be a positive integer: TypeError or ValueError naming it."""
+    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral):
+        raise TypeError(f"record_every = {record_every!r} must be a positive integer (keep "
+                        f"every n-th communication point; 1 keeps all)")
+    if record_every < 1:
+        raise ValueError(f"record_every = {record_every!r} is out of range: must be an "
+                         f"integer >= 1 (keep every n-th communication point; 1 keeps all)")
 
 
 def own_fmus(case: Case) -> list[str]:
@@ -72,7 +100,9 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
     ``coupling``: ``jacobi`` or ``gauss-seidel`` (the fmi engine's master);
     ``build``: build the FMUs into ``fmu_dir`` first if any is missing or stale;
     ``progress(t, range_m)`` about once per simulated second; ``on_master(master)``
-    as soon as the fmi engine's master exists."""
+    as soon as the fmi engine's master exists; ``record_every``: keep every n-th
+    communication point (a positive integer; the last one is always kept)."""
+    _check_record_every(record_every)
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(map(repr, COUPLINGS))}")
     if engine not in engines.ENGINES:
@@ -85,7 +115,7 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
     if coupling == "gauss-seidel":
         from .system import GAUSS_SEIDEL_ORDER as order
     return engines.simulate(case, engine, Path(fmu_dir), order=order, progress=progress,
-                            on_master=on_master, build=build, record_every=record_every)
+                            on_master=on_master, build=build, record_every=int(record_every))
 
 
 def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str = "jacobi",
@@ -98,6 +128,7 @@ def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str =
     (default: the scenario's); the other arguments as in :func:`simulate`.  An FMU
     failure does not raise: the :class:`Run` holds what was recorded and its
     ``error``."""
+    _check_record_every(record_every)
     sc = load(scenario)
     if plant is not None and plant not in scenario_mod.PLANTS:
         raise ValueError(f"plant = {plant!r}; allowed: {', '.join(map(repr, scenario_mod.PLANTS))}")
@@ -216,24 +247,53 @@ def _column_dtype(values: list):
     return f"U{max(width, 1)}", ""
 
 
+def _is_cases_header(header: list[str]) -> bool:
+    """``case`` first, then (after the varied keys and the start) every summary field
+    in order, as the sweep writes its header."""
+    fields = list(report.SUMMARY_FIELDS)
+    if not header or header[0] != "case" or len(set(header)) != len(header):
+        return False
+    try:
+        i = header.index(fields[0])
+    except ValueError:
+        return False
+    return header[i:i + len(fields)] == fields
+
+
 def read_cases(path: str | Path) -> np.ndarray:
     """A campaign's results, one record per case, read from a sweep folder (or its
     ``cases.csv``): a numpy structured array with the file's columns (``case``, the
     varied keys, the start, the summary fields, ``cpu_time_s``, ``worker``), sorted by
     case.  Numbers are float64 (an empty cell: NaN), integers int64, ``rendezvous``
-    bool, text (``error``, ``worker``) str; a torn last line is left out."""
+    bool, text (``error``, ``worker``) str; a torn last line is left out.  A file that
+    is not a cases file (not UTF-8 CSV, or without the header's ``case`` column and
+    summary fields) raises ValueError."""
     path = Path(path)
     if path.is_dir():
         path = path / "cases.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no cases file (run rendezvous sweep first)")
-    text = path.read_text(encoding="utf-8")
+    not_cases = f"path = '{path}': not a cases file (a sweep's cases.csv"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{not_cases} is UTF-8 text; byte {exc.object[exc.start]:#04x} at "
+                         f"offset {exc.start} is not)") from None
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]   # a line being written, or torn
-    rows = list(csv.reader(text.splitlines()))
+    try:
+        rows = list(csv.reader(text.splitlines()))
+    except csv.Error as exc:
+        raise ValueError(f"{not_cases} is CSV: {exc})") from None
     if not rows:
         return np.empty(0, dtype=[("case", np.int64)])
     header, body = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
+    if not _is_cases_header(header):
+        shown = ",".join(header)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise ValueError(f"{not_cases} starts with the header 'case,...' and holds the "
+                         f"summary fields {', '.join(report.SUMMARY_FIELDS[:3])}, ...; its "
+                         f"first line is {shown!r})")
     cells = [[_cell(c) for c in r] for r in body]
     if "case" in header:
         i = header.index("case")

@@ -214,3 +214,63 @@ def test_campaign_cases_read_back_as_a_structured_array(tmp_path):
     assert cosim.read_cases(tmp_path / "cases.csv").tobytes() == cases.tobytes()
     with pytest.raises(FileNotFoundError, match="no cases file"):
         cosim.read_cases(tmp_path / "nothing")
+
+
+@pytest.mark.parametrize("value, error, words", [
+    (0, ValueError, "record_every = 0 is out of range: must be an integer >= 1"),
+    (-7, ValueError, "record_every = -7 is out of range"),
+    (1.5, TypeError, "record_every = 1.5 must be a positive integer"),
+    (True, TypeError, "record_every = True must be a positive integer"),
+    ("2", TypeError, "record_every = '2' must be a positive integer"),
+])
+def test_record_every_must_be_a_positive_integer(value, error, words):
+    for call in (lambda: cosim.run("fig2_calm", engine="reference", record_every=value),
+                 lambda: api.simulate(cosim.load("fig2_calm").case, engine="reference",
+                                      record_every=value)):
+        with pytest.raises(error) as info:
+            call()
+        assert words in str(info.value)
+
+
+def test_record_every_keeps_every_nth_point_and_the_last():
+    import dataclasses
+
+    case = dataclasses.replace(cosim.load("fig2_calm").case, stop_time=1.0)
+    every = api.simulate(case, engine="reference", record_every=1).columns["time"]
+    third = api.simulate(case, engine="reference", record_every=np.int64(3)).columns["time"]
+    assert third == every[::3] + ([every[-1]] if (len(every) - 1) % 3 else [])
+
+
+@pytest.mark.parametrize("data, words", [
+    ({1: {"north_ft": 0.0}, "tanker": {}}, "scenario key 1 is not a string"),
+    ({"receiver": {2.5: 0.0}, "tanker": {}}, "scenario key 2.5 in 'receiver' is not a string"),
+    ({"tanker": {"maneuver": [{"start_s": 0.0}, {None: 1}]}, "receiver": {}},
+     "scenario key None in 'tanker.maneuver[1]' is not a string"),
+])
+def test_scenario_dict_keys_must_be_strings(data, words):
+    for call in (cosim.load, cosim.run):
+        with pytest.raises(TypeError) as info:
+            call(data)
+        assert words in str(info.value)
+
+
+@pytest.mark.parametrize("content, words", [
+    ("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n",
+     "first line is 'root:x:0:0:root:/root:/bin/bash'"),
+    ("case,a,b\n0,1,2\n", "first line is 'case,a,b'"),
+    (b"case,\xff\xfe\n", "is UTF-8 text; byte 0xff at offset 5"),
+])
+def test_a_file_that_is_not_a_cases_file_is_refused(tmp_path, content, words):
+    path = tmp_path / "cases.csv"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    for arg in (path, tmp_path):
+        with pytest.raises(ValueError) as info:
+            cosim.read_cases(arg)
+        assert f"path = '{path}': not a cases file" in str(info.value)
+        assert words in str(info.value)
+    if Path("/etc/passwd").is_file():
+        with pytest.raises(ValueError, match="path = '/etc/passwd': not a cases file"):
+            cosim.read_cases("/etc/passwd")
