@@ -53,6 +53,16 @@ class Key:
 #: They hold for both plants (``--plant jsbsim`` can fly any scenario in 6-DOF).
 ALTITUDE_FT = Key(FT, -984.0, 82020.0, default=25000.0,
                   note=" ft (the 6-DOF FMU's -300 to 25,000 m)")
+#: Start positions, ft: the 6-DOF plant's JSBSimAircraft.fmu accepts initial_north in
+#: [-9.9e6, 9.9e6] m and initial_east in [-2e7, 2e7] m (beyond them its frame's latitude
+#: and longitude wrap); the bounds, 9,754 km and 19,812 km, are round numbers of feet
+#: inside those.  They hold for both plants: the guidance law's outputs stay finite for
+#: ranges up to 1e8 m (guidance_fmu/README.md), and no two start positions within
+#: them are farther apart than 4.4e7 m.
+NORTH_FT = Key(FT, -3.2e7, 3.2e7, required=True,
+               note=" ft (the 6-DOF FMU's frame: +-9,900 km, beyond which latitude wraps)")
+EAST_FT = Key(FT, -6.5e7, 6.5e7, required=True,
+              note=" ft (the 6-DOF FMU's frame: +-20,000 km, beyond which longitude wraps)")
 #: Smallest communication step, s.  The FMUs accept any step > 0, but nothing in the
 #: system resolves finer than 1e-4 s: the point mass integrates arcs exactly, and
 #: 10,000 Hz is the highest integration rate JSBSimAircraft.fmu accepts.  A finer step
@@ -63,8 +73,8 @@ WIND_MAX_FPS = 1000.0
 
 
 _AIRCRAFT = {
-    "north_ft": Key(FT, required=True),
-    "east_ft": Key(FT, required=True),
+    "north_ft": NORTH_FT,
+    "east_ft": EAST_FT,
     "heading_deg": Key(DEG, -360.0, 360.0, required=True),
     "airspeed_fps": Key(FPS, 0.0, 5000.0, low_open=True, required=True),
     "altitude_ft": ALTITUDE_FT,
@@ -432,7 +442,8 @@ def load(path_or_name: str | Path) -> Scenario:
 def read_toml(path: Path, what: str, error=ScenarioError) -> dict:
     """The TOML file ``path`` (a ``what`` file) as a dict; anything that keeps it from
     being read (a folder, unreadable, not UTF-8, not TOML, nested too deep) raises
-    ``error`` with one line saying so."""
+    ``error`` with one line saying so.  A UTF-8 byte-order mark at the start is
+    skipped."""
     if path.is_dir():
         raise error(f"{path}: is a folder, not a {what} file (give a .toml file)")
     try:
@@ -444,6 +455,7 @@ def read_toml(path: Path, what: str, error=ScenarioError) -> dict:
     except UnicodeDecodeError as exc:
         raise error(f"{path}: not a UTF-8 text file (byte {exc.object[exc.start]:#04x} at "
                     f"offset {exc.start}); save the {what} as UTF-8 TOML") from None
+    text = text.removeprefix("\ufeff")     # a byte-order mark, as some editors write
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

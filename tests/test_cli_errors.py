@@ -62,6 +62,13 @@ def one_error_line(output: str) -> str:
      "ft/s"),
     ((("north_fps = [40.0, -40.0,", "east_fps = [0, 0, 0, 0, 0, 0, 1001]\nnorth_fps = [40.0, -40.0,"),),
      "'wind.east_fps[6]' = 1001 is out of range: must be a number in [-1000, 1000] ft/s"),
+    # start positions the FMUs cannot fly (1e308 ft made the guidance's outputs NaN)
+    ((("north_ft = 15000.0", "north_ft = 1e308"),),
+     "'receiver.north_ft' = 1e+308 is out of range: must be a number in [-3.2e+07, 3.2e+07] "
+     "ft (the 6-DOF FMU's frame: +-9,900 km, beyond which latitude wraps)"),
+    ((("east_ft = 0.0", "east_ft = -6.6e7"),),
+     "'tanker.east_ft' = -66000000.0 is out of range: must be a number in [-6.5e+07, "
+     "6.5e+07] ft (the 6-DOF FMU's frame: +-20,000 km, beyond which longitude wraps)"),
     ((("step_s = 0.0125", "step_s = 1e-9"),),
      "'simulation.step_s' = 1e-09 is out of range: must be a number in [0.0001, 1] s"),
     # a wind table out of order: the user's key and units, not east_breakpoints in m
@@ -86,6 +93,35 @@ def test_the_bounds_themselves_are_accepted():
     assert scenario_mod.parse(d).receiver_altitude_ft == 81020.0
     d["tanker"]["maneuver"] = []                     # an empty array is no maneuver
     assert len(scenario_mod.parse(d).case.flight_plan.segments) == 0
+    d["receiver"].update(north_ft=3.2e7, east_ft=-6.5e7)
+    d["tanker"].update(north_ft=-3.2e7, east_ft=6.5e7)
+    assert scenario_mod.parse(d).case.receiver["north"] == 3.2e7 * 0.3048
+
+
+def test_the_farthest_start_positions_fly_through_the_fmus(good_fmus, tmp_path):
+    """Both aircraft at opposite corners of the allowed positions: the FMUs fly them
+    (the guidance's outputs stay finite), to the stop time."""
+    import json
+
+    path = edited(tmp_path, ("north_ft = 15000.0", "north_ft = 3.2e7"),
+                  ("east_ft = -36500.0", "east_ft = -6.5e7"),
+                  ("north_ft = 0.0", "north_ft = -3.2e7"), ("east_ft = 0.0", "east_ft = 6.5e7"),
+                  ("stop_time_s = 2000.0", "stop_time_s = 2.0"))
+    code, out = run("run", path, "--quiet", "--out", tmp_path / "o", "--fmus", good_fmus)
+    assert code == 1, out                     # stop time reached, no FMU failure
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["error"] is None and summary["ending"] == "stop time"
+    assert 4.4e7 < summary["final_distance_ft"] * 0.3048 < 4.5e7
+
+
+def test_a_scenario_with_a_utf8_byte_order_mark_is_read(good_fmus, tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + FIG2.encode("utf-8"))
+    assert repr(scenario_mod.load(path).case) == repr(scenario_mod.load("fig2").case)
+    short = FIG2.replace("stop_time_s = 2000.0", "stop_time_s = 0.5", 1)
+    path.write_bytes(b"\xef\xbb\xbf" + short.encode("utf-8"))
+    code, out = run("run", path, "--quiet", "--out", tmp_path / "o", "--fmus", good_fmus)
+    assert code == 1, out                     # read and flown to its stop time
 
 
 @pytest.mark.parametrize("name", ["a\x1b[2Jcleared", "bell\x07", "line\nbreak",

@@ -275,6 +275,15 @@ def test_the_largest_positions_come_back_unwrapped(tmp_path):
                                                          -module.EAST_RANGE]
 
 
+def test_the_scenario_positions_are_inside_the_ones_the_6dof_fmu_takes():
+    from cosim.scenario import EAST_FT, NORTH_FT
+    from cosim.units import FT
+
+    module = _slave_class()
+    assert -module.NORTH_RANGE <= NORTH_FT.low * FT and NORTH_FT.high * FT <= module.NORTH_RANGE
+    assert -module.EAST_RANGE <= EAST_FT.low * FT and EAST_FT.high * FT <= module.EAST_RANGE
+
+
 @pytest.mark.parametrize("start, heading, what", [
     ({"initial_north": 9.9e6 - 100.0}, 0.0, "north position"),
     ({"initial_east": 2.0e7 - 100.0}, math.pi / 2, "east position"),
