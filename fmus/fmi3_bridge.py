@@ -25,6 +25,11 @@ pointer; this module, bundled as ``resources/rendezvous_fmi3_bridge.py`` with
   successful step, or a restored state's time; rounding within
   :data:`TIME_TOLERANCE` relative, never half a step) and a step size that is not
   finite and > 0 are fmi3Error, the slave is not called;
+* the setters' variables (:class:`SetterRules`): every value reference is checked
+  before anything is set, against the slave's variables: a type other than the
+  setter's, an output, the independent variable ``time``, a constant, or a fixed
+  parameter after fmi3ExitInitializationMode is fmi3Error with a log line that names
+  the variable, and nothing is set (the FMI 2.0 FMUs' base makes the same checks);
 * statuses as in the FMI 2.0 bridge (``fmi_bridge_common.InstanceBase.failed``):
   a step result's status is passed through (a falsy non-result is a discard), its
   terminateSimulation as :data:`TERMINATE_FLAG` added to the status.
@@ -94,6 +99,85 @@ TIME_TOLERANCE = 1e-9
 TERMINATE_FLAG = 8
 
 
+class SetterRules:
+    """Which variables each setter may set in each life-cycle state, from the slave's
+    pythonfmu3 variables (FMI 3.0 section 2.2.8, on the permissive side as the FMI 2.0
+    base): parameters that are not constants before fmi3ExitInitializationMode, then
+    only tunable ones; inputs in every state but terminated; outputs, locals,
+    calculated and structural parameters and the independent variable never."""
+
+    #: setter -> (the pythonfmu3 variable classes it sets, the FMI type name)
+    TYPES = {"fmi3SetFloat64": (("Float64",), "Float64"),
+             "fmi3SetInt32": (("Int32",), "Int32"),
+             "fmi3SetInt64": (("Int64", "Enumeration"), "Int64"),
+             "fmi3SetUInt64": (("UInt64",), "UInt64"),
+             "fmi3SetBoolean": (("Boolean",), "Boolean"),
+             "fmi3SetString": (("String",), "String")}
+
+    def __init__(self, slave):
+        from pythonfmu3 import variables as kinds
+
+        classes = [(n, getattr(kinds, n)) for n in ("Float64", "Int32", "Int64", "UInt64",
+                                                   "Boolean", "String", "Enumeration")]
+        #: value reference -> (name, FMI type name, causality, variability)
+        self.variables = {}
+        for vr, var in slave.vars.items():
+            kind = next((n for n, c in classes if isinstance(var, c)), type(var).__name__)
+            causality = var.causality.name if var.causality is not None else "local"
+            variability = (var.variability.name if var.variability is not None
+                           else "continuous")
+            self.variables[vr] = (var.name, kind, causality, variability)
+        #: setter -> state -> the value references it may set then
+        self.allowed = {}
+        for function, (types, _) in self.TYPES.items():
+            of_type = {vr: v for vr, v in self.variables.items() if v[1] in types}
+            before = frozenset(vr for vr, (_, _, c, var) in of_type.items()
+                               if c in ("parameter", "input") and var != "constant")
+            step = frozenset(vr for vr, (_, _, c, var) in of_type.items()
+                             if (c == "input" and var != "constant")
+                             or (c == "parameter" and var == "tunable"))
+            self.allowed[function] = {INSTANTIATED: before, INITIALIZATION: before,
+                                      STEP: step, TERMINATED: frozenset()}
+
+    def refusal(self, function, state, vrs, values):
+        """Why ``function`` may not set ``vrs`` in ``state`` (the first value reference
+        refused), or None if it may set them all."""
+        allowed = self.allowed[function][state]
+        if allowed.issuperset(vrs):
+            return None
+        values = list(values) if values is not None else []
+        vrs = list(vrs)
+        for i, vr in enumerate(vrs):
+            if vr in allowed:
+                continue
+            shown = (f"value {values[i]!r} not set" if len(values) == len(vrs)
+                     else "not set")
+            info = self.variables.get(vr)
+            if info is None:
+                return (f"{function}: valueReference {vr!r} is not a variable of this FMU; "
+                        f"nothing set")
+            name, kind, causality, variability = info
+            types, type_name = self.TYPES[function]
+            if kind not in types:
+                return (f"{function}: variable {name} (valueReference {vr}) is of type "
+                        f"{kind}, not {type_name}; {shown} (nothing set)")
+            if causality == "independent":
+                return (f"{function}: {name} is the independent variable and cannot be set "
+                        f"(it advances with fmi3DoStep); {shown} (nothing set)")
+            if causality not in ("parameter", "input"):
+                what = {"output": "an output", "local": "a local variable",
+                        "calculatedParameter": "a calculated parameter",
+                        "structuralParameter": "a structural parameter"}.get(causality,
+                                                                             causality)
+                return f"{function}: {name} is {what} and cannot be set; {shown} (nothing set)"
+            if variability == "constant":
+                return f"{function}: {name} is a constant and cannot be set; {shown} (nothing set)"
+            return (f"{function}: parameter {name} is {variability} and cannot be changed "
+                    f"after initialization (state '{state}'); {shown} (nothing set; use "
+                    f"fmi3Reset)")
+        return None     # pragma: no cover - issuperset said one is not allowed
+
+
 def new_instance(module_name, instance_name, resources, logging_on, visible, site_dirs,
                  own_interpreter):
     """(Instance, None), or (None, what went wrong with its traceback): the C side's
@@ -128,7 +212,13 @@ class Instance(_common.InstanceBase):
         super().__init__(slave_class, instance_name, resources, logging_on, visible)
         #: doStep's terminateSimulation of the last step (read by the C side)
         self.terminate_simulation = False
+        self.rules = None
         self.create()
+
+    def create(self, **kwargs):
+        slave = super().create(**kwargs)
+        self.rules = SetterRules(slave)
+        return slave
 
     # ----------------------------------------------------------- life cycle
     def set_debug_logging(self, on):
@@ -242,9 +332,22 @@ class Instance(_common.InstanceBase):
         r = self.get("fmi3GetUInt64", self.slave.get_uint64, vrs)
         return None if r is None else [int(getattr(v, "value", v)) for v in r]
 
+    def set(self, function, method, vrs, values):
+        """As :meth:`InstanceBase.set`, the variables checked first (nothing set if
+        one may not be set now)."""
+        if self.state in self.ALLOWED[self.SET_KEY]:
+            why = self.rules.refusal(function, self.state, vrs, values)
+            if why is not None:
+                self.log(ERROR, why)
+                return ERROR
+        return super().set(function, method, vrs, values)
+
     def set_float64(self, vrs, values):  # hot: called every step
         if self.state == TERMINATED:
             return self.refuse("fmi3SetFloat64")
+        if not self.rules.allowed["fmi3SetFloat64"][self.state].issuperset(vrs):
+            self.log(ERROR, self.rules.refusal("fmi3SetFloat64", self.state, vrs, values))
+            return ERROR
         try:
             self.slave.set_float64(vrs, values)
         except (KeyError, TypeError) as exc:

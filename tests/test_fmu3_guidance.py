@@ -556,3 +556,51 @@ def test_fmi3_zero_or_negative_airspeed_discards_the_step_and_changes_nothing(fm
         g3.step(H)                                                   # goes on at its time
     finally:
         g3.close()
+
+
+def _refused(g3, call, words):
+    """``call()`` is fmi3Error with one error line holding every one of ``words``."""
+    n = len(g3.messages)
+    assert _call_error(call) == 3
+    errors = [m for s, m in g3.messages[n:] if s == 3]
+    assert len(errors) == 1 and all(w in errors[0] for w in words), g3.messages[n:]
+
+
+def test_fmi3_setters_enforce_causality_and_variability_and_set_nothing(fmu3, recorded):
+    g3 = _Fmu3(fmu3)
+    try:
+        vr = g3.vr
+        # before initialization: parameters and inputs can be set; outputs and time never
+        for name in ("heading_rate_cmd", "time"):
+            _refused(g3, lambda: g3.set(**{name: 1.0}), [f"fmi3SetFloat64: {name} is ", name])
+        _refused(g3, lambda: g3.set(heading_rate_cmd=1.0), ["heading_rate_cmd is an output "
+                 "and cannot be set; value 1.0 not set (nothing set)"])
+        _refused(g3, lambda: g3.set(time=5.0), ["time is the independent variable and "
+                                                "cannot be set"])
+        _refused(g3, lambda: g3.slave.setInt32([vr["mode"]], [1]),
+                 ["fmi3SetInt32: mode is an output and cannot be set"])
+        _refused(g3, lambda: g3.slave.setInt32([vr["kappa"]], [1]),
+                 ["fmi3SetInt32: variable kappa", "is of type Float64, not Int32"])
+        _refused(g3, lambda: g3.slave.setFloat64([vr["kappa"], 9999], [1.0, 2.0]),
+                 ["valueReference 9999 is not a variable of this FMU"])
+        g3.init(kappa=1.5)
+        g3.set(**recorded[100])                        # inputs: settable in step mode
+        g3.step(0.0)
+        before = g3.get(REAL_OUTPUTS + ["kappa", "k", "turn_rate_max", "time"])
+        # after exitInitializationMode the fixed parameters are refused, with their value
+        for name, value in (("kappa", float("nan")), ("k", 1e9), ("turn_rate_max", -5.0)):
+            _refused(g3, lambda: g3.set(**{name: value}),
+                     [f"fmi3SetFloat64: parameter {name} is fixed and cannot be changed "
+                      f"after initialization (state 'step mode'); value {value!r} not set",
+                      "fmi3Reset"])
+        # a refused call sets nothing, not even the input before the refused variable
+        _refused(g3, lambda: g3.slave.setFloat64(
+            [vr["receiver_north"], vr["kappa"]], [123.0, 2.0]), ["parameter kappa is fixed"])
+        _refused(g3, lambda: g3.set(time=5.0), ["time is the independent variable"])
+        assert g3.get(REAL_OUTPUTS + ["kappa", "k", "turn_rate_max", "time"]) == before
+        assert g3.get(["receiver_north"]) == [recorded[100]["receiver_north"]]
+        g3.set(**recorded[101])
+        g3.step(H)                                     # the next step runs as before
+        assert g3.get(["kappa", "time"]) == [1.5, 2 * H]
+    finally:
+        g3.close()
