@@ -416,3 +416,219 @@ def test_ctrl_c_writes_the_partial_results_and_exits_130(exported, tmp_path):
     assert summary["error"].startswith("interrupted at t = ")
     rows = (out / "results.csv").read_text().splitlines()
     assert summary["sim_time_s"] >= 10.0 and len(rows) - 1 == summary["steps"] + 1
+
+
+# --- an SSP made to hurt: malformed XML, DTDs and entities, sizes ------------------------
+LAUGHS = (b'<?xml version="1.0"?>\n<!DOCTYPE lolz [<!ENTITY lol "lol">'
+          + b"".join(b'<!ENTITY lol%d "%s">' % (i, (b"&lol%d;" % (i - 1) if i > 1 else b"&lol;")
+                                                 * 10) for i in range(1, 10))
+          + b']>\n<lolz>&lol9;</lolz>\n')
+
+
+def _ssd_with(exported, prolog=b"", edit=None) -> bytes:
+    """The exported SSD with ``prolog`` after its XML declaration and ``edit(text)``."""
+    with zipfile.ZipFile(exported) as z:
+        text = z.read("SystemStructure.ssd")
+    head, _, body = text.partition(b"?>")
+    text = head + b"?>" + prolog + body
+    return edit(text) if edit else text
+
+
+MALFORMED = [
+    # (what, files replaced, words of the message)
+    ("not well-formed", {"SystemStructure.ssd": b"<ssd:Sys <<<"},
+     ["fig2.ssp:SystemStructure.ssd: not well-formed XML"]),
+    ("empty", {"SystemStructure.ssd": b""}, ["SystemStructure.ssd: not well-formed XML"]),
+    ("billion laughs", {"SystemStructure.ssd": LAUGHS},
+     ["SystemStructure.ssd: has a document type declaration", "DTDs and entities are refused"]),
+    ("entity in an attribute", {"SystemStructure.ssd": lambda e: _ssd_with(
+        e, edit=lambda t: t.replace(b'name="rendezvous"', b'name="&x;"', 1))},
+     ["SystemStructure.ssd: not well-formed XML", "Entity 'x' not defined"]),
+    ("entity in an attribute, declared", {"SystemStructure.ssd": lambda e: _ssd_with(
+        e, b'\n<!DOCTYPE ssd:SystemStructureDescription [<!ENTITY x "y">]>',
+        lambda t: t.replace(b'name="rendezvous"', b'name="&x;"', 1))},
+     ["has a document type declaration"]),
+    ("external entity", {"SystemStructure.ssd": lambda e: _ssd_with(
+        e, b'\n<!DOCTYPE ssd:SystemStructureDescription SYSTEM "file:///etc/passwd">')},
+     ["has a document type declaration"]),
+    ("a DTD in UTF-16", {"SystemStructure.ssd": lambda e: _ssd_with(
+        e, b'\n<!DOCTYPE ssd:SystemStructureDescription [<!ENTITY x "y">]>').decode(
+        "utf-8").replace('encoding="UTF-8"', 'encoding="UTF-16"').encode("utf-16")},
+     ["has a document type declaration"]),
+    ("billion laughs in a parameter file", {"resources/receiver.ssv": LAUGHS},
+     ["fig2.ssp:resources/receiver.ssv: has a document type declaration"]),
+]
+
+
+@pytest.mark.parametrize("what, files, words", MALFORMED, ids=[m[0] for m in MALFORMED])
+def test_a_malformed_ssd_or_one_with_a_dtd_exits_2_with_one_line(exported, tmp_path, what,
+                                                                  files, words):
+    files = {k: v(exported) if callable(v) else v for k, v in files.items()}
+    path = edited(exported, tmp_path / "fig2.ssp", files=files)
+    code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
+    assert code == 2, out
+    line = one_error_line(out)
+    assert all(w in line for w in words), line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_component_whose_model_description_has_a_dtd_exits_2(exported, tmp_path):
+    with zipfile.ZipFile(exported) as z:
+        fmu = z.read("resources/WindField.fmu")
+    src = tmp_path / "w.fmu"
+    src.write_bytes(fmu)
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                data = LAUGHS
+            zout.writestr(info, data)
+    path = edited(exported, tmp_path / "fig2.ssp",
+                  files={"resources/WindField.fmu": bad.read_bytes()})
+    code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
+    assert code == 2, out
+    assert "fig2.ssp:resources/WindField.fmu:modelDescription.xml: has a document type " \
+        "declaration" in one_error_line(out)
+
+
+def raw_zip(path: Path, members) -> Path:
+    """A zip archive written byte by byte, so that its headers may lie: ``members`` is
+    [(name, raw deflate data, CRC-32, unpacked size the headers declare)]."""
+    import struct
+
+    out, central = bytearray(), bytearray()
+    for name, data, crc, size in members:
+        n = name.encode()
+        offset = len(out)
+        out += struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, 0, 8, 0, 0x21, crc, len(data),
+                           size, len(n), 0) + n + data
+        central += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, 0, 8, 0, 0x21, crc,
+                               len(data), size, len(n), 0, 0, 0, 0, 0, offset) + n
+    out += central + struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members),
+                                 len(central), len(out), 0)
+    path.write_bytes(bytes(out))
+    return path
+
+
+def deflated(data: bytes):
+    """(raw deflate data, CRC-32, size) of ``data``."""
+    import zlib
+
+    c = zlib.compressobj(6, zlib.DEFLATED, -15)
+    return c.compress(data) + c.flush(), zlib.crc32(data), len(data)
+
+
+@pytest.fixture(scope="module")
+def zeros_1_5_gib():
+    """(raw deflate data, CRC-32, size) of 1.5 GiB of zero bytes: 1.6 MB, made in
+    0.5 s from one flushed 1 MiB block repeated."""
+    import zlib
+
+    mib = bytes(1 << 20)
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    block = c.compress(mib) + c.flush(zlib.Z_FULL_FLUSH)
+    crc = 0
+    for _ in range(1536):
+        crc = zlib.crc32(mib, crc)
+    return block * 1536 + c.flush(), crc, 1536 << 20
+
+
+def ssp_members(exported, replace=None, add=()):
+    """The exported SSP's members as raw_zip takes them, with ``replace``d ones."""
+    with zipfile.ZipFile(exported) as z:
+        members = [(i.filename, *deflated(z.read(i))) for i in z.infolist()]
+    members = [(n, *(replace or {}).get(n, rest)) for n, *rest in members]
+    return members + list(add)
+
+
+def refused_quickly(path, tmp_path, words):
+    """run-ssp of ``path``: exit 2 with one line holding ``words``, within 5 s; in
+    read_ssp's working folder only the good FMUs extracted before (no WindField.fmu,
+    the member made bad)."""
+    import time
+
+    t0 = time.perf_counter()
+    code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
+    assert time.perf_counter() - t0 < 5.0
+    assert code == 2, out
+    line = one_error_line(out)
+    assert all(w in line for w in words), line
+    work = tmp_path / "work"
+    work.mkdir(exist_ok=True)
+    with pytest.raises(ssp_run.SspError):
+        ssp_run.read_ssp(path, work)
+    left = list(work.iterdir())
+    assert not [f for f in left if "WindField" in f.name]
+    assert sum(f.stat().st_size for f in left) < 1_000_000
+    return line
+
+
+def test_a_member_that_unpacks_to_1_5_gib_is_refused_before_it_is_read(
+        exported, tmp_path, zeros_1_5_gib):
+    path = raw_zip(tmp_path / "bomb.ssp", ssp_members(
+        exported, {"resources/WindField.fmu": zeros_1_5_gib}))
+    assert path.stat().st_size < 2_500_000
+    refused_quickly(path, tmp_path, [
+        "bomb.ssp: member resources/WindField.fmu unpacks to 1,610,612,736 bytes, more than "
+        "the 536,870,912 bytes allowed for one member"])
+
+
+def test_a_member_whose_header_understates_its_size_is_cut_at_the_declared_size(
+        exported, tmp_path, zeros_1_5_gib):
+    data, crc, _ = zeros_1_5_gib
+    path = raw_zip(tmp_path / "liar.ssp", ssp_members(
+        exported, {"resources/WindField.fmu": (data, crc, 200_000)}))
+    refused_quickly(path, tmp_path, ["liar.ssp: resources/WindField.fmu cannot be unpacked",
+                                     "CRC"])
+
+
+def test_an_archive_over_the_count_or_total_size_limits_is_refused(exported, tmp_path):
+    empty = deflated(b"")
+    many = raw_zip(tmp_path / "many.ssp", ssp_members(
+        exported, add=[(f"resources/x{i}.txt", *empty) for i in range(1000)]))
+    refused_quickly(many, tmp_path, ["many.ssp: 1,011 members, more than the 1,000 allowed"])
+    data, crc, _ = deflated(b"x")
+    big = raw_zip(tmp_path / "big.ssp", ssp_members(
+        exported, add=[(f"resources/x{i}.bin", data, crc, 400 << 20) for i in range(3)]))
+    refused_quickly(big, tmp_path, ["big.ssp: its members unpack to", "more than the "
+                                    "1,073,741,824 bytes allowed"])
+    ssd = raw_zip(tmp_path / "ssd.ssp", ssp_members(
+        exported, {"SystemStructure.ssd": (data, crc, 20 << 20)}))
+    refused_quickly(ssd, tmp_path, ["ssd.ssp: SystemStructure.ssd unpacks to 20,971,520 "
+                                    "bytes, more than the 16,777,216 bytes allowed"])
+
+
+def test_a_component_fmu_over_the_limits_is_refused(exported, tmp_path):
+    data, crc, _ = deflated(b"x")
+    fmu = raw_zip(tmp_path / "fmu.fmu", [(f"resources/x{i}.bin", data, crc, 300 << 20)
+                                         for i in range(4)])
+    path = raw_zip(tmp_path / "f.ssp", ssp_members(
+        exported, {"resources/WindField.fmu": deflated(fmu.read_bytes())}))
+    refused_quickly(path, tmp_path, ["f.ssp:resources/WindField.fmu: its members unpack to "
+                                     "1,258,291,200 bytes"])
+
+
+@pytest.mark.parametrize("attr, value, words", [
+    ("stepSize", "fast", "stepSize = 'fast' must be a number > 0"),
+    ("rangeMax", "-1", "rangeMax = '-1' must be a number > 0"),
+    ("holdTime", "nan", "holdTime = 'nan' must be a number >= 0"),
+])
+def test_a_bad_number_in_the_experiment_annotation_exits_2(exported, tmp_path, attr, value,
+                                                           words):
+    def edit(root):
+        root.find(f"{q('ssd', 'DefaultExperiment')}/{q('ssd', 'Annotations')}/"
+                  f"{q('ssc', 'Annotation')}/{q('rdv', 'Experiment')}").set(attr, value)
+    path = edited(exported, tmp_path / "a.ssp", edit)
+    code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
+    assert code == 2, out
+    assert words in one_error_line(out)
+
+
+def test_a_unit_with_factor_0_exits_2(exported, tmp_path):
+    path = edited(exported, tmp_path / "u.ssp", lambda r: inline_binding(
+        component(r, "receiver"), [("initial_north", "Real", "1.0", "ft")],
+        units={"ft": {"m": "1", "factor": "0"}, "m": {"m": "1", "factor": "0"}}))
+    code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
+    assert code == 2, out
+    assert "unit 'ft' has factor = 0.0" in one_error_line(out)

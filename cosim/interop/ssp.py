@@ -218,9 +218,17 @@ def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
 
 def connector_types(ssp_path: str | Path) -> dict[str, str]:
     """``instance.connector`` -> type name (Real, Integer, ...) of an SSP's
-    top-level system, read from its SystemStructure.ssd."""
+    top-level system, read from its SystemStructure.ssd (within the limits of
+    :mod:`cosim.interop.archive`, DTDs and entities refused: ValueError)."""
+    from . import archive
+
+    where = Path(ssp_path).name
     with zipfile.ZipFile(ssp_path) as zf:
-        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+        archive.check_directory(zf, where, ValueError)
+        data = archive.read_member(zf, "SystemStructure.ssd", archive.MAX_XML_BYTES, where,
+                                   ValueError)
+    archive.parse_xml(data, f"{where}:SystemStructure.ssd", ValueError)
+    root = ET.fromstring(data)
     types = {}
     for comp in root.iterfind(f"{_q('ssd', 'System')}/{_q('ssd', 'Elements')}/"
                               f"{_q('ssd', 'Component')}"):

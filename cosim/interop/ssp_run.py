@@ -24,6 +24,13 @@ What this master cannot do is refused with :class:`SspError` naming the element:
 nested systems and SSP components, signal dictionaries, system connectors, parameter
 mappings, connection transformations, model-exchange components, sources outside the
 archive, a start time other than 0.
+
+The archive is someone else's: its directory is checked against the limits of
+:mod:`cosim.interop.archive` (member count, sizes) before anything is read, every
+member is unpacked with its bytes counted, every XML file (the SSD, parameter files,
+the components' model descriptions) is parsed with DTDs and entities refused and
+checked against its schema before anything else is read from it.  Whatever is wrong
+with the archive is an :class:`SspError`.
 """
 
 from __future__ import annotations
@@ -35,7 +42,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..master import Component, Connection
+from ..master import MAX_DESCRIPTION_BYTES, Component, Connection
+from . import archive
 from .ssp import EXPERIMENT_ANNOTATION, NS
 
 
@@ -98,22 +106,21 @@ def _schema(name: str):
     return etree.XMLSchema(etree.parse(path))
 
 
-def _validate(data: bytes, schema_name: str, where: str) -> ET.Element:
-    """Parse ``data`` and check it against the schema; SspError with the first problem."""
-    from lxml import etree
-
-    try:
-        doc = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False,
-                                                            no_network=True))
-    except etree.XMLSyntaxError as exc:
-        raise SspError(f"{where}: not well-formed XML ({exc})") from None
+def _validate(data: bytes, schema_name: str, where: str, doc=None) -> ET.Element:
+    """Parse ``data`` (DTDs and entities refused; ``doc``: its lxml parse, if made
+    already) and check it against the schema; SspError with the first problem."""
+    if doc is None:
+        doc = archive.parse_xml(data, where, SspError)
     schema = _schema(schema_name)
     if schema is not None and not schema.validate(doc):
         err = schema.error_log.last_error
         msg = err.message.replace("{" + NS["ssd"] + "}", "ssd:") \
             .replace("{" + NS["ssc"] + "}", "ssc:").replace("{" + NS["ssv"] + "}", "ssv:")
         raise SspError(f"{where} line {err.line}: not valid SSP 1.0: {msg}")
-    return ET.fromstring(data)
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:     # what lxml took and expat does not
+        raise SspError(f"{where}: not well-formed XML ({exc})") from None
 
 
 # --- units -----------------------------------------------------------------------------
@@ -121,7 +128,8 @@ _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def _unit_table(parent: ET.Element | None, tag: str) -> dict:
-    """unit name -> (base exponents, factor, offset) from a Units element."""
+    """unit name -> (base exponents, factor, offset) from a Units element (validated:
+    the numbers parse)."""
     out = {}
     units = parent.find(tag) if parent is not None else None
     for u in (units if units is not None else []):
@@ -130,6 +138,15 @@ def _unit_table(parent: ET.Element | None, tag: str) -> dict:
         out[u.get("name")] = (tuple(int(b.get(k, 0)) for k in _BASE),
                               float(b.get("factor", 1.0)), float(b.get("offset", 0.0)))
     return out
+
+
+def _usable(unit: str, definition: tuple, what: str) -> tuple:
+    _, factor, offset = definition
+    if not (math.isfinite(factor) and factor != 0.0 and math.isfinite(offset)):
+        raise SspError(f"{what}: unit '{unit}' has factor = {factor!r} and offset = "
+                       f"{offset!r}; a conversion needs a finite factor other than 0 and a "
+                       f"finite offset")
+    return definition
 
 
 def _md_units(md) -> dict:
@@ -191,9 +208,10 @@ def _parameter_set(root: ET.Element, where: str) -> tuple[list, dict]:
 
 
 def _bindings(zf, elem: ET.Element, ssd_name: str, where: str, fmu_member: str | None,
-              archive: str = ""):
+              archive_name: str = "", fmu_file: Path | None = None):
     """Every ssd:ParameterBinding of ``elem`` in document order:
-    [(prefix, [(name, type, value, unit)], units, source label)]."""
+    [(prefix, [(name, type, value, unit)], units, source label)]; ``fmu_file``: the
+    component's FMU as extracted (read for ``sourceBase="component"``)."""
     out = []
     bindings = elem.find(_q("ssd", "ParameterBindings"))
     for b in (bindings if bindings is not None else []):
@@ -208,14 +226,18 @@ def _bindings(zf, elem: ET.Element, ssd_name: str, where: str, fmu_member: str |
             if b.get("sourceBase", "SSD") == "component":
                 if fmu_member is None:
                     raise _unsupported(b, where, "sourceBase='component' on a system")
-                with zf.open(fmu_member) as fh, zipfile.ZipFile(fh) as fmu:
+                label = f"{archive_name}{fmu_member}:{source}"
+                with zipfile.ZipFile(fmu_file) as fmu:
                     if source not in fmu.namelist():
                         raise SspError(f"{where}: parameter binding source '{source}' is "
                                        f"not in the component's FMU")
-                    data, label = fmu.read(source), f"{archive}{fmu_member}:{source}"
+                    data = archive.read_member(fmu, source, archive.MAX_XML_BYTES,
+                                               f"{archive_name}{fmu_member}", SspError)
             else:
                 member = _member(zf, ssd_name, source, "parameter binding", where)
-                data, label = zf.read(member), f"{archive}{member}"
+                label = f"{archive_name}{member}"
+                data = archive.read_member(zf, member, archive.MAX_XML_BYTES,
+                                           archive_name.rstrip(":"), SspError)
             root = _validate(data, "SystemStructureParameterValues.xsd", label)
         else:
             inline = b.find(_q("ssd", "ParameterValues"))
@@ -243,7 +265,8 @@ def _convert(value: float, unit: str | None, target: str | None, tables: list,
         missing = unit if unit not in defs else target
         raise SspError(f"{what}: unit '{unit}' differs from the variable's '{target}' and "
                        f"'{missing}' has no unit definition to convert with")
-    (b1, f1, o1), (b2, f2, o2) = defs[unit], defs[target]
+    (b1, f1, o1), (b2, f2, o2) = (_usable(unit, defs[unit], what),
+                                  _usable(target, defs[target], what))
     if b1 != b2:
         raise SspError(f"{what}: unit '{unit}' cannot be converted to the variable's "
                        f"'{target}' (other base units)")
@@ -279,18 +302,21 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
         zf = zipfile.ZipFile(path)
     except zipfile.BadZipFile:
         raise SspError(f"{path}: not an SSP (not a zip archive)") from None
+    except OSError as exc:
+        raise SspError(f"{path}: cannot read the SSP file: {exc.strerror or exc}") from None
     with zf:
+        archive.check_directory(zf, path.name, SspError)
         ssd_name = "SystemStructure.ssd"
         if ssd_name not in zf.namelist():
             raise SspError(f"{path}: not an SSP (no {ssd_name} at its root)")
         where = f"{path.name}:{ssd_name}"
-        raw = zf.read(ssd_name)
-        head = ET.fromstring(raw) if raw.strip().startswith(b"<") else None
-        if head is not None and head.tag == _q("ssd", "SystemStructureDescription") \
+        raw = archive.read_member(zf, ssd_name, archive.MAX_XML_BYTES, path.name, SspError)
+        head = archive.parse_xml(raw, where, SspError)     # DTDs and entities refused
+        if head.tag == _q("ssd", "SystemStructureDescription") \
                 and head.get("version") not in (None, "1.0"):
             raise SspError(f"{where}: SSP version {head.get('version')!r}: only SSP 1.0 is "
                            f"supported")
-        root = _validate(raw, "SystemStructureDescription.xsd", where)
+        root = _validate(raw, "SystemStructureDescription.xsd", where, head)
         ssd_units = _unit_table(root, _q("ssd", "Units"))
         system = root.find(_q("ssd", "System"))
         sys_where = f"{where}: ssd:System '{system.get('name')}'"
@@ -320,7 +346,13 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
             member = _member(zf, ssd_name, elem.get("source", ""), "the component", c_where)
             if member not in fmu_members:
                 target = workdir / f"{len(fmu_members)}_{posixpath.basename(member)}"
-                target.write_bytes(zf.read(member))
+                archive.extract_member(zf, member, target, archive.MAX_MEMBER_BYTES,
+                                       path.name, SspError)
+                try:
+                    _check_fmu(target, f"{path.name}:{member}", c_where, member)
+                except SspError:
+                    target.unlink()
+                    raise
                 fmu_members[member] = target
             try:
                 md = read_model_description(str(fmu_members[member]))
@@ -359,7 +391,7 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
         for name, elem, member in components:
             for prefix, params, units, label in _bindings(
                     zf, elem, ssd_name, f"{where}: ssd:Component '{name}'", member,
-                    f"{path.name}:"):
+                    f"{path.name}:", fmu_members[member]):
                 for pname, kind, text, unit in params:
                     apply(name, prefix + pname, kind, text, unit, units, label)
         for prefix, params, units, label in _bindings(zf, system, ssd_name, sys_where, None,
@@ -396,8 +428,10 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
             if ann.get("type") == EXPERIMENT_ANNOTATION:
                 e = ann.find(_q("rdv", "Experiment"))
                 if e is not None:
-                    step = float(e.get("stepSize")) if e.get("stepSize") else None
-                    rule = {k: float(e.get(k)) for k in ("closureRate", "holdTime", "rangeMax")
+                    a_where = f"{where}: ssd:DefaultExperiment annotation rdv:Experiment"
+                    step = _positive(e, "stepSize", a_where) if e.get("stepSize") else None
+                    rule = {k: _positive(e, k, a_where, zero=k == "holdTime")
+                            for k in ("closureRate", "holdTime", "rangeMax")
                             if e.get(k) is not None}
     if start != 0.0:
         raise SspError(f"{where}: ssd:DefaultExperiment startTime = {start!r} is not "
@@ -407,6 +441,35 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
     return SspSystem(root.get("name") or system.get("name") or path.stem,
                      system.get("name") or "", comps, connections, stop, step, rule,
                      ignored, descriptions)
+
+
+def _positive(elem: ET.Element, key: str, where: str, zero: bool = False) -> float:
+    """Attribute ``key`` of the project's annotation (not covered by the schema): a
+    finite number > 0 (>= 0 with ``zero``)."""
+    text = elem.get(key)
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and (value >= 0.0 if zero else value > 0.0)):
+        raise SspError(f"{where}: {key} = {text!r} must be a number "
+                       f"{'>= 0' if zero else '> 0'}")
+    return value
+
+
+def _check_fmu(fmu: Path, label: str, where: str, member: str) -> None:
+    """The component FMU ``fmu`` (extracted from member ``member``) is a zip archive
+    within the limits whose modelDescription.xml can be read safely (size, no DTD)."""
+    try:
+        fz = zipfile.ZipFile(fmu)
+    except zipfile.BadZipFile:
+        raise SspError(f"{where}: {member} is not a valid FMU (not a zip archive)") from None
+    with fz:
+        archive.check_directory(fz, label, SspError, max_members=archive.MAX_FMU_MEMBERS)
+        if "modelDescription.xml" in fz.namelist():
+            data = archive.read_member(fz, "modelDescription.xml", MAX_DESCRIPTION_BYTES,
+                                       label, SspError)
+            archive.parse_xml(data, f"{label}:modelDescription.xml", SspError)
 
 
 # --- running ---------------------------------------------------------------------------
