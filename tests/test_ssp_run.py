@@ -632,3 +632,18 @@ def test_a_unit_with_factor_0_exits_2(exported, tmp_path):
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert code == 2, out
     assert "unit 'ft' has factor = 0.0" in one_error_line(out)
+
+
+def test_a_full_disk_while_unpacking_exits_3_with_one_line(exported, tmp_path, monkeypatch):
+    import errno
+
+    from cosim.interop import archive
+
+    def full(path, mode="r", *a, **kw):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(archive, "open", full, raising=False)
+    code, out = invoke("run-ssp", exported, "--out", tmp_path / "o", "--quiet")
+    assert code == 3, out
+    line = one_error_line(out)
+    assert "could not unpack fig2.ssp's FMUs into the temporary folder" in line
+    assert "No space left on device; free some space or set TMPDIR" in line

@@ -128,7 +128,8 @@ def parse_xml(data: bytes, where: str, error):
     try:
         root = etree.fromstring(data, parser=parser)
     except (etree.XMLSyntaxError, ValueError) as exc:
-        raise error(f"{where}: not well-formed XML ({' '.join(str(exc).split())})") from None
+        text = getattr(exc, "msg", None) or str(exc)      # lxml's, without "(<string>...)"
+        raise error(f"{where}: not well-formed XML ({' '.join(text.split())})") from None
     if root.getroottree().docinfo.doctype:      # declared in another encoding
         raise error(refused)
     return root

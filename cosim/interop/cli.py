@@ -134,8 +134,10 @@ def run_ssp(ssp_file: Path, out_dir: Path | None, step: float | None,
     tanker components (as rendezvous run: results.csv, summary.json and the figures).
 
     Exit status: 0 rendezvous declared (without the rule: the run completed), 1 stop
-    time reached without rendezvous, 2 invalid or unsupported SSP or arguments, 3 an
-    FMU failed, 130 interrupted (the partial results are written)."""
+    time reached without rendezvous, 2 invalid or unsupported SSP or arguments
+    (also: malformed XML, a DTD or entity, members over the size limits), 3 an FMU
+    failed or the machine (a full disk), 130 interrupted (the partial results are
+    written)."""
     import tempfile
 
     from . import ssp_run
@@ -147,6 +149,9 @@ def run_ssp(ssp_file: Path, out_dir: Path | None, step: float | None,
             h, stop = ssp_run.step_and_stop(ssp, step, stop_time)
         except ssp_run.SspError as exc:
             fail(str(exc))
+        except OSError as exc:          # the temporary folder: disk full, and the like
+            fail(f"could not unpack {ssp_file.name}'s FMUs into the temporary folder {tmp}: "
+                 f"{exc.strerror or exc}; free some space or set TMPDIR", EXIT_FAILED)
         except KeyboardInterrupt:
             click.echo("interrupted before the run started: nothing written", err=True)
             sys.exit(EXIT_INTERRUPTED)
