@@ -41,7 +41,7 @@ INTEGER_VARIABLES = ("mode",)
 def load(scenario) -> Scenario:
     """A validated :class:`~cosim.scenario.Scenario` from a file path, a shipped
     scenario's name (``"fig2"``, ``"table2_square"``), or a dict in the file's form
-    (keys in the note's units, as in the README's scenario section).  An invalid one
+    (keys in the note's units, as in docs/scenarios.md).  An invalid one
     raises :class:`ScenarioError` naming the key, the value and what is allowed.
 
     Paths inside a dict (an aircraft's ``fmu.file``) are relative to the current
@@ -175,7 +175,7 @@ class Run:
     @cached_property
     def summary(self) -> dict:
         """summary.json's fields as a plain dict, in the note's units (``time_s``,
-        ``final_distance_ft``, ...; see the README)."""
+        ``final_distance_ft``, ...; see docs/command-line.md)."""
         return report.run_summary(self.case.name, self.plant, self.result)
 
     def save(self, out_dir: str | Path) -> Path:

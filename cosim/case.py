@@ -149,7 +149,7 @@ AIRCRAFT_RECORDED = ("north", "east", "heading", "airspeed", "v_north", "v_east"
 #: Further outputs of the 6-DOF plant, recorded for both aircraft.
 SIX_DOF_RECORDED = ("altitude", "bank", "pitch", "alpha", "beta", "throttle", "yaw")
 #: JSBSim models of the 6-DOF plant: the f16 stands in for the UAV, the 737 for the
-#: KC-135 (JSBSim ships no KC-135; see the README).
+#: KC-135 (JSBSim ships no KC-135; see docs/sixdof.md).
 SIX_DOF_MODELS = {"receiver": "f16", "tanker": "737"}
 
 

@@ -407,39 +407,47 @@ def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
 
 
 @main.command("fmu-tables")
-@click.option("--readme", type=click.Path(dir_okay=False, path_type=Path),
-              help="README to update between the marker comments (default: print the section)")
+@click.option("--doc", type=click.Path(dir_okay=False, path_type=Path),
+              help="document to update between its marker comments, such as "
+                   "docs/fmu-variables.md (default: print the section)")
 @click.option("--check", is_flag=True,
-              help="with --readme: do not write, exit 1 if the section is stale")
-@click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path),
+              help="with --doc: do not write, exit 1 if the section is stale")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
               help="folder with the built FMUs (default: build them afresh in a temporary folder)")
-def fmu_tables(readme: Path | None, check: bool, fmu_dir: Path | None) -> None:
+@click.option("--readme", "old_doc", type=click.Path(dir_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --doc
+@click.option("--fmu-dir", "old_fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --fmus
+def fmu_tables(doc: Path | None, check: bool, fmu_dir: Path | None,
+               old_doc: Path | None, old_fmu_dir: Path | None) -> None:
     """Print the tables of the FMUs' variables generated from their model descriptions,
-    or write them into README between its marker comments.
+    or write them into a document between its marker comments.
 
-    Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the README's
-    markers are missing or out of order."""
+    Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the
+    document's markers are missing or out of order."""
     from fmus import scratch, tables
+    doc = doc or old_doc
+    fmu_dir = fmu_dir or old_fmu_dir
     with scratch.Folder("rendezvous_fmu_tables_") as tmp:    # removed, also after a kill
         if fmu_dir is None:
             from fmus.build import build_fmus
             build_fmus(tmp, tables.FMU_ORDER)
             fmu_dir = Path(tmp)
         section = tables.fmu_variables_section(fmu_dir)
-        if readme is None:
+        if doc is None:
             click.echo(section, nl=False)
             return
         try:
-            stale = tables.current_section(readme.read_text(encoding="utf-8")) != section
+            stale = tables.current_section(doc.read_text(encoding="utf-8")) != section
             if check:
                 if stale:
-                    _fail(f"{readme}: the FMU variables section is stale; run "
-                          f"rendezvous fmu-tables --readme {readme}", EXIT_NO_RENDEZVOUS)
+                    _fail(f"{doc}: the FMU variables section is stale; run "
+                          f"rendezvous fmu-tables --doc {doc}", EXIT_NO_RENDEZVOUS)
                 return
-            changed = tables.update_readme(readme, fmu_dir)
+            changed = tables.update_document(doc, fmu_dir)
         except tables.MarkerError as exc:
-            _fail(f"{readme}: {exc}", EXIT_INVALID)
-    click.echo(f"{readme}: {'updated' if changed else 'already up to date'}")
+            _fail(f"{doc}: {exc}", EXIT_INVALID)
+    click.echo(f"{doc}: {'updated' if changed else 'already up to date'}")
 
 
 # The wings' commands (the only import of a wing from the core).

@@ -1,10 +1,11 @@
-"""The README's tables of FMU variables, generated from the model descriptions.
+"""The documented tables of FMU variables, generated from the model descriptions.
 
 Each built FMU carries its interface in ``modelDescription.xml``; this module turns
 those files into one markdown table per FMU (name, causality, unit, start value of
-parameters, description) and writes them into a README between two marker comments::
+parameters, description) and writes them into a document (``docs/fmu-variables.md``)
+between two marker comments::
 
-    ## FMU variables
+    # FMU variables
 
     <!-- fmu-variables:start -->
     ... generated, do not edit ...
@@ -17,9 +18,9 @@ compares.  Numbered families of variables (the wind field's ``east_bp_1`` ..
 Command line (``cosim.cli``; this module is the library)::
 
     rendezvous fmu-tables                 # print the section (FMUs built afresh)
-    rendezvous fmu-tables --readme README.md          # rewrite the README's section
-    rendezvous fmu-tables --readme README.md --check  # exit 1 if it is stale
-    rendezvous fmu-tables --fmu-dir fmus  # use already built FMUs instead
+    rendezvous fmu-tables --doc docs/fmu-variables.md          # rewrite the section
+    rendezvous fmu-tables --doc docs/fmu-variables.md --check  # exit 1 if it is stale
+    rendezvous fmu-tables --fmus fmus     # use already built FMUs instead
 
 Standard library only (the build itself needs pythonfmu).
 """
@@ -45,13 +46,17 @@ __all__ = [
     "marked_section",
     "current_section",
     "replace_section",
-    "update_readme",
+    "DOCUMENT",
+    "update_document",
 ]
 
 START_MARKER = "<!-- fmu-variables:start -->"
 END_MARKER = "<!-- fmu-variables:end -->"
 
-#: FMUs in the order the README lists them: the guidance first, then the plants.
+#: The document that holds the tables, relative to the repository root.
+DOCUMENT = "docs/fmu-variables.md"
+
+#: FMUs in the order the document lists them: the guidance first, then the plants.
 FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "JSBSimAircraft", "WindField",
              "FlightPlan", "Datalink")
 
@@ -60,7 +65,7 @@ _HEADER = ("| name | causality | unit | start | description |\n"
 
 
 class MarkerError(ValueError):
-    """The README lacks the marker comments, or they are duplicated or out of order."""
+    """The document lacks the marker comments, or they are duplicated or out of order."""
 
 
 @dataclass(frozen=True)
@@ -147,15 +152,15 @@ def variables_table(fmu_path) -> str:
 
 
 def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
-    """The generated README section: one subsection and table per FMU.
+    """The generated section: one subsection and table per FMU.
 
     ``fmu_dir`` holds ``<name>.fmu`` for every name; a missing FMU is an error
-    (FileNotFoundError), so a partial build cannot silently shorten the README.
+    (FileNotFoundError), so a partial build cannot silently shorten the document.
     """
     fmu_dir = Path(fmu_dir)
     parts = [
         "Generated from the FMUs' model descriptions by `rendezvous fmu-tables "
-        "--readme README.md`; do not edit by hand (a test checks that this section "
+        f"--doc {DOCUMENT}`; do not edit by hand (a test checks that this section "
         "matches freshly built FMUs). Units are SI; \"start\" is the default value "
         "of a parameter.\n",
     ]
@@ -165,7 +170,7 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
             raise FileNotFoundError(f"{path} does not exist; build the FMUs first "
                                     f"(rendezvous build --out {fmu_dir})")
         root = _model_description(path)
-        parts.append(f"\n### `{name}.fmu`\n\n")
+        parts.append(f"\n## `{name}.fmu`\n\n")
         about = root.get("description")
         if about:
             parts.append(f"{_cell(about)}.\n\n" if not about.endswith(".") else f"{_cell(about)}\n\n")
@@ -174,7 +179,7 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
 
 
 def marked_section(section: str) -> str:
-    """``section`` wrapped in the marker comments, as it appears in the README."""
+    """``section`` wrapped in the marker comments, as it appears in the document."""
     return f"{START_MARKER}\n{section}{END_MARKER}"
 
 
@@ -192,7 +197,7 @@ def _marker_span(text: str) -> tuple[int, int]:
 
 
 def current_section(text: str) -> str:
-    """The text a README holds between the markers (without the newline that
+    """The text a document holds between the markers (without the newline that
     follows the start marker)."""
     i, j = _marker_span(text)
     inner = text[i:j]
@@ -205,14 +210,14 @@ def replace_section(text: str, section: str) -> str:
     return text[:i] + "\n" + section + text[j:]
 
 
-def update_readme(readme_path, fmu_dir) -> bool:
-    """Regenerate the section between the markers of ``readme_path`` from the FMUs in
+def update_document(path, fmu_dir) -> bool:
+    """Regenerate the section between the markers of the document ``path`` from the FMUs in
     ``fmu_dir``.  Returns True if the file changed (it is only written then).
 
     Raises :class:`MarkerError` if the markers are missing, duplicated or out of
-    order; the rest of the README is never touched.
+    order; the rest of the document is never touched.
     """
-    path = Path(readme_path)
+    path = Path(path)
     text = path.read_text(encoding="utf-8")
     new = replace_section(text, fmu_variables_section(fmu_dir))
     if new == text:

@@ -285,9 +285,9 @@ def test_the_reference_engine_cannot_fly_an_own_fmu(uav, fmu_dir, tmp_path):
     assert "engine 'reference'" in one_error_line(out) and "'receiver.fmu'" in out
 
 
-def test_every_port_is_documented_in_the_readme():
-    readme = (HERE.parent / "README.md").read_text()
-    section = readme.split("[receiver.fmu]", 1)[1].split("\n## ", 1)[0]
+def test_every_port_is_documented():
+    doc = (HERE.parent / "docs" / "scenarios.md").read_text()
+    section = doc.split("\n## Bring your own aircraft FMU\n", 1)[1].split("\n## ", 1)[0]
     for port in PORTS:
         assert f"`{port}`" in section, port
 

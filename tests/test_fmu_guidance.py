@@ -1,4 +1,4 @@
-"""RendezvousGuidance.fmu through fmpy, and the README's generated FMU tables.
+"""RendezvousGuidance.fmu through fmpy, and the generated FMU tables (docs/fmu-variables.md).
 
 The guidance is fed recorded aircraft states: the reference simulation of the Fig. 2
 start with the receiver initially flying north, away from the rendezvous geometry,
@@ -487,7 +487,7 @@ def test_guidance_fmu_runs_in_a_clean_environment_without_the_project(fmus, runn
         assert_close(got, _plain_row(law.update(*_states(row), h))[0], what=f"step {k}")
 
 
-# ------------------------------------------------------------- README tables (Task 2)
+# ------------------------------------------------- the generated FMU variable tables
 def _fmu_dir(fmus) -> Path:
     dirs = {fmus[n].path.parent for n in fmu_tables.FMU_ORDER}
     assert len(dirs) == 1
@@ -535,42 +535,41 @@ def _family_member(pattern_cell: str, text: str, code: bool = True) -> bool:
     return bool(hit) and all(bounds[0] <= int(g) <= bounds[1] for g in hit.groups())
 
 
-def test_update_readme_replaces_only_the_marked_section(fmus, tmp_path):
+def test_update_document_replaces_only_the_marked_section(fmus, tmp_path):
     fmu_dir = _fmu_dir(fmus)
     section = fmu_tables.fmu_variables_section(fmu_dir)
     for name in fmu_tables.FMU_ORDER:
-        assert f"### `{name}.fmu`" in section
+        assert f"## `{name}.fmu`" in section
         assert fmu_tables.variables_table(fmus[name].path) in section
     readme = tmp_path / "README.md"
     head = "# Project\n\nIntro text.\n\n## FMU variables\n\n"
     tail = "\n\n## Next section\n\nMore text.\n"
     readme.write_text(head + fmu_tables.START_MARKER + "\nstale table\n" + fmu_tables.END_MARKER + tail)
-    assert fmu_tables.update_readme(readme, fmu_dir) is True
+    assert fmu_tables.update_document(readme, fmu_dir) is True
     text = readme.read_text()
     assert text == head + fmu_tables.marked_section(section) + tail
     assert fmu_tables.current_section(text) == section
-    assert fmu_tables.update_readme(readme, fmu_dir) is False     # idempotent
+    assert fmu_tables.update_document(readme, fmu_dir) is False     # idempotent
     assert readme.read_text() == text
     for broken in ("no markers here\n", fmu_tables.END_MARKER + "\n" + fmu_tables.START_MARKER,
                    (fmu_tables.START_MARKER + "\n" + fmu_tables.END_MARKER + "\n") * 2):
         readme.write_text(broken)
         with pytest.raises(fmu_tables.MarkerError):
-            fmu_tables.update_readme(readme, fmu_dir)
+            fmu_tables.update_document(readme, fmu_dir)
         assert readme.read_text() == broken
     with pytest.raises(FileNotFoundError):
         fmu_tables.fmu_variables_section(tmp_path)
 
 
-def test_readme_fmu_variables_section_matches_the_built_fmus(fmus):
-    """The README's FMU tables are exactly what the current FMUs generate; refresh
-    them with ``rendezvous fmu-tables --readme README.md``."""
-    readme = REPO / "README.md"
-    assert readme.is_file(), "README.md is missing at the repository root"
-    text = readme.read_text(encoding="utf-8")
-    assert "## FMU variables" in text
-    assert text.index("## FMU variables") < text.index(fmu_tables.START_MARKER)
+def test_documented_fmu_variables_match_the_built_fmus(fmus):
+    """docs/fmu-variables.md's tables are exactly what the current FMUs generate;
+    refresh them with ``rendezvous fmu-tables --doc docs/fmu-variables.md``."""
+    doc = REPO / fmu_tables.DOCUMENT
+    assert doc.is_file(), f"{fmu_tables.DOCUMENT} is missing"
+    text = doc.read_text(encoding="utf-8")
+    assert text.startswith("# FMU variables\n")
     assert fmu_tables.current_section(text) == fmu_tables.fmu_variables_section(_fmu_dir(fmus)), \
-        "README.md's FMU tables are stale: run rendezvous fmu-tables --readme README.md"
+        f"{fmu_tables.DOCUMENT}'s FMU tables are stale: run rendezvous fmu-tables --doc {fmu_tables.DOCUMENT}"
 
 
 def test_fmu_tables_command_line_check(fmus, tmp_path):
@@ -578,14 +577,21 @@ def test_fmu_tables_command_line_check(fmus, tmp_path):
     from cosim.cli import main as cli_main
 
     fmu_dir = _fmu_dir(fmus)
-    readme = tmp_path / "README.md"
-    readme.write_text(f"## FMU variables\n\n{fmu_tables.START_MARKER}\n{fmu_tables.END_MARKER}\n")
-    args = ["fmu-tables", "--fmu-dir", str(fmu_dir), "--readme", str(readme)]
+    doc = tmp_path / "fmu-variables.md"
+    doc.write_text(f"# FMU variables\n\n{fmu_tables.START_MARKER}\n{fmu_tables.END_MARKER}\n")
+    args = ["fmu-tables", "--fmus", str(fmu_dir), "--doc", str(doc)]
     run = lambda *extra: CliRunner().invoke(cli_main, args + list(extra))  # noqa: E731
     assert run("--check").exit_code == 1
     assert run().exit_code == 0
     assert run("--check").exit_code == 0
-    readme.write_text("no markers\n")
+    # the former option names still work, and are not offered in --help
+    old = CliRunner().invoke(cli_main, ["fmu-tables", "--fmu-dir", str(fmu_dir),
+                                        "--readme", str(doc), "--check"])
+    assert old.exit_code == 0, old.output
+    help_text = CliRunner().invoke(cli_main, ["fmu-tables", "--help"]).output
+    assert "--fmus" in help_text and "--doc" in help_text
+    assert "--fmu-dir" not in help_text and "--readme" not in help_text
+    doc.write_text("no markers\n")
     res = run()
     assert res.exit_code == 2
     assert "fmu-variables:start" in res.output

@@ -267,8 +267,8 @@ def test_ecos_program_runs_the_ssp_without_preload(ssp_file, segment, master_seg
     assert "LD_PRELOAD" not in ecos.host_environment(Path("/tmp"))
 
 
-def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
-    """The README's shell steps: ``eval "$(rendezvous ecos-env DIR)"`` then
+def test_documented_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
+    """docs/interop.md's shell steps: ``eval "$(rendezvous ecos-env DIR)"`` then
     ``ecos simulate ...``.  libtbb.so.12 comes from the PyPI package tbb, installed
     by pip with the project; nothing from the system's package manager."""
     import shlex
