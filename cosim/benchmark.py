@@ -5,7 +5,7 @@ under the fmpy master, of the 6-DOF plant through the FMUs and of a whole
 The machine may be shared, so every figure is measured as CPU time of this process
 (``time.process_time``: what the run itself cost, whatever else runs) and as wall time
 (what a user waits), and the engines run interleaved, ``repeats`` times each; the best
-and the median are printed.  The targets are issue 14's.
+and the median are printed.  docs/benchmarks.md holds the figures measured this way.
 
 Every run goes through the Python API (:func:`cosim.api.simulate`), as ``rendezvous
 run`` does.  A case with an own aircraft FMU (``[receiver.fmu]``, ``[tanker.fmu]``)
@@ -29,16 +29,6 @@ from pathlib import Path
 
 from . import api
 from .case import Case
-
-#: Issue 14's targets: us per step in-process and through the FMUs (6 instances), the
-#: FMI cost (FMU path / in-process), the 6-DOF real-time factor through the FMUs and the
-#: whole ``rendezvous run fig2`` command, s.
-TARGET_IN_PROCESS_US = 10.0
-TARGET_FMU_US = 40.0
-TARGET_FMI_COST = 3.0
-TARGET_SIXDOF_RTF = 100.0
-TARGET_COMMAND_S = 1.5
-
 
 def load_text() -> str:
     """The load average (1, 5, 15 min) and the number of cores, for the printout."""
@@ -141,33 +131,26 @@ def measure_command(scenario: str, fmu_dir: Path, repeats: int = 1) -> tuple[lis
     return walls, cpus
 
 
-def _mark(value: float, target: float, below: bool = True) -> str:
-    met = value <= target if below else value >= target
-    return f"target {'<=' if below else '>='} {target:g}: {'met' if met else 'missed'}"
-
-
 def engine_lines(ref: Timing | None, fmi: Timing, identical: bool | None, instances: int,
                  note: str | None = None) -> list[str]:
     """The printed lines of :func:`measure_engines`' figures; without the in-process
     timing (``ref`` None) the FMU line and ``note`` (:func:`in_process_note`)."""
     lines = []
-    for label, t, target in (("in-process (no FMI)", ref, TARGET_IN_PROCESS_US),
-                             (f"FMUs + fmpy master ({instances} instances)", fmi,
-                              TARGET_FMU_US)):
+    for label, t in (("in-process (no FMI)", ref),
+                     (f"FMUs + fmpy master ({instances} instances)", fmi)):
         if t is None:
             lines.append(f"  {label + ':':34s} {note}")
             continue
         us = t.us_per_step()
         lines.append(f"  {label + ':':34s} {us:6.1f} us/step {t.real_time_factor():7.0f}x "
                      f"real time (CPU, best; median {t.us_per_step(how=statistics.median):.1f}"
-                     f" us; wall best {t.us_per_step('wall'):.1f} us)   {_mark(us, target)}")
+                     f" us; wall best {t.us_per_step('wall'):.1f} us)")
     if ref is None:
         return lines
     cost = min(fmi.cpu) / min(ref.cpu)
     per_instance = (fmi.us_per_step() - ref.us_per_step()) / instances
     lines.append(f"  {'FMI cost:':34s} {cost:6.2f}x the in-process CPU time "
-                 f"({per_instance:.1f} us per FMU instance per step)   "
-                 f"{_mark(cost, TARGET_FMI_COST)}")
+                 f"({per_instance:.1f} us per FMU instance per step)")
     lines.append(f"  {'results identical:':34s} {'yes' if identical else 'NO'} "
                  f"(every recorded series, FMUs against in-process)")
     return lines
@@ -176,8 +159,7 @@ def engine_lines(ref: Timing | None, fmi: Timing, identical: bool | None, instan
 def sixdof_lines(fmu: Timing, inproc: Timing) -> list[str]:
     rtf = fmu.real_time_factor()
     return [f"  {'6-DOF through the FMUs:':34s} {rtf:7.1f}x real time (CPU; wall "
-            f"{fmu.real_time_factor('wall'):.1f}x; {fmu.us_per_step():.0f} us/step)   "
-            f"{_mark(rtf, TARGET_SIXDOF_RTF, below=False)}",
+            f"{fmu.real_time_factor('wall'):.1f}x; {fmu.us_per_step():.0f} us/step)",
             f"  {'6-DOF in-process (JSBSim floor):':34s} {inproc.real_time_factor():7.1f}x "
             f"real time (CPU; {inproc.us_per_step():.0f} us/step)"]
 
@@ -185,5 +167,4 @@ def sixdof_lines(fmu: Timing, inproc: Timing) -> list[str]:
 def command_lines(scenario: str, walls: list, cpus: list) -> list[str]:
     median = (f", median {statistics.median(walls):.2f} s" if len(walls) > 1 else "")
     return [f"  {f'rendezvous run {scenario} (whole):':34s} wall {min(walls):6.2f} s, CPU "
-            f"{min(cpus):.2f} s (best of {len(walls)}{median}; FMUs built)   "
-            f"{_mark(min(walls), TARGET_COMMAND_S)}"]
+            f"{min(cpus):.2f} s (best of {len(walls)}{median}; FMUs built)"]

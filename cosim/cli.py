@@ -320,8 +320,8 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     """Time SCENARIO (default fig2) in-process and through the FMUs and the fmpy master
     (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
     command, with the machine's load average beside them.  Figures are CPU time of the
-    run (robust on a shared machine) with the wall time beside it, against issue 14's
-    targets.  The campaign figure: python tools/bench_campaign.py.
+    run (robust on a shared machine) with the wall time beside it.  The campaign
+    figure: python tools/bench_campaign.py.
 
     A scenario with an own aircraft FMU ([receiver.fmu], [tanker.fmu]) is timed
     through the FMUs only (the in-process engine cannot fly it); the figures that

@@ -77,7 +77,7 @@ class ParameterSpec:
     description: str
 
 
-#: Every link parameter; the defaults are the realistic link of issue 16 (10 Hz,
+#: Every link parameter; the defaults are the realistic link (10 Hz,
 #: 0.2 s latency, 2 % loss, 3 ft, 0.1 ft/s and 0.05 deg of noise).
 LINK_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("rate", "1/s", 10.0, 1.0, 80.0, "message rate, Hz"),

@@ -144,7 +144,7 @@ def test_missing_or_stale_fmus_are_built(tmp_path):
     assert len(system.ensure_fmus(d)) == every
 
 
-def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
+def test_bench_prints_every_figure_with_the_load(fmu_dir, tmp_path):
     """On a 5 s case: in-process and FMU timings, FMI cost, identical results, 6-DOF,
     the whole command, and the load average beside them."""
     text = (system.Path(cli.scenario_mod.SCENARIO_DIR) / "fig2.toml").read_text()
@@ -163,18 +163,17 @@ def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
     assert "results identical:" in out and "yes (every recorded series" in out
     assert "master's step loop: C, " in out     # the FMUs' compiler built it too
     assert out.count("load average") >= 4
-    assert "target <= 10" in out and "target >= 100" in out
+    assert "target" not in out and "missed" not in out and " met" not in out   # figures only
 
 
 def test_bench_prints_the_whole_commands_best_and_median_wall_time():
-    """The whole command varies from run to run on a shared machine: the target is
-    judged on the best wall time, and the median is printed beside it."""
+    """The whole command varies from run to run on a shared machine: the best wall
+    time is printed, and the median beside it."""
     from cosim import benchmark
     (line,) = benchmark.command_lines("fig2", [1.9, 1.4, 1.6], [2.5, 2.0, 2.2])
-    assert "wall   1.40 s, CPU 2.00 s (best of 3, median 1.60 s" in line
-    assert line.endswith("target <= 1.5: met")
+    assert line.endswith("wall   1.40 s, CPU 2.00 s (best of 3, median 1.60 s; FMUs built)")
     (line,) = benchmark.command_lines("fig2", [1.7], [2.5])
-    assert "(best of 1; FMUs built)" in line and line.endswith("target <= 1.5: missed")
+    assert line.endswith("wall   1.70 s, CPU 2.50 s (best of 1; FMUs built)")
 
 
 def test_an_fmu_error_in_a_step_reaches_the_output_and_summary_with_its_own_text(

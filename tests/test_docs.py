@@ -45,3 +45,57 @@ def test_relative_links_point_at_files(doc):
     text = doc.read_text(encoding="utf-8")
     for target in re.findall(r"\]\(([^)#:\s]+)(?:#[^)]*)?\)", text):
         assert (doc.parent / target).exists(), f"{doc.name} links to {target}, which is missing"
+
+
+# ------------------------------------------------ user-facing text: the product only
+#: What a user reads (docs/contributing.md, "User-facing text"): the README and the
+#: guidance README, docs/, the shipped scenario and campaign files, every command's
+#: --help, and the FMUs' model descriptions.  None of it names a tracker's issues.
+ISSUE_REFERENCE = re.compile(r"\bissues?\s*#?\s*\d+|(?<![\w/&#])#\d+\b", re.I)
+USER_FILES = sorted({README, REPO / "guidance_fmu" / "README.md", *DOCS,
+                     *(REPO / "cosim" / "scenarios").glob("*.toml"),
+                     *(REPO / "cosim" / "campaigns").glob("*.toml")})
+
+
+def _issue_references(text: str) -> list[str]:
+    return [line.strip() for line in text.splitlines() if ISSUE_REFERENCE.search(line)]
+
+
+def test_the_issue_pattern_finds_what_it_should():
+    for hit in ("the targets of issue 14", "(Issue 18; calibrated)", "see #27", "issues 3"):
+        assert _issue_references(hit), hit
+    for miss in ("[speed](results.md#speed)", "case_0012", "Eq. (14)", "&#124;", "tissue 5"):
+        assert not _issue_references(miss), miss
+
+
+@pytest.mark.parametrize("path", USER_FILES, ids=lambda p: str(p.relative_to(REPO)))
+def test_no_user_facing_file_mentions_an_issue(path):
+    assert _issue_references(path.read_text(encoding="utf-8")) == []
+
+
+def _commands(group, prefix=()):
+    import click
+    yield prefix, group
+    if isinstance(group, click.Group):
+        for name, command in group.commands.items():
+            yield from _commands(command, prefix + (name,))
+
+
+def test_no_help_text_mentions_an_issue():
+    from click.testing import CliRunner
+    from cosim.cli import main
+    seen = 0
+    for path, _ in _commands(main):
+        res = CliRunner().invoke(main, [*path, "--help"])
+        assert res.exit_code == 0, (path, res.output)
+        assert _issue_references(res.output) == [], path
+        seen += 1
+    assert seen >= 10       # the top level and every command
+
+
+def test_no_model_description_mentions_an_issue(fmus):
+    import zipfile
+    for name, built in fmus.items():
+        with zipfile.ZipFile(built.path) as zf:
+            text = zf.read("modelDescription.xml").decode("utf-8")
+        assert _issue_references(text) == [], name

@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     if camp.name == "envelope":
         print(f"  projection for all {camp.n_cases} cases ({ENVELOPE_SIMULATED_S:,.0f} s "
               f"simulated): {ENVELOPE_SIMULATED_S / rate / 60:.1f} min wall on "
-              f"{args.workers} worker(s) at this rate (target <= 15 min); "
+              f"{args.workers} worker(s) at this rate; "
               f"{ENVELOPE_SIMULATED_S * cpu / sim / args.workers / 60:.1f} min at the cases' "
               f"CPU rate with {args.workers} whole cores")
     print(f"  {_load()} (after)")

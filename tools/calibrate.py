@@ -1,4 +1,4 @@
-"""Calibrate the unknown tanker turn and wind stand-ins to the note's Table 2 (issue 18).
+"""Calibrate the unknown tanker turn and wind stand-ins to the note's Table 2.
 
 Each case of a calibration campaign (``cosim/campaigns/calibration*.toml``: the tanker
 turn and the alternating airstreams varied, expanded by the project's own campaign code,
@@ -42,7 +42,7 @@ from cosim.units import FT
 #: "at approximately 295 s, when the receiver converges onto the tanker's flight path".
 NOTE_TIMES_S = {"square": 453.0, "diamond": 316.0, "circle": 496.0}
 NOTE_CONVERGENCE_S = 295.0
-#: The acceptance of issue 18: each time within 10 %, the transient within 30 s.
+#: The calibration's acceptance: each time within 10 %, the transient within 30 s.
 TIME_TOLERANCE_ND = 0.10
 CONVERGENCE_TOLERANCE_S = 30.0
 STARTS = tuple(NOTE_TIMES_S)
@@ -101,7 +101,7 @@ def score(times: dict, converge_s: float) -> tuple[float, float]:
     """(objective, worst): the normalised errors are each time's error over 10 % of the
     note's and the convergence time's over 30 s; the objective is their sum of
     squares (infinite if a start does not reach rendezvous), the worst their largest
-    magnitude (<= 1: issue 18's acceptance)."""
+    magnitude (<= 1: the calibration's acceptance)."""
     errs = [(times[s] - NOTE_TIMES_S[s]) / (TIME_TOLERANCE_ND * NOTE_TIMES_S[s])
             for s in STARTS]
     errs.append((converge_s - NOTE_CONVERGENCE_S) / CONVERGENCE_TOLERANCE_S)
@@ -235,7 +235,7 @@ def cmd_top(args) -> int:
     acc = sum(1 for r in rows if r["worst_nd"] <= 1.0)
     fastest = sum(1 for r in rows if r.get("diamond_fastest") == "True")
     print(f"{len(rows)} cases: {met} reach rendezvous from all three starts, "
-          f"{fastest} with the diamond fastest, {acc} within issue 18's acceptance")
+          f"{fastest} with the diamond fastest, {acc} within the calibration's acceptance")
     print("  ".join(["source", "case", *[k.split(".")[-1] for k in keys], "square",
                      "diamond", "circle", "converge", "objective", "worst"]))
     for r in rows[:args.n]:
@@ -282,7 +282,7 @@ def write_scenarios(camp, index: int, out_dir: Path) -> list[Path]:
         d["receiver"] = src["receiver"]
         d["simulation"] = src["simulation"]
         lines = [
-            f"# {title}, calibrated (issue 18; docs/calibration.md).",
+            f"# {title}, calibrated (docs/calibration.md).",
             f"# The receiver's start is the note's, as in {name}.toml.  The tanker turn and the",
             "# wind are the stand-ins of the calibration: case "
             f"{index} of the campaign '{camp.name}'",

@@ -1,4 +1,4 @@
-"""Issue 16's acceptance on both plants: the Fig. 2 and Table 2 starts over the
+"""The datalink's acceptance on both plants: the Fig. 2 and Table 2 starts over the
 realistic default link ([datalink] and [navigation] with every key at its default:
 10 Hz, 0.2 s latency, 2 % loss; 3 ft, 0.1 ft/s, 0.05 deg of tanker state noise; 3 ft of
 receiver position noise), on the point mass and the 6-DOF plant, judged on the true

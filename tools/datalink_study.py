@@ -2,7 +2,7 @@
 envelope campaign's starts, in-process (the reference engine, bit-identical to the
 FMUs: tests/test_scenario_datalink.py).
 
-Every setting is the realistic default link of issue 16 (10 Hz, 0.2 s latency, 2 %
+Every setting is the realistic default link (10 Hz, 0.2 s latency, 2 %
 loss; 3 ft, 0.1 ft/s, 0.05 deg of tanker state noise; 3 ft of receiver position
 noise) with one thing changed: the latency, the message rate, the loss (independent,
 or in outages), or every noise scaled.  Each is flown from the first N starts of

@@ -1,4 +1,4 @@
-"""Ctrl-C at random moments of real ``rendezvous run`` processes (issue 13, item 1).
+"""Ctrl-C at random moments of real ``rendezvous run`` processes.
 
 Starts ``rendezvous run SCENARIO`` N times (one process per trial), sends each one
 SIGINT after a random delay drawn uniformly between 0 and the duration of an

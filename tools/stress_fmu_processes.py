@@ -10,8 +10,8 @@ each (JSBSimAircraft ``aircraft = 3``, ...), ``--workers`` at a time.
 
 An *abort* is a child killed by a signal (negative exit code), exit code 134
 (SIGABRT through a shell), or heap damage reported on stderr ("corrupted
-double-linked list", "double free", ...) whatever the exit code.  Issue 10: these
-showed depending on the heap layout (e.g. the length of the venv's path), so run it
+double-linked list", "double free", ...) whatever the exit code.  These have
+shown depending on the heap layout (e.g. the length of the venv's path), so run it
 from the interpreters and install modes in question (``--python``).
 
     python tools/stress_fmu_processes.py                  # builds the FMUs into a temp dir
