@@ -25,43 +25,35 @@ from .units import DEG, FPS2  # noqa: E402
 from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED,  # noqa: E402
                          EXIT_INVALID, EXIT_NOT_MET as EXIT_NO_RENDEZVOUS,
                          EXIT_OK as EXIT_RENDEZVOUS, ensure_fmus, fail as _fail,
-                         fmus_option, load_scenario, lock_out_dir, prepare_out_dir, slug,
-                         unlock_out_dirs)
-
-
-def _summary_table(summary: dict) -> str:
-    def fmt(key, v):
-        if key == "rendezvous":
-            return "yes" if v else "no"
-        if key == "error":
-            return v or "none"
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.6g}"
-        return str(v)
-    width = max(len(label) for _, label in report.SUMMARY)
-    return "\n".join(f"  {label:<{width}}  {fmt(key, summary[key])}"
-                     for key, label in report.SUMMARY)
+                         default_out_dir, fmus_option, load_scenario, lock_out_dir,
+                         prepare_out_dir, unlock_out_dirs)
 
 
 class _Progress:
-    """tqdm bar over simulated time with real-time factor and range."""
+    """tqdm bar over simulated time with real-time factor and range.
 
-    def __init__(self, total: float):
+    The bar is shown at once; its clock starts with the first simulated second, so
+    that the time to the stop time is estimated from the stepping alone, not from the
+    start of the FMU instances before it."""
+
+    def __init__(self, total: float, file=None):
         from tqdm import tqdm
         import time
         self._time = time.perf_counter
-        self.t0 = self._time()
-        self.bar = tqdm(total=round(total), unit="sim-s", dynamic_ncols=True,
+        self.t0 = self.t_first = None
+        self.bar = tqdm(total=round(total), unit="sim-s", dynamic_ncols=True, file=file,
                         bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]")
         self.last = 0.0
 
     def __call__(self, t: float, rng: float) -> None:
+        if self.t0 is None:        # the first step: from here on the rate is the run's
+            self.t0, self.t_first = self._time(), t
+            self.bar.unpause()
         wall = self._time() - self.t0
         self.bar.update(t - self.last)
         self.last = t
-        self.bar.set_postfix_str(f"RTF {t / wall if wall > 0 else 0:.0f}x, "
+        rtf = (t - self.t_first) / wall if wall > 0 else 0
+        self.bar.set_postfix_str(f"RTF {rtf:.0f}x, "
                                  f"range {rng / 0.3048:,.0f} ft", refresh=False)
 
     def close(self) -> None:
@@ -94,7 +86,7 @@ def main() -> None:
     """Aerial-refueling rendezvous: adaptive-PN guidance as FMI co-simulation."""
 
 
-@main.command()
+@main.command(short_help="Build the FMUs.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("fmus"), show_default=True, help="folder for the .fmu files")
 @click.argument("names", nargs=-1)
@@ -114,10 +106,11 @@ def build(out_dir: Path, names: tuple) -> None:
     click.echo(f"master's step loop: {stepper.prepare()}")
 
 
-@main.command()
+@main.command(short_help="Run a scenario to rendezvous; write its results and figures.")
 @click.argument("scenario", required=False, default="fig2")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              help="output folder (default results/<scenario name>/)")
+              help="output folder (default results/SCENARIO/: the shipped name, or the "
+                   "file's name without .toml)")
 @click.option("--plant", type=click.Choice(scenario_mod.PLANTS),
               help="aircraft model for both aircraft (overrides the scenario)")
 @click.option("--engine", type=click.Choice(engines.ENGINES), default="fmi",
@@ -160,18 +153,18 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     from . import plot_worker
     figures = plot_worker.start()   # imports matplotlib on the other core meanwhile
     try:
-        _run_scenario(sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet, compare,
-                      figures)
+        _run_scenario(scenario, sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet,
+                      compare, figures)
     finally:
         if figures is not None:
             figures.close()
 
 
-def _run_scenario(sc, case, plant: str, out_dir: Path | None, engine: str, coupling: str,
-                  fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
+def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine: str,
+                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
     from . import api, plot_worker
     given = out_dir is not None
-    out_dir = out_dir or Path("results") / slug(sc.case.name)
+    out_dir = out_dir or default_out_dir(typed, "scenario")
     prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
     lock_out_dir(out_dir, given)       # one run at a time per output folder
 
@@ -202,7 +195,7 @@ def _run_scenario(sc, case, plant: str, out_dir: Path | None, engine: str, coupl
     phase = "output writing"
     try:
         _write_outputs(out_dir, result.columns, summary, sc, figures)
-        click.echo(_summary_table(summary))
+        click.echo(report.summary_table(summary))
         if compare and not result.error:
             phase = "the --compare run"
             from . import compare as compare_mod
@@ -308,7 +301,7 @@ def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
     return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir)
 
 
-@main.command()
+@main.command(short_help="Time a scenario: in-process, through the FMUs, 6-DOF, whole run.")
 @click.argument("scenario", required=False, default="fig2")
 @fmus_option("where the FMUs are (built there if missing or stale)")
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
@@ -406,7 +399,7 @@ def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
         raise FigureError(f"{type(exc).__name__}: {exc}") from exc
 
 
-@main.command("fmu-tables")
+@main.command("fmu-tables", short_help="Print or update the tables of the FMUs' variables.")
 @click.option("--doc", type=click.Path(dir_okay=False, path_type=Path),
               help="document to update between its marker comments, such as "
                    "docs/fmu-variables.md (default: print the section)")

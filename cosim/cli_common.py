@@ -20,16 +20,22 @@ def slug(name: str, default: str = "scenario") -> str:
     return "_".join(p for p in keep.split("_") if p) or default
 
 
+def default_out_dir(typed: str | Path, default: str) -> Path:
+    """``results/<what the user typed>/``: a shipped name as it is (``table2_square``),
+    a file by its name without the extension (``my_runs/calm.toml``: ``calm``)."""
+    return Path("results") / slug(Path(typed).stem, default)
+
+
 def fail(message: str, code: int = EXIT_INVALID):
     """Print ``error: message`` to stderr and exit with ``code``."""
     click.echo(f"error: {message}", err=True)
     sys.exit(code)
 
 
-def prepare_out_dir(out_dir: Path, given: bool, what: str = "scenario") -> None:
+def prepare_out_dir(out_dir: Path, given: bool) -> None:
     """Make ``out_dir`` and check that a file can be written in it, before any run;
     a folder that cannot be (a file in the way, read-only, a name too long) exits 2.
-    ``given``: the folder came from --out (else from the ``what``'s name)."""
+    ``given``: the folder came from --out (else from what was typed)."""
     fix = "give another --out" if given else f"give --out DIR"
     if out_dir.exists() and not out_dir.is_dir():
         fail(f"--out {out_dir}: exists and is not a folder; {fix}")
@@ -38,9 +44,6 @@ def prepare_out_dir(out_dir: Path, given: bool, what: str = "scenario") -> None:
         with tempfile.NamedTemporaryFile(dir=out_dir, prefix=".write_check_"):
             pass
     except OSError as exc:
-        if exc.errno == errno.ENAMETOOLONG and not given:
-            fail(f"the {what}'s name makes an output folder name of {len(out_dir.name)} "
-                 f"characters, more than the file system allows; shorten 'name' or {fix}")
         where = f"--out {out_dir}" if given else f"output folder {out_dir}"
         reason = exc.strerror or str(exc)
         if exc.errno in (errno.ENOTDIR, errno.EEXIST):
@@ -101,6 +104,7 @@ def ensure_fmus(fmu_dir: Path, names=None) -> None:
     from . import system
 
     try:
-        system.ensure_fmus(fmu_dir, *(() if names is None else (names,)))
+        system.ensure_fmus(fmu_dir, system.FMU_NAMES if names is None else names,
+                           announce=lambda text: click.echo(text, err=True))
     except Exception as exc:   # a build failure is a broken installation
         fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FAILED)

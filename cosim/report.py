@@ -112,6 +112,23 @@ SUMMARY = (
 SUMMARY_FIELDS = tuple(key for key, _ in SUMMARY)
 
 
+def summary_table(summary: dict) -> str:
+    """The summary as the commands print it: one labelled line per field of
+    :data:`SUMMARY`; ``rendezvous`` yes/no, no error ``none``, a missing figure ``-``."""
+    def fmt(key, v):
+        if key == "rendezvous":
+            return "yes" if v else "no"
+        if key == "error":
+            return v or "none"
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.6g}"
+        return str(v)
+    width = max(len(label) for _, label in SUMMARY)
+    return "\n".join(f"  {label:<{width}}  {fmt(key, summary[key])}" for key, label in SUMMARY)
+
+
 def summary_dict(scenario: str, plant: str, rendezvous: bool, time_s, sim_time_s: float,
                  final: dict, steps: int, wall_time_s: float, error) -> dict:
     """The summary.json fields, in the note's units."""

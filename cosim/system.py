@@ -273,9 +273,10 @@ def simulate(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_eve
         return run(case, master, record_every=record_every, progress=progress)
 
 
-def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES) -> list[Path]:
+def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES, announce=None) -> list[Path]:
     """Build the FMUs into ``fmu_dir`` if any is missing or was built from other
-    sources than the installed ones; returns the paths of the FMUs built."""
+    sources than the installed ones; returns the paths of the FMUs built.
+    ``announce(text)``, if given, is told where and why before a build starts."""
     from fmus import build
 
     fmu_dir = Path(fmu_dir)
@@ -285,6 +286,11 @@ def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES) -> list[Path]:
     stale = not stamp.is_file() or stamp.read_text().strip() != fingerprint
     if not missing and not stale:
         return []
+    if announce is not None:
+        why = (f"missing: {', '.join(missing)}" if missing and len(missing) < len(names)
+               else "none there yet" if missing else "built from other sources")
+        announce(f"building the FMUs into {fmu_dir.resolve()}/ ({why}; --fmus DIR "
+                 f"builds them elsewhere)")
     built = build.build_fmus(fmu_dir, None if stale else missing)
     build.write_fingerprint(fmu_dir)
     return built

@@ -513,3 +513,47 @@ def test_a_killed_build_leaves_a_folder_that_the_next_build_removes(tmp_path):
     assert res.returncode == 0, res.stderr
     assert not folder.exists()
     assert not list(tmp.glob("rendezvous_fmu_build_*"))
+
+
+def test_the_progress_bars_first_estimate_comes_from_the_stepping_alone():
+    """A slow start (FMU instances starting, a loaded machine) before the first step
+    does not enter the estimate of the time left: stepping at about 100 simulated s
+    per s toward a 2000 s stop time, every estimate printed is under a minute."""
+    import io
+    import re
+    import time as time_mod
+
+    out = io.StringIO()
+    bar = cli._Progress(2000.0, file=out)
+    time_mod.sleep(1.0)                      # the start before the first step
+    for t in range(1, 60):
+        bar(float(t), 1000.0)
+        time_mod.sleep(0.01)
+    bar.close()
+    remaining = re.findall(r"<(\d+):(\d+)(?::(\d+))?", out.getvalue())
+    assert remaining, out.getvalue()
+    for parts in remaining:
+        h, m, s = (0, *map(int, parts[:2])) if not parts[2] else map(int, parts)
+        assert 3600 * h + 60 * m + s < 60, out.getvalue()
+
+
+def test_run_says_where_it_builds_the_fmus(tmp_path, monkeypatch):
+    from fmus import build
+
+    def no_compiler(*args, **kwargs):
+        raise build.BuildError("no C compiler (test)")
+    monkeypatch.setattr(build, "build_fmus", no_compiler)
+    monkeypatch.chdir(tmp_path)
+    res = invoke("run", "--quiet")
+    assert res.exit_code == 3
+    assert (f"building the FMUs into {tmp_path.resolve() / 'fmus'}/ (none there yet; "
+            f"--fmus DIR builds them elsewhere)") in res.output
+    assert "could not build the FMUs into fmus: no C compiler (test)" in res.output
+
+
+def test_the_top_level_help_lines_are_complete():
+    res = invoke("--help")
+    commands = res.output.split("Commands:\n", 1)[1].splitlines()
+    assert len(commands) == len(cli.main.commands)
+    for line in commands:
+        assert not line.rstrip().endswith("...") and line.rstrip().endswith("."), line

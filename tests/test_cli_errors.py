@@ -151,14 +151,22 @@ def test_a_folder_the_machine_refuses_exits_2_before_the_run(tmp_path, monkeypat
     assert "--out /proc/self: cannot write there" in one_error_line(out)
 
 
-def test_a_name_longer_than_a_file_name_without_out_exits_2(tmp_path, monkeypatch):
+def test_the_output_folder_is_named_after_what_was_typed(tmp_path, monkeypatch):
+    """Not after the scenario's ``name``: a shipped name as typed, a file by its name
+    (so a name longer than a file name makes no folder name at all)."""
+    from cosim import cli
+
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt       # the run's outputs are written as if interrupted
+    monkeypatch.setattr(cli, "_simulate", stop)
     path = tmp_path / "long.toml"
     path.write_text(FIG2.replace('name = "Fig. 2"', f'name = "{"x" * 300}"', 1))
     monkeypatch.chdir(tmp_path)
-    code, out = run("run", path, "--quiet")
-    assert code == 2
-    assert ("the scenario's name makes an output folder name of 300 characters, more than "
-            "the file system allows; shorten 'name' or give --out DIR") in one_error_line(out)
+    for typed, folder in ((path, "long"), ("table2_square", "table2_square")):
+        code, out = run("run", typed, "--quiet")
+        assert code == 130, out
+        assert (tmp_path / "results" / folder / "summary.json").is_file(), out
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["long", "table2_square"]
 
 
 def test_disk_full_while_writing_the_outputs_exits_3(tmp_path, monkeypatch):

@@ -1,6 +1,7 @@
 """The user-facing documents: the README stays a short entry point whose quick start
-works on a fresh clone, and every relative link in README.md and docs/ points at a file
-that exists."""
+works on a fresh clone, every relative link in README.md and docs/ points at a file
+that exists, every code block is run or loaded by a test, and no user-facing text
+names a tracker's issue."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import re
 from pathlib import Path
 
 import pytest
+
+import doc_blocks
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
@@ -99,3 +102,48 @@ def test_no_model_description_mentions_an_issue(fmus):
         with zipfile.ZipFile(built.path) as zf:
             text = zf.read("modelDescription.xml").decode("utf-8")
         assert _issue_references(text) == [], name
+
+
+# --------------------------------------------------------- every code block is used
+#: Each python block of README.md and docs/, and the test that runs it as written.
+PYTHON_BLOCKS = {
+    ("README.md", 0): "tests/test_api.py::test_the_readme_python_example_runs_as_written",
+    ("docs/interop.md", 0): "tests/test_ssp_ecos.py::test_the_documented_python_example_runs",
+}
+
+
+def test_every_python_block_is_run_by_a_test():
+    found = {(str(doc.relative_to(REPO)), i)
+             for doc in [README, *DOCS] for i, _ in enumerate(doc_blocks.blocks(doc, "python"))}
+    assert found == set(PYTHON_BLOCKS)
+    for test in PYTHON_BLOCKS.values():
+        module, name = test.split("::")
+        assert f"def {name}(" in (REPO / module).read_text(encoding="utf-8"), test
+
+
+def _toml_blocks():
+    for doc in [README, *DOCS]:
+        for i, block in enumerate(doc_blocks.blocks(doc, "toml")):
+            yield pytest.param(block, id=f"{doc.name}[{i}]")
+
+
+@pytest.mark.parametrize("block", list(_toml_blocks()))
+def test_every_toml_block_is_a_valid_file_or_section(block, tmp_path):
+    """A whole scenario or campaign loads as it is; a section loads in the shipped
+    fig2 scenario (an own aircraft FMU's section names a file of the reader's, so it
+    is only parsed)."""
+    import tomllib
+
+    from cosim import scenario
+    from cosim.campaigns import campaign
+
+    data = tomllib.loads(block)
+    if "base" in data:
+        path = tmp_path / "campaign.toml"
+        path.write_text(block, encoding="utf-8")
+        assert campaign.load(path).n_cases > 0
+    elif "receiver" in data and "tanker" in data:
+        assert scenario.parse(data).case.name
+    elif "fmu" not in data.get("receiver", {}):
+        base = tomllib.loads((scenario.SCENARIO_DIR / "fig2.toml").read_text(encoding="utf-8"))
+        assert scenario.parse({**base, **data}).case.name == "Fig. 2"

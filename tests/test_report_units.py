@@ -29,3 +29,16 @@ def test_the_guidance_units_of_the_report_are_the_guidance_fmus(fmus):
     for name in declared:
         suffix, factor = report.column_name(f"guidance.{name}")
         assert suffix.startswith(f"guidance_{name}_") and factor > 0
+
+
+def test_the_printed_summary_has_one_format():
+    from cosim import report
+    summary = dict.fromkeys(report.SUMMARY_FIELDS)
+    summary.update(scenario="Fig. 2", plant="point-mass", rendezvous=False, sim_time_s=12.5,
+                   steps=1000)
+    width = 2 + max(len(label) for _, label in report.SUMMARY) + 2
+    lines = {line[:width].strip(): line[width:]
+             for line in report.summary_table(summary).splitlines()}
+    assert lines["error"] == "none" and lines["rendezvous"] == "no"
+    assert lines["time to rendezvous, s"] == "-" and lines["simulated time, s"] == "12.5"
+    assert lines["steps"] == "1000"

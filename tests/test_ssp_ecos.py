@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+import doc_blocks
 import ecos_support
 from fmu_support import prebuilt_fmu_dir
 
@@ -294,3 +295,12 @@ def test_documented_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_f
     rows = (run_dir / "fig2.csv").read_text().splitlines()
     assert rows[0].startswith("iterations, time, ") and len(rows) == 1 + 81   # t = 0 .. 1 s
     assert "guidance::range[REAL]" in rows[0]
+
+
+def test_the_documented_python_example_runs(ssp_file, tmp_path, monkeypatch, capsys):
+    """docs/interop.md's Python block, as written, next to an exported fig2.ssp."""
+    (block,) = doc_blocks.blocks("docs/interop.md", "python")
+    (tmp_path / "fig2.ssp").write_bytes(ssp_file.read_bytes())
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "docs/interop.md (python)", "exec"), {})
+    assert capsys.readouterr().out.split() == ["True", "230.5"]

@@ -10,10 +10,10 @@ import click
 
 from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
                           EXIT_NOT_MET as EXIT_SOME_FAILED, EXIT_OK as EXIT_ALL_RENDEZVOUS,
-                          fail as _fail, fmus_option, prepare_out_dir, slug)
+                          default_out_dir, fail as _fail, fmus_option, prepare_out_dir)
 
 
-@click.command()
+@click.command(short_help="Run a campaign of many cases, locally or on Dask.")
 @click.argument("campaign_file", metavar="CAMPAIGN")
 @click.option("--workers", type=click.IntRange(min=1),
               help="local worker processes (default: one per core)")
@@ -21,8 +21,9 @@ from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
               help="run on the Dask cluster whose scheduler is at ADDRESS "
                    "(tcp://HOST:PORT) instead of locally")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              help="results folder (default results/<campaign name>/); a folder that "
-                   "holds some of the campaign's cases is resumed")
+              help="results folder (default results/CAMPAIGN/: the shipped name, or the "
+                   "file's name without .toml); a folder that holds some of the "
+                   "campaign's cases is resumed")
 @fmus_option()
 @click.option("--worst", "n_worst", type=click.IntRange(min=0), default=10, show_default=True,
               help="how many worst cases to list and write as scenario files")
@@ -49,8 +50,8 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
         _fail("--workers applies to the local pool; with --scheduler the cluster's workers "
               "run the cases")
     given = out_dir is not None
-    out_dir = out_dir or Path("results") / slug(camp.name, "campaign")
-    prepare_out_dir(out_dir, given, "campaign")   # before any case: results must be savable
+    out_dir = out_dir or default_out_dir(campaign_file, "campaign")
+    prepare_out_dir(out_dir, given)   # before any case: results must be savable
     where = f"Dask scheduler {scheduler}" if scheduler else \
         f"{workers or sweep_mod.default_workers()} local worker process(es)"
     click.echo(f"campaign {camp.name}: {camp.n_cases} cases on {where}; results in {out_dir}/")

@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from ..cli_common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NOT_MET, EXIT_OK, ensure_fmus,
-                          fail, fmus_option, load_scenario, prepare_out_dir, slug)
+                          default_out_dir, fail, fmus_option, load_scenario,
+                          prepare_out_dir)
 
 
 def _check_out_file(out_file: Path, suffix: str) -> None:
@@ -69,7 +70,7 @@ def _export(what: str, out_file: Path, write):
              f"space or give another --out", EXIT_FAILED)
 
 
-@click.command("export-ssp")
+@click.command("export-ssp", short_help="Write a scenario's system as an SSP 1.0 archive.")
 @click.argument("scenario")
 @click.option("--out", "out_file", type=click.Path(path_type=Path),
               required=True, help="the .ssp file to write")
@@ -85,7 +86,7 @@ def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
                f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
 
 
-@click.command("export-fmu")
+@click.command("export-fmu", short_help="Write a scenario's whole system as one FMU.")
 @click.argument("scenario")
 @click.option("--out", "out_file", type=click.Path(path_type=Path),
               required=True, help="the .fmu file to write")
@@ -102,7 +103,7 @@ def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
                f"{case.stop_time:g} --output-interval {case.step:g}")
 
 
-@click.command("ecos-env")
+@click.command("ecos-env", short_help="Print the shell exports for Ecos's programs.")
 @click.argument("bin_dir", metavar="DIR", type=click.Path(file_okay=False, path_type=Path))
 def ecos_env(bin_dir: Path) -> None:
     """Copy Ecos's ecos and proxyfmu programs (with their run bit) into DIR and print
@@ -117,10 +118,10 @@ def ecos_env(bin_dir: Path) -> None:
         fail(str(exc), EXIT_NOT_MET)
 
 
-@click.command("run-ssp")
+@click.command("run-ssp", short_help="Run an SSP 1.0 system on this project's master.")
 @click.argument("ssp_file", metavar="FILE.ssp", type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              help="output folder (default results/<the SSD's name>/)")
+              help="output folder (default results/FILE/: the file's name without .ssp)")
 @click.option("--step", type=float, help="communication step, s (default: the SSP's, from "
                                          "this project's annotation)")
 @click.option("--stop-time", type=float,
@@ -154,8 +155,8 @@ def run_ssp(ssp_file: Path, out_dir: Path | None, step: float | None,
             click.echo(f"note: {len(ssp.ignored)} bound parameter(s) match no variable and "
                        f"are ignored (SSP 1.0): {', '.join(ssp.ignored[:10])}", err=True)
         given = out_dir is not None
-        out_dir = out_dir or Path("results") / slug(ssp.name, "ssp")
-        prepare_out_dir(out_dir, given, "SSP")
+        out_dir = out_dir or default_out_dir(ssp_file, "ssp")
+        prepare_out_dir(out_dir, given)
         bar = None
         if not quiet:
             from tqdm import tqdm
@@ -206,12 +207,7 @@ def _write_ssp_outputs(out_dir: Path, ssp, case, result) -> None:
             report.plot_controls(out_dir / "controls.png", result.columns, case.name,
                                  case.guidance.turn_rate_max / DEG,
                                  case.guidance.accel_max / FPS2)
-        width = max(len(label) for _, label in report.SUMMARY)
-        for key, label in report.SUMMARY:
-            v = summary[key]
-            text = ("yes" if v else "no") if isinstance(v, bool) else \
-                "-" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
-            click.echo(f"  {label:<{width}}  {text}")
+        click.echo(report.summary_table(summary))
         return
     from fmpy.util import write_csv
     from ..api import to_array
