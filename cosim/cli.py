@@ -372,7 +372,7 @@ def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc, figures=None
     that process while the files are written; the outcome is the same."""
     plotted = len(columns.get("time", [])) > 1
     g = sc.case.guidance
-    args = (sc.case.name, g.turn_rate_max / DEG, g.accel_max / FPS2)
+    args = (report.run_label(summary), g.turn_rate_max / DEG, g.accel_max / FPS2)
     if plotted and figures is not None:
         figures.draw(out_dir, columns, *args)
     with interrupts.deferred():

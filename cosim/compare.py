@@ -14,10 +14,10 @@ import dataclasses
 import math
 from pathlib import Path
 
+from .report import PLANT_LABELS
 from .units import DEG, FPS, FT
 
 PLANTS = ("point-mass", "jsbsim")
-LABELS = {"point-mass": "point mass", "jsbsim": "6-DOF (JSBSim f16 / 737)"}
 DEFAULT_FIGURE = Path(__file__).with_name("figures") / "fig2_pointmass_vs_6dof.png"
 
 
@@ -34,7 +34,7 @@ def run_both(case, engine: str = "reference", fmu_dir: Path = Path("fmus"),
 def summary_line(plant: str, result) -> str:
     f = result.final
     t = f"{result.time:.1f} s" if result.rendezvous else f"no rendezvous ({result.sim_time:.0f} s)"
-    return (f"{LABELS[plant]:<26} rendezvous {t}; final distance {f['distance'] / FT:.3g} ft, "
+    return (f"{PLANT_LABELS[plant]:<26} rendezvous {t}; final distance {f['distance'] / FT:.3g} ft, "
             f"heading error {f['heading_error'] / DEG:.2g} deg, airspeed error "
             f"{f['airspeed_error'] / FPS:.2g} ft/s; real-time factor "
             f"{result.real_time_factor:.0f}")
@@ -56,7 +56,7 @@ def plot_comparison(path: Path, results: dict, title: str) -> None:
         for who in ("receiver", "tanker"):
             e = [v / FT for v in cols[f"{who}.east"]]
             n = [v / FT for v in cols[f"{who}.north"]]
-            ax.plot(e, n, color=colours[who], label=f"{who}, {LABELS[plant]}", **styles[plant])
+            ax.plot(e, n, color=colours[who], label=f"{who}, {PLANT_LABELS[plant]}", **styles[plant])
             if plant == "point-mass":
                 psi = cols[f"{who}.heading"][0]
                 ax.plot(e[0], n[0], marker=(3, 0, -math.degrees(psi)), ms=11,
@@ -64,7 +64,7 @@ def plot_comparison(path: Path, results: dict, title: str) -> None:
             ax.plot(e[-1], n[-1], "o", color=colours[who], ms=3.5)
     ax.set_xlabel("east, ft")
     ax.set_ylabel("north, ft")
-    times = ", ".join(f"{LABELS[p]} {r.time:.0f} s" if r.rendezvous else f"{LABELS[p]} none"
+    times = ", ".join(f"{PLANT_LABELS[p]} {r.time:.0f} s" if r.rendezvous else f"{PLANT_LABELS[p]} none"
                       for p, r in results.items())
     ax.set_title(f"{title}: point mass and 6-DOF\nrendezvous at {times}", fontsize=10)
     ax.set_aspect("equal", adjustable="datalim")

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from guidance_fmu import interface
@@ -204,15 +205,42 @@ def _series(columns: dict, name: str, factor: float = 1.0) -> list[float]:
     return [v / factor for v in columns.get(name, [])]
 
 
-def plot_trajectory(path: Path, columns: dict, title: str, extra: dict | None = None) -> None:
+#: How the figures name each plant.
+PLANT_LABELS = {"point-mass": "point mass", "jsbsim": "6-DOF (JSBSim f16 / 737)"}
+
+
+@dataclass(frozen=True)
+class RunLabel:
+    """What a run's figures say about it: the title names the scenario and the plant,
+    and the trajectory marks where rendezvous was declared (``rendezvous_s``, None if
+    it was not)."""
+
+    scenario: str
+    plant: str
+    rendezvous_s: float | None = None
+
+    def __str__(self) -> str:
+        return f"{self.scenario}, {PLANT_LABELS.get(self.plant, self.plant)}"
+
+
+def run_label(summary: dict) -> RunLabel:
+    """The :class:`RunLabel` of the run whose summary (:func:`run_summary`) is given."""
+    return RunLabel(summary["scenario"], summary["plant"],
+                    summary["time_s"] if summary["rendezvous"] else None)
+
+
+def plot_trajectory(path: Path, columns: dict, title: str | RunLabel,
+                    extra: dict | None = None) -> None:
     """Overhead view (east right, north up) as in the note's Figs. 2 and 4: receiver,
-    tanker, predicted rendezvous points and start triangles pointing along the
-    initial headings.  ``extra`` maps a label to (east_ft, north_ft) lists of more
-    receiver tracks to overlay."""
+    tanker, predicted rendezvous points, start triangles pointing along the initial
+    headings, and (with a :class:`RunLabel` of a run that reached it) the point where
+    rendezvous was declared.  ``extra`` maps a label to (east_ft, north_ft) lists of
+    more receiver tracks to overlay."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rendezvous_s = getattr(title, "rendezvous_s", None)
     fig, ax = plt.subplots(figsize=(8, 8))
     for who, colour in (("receiver", "tab:blue"), ("tanker", "tab:red")):
         e = _series(columns, f"{who}.east", FT)
@@ -222,19 +250,24 @@ def plot_trajectory(path: Path, columns: dict, title: str, extra: dict | None = 
         ax.plot(e, n, color=colour, lw=1.5, label=who)
         psi = columns[f"{who}.heading"][0]
         ax.plot(e[0], n[0], marker=(3, 0, -math.degrees(psi)), ms=12, color=colour,
-                ls="none")
-        ax.plot(e[-1], n[-1], "o", color=colour, ms=4)
+                ls="none", label=f"{who} start (along its heading)")
+        if rendezvous_s is None:
+            ax.plot(e[-1], n[-1], "o", color=colour, ms=4, label=f"{who} at the end")
     rz_e = _series(columns, "guidance.rz_east", FT)
     rz_n = _series(columns, "guidance.rz_north", FT)
     if rz_e:
         step = max(1, len(rz_e) // 200)
         ax.plot(rz_e[1::step], rz_n[1::step], ".", color="tab:green", ms=3,
                 label="predicted rendezvous point")
+    if rendezvous_s is not None and _series(columns, "receiver.east", FT):
+        ax.plot(_series(columns, "receiver.east", FT)[-1],
+                _series(columns, "receiver.north", FT)[-1], "*", color="k", ms=14,
+                ls="none", label=f"rendezvous declared, t = {rendezvous_s:g} s")
     for label, (e, n) in (extra or {}).items():
         ax.plot(e, n, lw=1.2, ls="--", label=label)
     ax.set_xlabel("east, ft")
     ax.set_ylabel("north, ft")
-    ax.set_title(title)
+    ax.set_title(str(title))
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best")
@@ -243,7 +276,7 @@ def plot_trajectory(path: Path, columns: dict, title: str, extra: dict | None = 
     plt.close(fig)
 
 
-def plot_controls(path: Path, columns: dict, title: str, turn_rate_max_dps: float,
+def plot_controls(path: Path, columns: dict, title: str | RunLabel, turn_rate_max_dps: float,
                   accel_max_fps2: float) -> None:
     """Turn-rate and acceleration commands with their limits (the note's Figs. 5-6)."""
     import matplotlib
@@ -252,16 +285,20 @@ def plot_controls(path: Path, columns: dict, title: str, turn_rate_max_dps: floa
 
     t = columns["time"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-    a1.plot(t, _series(columns, "guidance.heading_rate_cmd", math.pi / 180.0), lw=1)
-    a2.plot(t, _series(columns, "guidance.acceleration_cmd", FPS2), lw=1, color="tab:orange")
+    a1.plot(t, _series(columns, "guidance.heading_rate_cmd", math.pi / 180.0), lw=1,
+            label="guidance command")
+    a2.plot(t, _series(columns, "guidance.acceleration_cmd", FPS2), lw=1, color="tab:orange",
+            label="guidance command")
     for ax, lim, label in ((a1, turn_rate_max_dps, "turn-rate command, deg/s"),
                            (a2, accel_max_fps2, "acceleration command, ft/s$^2$")):
         for s in (-1, 1):
-            ax.axhline(s * lim, color="k", ls=":", lw=1)
+            ax.axhline(s * lim, color="k", ls=":", lw=1,
+                       label=f"limit, +/-{lim:g}" if s == 1 else None)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
     a2.set_xlabel("time, s")
-    a1.set_title(title)
+    a1.set_title(str(title))
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

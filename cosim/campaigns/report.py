@@ -296,6 +296,7 @@ def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     ok = [r for r in rows.values() if status(r) == "rendezvous"]
     times = [r["time_s"] for r in ok]
@@ -323,6 +324,7 @@ def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
     fig.suptitle(f"{title}: {len(ok)} of {len(rows)} cases reach rendezvous")
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))    # counts of cases
     fig.tight_layout()
     _save(fig, path)
 

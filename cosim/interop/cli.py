@@ -203,8 +203,9 @@ def _write_ssp_outputs(out_dir: Path, ssp, case, result) -> None:
             report.write_csv(out_dir / "results.csv", result.columns)
             report.write_summary(out_dir / "summary.json", summary)
         if len(result.columns.get("time", [])) > 1:
-            report.plot_trajectory(out_dir / "trajectory.png", result.columns, case.name)
-            report.plot_controls(out_dir / "controls.png", result.columns, case.name,
+            label = report.run_label(summary)
+            report.plot_trajectory(out_dir / "trajectory.png", result.columns, label)
+            report.plot_controls(out_dir / "controls.png", result.columns, label,
                                  case.guidance.turn_rate_max / DEG,
                                  case.guidance.accel_max / FPS2)
         click.echo(report.summary_table(summary))
