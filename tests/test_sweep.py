@@ -281,6 +281,31 @@ def test_local_pool_rows_hold_inputs_and_summary_fields(mix_reference):
     assert 1 <= len(workers) <= 2   # two processes ran all six cases
 
 
+class _InThisProcess:
+    """A third executor (cosim.campaigns.executor): every case in this process, in
+    order, on one CaseRunner."""
+
+    def __init__(self, bundle):
+        self.runner = case_runner.CaseRunner(bundle)
+
+    def run(self, specs, on_row):
+        try:
+            for spec in specs:
+                on_row(self.runner.run(spec.index, spec.scenario))
+        finally:
+            self.runner.close()
+
+
+def test_another_executor_runs_the_sweep_unchanged(mix_reference, fmu_dir, tmp_path):
+    camp, local_rows = mix_reference
+    out = sweep.sweep(camp, tmp_path / "own", fmu_dir=fmu_dir, progress=False,
+                      executor=_InThisProcess)
+    assert out.ran == 6
+    assert without_timing(out.rows) == without_timing(local_rows)
+    import os
+    assert {r["worker"].rsplit(":", 1)[1] for r in out.rows.values()} == {str(os.getpid())}
+
+
 def test_dask_local_cluster_gives_the_local_pool_results(mix_reference, fmu_dir, tmp_path,
                                                          monkeypatch):
     from distributed import LocalCluster

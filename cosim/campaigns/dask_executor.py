@@ -83,3 +83,14 @@ def run_dask(address: str, bundle: dict, specs: Iterable[CaseSpec],
             f.cancel()
         if own:
             client.close()
+
+
+class DaskExecutor:
+    """The executor (:mod:`.executor`) of a Dask cluster: the scheduler at ``address``,
+    or an open ``client``."""
+
+    def __init__(self, bundle: dict, address: str | None = None, client=None):
+        self.bundle, self.address, self.client = bundle, address, client
+
+    def run(self, specs: Iterable[CaseSpec], on_row: Callable[[dict], None]) -> None:
+        run_dask(self.address, self.bundle, specs, on_row, client=self.client)

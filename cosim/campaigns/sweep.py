@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,8 +24,8 @@ from typing import Callable
 from .. import system
 from ..report import _atomic
 from .campaign import Campaign, CampaignError
-from .dask_executor import run_dask
-from .pool import LocalPool, WorkerStartError  # noqa: F401 (the CLI's)
+from .executor import ExecutorFactory, choose, default_workers  # noqa: F401 (the CLI's)
+from .pool import WorkerStartError  # noqa: F401 (the CLI's)
 from .runner import fmu_bundle, own_fmu_files
 from .store import CasesFile, _cell, columns, parse_cell
 
@@ -51,30 +50,26 @@ def _unwritable(path: Path, exc: OSError, kept: str) -> OutputError:
                        f"(or give another --out) and run the same command again")
 
 
-def default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:   # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
 def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
           scheduler: str | None = None, fmu_dir: Path = system.DEFAULT_FMU_DIR,
           progress: bool = True, max_cases: int | None = None, client=None,
-          on_note: Callable[[str], None] | None = None) -> SweepOutcome:
+          on_note: Callable[[str], None] | None = None,
+          executor: ExecutorFactory | None = None) -> SweepOutcome:
     """Run the cases of ``campaign`` that ``out_dir/cases.csv`` lacks.
 
     ``scheduler`` (a Dask address) or ``client`` runs them on a Dask cluster; else a
-    local pool of ``workers`` processes (default one per core).  ``max_cases`` runs at
-    most that many of the missing cases.  ``on_note`` gets each warning about the
-    folder's files (what was repaired or left out) before any case runs."""
+    local pool of ``workers`` processes (default one per core); ``executor`` (a
+    factory of another :class:`~.executor.Executor`, given the FMUs as bytes) replaces
+    both.  ``max_cases`` runs at most that many of the missing cases.  ``on_note``
+    gets each warning about the folder's files (what was repaired or left out) before
+    any case runs."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     header = columns(campaign)
     lock = _lock(out_dir)
     try:
-        return _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress,
-                      max_cases, client, on_note or (lambda note: None))
+        return _sweep(campaign, out_dir, header, executor or choose(workers, scheduler, client),
+                      fmu_dir, progress, max_cases, on_note or (lambda note: None))
     finally:
         lock.close()
 
@@ -98,8 +93,11 @@ def _lock(out_dir: Path):
     return fh
 
 
-def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max_cases,
-           client, on_note) -> SweepOutcome:
+def _open_folder(campaign, out_dir: Path, header: list, on_note):
+    """The results folder made ready for ``campaign``: ``campaign.json`` checked (a
+    folder of another campaign is refused) and written if new or changed, ``cases.csv``
+    read and repaired.  Returns (the store, its rows of this campaign's cases, the
+    notes about what was repaired or left out, each also given to ``on_note``)."""
     meta_path = out_dir / "campaign.json"
     meta = {"campaign": campaign.name, "source": str(campaign.source or ""),
             "fingerprint": campaign.fingerprint(), "cases": campaign.n_cases,
@@ -140,6 +138,12 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
                 fh.write(json.dumps(meta, indent=2) + "\n")
         except OSError as exc:
             raise _unwritable(meta_path, exc, "no case was run") from None
+    return store, rows, notes
+
+
+def _sweep(campaign, out_dir, header, executor: ExecutorFactory, fmu_dir, progress,
+           max_cases, on_note) -> SweepOutcome:
+    store, rows, notes = _open_folder(campaign, out_dir, header, on_note)
     skipped = len(rows)
     todo = campaign.n_cases - skipped
     if max_cases is not None:
@@ -196,10 +200,7 @@ def _sweep(campaign, out_dir, header, workers, scheduler, fmu_dir, progress, max
 
         if todo:
             bundle = fmu_bundle(fmu_dir, own_fmu_files(campaign.case(0).scenario))
-            if scheduler is not None or client is not None:
-                run_dask(scheduler, bundle, handed_out(), on_row, client=client)
-            else:
-                LocalPool(bundle, workers or default_workers()).run(handed_out(), on_row)
+            executor(bundle).run(handed_out(), on_row)
     except KeyboardInterrupt:
         interrupted = True
     finally:
