@@ -55,7 +55,7 @@ def write_csv(path: Path, columns: dict) -> None:
     names = list(columns)
     header, factors = zip(*(column_name(n) for n in names))
     data = [columns[n] for n in names]
-    with _atomic(path, newline="") as fh:
+    with atomic_file(path, newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         if all(set(map(type, values)) <= {float} for values in data):
@@ -78,7 +78,7 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def _atomic(path: Path, **kw):
+def atomic_file(path: Path, **kw):
     """A text file written under a temporary name in the same folder and renamed
     into place once complete: a reader never sees a half-written file."""
     path = Path(path)
@@ -174,7 +174,7 @@ def run_summary(name: str, plant: str, result) -> dict:
 
 def write_summary(path: Path, summary: dict) -> None:
     text = json.dumps(summary, indent=2) + "\n"
-    with _atomic(path) as fh:
+    with atomic_file(path) as fh:
         fh.write(text)
 
 

@@ -163,6 +163,17 @@ _SCHEMA["datalink"] = _link_schema({})
 _SCHEMA["navigation"] = _link_schema(NAVIGATION_DEFAULTS)
 _TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous",
         "datalink", "navigation"}
+
+
+def schema() -> dict[str, dict[str, Key]]:
+    """The scenario file's schema, table -> key -> :class:`Key` (``maneuver`` is the
+    table of each ``[[tanker.maneuver]]``), for the modules that build on it; read only."""
+    return _SCHEMA
+
+
+def tables() -> list[str]:
+    """The scenario file's top-level tables, sorted (``name`` is its one other key)."""
+    return sorted(_TOP - {"name"})
 _GUIDANCE_FIELDS = {
     "kappa": "kappa", "k": "k", "turn_rate_max_dps": "turn_rate_max",
     "accel_max_fps2": "accel_max", "airspeed_min_fps": "airspeed_min",
@@ -244,7 +255,7 @@ def _wind_table(sec: dict) -> tuple[list[float], list[float], list[float] | None
     return bps, north, east
 
 
-def _check_name(name) -> str:
+def check_name(name) -> str:
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError(f"'name' = {name!r} must be a non-empty string")
     for i, ch in enumerate(name):
@@ -310,7 +321,7 @@ def parse(data: dict, default_name: str = "scenario", base_dir: Path | None = No
     for key in data:
         if key not in _TOP:
             raise _unknown("", key, _TOP)
-    name = _check_name(data.get("name", default_name))
+    name = check_name(data.get("name", default_name))
     sim = _section(data.get("simulation", {}), "simulation.", _SCHEMA["simulation"])
     if sim["plant"] not in PLANTS:
         raise ScenarioError(f"'simulation.plant' = {sim['plant']!r} is not allowed: "

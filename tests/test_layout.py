@@ -7,7 +7,8 @@
   (``cosim.campaigns``, ``cosim.interop``), except ``cosim/cli.py``, which registers
   the wings' commands;
 - a wing imports the core, never another wing;
-- nothing installed imports ``tools``.
+- nothing installed imports ``tools``;
+- no module reads another module's private names (``from x import _y``, ``x._y``).
 """
 
 from __future__ import annotations
@@ -108,6 +109,61 @@ def test_nothing_installed_imports_tools():
         offences += _offences(folder, lambda p, n: _under(n, "tools"))
     assert not offences, "tools/ is not installed; nothing installed may import it: " \
         + "; ".join(offences)
+
+
+PROJECT = ("cosim", "fmus", "guidance_fmu", "plant_models")
+
+
+def _resolved(node: ast.ImportFrom, module: str, is_package: bool) -> str:
+    package = module if is_package else module.rpartition(".")[0]
+    if not node.level:
+        return node.module or ""
+    base = package.split(".")
+    base = base[:len(base) - (node.level - 1)] if node.level > 1 else base
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _private_reads(source: str, module: str, is_package: bool = False) -> list[str]:
+    """Where ``source`` (the text of ``module``) reads a private name (one leading
+    underscore) of another project module: imported by name, or as an attribute of an
+    imported project module."""
+    def private(name: str) -> bool:
+        return name.startswith("_") and not name.startswith("__")
+
+    def of_project(mod: str) -> bool:
+        return any(_under(mod, p) for p in PROJECT)
+    tree = ast.parse(source, module)
+    modules, out = set(), []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and \
+                of_project(mod := _resolved(node, module, is_package)):
+            for a in node.names:
+                if private(a.name) and mod != module:
+                    out.append(f"{module}:{node.lineno} from {mod} import {a.name}")
+                modules.add(a.asname or a.name)
+        elif isinstance(node, ast.Import):
+            modules.update(a.asname or a.name.split(".")[0] for a in node.names
+                           if of_project(a.name))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                and node.value.id in modules and private(node.attr):
+            out.append(f"{module}:{node.lineno} {node.value.id}.{node.attr}")
+    return out
+
+
+def test_no_module_reads_another_modules_private_names():
+    offences = [o for folder in PROJECT + ("tools",) for path in _modules(folder)
+                for o in _private_reads(path.read_text(encoding="utf-8"), _module_name(path),
+                                        path.name == "__init__.py")]
+    assert not offences, "a private name is its module's own; make it public or move " \
+        "the code: " + "; ".join(offences)
+
+
+def test_the_private_name_reader_sees_both_forms():
+    source = ("from ..report import _save, atomic_file\nfrom .. import scenario as s\n"
+              "from . import _own\nx = s._SCHEMA + s.schema() + s.__name__\n")
+    assert [o.split(" ", 1)[1] for o in _private_reads(source, "cosim.campaigns.probe")] == [
+        "from cosim.report import _save", "from cosim.campaigns import _own", "s._SCHEMA"]
 
 
 def test_the_import_reader_sees_relative_and_from_imports(tmp_path):

@@ -105,8 +105,8 @@ def parse_path(key: str) -> list:
 
 def _check_scenario_path(key: str, tokens: list) -> None:
     """Is ``key`` a scenario key (by the scenario schema)?  Raise CampaignError if not."""
-    schema = scenario_mod._SCHEMA
-    sections = sorted(scenario_mod._TOP - {"name"})
+    schema = scenario_mod.schema()
+    sections = scenario_mod.tables()
     head = tokens[0]
     if head == "name" and len(tokens) == 1:
         return
@@ -476,7 +476,7 @@ def parse(data: dict, base_dir: Path = Path("."), default_name: str = "campaign"
         if k not in _TOP:
             raise _unknown("", k, sorted(_TOP), "top-level key")
     try:   # as a scenario's name: echoed to the terminal and written into files
-        name = scenario_mod._check_name(data.get("name", default_name))
+        name = scenario_mod.check_name(data.get("name", default_name))
     except ScenarioError as exc:
         raise CampaignError(str(exc)) from None
     if "base" not in data:

@@ -11,7 +11,7 @@ import time
 from typing import Callable, Iterable
 
 from .campaign import CaseSpec
-from .runner import CaseRunner, _one_line
+from .runner import CaseRunner, one_line
 
 _RUNNERS = threading.local()
 _ALL_RUNNERS: list[CaseRunner] = []
@@ -71,7 +71,7 @@ def run_dask(address: str, bundle: dict, specs: Iterable[CaseSpec],
                 row = f.result()
             except Exception as exc:   # the task's worker died (KilledWorker) or similar
                 row = {"case": spec.index, "scenario": spec.scenario.get("name"),
-                       "rendezvous": False, "error": _one_line(
+                       "rendezvous": False, "error": one_line(
                            f"Dask task failed: {type(exc).__name__}: {exc}")}
             on_row(row)
             f.release()

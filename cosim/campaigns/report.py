@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-from ..report import _atomic
+from ..report import atomic_file
 from .campaign import NMI_FT, Campaign
 
 PERCENTILES = (5, 25, 50, 75, 95, 99)
@@ -139,7 +139,7 @@ def write_worst(campaign: Campaign, rows: list[dict], folder: Path) -> list[Path
         if r.get("error"):
             header += f"\nerror: {r['error'][:300]}"
         p = folder / f"case_{spec.index:0{width}d}.toml"
-        with _atomic(p, encoding="utf-8") as fh:
+        with atomic_file(p, encoding="utf-8") as fh:
             fh.write(dump_toml(spec.scenario, header))
         paths.append(p)
     return paths
@@ -380,7 +380,7 @@ def write_report(campaign: Campaign, rows: dict[int, dict], out_dir: Path,
         plot_map(out_dir / "map.png", rows, campaign.name, heading,
                  stop if "simulation.stop_time_s" not in campaign.keys else None)
         plot_histograms(out_dir / "histograms.png", rows, campaign.name)
-    with _atomic(out_dir / "summary.json", encoding="utf-8") as fh:
+    with atomic_file(out_dir / "summary.json", encoding="utf-8") as fh:
         fh.write(json.dumps(stats | {"campaign": campaign.name,
                                      "worst": [{"case": r["case"], "result": status(r),
                                                 "file": str(p)} for r, p in zip(w, paths)]},

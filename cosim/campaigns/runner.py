@@ -53,7 +53,8 @@ def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR, own=()) -> dict[str, byte
     return bundle
 
 
-def _one_line(text: str) -> str:
+def one_line(text: str) -> str:
+    """``text`` as one line of cases.csv: its lines joined, cut to MAX_ERROR_CHARS."""
     text = " | ".join(line.rstrip() for line in str(text).splitlines() if line.strip())
     return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 3] + "..."
 
@@ -139,7 +140,7 @@ class CaseRunner:
         def finish(**kw):
             row.update(kw)
             if row["error"] is not None:
-                row["error"] = _one_line(row["error"])
+                row["error"] = one_line(row["error"])
             if row["wall_time_s"] is None:
                 row["wall_time_s"] = time.perf_counter() - wall0
             row["cpu_time_s"] = time.process_time() - cpu0

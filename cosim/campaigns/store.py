@@ -12,7 +12,7 @@ import io
 import os
 from pathlib import Path
 
-from ..report import SUMMARY_FIELDS, _atomic
+from ..report import SUMMARY_FIELDS, atomic_file
 from .campaign import Campaign, CampaignError
 
 #: receiver start relative to the tanker's start, for the map
@@ -28,7 +28,7 @@ def columns(campaign: Campaign) -> list[str]:
     return ["case", *campaign.keys, *START_FIELDS, *SUMMARY_FIELDS, *RUN_FIELDS]
 
 
-def _cell(v) -> str:
+def format_cell(v) -> str:
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -147,7 +147,7 @@ class CasesFile:
                               f"with the same result) kept once")
         if damaged:
             backup = self.path.with_name(self.path.name + ".before-repair")
-            with _atomic(backup, encoding="utf-8", newline="") as fh:
+            with atomic_file(backup, encoding="utf-8", newline="") as fh:
                 fh.write(original)
             self.notes.append(
                 f"{self.path}: {len(damaged)} damaged line(s) dropped (line "
@@ -156,7 +156,7 @@ class CasesFile:
                 + f"; their cases run again (the file as it was: {backup})")
         text = "".join(keep)
         if text != original:
-            with _atomic(self.path, encoding="utf-8", newline="") as fh:
+            with atomic_file(self.path, encoding="utf-8", newline="") as fh:
                 fh.write(text)
                 fh.flush()
                 os.fsync(fh.fileno())
@@ -188,7 +188,7 @@ class CasesFile:
         """The file for appending rows; a new file gets its header first, written
         under a temporary name and renamed (it is never torn)."""
         if not self.path.exists() or self.path.stat().st_size == 0:
-            with _atomic(self.path, encoding="utf-8", newline="") as fh:
+            with atomic_file(self.path, encoding="utf-8", newline="") as fh:
                 fh.write(self._line(self.header))
                 fh.flush()
                 os.fsync(fh.fileno())
@@ -200,6 +200,6 @@ class CasesFile:
         return buf.getvalue()
 
     def append(self, fh, row: dict) -> None:
-        fh.write(self._line([_cell(row.get(k)) for k in self.header]))
+        fh.write(self._line([format_cell(row.get(k)) for k in self.header]))
         fh.flush()
         os.fsync(fh.fileno())

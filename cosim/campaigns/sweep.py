@@ -22,12 +22,12 @@ from pathlib import Path
 from typing import Callable
 
 from .. import system
-from ..report import _atomic
+from ..report import atomic_file
 from .campaign import Campaign, CampaignError
 from .executor import ExecutorFactory, choose, default_workers  # noqa: F401 (the CLI's)
 from .pool import WorkerStartError  # noqa: F401 (the CLI's)
 from .runner import fmu_bundle, own_fmu_files
-from .store import CasesFile, _cell, columns, parse_cell
+from .store import CasesFile, format_cell, columns, parse_cell
 
 
 @dataclass
@@ -134,7 +134,7 @@ def _open_folder(campaign, out_dir: Path, header: list, on_note):
         on_note(note)
     if old != meta:   # written only when new or changed, and never half-written
         try:
-            with _atomic(meta_path, encoding="utf-8") as fh:
+            with atomic_file(meta_path, encoding="utf-8") as fh:
                 fh.write(json.dumps(meta, indent=2) + "\n")
         except OSError as exc:
             raise _unwritable(meta_path, exc, "no case was run") from None
@@ -190,7 +190,7 @@ def _sweep(campaign, out_dir, header, executor: ExecutorFactory, fmu_dir, progre
             except OSError as exc:
                 raise _unwritable(store.path, exc, f"the {len(rows)} case(s) finished "
                                   f"before are in it") from None
-            rows[spec.index] = {k: parse_cell(_cell(row.get(k))) for k in header}
+            rows[spec.index] = {k: parse_cell(format_cell(row.get(k))) for k in header}
             ran += 1
             counts["done"] += 1
             counts["ok"] += bool(row.get("rendezvous"))
