@@ -15,7 +15,7 @@ import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
-from guidance_fmu import GuidanceParams
+from guidance_fmu import PARAMETERS, GuidanceParams
 from plant_models import MAX_POINTS, FlightPlan, Segment, WindProfile
 from plant_models.datalink import LINK_PARAMETERS, NAVIGATION_DEFAULTS, SEED_MAX, LinkParams
 
@@ -98,28 +98,6 @@ _SCHEMA = {
         "uniform_north_fps": Key(FPS, -WIND_MAX_FPS, WIND_MAX_FPS, default=0.0),
         "uniform_east_fps": Key(FPS, -WIND_MAX_FPS, WIND_MAX_FPS, default=0.0),
     },
-    "guidance": {
-        "kappa": Key(1.0, 0.0, 1e3, low_open=True),
-        "k": Key(1.0, 0.0, 1e3, low_open=True),
-        "turn_rate_max_dps": Key(DEG, 0.0, 57.0, low_open=True),
-        "accel_max_fps2": Key(FPS2, 0.0, 300.0, low_open=True),
-        "airspeed_min_fps": Key(FPS, 0.0, 30000.0, low_open=True),
-        "airspeed_max_fps": Key(FPS, 0.0, 30000.0, low_open=True),
-        "standoff_behind_ft": Key(FT, 0.0, 300000.0),
-        "lookahead_ft": Key(FT, 0.0, 3e6),
-        "gain_min": Key(1.0, 0.0, 1e3, low_open=True),
-        "gain_max": Key(1.0, 0.0, 1e4, low_open=True),
-        "stopping_fraction": Key(1.0, 0.0, 1e6, low_open=True),
-        "speed_time_constant_s": Key(1.0, 0.0, 1e6),
-        "turnback": Key(None),                       # true / false (guidance_fmu/turnback.py)
-        "turnback_margin_s": Key(1.0, 0.0, 1e5),
-        "turnback_gap_ft": Key(FT, 0.0, 300000.0),
-        "turnback_intercept_time_s": Key(1.0, 0.0, 1e6),
-        "turnback_brake_fraction": Key(1.0, 0.0, 1e6),
-        "turnback_handback_range_ft": Key(FT, 0.0, 3e6),
-        "turnback_turn_margin_s": Key(1.0, 0.0, 1e5),
-        "turnback_far_range_ft": Key(FT, 0.0, 3e7),
-    },
     "rendezvous": {
         "closure_fps": Key(FPS, 0.0, 1000.0, low_open=True, default=1.0),
         "hold_s": Key(1.0, 0.0, 1e5, default=20.0),
@@ -159,6 +137,59 @@ def _link_schema(defaults: dict) -> dict:
     return out
 
 
+#: [guidance] keys -> the guidance parameter each sets (guidance_fmu.PARAMETERS, whose
+#: unit, range and default are the key's, in the file's unit).
+GUIDANCE_KEYS = {
+    "kappa": "kappa", "k": "k", "turn_rate_max_dps": "turn_rate_max",
+    "accel_max_fps2": "accel_max", "airspeed_min_fps": "airspeed_min",
+    "airspeed_max_fps": "airspeed_max", "standoff_behind_ft": "standoff_behind",
+    "lookahead_ft": "lookahead_distance", "gain_min": "gain_min", "gain_max": "gain_max",
+    "stopping_fraction": "stopping_fraction",
+    "speed_time_constant_s": "speed_time_constant", "turnback": "turnback",
+    "turnback_margin_s": "turnback_margin", "turnback_gap_ft": "turnback_gap",
+    "turnback_intercept_time_s": "turnback_intercept_time",
+    "turnback_brake_fraction": "turnback_brake_fraction",
+    "turnback_handback_range_ft": "turnback_handback_range",
+    "turnback_turn_margin_s": "turnback_turn_margin",
+    "turnback_far_range_ft": "turnback_far_range",
+}
+#: A key's file unit by the end of its name, and the SI unit it converts to (factor).
+KEY_UNITS = {"_ft": ("m", FT), "_fps": ("m/s", FPS), "_fps2": ("m/s2", FPS2),
+             "_dps": ("rad/s", DEG), "_deg": ("rad", DEG), "_s": ("s", 1.0)}
+
+
+def key_unit(key: str) -> tuple[str, float]:
+    """(SI unit, factor from the file's unit) of a key, by the end of its name; a name
+    with no unit ending is a plain number ("1")."""
+    return next((v for end, v in KEY_UNITS.items() if key.endswith(end)), ("1", 1.0))
+
+
+def _inward(x: float, up: bool) -> float:
+    """``x`` rounded to the 6 significant digits a message prints, towards the inside
+    of the range (``up`` for a lower bound), so that every value it allows is accepted."""
+    if x == 0 or not math.isfinite(x):
+        return x
+    exp = math.floor(math.log10(abs(x))) - 5
+    digits = (math.ceil if up else math.floor)(round(x / 10.0 ** exp, 6))
+    return float(f"{digits}e{exp}")
+
+
+def _guidance_schema() -> dict:
+    specs = {p.name: p for p in PARAMETERS}
+    out = {}
+    for key, name in GUIDANCE_KEYS.items():
+        spec = specs[name]
+        if key == "turnback":        # true / false in the file, 1 / 0 for the law
+            out[key] = Key(None)
+            continue
+        _, factor = key_unit(key)      # its unit is the parameter's (tests/test_layout.py)
+        out[key] = Key(factor, _inward(spec.minimum / factor, up=True),
+                       _inward(spec.maximum / factor, up=False),
+                       low_open=not spec.min_inclusive)
+    return out
+
+
+_SCHEMA["guidance"] = _guidance_schema()
 _SCHEMA["datalink"] = _link_schema({})
 _SCHEMA["navigation"] = _link_schema(NAVIGATION_DEFAULTS)
 _TOP = {"name", "simulation", "receiver", "tanker", "wind", "guidance", "rendezvous",
@@ -174,20 +205,6 @@ def schema() -> dict[str, dict[str, Key]]:
 def tables() -> list[str]:
     """The scenario file's top-level tables, sorted (``name`` is its one other key)."""
     return sorted(_TOP - {"name"})
-_GUIDANCE_FIELDS = {
-    "kappa": "kappa", "k": "k", "turn_rate_max_dps": "turn_rate_max",
-    "accel_max_fps2": "accel_max", "airspeed_min_fps": "airspeed_min",
-    "airspeed_max_fps": "airspeed_max", "standoff_behind_ft": "standoff_behind",
-    "lookahead_ft": "lookahead_distance", "gain_min": "gain_min", "gain_max": "gain_max",
-    "stopping_fraction": "stopping_fraction",
-    "speed_time_constant_s": "speed_time_constant", "turnback": "turnback",
-    "turnback_margin_s": "turnback_margin", "turnback_gap_ft": "turnback_gap",
-    "turnback_intercept_time_s": "turnback_intercept_time",
-    "turnback_brake_fraction": "turnback_brake_fraction",
-    "turnback_handback_range_ft": "turnback_handback_range",
-    "turnback_turn_margin_s": "turnback_turn_margin",
-    "turnback_far_range_ft": "turnback_far_range",
-}
 
 
 def _unknown(path: str, key: str, allowed) -> ScenarioError:
@@ -366,7 +383,7 @@ def parse(data: dict, default_name: str = "scenario", base_dir: Path | None = No
             raise ScenarioError(f"'guidance.turnback' = {g_sec['turnback']!r} must be true "
                                 f"or false (turn back instead of waiting ahead of the tanker)")
         g_sec["turnback"] = float(g_sec["turnback"])
-    g_kw = {_GUIDANCE_FIELDS[k]: v * (_SCHEMA["guidance"][k].factor or 1.0)
+    g_kw = {GUIDANCE_KEYS[k]: v * (_SCHEMA["guidance"][k].factor or 1.0)
             for k, v in g_sec.items() if v is not None}
     try:
         guidance = GuidanceParams(**g_kw)

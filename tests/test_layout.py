@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import ast
+import math
 import sys
 from pathlib import Path
 
@@ -171,3 +172,40 @@ def test_the_import_reader_sees_relative_and_from_imports(tmp_path):
     pkg = REPO / "cosim" / "campaigns" / "runner.py"
     names = {n for _, n in _imports(pkg)}
     assert "cosim.report" in names and "cosim.master.Master" in names
+
+
+# ------------------------------------------- scenario keys against their declarations
+def test_each_guidance_key_has_the_unit_and_range_of_the_parameter_it_sets():
+    from cosim import scenario
+    from guidance_fmu import PARAMETERS
+
+    specs = {p.name: p for p in PARAMETERS}
+    keys = scenario.schema()["guidance"]
+    assert set(scenario.GUIDANCE_KEYS.values()) == set(specs), "a parameter without a key"
+    assert set(scenario.GUIDANCE_KEYS) == set(keys)
+    for key, name in scenario.GUIDANCE_KEYS.items():
+        spec, k = specs[name], keys[key]
+        if key == "turnback":          # true / false: the law's 0 / 1
+            assert (spec.minimum, spec.maximum) == (0.0, 1.0)
+            continue
+        unit, factor = scenario.key_unit(key)
+        assert unit == spec.unit, f"{key} is in {unit}, {name} is declared in {spec.unit}"
+        assert k.factor == factor and k.low_open == (not spec.min_inclusive), key
+        for bound, declared in ((k.low, spec.minimum), (k.high, spec.maximum)):
+            assert math.isclose(bound * factor, declared, rel_tol=1e-5, abs_tol=1e-12), \
+                (key, bound * factor, declared)
+        assert spec.minimum <= k.low * factor and k.high * factor <= spec.maximum, key
+
+
+def test_each_aircraft_key_has_the_unit_the_aircraft_fmus_declare(fmus):
+    from cosim import aircraft_fmu, scenario
+
+    declared = {}
+    for name in ("JSBSimAircraft", "PointMassAircraft"):
+        declared.update({v.name: v.unit for v in fmus[name].md.modelVariables
+                         if v.causality == "parameter" and v.type == "Real"})
+    keys = scenario.schema()["receiver"]
+    for port, (si_unit, key) in aircraft_fmu.PARAMETER_PORTS.items():
+        unit, factor = scenario.key_unit(key)
+        assert unit == si_unit == declared[port], (key, unit, port, declared[port])
+        assert keys[key].factor == factor, key
