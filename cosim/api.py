@@ -84,7 +84,7 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
     order = None
     if coupling == "gauss-seidel":
         from .system import GAUSS_SEIDEL_ORDER as order
-    return engines.simulate(case, engine, Path(fmu_dir), order=order, progress=progress,
+    return engines.simulate_with(case, engine, Path(fmu_dir), order=order, progress=progress,
                             on_master=on_master, build=build, record_every=record_every)
 
 

@@ -24,9 +24,9 @@ DEFAULT_FIGURE = Path(__file__).with_name("figures") / "fig2_pointmass_vs_6dof.p
 def run_both(case, engine: str = "reference", fmu_dir: Path = Path("fmus"),
              record_every: int = 8) -> dict:
     """plant -> Result of ``case`` with each plant (the same engine for both)."""
-    from .engines import simulate
+    from .engines import simulate_with
 
-    return {plant: simulate(dataclasses.replace(case, plant=plant), engine, fmu_dir,
+    return {plant: simulate_with(dataclasses.replace(case, plant=plant), engine, fmu_dir,
                             record_every=record_every)
             for plant in PLANTS}
 

@@ -11,7 +11,7 @@ from .case import Case, Result
 ENGINES = ("fmi", "reference")
 
 
-def simulate(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), order=None,
+def simulate_with(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), order=None,
              progress=None, on_master=None, build: bool = True,
              record_every: int = 1) -> Result:
     """Fly ``case`` on ``engine``.  For ``fmi``: the FMUs in ``fmu_dir`` (built first
@@ -20,8 +20,8 @@ def simulate(case: Case, engine: str = "fmi", fmu_dir: Path = Path("fmus"), orde
     Ctrl-C).  ``progress(t, range_m)`` about once per simulated second; the series
     keep every ``record_every``-th communication point."""
     if engine == "reference":
-        from .reference import simulate as reference_simulate
-        return reference_simulate(case, progress=progress, record_every=record_every)
+        from .reference import simulate_in_process
+        return simulate_in_process(case, progress=progress, record_every=record_every)
     if engine != "fmi":
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(map(repr, ENGINES))}")
     from . import system

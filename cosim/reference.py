@@ -70,7 +70,7 @@ def _linked_update(links, rec_in: dict, tnk_in: dict, t: float, h: float):
     return out
 
 
-def simulate(case: Case, record_every: int = 1, progress=None,
+def simulate_in_process(case: Case, record_every: int = 1, progress=None,
              guidance_factory=RendezvousGuidance) -> Result:
     """Run one case to rendezvous (or stop time) with Jacobi coupling at ``case.step``.
 

@@ -266,7 +266,7 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
                   res.steps, res.wall_time, final, res.error)
 
 
-def simulate(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_every: int = 1,
+def simulate_fmus(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_every: int = 1,
              progress=None) -> Result:
     """Build the system for ``case`` from the FMUs in ``fmu_dir`` and run it once."""
     with build_master(case, fmu_dir, order=order) as master:

@@ -319,13 +319,13 @@ class RendezvousGuidance:
             velocity.target_speed(t_r, t_t, tanker.airspeed), tanker.airspeed,
             range_tr, p.accel_max, p.stopping_fraction, p.airspeed_min,
             p.airspeed_max)
-        accel_cmd = velocity.acceleration_command(receiver.airspeed, v_target, s_rz,
+        acceleration_cmd = velocity.acceleration_command(receiver.airspeed, v_target, s_rz,
                                                   p.k, p.accel_max, _DISTANCE_FLOOR,
                                                   p.speed_time_constant)
 
         if p.turnback:                                     # the addition, turnback.py
-            heading_rate_cmd, accel_cmd = self.turn_back.step(
-                p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, accel_cmd,
+            heading_rate_cmd, acceleration_cmd = self.turn_back.step(
+                p, receiver, tanker, aim_e, aim_n, heading_rate_cmd, acceleration_cmd,
                 mode == MODE_REORIENT)
             if self.turn_back.phase != turnback.IDLE:
                 mode = MODE_TURN_BACK
@@ -340,7 +340,7 @@ class RendezvousGuidance:
 
         return GuidanceOutput(      # positional, in field order (keywords cost 1 us)
             heading_rate_cmd,                               # heading_rate_cmd
-            accel_cmd,                                      # acceleration_cmd
+            acceleration_cmd,                               # acceleration_cmd
             mode,                                           # mode
             gain_used,                                      # gain
             clamp(gain_req, -_GAIN_CLIP, _GAIN_CLIP),       # gain_required

@@ -276,10 +276,10 @@ class TurnBack:
         self.phase, self.sense, self.first_turned = snapshot
 
     def step(self, p, receiver, tanker, aim_east: float, aim_north: float,
-             heading_rate_cmd: float, accel_cmd: float,
+             heading_rate_cmd: float, acceleration_cmd: float,
              reorienting: bool = False) -> tuple[float, float]:
         """The commands for this instant, (heading rate, acceleration): the law's
-        (``heading_rate_cmd``, ``accel_cmd``) unless a maneuver flies.  ``p`` is the
+        (``heading_rate_cmd``, ``acceleration_cmd``) unless a maneuver flies.  ``p`` is the
         GuidanceParams, ``aim_*`` the tanker aim point (the tanker moved
         ``standoff_behind`` back).  Advances :attr:`phase`."""
         psi_t = tanker.heading
@@ -311,7 +311,7 @@ class TurnBack:
             _, psi_int = intercept(-de - p.turnback_gap * ue, -dn - p.turnback_gap * un,
                                    psi_t, tanker.airspeed, p.airspeed_max)
             if abs(wrap_angle(psi_int - receiver.heading)) > HANDBACK_HEADING:
-                return self.sense * omega, accel_cmd
+                return self.sense * omega, acceleration_cmd
             self.reset()                 # on the intercept course: as from idle below
 
         if self.phase in (IDLE, INTERCEPT) and ahead < 0.0:
@@ -344,27 +344,27 @@ class TurnBack:
                     target, feed = p.airspeed_max, 0.0
                 return heading_rate_cmd, self._hold_speed(p, receiver, target, feed)
             self.reset()
-            return heading_rate_cmd, accel_cmd
+            return heading_rate_cmd, acceleration_cmd
         if self.phase == INTERCEPT:                       # no longer behind
             self.reset()
-            return heading_rate_cmd, accel_cmd
+            return heading_rate_cmd, acceleration_cmd
         if self.phase == IDLE:
             lateral = de * un - dn * ue    # + = right of the tanker's track
             settled = abs(heading_rate_cmd) < STRAIGHT_TURN_RATE
             if not (straight and settled and ahead > abs(lateral)
                     and abs(rel_heading) < ALIGNED_HEADING):
-                return heading_rate_cmd, accel_cmd
+                return heading_rate_cmd, acceleration_cmd
             wait, turn = predicted_times(ahead, tanker.airspeed, omega, p.airspeed_min,
                                          p.airspeed_max,
                                          2.0 * p.stopping_fraction * p.accel_max,
                                          p.turnback_gap)
             if not turn + p.turnback_margin < wait:
-                return heading_rate_cmd, accel_cmd
+                return heading_rate_cmd, acceleration_cmd
             self.phase = TURN_OUT
             self.sense = 1 if lateral >= 0.0 else -1      # turn away from the track
         elif not straight:
             self.reset()                                   # prediction void: hand back
-            return heading_rate_cmd, accel_cmd
+            return heading_rate_cmd, acceleration_cmd
 
         if self.phase == TURN_OUT and abs(wrap_angle(rel_heading - math.pi)) <= HALF_PI:
             self.phase = OUTBOUND
@@ -378,7 +378,7 @@ class TurnBack:
             self.phase = ROLL_OUT
         if self.phase == ROLL_OUT and abs(rel_heading) < HANDBACK_HEADING:
             self.reset()
-            return heading_rate_cmd, accel_cmd
+            return heading_rate_cmd, acceleration_cmd
 
         if self.phase in (TURN_OUT, TURN_IN):
             cmd = self.sense * omega

@@ -237,7 +237,7 @@ class Autopilot:
         self._last_airspeed = state["last_airspeed"]
         self.accel = state["accel"]
 
-    def update(self, m: Measurements, heading_rate_cmd: float, accel_cmd: float,
+    def update(self, m: Measurements, heading_rate_cmd: float, acceleration_cmd: float,
                dt: float) -> Controls:
         """Controls to hold for the next ``dt`` seconds (dt > 0)."""
         g = self.gains
@@ -290,7 +290,7 @@ class Autopilot:
                     + g.elevator_per_pitch_rate * (q_cmd - m.pitch_rate))
 
         # ---- speed: acceleration command -> airspeed reference -> throttle
-        a_cmd = _clamp(accel_cmd, -self.accel_max, self.accel_max)
+        a_cmd = _clamp(acceleration_cmd, -self.accel_max, self.accel_max)
         ref = self.airspeed_ref
         if (ref >= self.airspeed_max and a_cmd > 0.0) or (ref <= self.airspeed_min and a_cmd < 0.0):
             a_cmd = 0.0

@@ -130,7 +130,7 @@ class FlightPlan:
         return None
 
     def commands(self, t: float) -> tuple[float, float]:
-        """(heading_rate_cmd rad/s, accel_cmd m/s2) at time ``t`` (s)."""
+        """(heading_rate_cmd rad/s, acceleration_cmd m/s2) at time ``t`` (s)."""
         seg = self.active_segment(t)
         if seg is None:
             return 0.0, 0.0

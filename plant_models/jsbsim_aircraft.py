@@ -439,7 +439,7 @@ class JSBSimAircraft:
         self._time = 0.0
         self._failed = None
         self._steps = 0          # steps taken since the trim ...
-        self._log = []           # ... and their inputs: dt, heading_rate_cmd, accel_cmd, wind (5 each)
+        self._log = []           # ... and their inputs: dt, both commands, wind (5 each)
         self._clean = True       # JSBSim's state is exactly that of replaying the log
         self._substep = 0        # JSBSim steps since the trim (the autopilot runs every few)
         self._harvest()
@@ -480,7 +480,7 @@ class JSBSimAircraft:
                              f"1/{self.rate:g} s; use a multiple of {1.0 / self.rate!r} s")
         return n
 
-    def step(self, heading_rate_cmd: float, accel_cmd: float, wind_north: float,
+    def step(self, heading_rate_cmd: float, acceleration_cmd: float, wind_north: float,
              wind_east: float, dt: float) -> None:
         """Advance by ``dt`` seconds with the commands and the wind held.
 
@@ -488,7 +488,7 @@ class JSBSimAircraft:
         not a whole number of JSBSim steps; ValueError if the aircraft has left
         the envelope the autopilot can fly (the instance must then be reset)."""
         r_cmd = _finite("heading_rate_cmd", heading_rate_cmd)
-        a_cmd = _finite("accel_cmd", accel_cmd)
+        a_cmd = _finite("acceleration_cmd", acceleration_cmd)
         wn = _finite("wind_north", wind_north)
         we = _finite("wind_east", wind_east)
         dt = _finite("dt", dt)

@@ -225,7 +225,7 @@ class PointMassAircraft:
     def step(
         self,
         heading_rate_cmd: float,
-        accel_cmd: float,
+        acceleration_cmd: float,
         wind_north: float,
         wind_east: float,
         dt: float,
@@ -238,24 +238,24 @@ class PointMassAircraft:
         """
         # Fast path: five plain floats with a finite sum are five finite floats.
         checked = False
-        if (type(heading_rate_cmd) is float and type(accel_cmd) is float
+        if (type(heading_rate_cmd) is float and type(acceleration_cmd) is float
                 and type(wind_north) is float and type(wind_east) is float
                 and type(dt) is float):
-            total = heading_rate_cmd + accel_cmd + wind_north + wind_east + dt
+            total = heading_rate_cmd + acceleration_cmd + wind_north + wind_east + dt
             checked = total - total == 0.0
         if not checked:
             # not all plain floats, a NaN or an infinity (or a sum that overflowed):
             # check and convert one by one, naming the input
             for name, value in (
                 ("heading_rate_cmd", heading_rate_cmd),
-                ("accel_cmd", accel_cmd),
+                ("acceleration_cmd", acceleration_cmd),
                 ("wind_north", wind_north),
                 ("wind_east", wind_east),
                 ("dt", dt),
             ):
                 _require_finite(name, value)
             heading_rate_cmd = float(heading_rate_cmd)
-            accel_cmd = float(accel_cmd)
+            acceleration_cmd = float(acceleration_cmd)
             wind_north = float(wind_north)
             wind_east = float(wind_east)
             dt = float(dt)
@@ -269,7 +269,7 @@ class PointMassAircraft:
         r_cmd = -r_max if -r_max > heading_rate_cmd else heading_rate_cmd
         r_cmd = r_max if r_max < r_cmd else r_cmd
         a_max = self.accel_max
-        a_cmd = -a_max if -a_max > accel_cmd else accel_cmd
+        a_cmd = -a_max if -a_max > acceleration_cmd else acceleration_cmd
         a_cmd = a_max if a_max < a_cmd else a_cmd
 
         # 2. First-order lags, discretised exactly for a held input.

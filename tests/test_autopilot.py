@@ -66,12 +66,12 @@ GAINS = AutopilotGains(aileron_per_roll_rate_cmd=1.0 / ToyAirframe.K_AIL,
                        throttle_per_accel=1.0 / ToyAirframe.K_THR)
 
 
-def fly(ap, plane, seconds, rate_cmd=0.0, accel_cmd=0.0, every=None):
+def fly(ap, plane, seconds, rate_cmd=0.0, acceleration_cmd=0.0, every=None):
     """Fly ``seconds``; returns a list of (t, plane snapshot dict, controls)."""
     out = []
     for k in range(round(seconds / DT)):
         r = rate_cmd(k * DT) if callable(rate_cmd) else rate_cmd
-        a = accel_cmd(k * DT) if callable(accel_cmd) else accel_cmd
+        a = acceleration_cmd(k * DT) if callable(acceleration_cmd) else acceleration_cmd
         c = ap.update(plane.measure(), r, a, DT)
         plane.step(c, DT)
         out.append(((k + 1) * DT, dict(vars(plane)), c, ap.bank_cmd))
@@ -141,13 +141,13 @@ def test_altitude_hold_recovers_an_offset_and_holds_through_a_turn():
 
 def test_acceleration_command_moves_the_airspeed_reference_within_the_envelope():
     ap, plane = make(airspeed_min=200.0, airspeed_max=240.0, accel_max=0.6096)
-    run = fly(ap, plane, 60.0, accel_cmd=5.0)             # clamped to 0.6096 m/s2
+    run = fly(ap, plane, 60.0, acceleration_cmd=5.0)             # clamped to 0.6096 m/s2
     # the reference integrates the clamped command and stops at the upper limit
     assert ap.airspeed_ref == 240.0
     assert abs(run[-1][1]["v"] - 240.0) < 0.3
-    run = fly(ap, plane, 10.0, accel_cmd=-0.3)
+    run = fly(ap, plane, 10.0, acceleration_cmd=-0.3)
     assert ap.airspeed_ref == pytest.approx(240.0 - 3.0, abs=1e-9)
-    run = fly(ap, plane, 200.0, accel_cmd=-0.6096)
+    run = fly(ap, plane, 200.0, acceleration_cmd=-0.6096)
     assert ap.airspeed_ref == 200.0
     assert abs(run[-1][1]["v"] - 200.0) < 0.3
     for _, _, c, _ in run:
@@ -170,7 +170,7 @@ def test_speed_tracking_follows_an_acceleration_ramp():
 def test_throttle_saturation_does_not_wind_up_the_speed_integral():
     gains = dataclasses.replace(GAINS, throttle_max=0.45)
     ap, plane = make(gains=gains)
-    fly(ap, plane, 30.0, accel_cmd=0.6096)               # wants far more than 0.45
+    fly(ap, plane, 30.0, acceleration_cmd=0.6096)               # wants far more than 0.45
     assert ap.get_state()["speed_integral"] == 0.0
     run = fly(ap, plane, 5.0)
     assert run[-1][2].throttle == 0.45                   # still short of the reference

@@ -143,7 +143,7 @@ def _end_state(res):
 
 @pytest.fixture(scope="module")
 def point_mass():
-    return {name: reference.simulate(_calibrated(name), record_every=40)
+    return {name: reference.simulate_in_process(_calibrated(name), record_every=40)
             for name in ("fig2", *CALIBRATED)}
 
 
@@ -177,7 +177,7 @@ def test_calibrated_times_against_the_note(point_mass):
 @pytest.mark.parametrize("name", ["fig2", *CALIBRATED])
 def test_calibrated_starts_meet_the_note_end_state_in_6dof(name):
     pytest.importorskip("jsbsim")
-    _end_state(reference.simulate(_calibrated(name, "jsbsim"), record_every=400))
+    _end_state(reference.simulate_in_process(_calibrated(name, "jsbsim"), record_every=400))
 
 
 def test_the_calibrated_files_are_what_the_calibration_writes(tmp_path):

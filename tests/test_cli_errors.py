@@ -172,7 +172,7 @@ def test_the_output_folder_is_named_after_what_was_typed(tmp_path, monkeypatch):
 def test_disk_full_while_writing_the_outputs_exits_3(tmp_path, monkeypatch):
     def full(*a, **k):
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: cli.engines.simulate(
+    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: cli.engines.simulate_with(
         dataclasses_replace_stop(a[0]), "reference", a[4]))
     monkeypatch.setattr(cli.report, "write_csv", full)
     code, out = run("run", "fig2", "--quiet", "--out", tmp_path / "o")

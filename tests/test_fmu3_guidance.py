@@ -42,7 +42,7 @@ def recorded():
     case = scenario.load("fig2").case
     case = dataclasses.replace(case, receiver=dict(case.receiver, heading=0.0),
                                stop_time=260.0 + 2 * H)
-    cols = reference.simulate(case).columns
+    cols = reference.simulate_in_process(case).columns
     rows = []
     for k in range(len(cols["time"]) - 1):
         row = {f"{who}_{f}": cols[f"{who}.{f}"][k] for who in ("receiver", "tanker")

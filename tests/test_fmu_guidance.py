@@ -61,7 +61,7 @@ def trajectory():
     case = scenario.load("fig2").case
     case = dataclasses.replace(case, receiver=dict(case.receiver, heading=0.0),
                                stop_time=260.0 + 2 * REC_STEP)
-    cols = reference.simulate(case).columns
+    cols = reference.simulate_in_process(case).columns
     n = len(cols["time"]) - 1
     assert n >= 260.0 / REC_STEP
     rows = []
@@ -320,7 +320,7 @@ def test_all_four_fmus_in_one_process_reproduce_the_reference_run(fmus, open_ins
     run: no FMU disturbs another."""
     case = scenario.load("fig2").case
     case = dataclasses.replace(case, stop_time=120.0)
-    ref = reference.simulate(case).columns
+    ref = reference.simulate_in_process(case).columns
     n, h = 9600, case.step
     assert len(ref["time"]) == n + 1
     g = open_instances(fmus["RendezvousGuidance"], "guidance")

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from cosim import scenario
-from cosim.reference import simulate
+from cosim.reference import simulate_in_process
 from cosim.units import FPS, FT
 from guidance_fmu import AircraftState, MODE_TURN_BACK, GuidanceParams, RendezvousGuidance
 from guidance_fmu import turnback
@@ -151,8 +151,8 @@ def test_a_receiver_waiting_ahead_turns_back_and_meets_much_sooner():
     # 15 nmi ahead on the tanker's track at 600 ft/s: waiting closes at 70 ft/s
     kw = dict(north_ft=15 * NMI_FT, east_ft=0.0, heading_deg=0.0, airspeed_fps=600.0,
               stop_s=2500.0)
-    off = simulate(_case(**kw, turnback=False), record_every=20)
-    on = simulate(_case(**kw), record_every=1)
+    off = simulate_in_process(_case(**kw, turnback=False), record_every=20)
+    on = simulate_in_process(_case(**kw), record_every=1)
     assert off.rendezvous and on.rendezvous
     assert on.time < off.time - 500.0, (on.time, off.time)
     modes = on.columns["guidance.mode"]
@@ -197,11 +197,11 @@ def test_the_addition_never_makes_a_case_that_met_fail_to_meet(
         north, east = along_nmi * NMI_FT * math.cos(b), along_nmi * NMI_FT * math.sin(b)
     kw = dict(north_ft=north, east_ft=east, heading_deg=heading_deg,
               airspeed_fps=airspeed_fps, turn_dps=turn_dps, turnback_intercept_time_s=300.0)
-    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
+    off = simulate_in_process(_case(**kw, turnback=False), record_every=1 << 30)
     if not off.rendezvous:
         event("the law alone did not meet within 1,500 s")
         return                              # nothing to keep: the property holds
-    on = simulate(_case(**kw, stop_s=1500.0 + ALLOWANCE_S), record_every=1)
+    on = simulate_in_process(_case(**kw, stop_s=1500.0 + ALLOWANCE_S), record_every=1)
     assert on.rendezvous, (kind, north, east, heading_deg, off.time, on.final)
     f = on.final
     assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
@@ -231,12 +231,12 @@ def test_the_addition_never_makes_a_far_start_that_met_fail_to_meet(
     kw = dict(north_ft=range_nmi * NMI_FT * math.cos(b),
               east_ft=range_nmi * NMI_FT * math.sin(b), heading_deg=heading_deg,
               airspeed_fps=airspeed_fps, turn_dps=turn_dps, stop_s=FAR_STOP_S)
-    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
+    off = simulate_in_process(_case(**kw, turnback=False), record_every=1 << 30)
     if not off.rendezvous:
         event("the law alone did not meet within 3,000 s")
         return
     kw["stop_s"] = FAR_STOP_S + ALLOWANCE_S
-    on = simulate(_case(**kw), record_every=20)
+    on = simulate_in_process(_case(**kw), record_every=20)
     assert on.rendezvous, (kw, off.time, on.final)
     f = on.final
     assert f["distance"] / FT < 19.0 and math.degrees(f["heading_error"]) < 0.01
@@ -348,8 +348,8 @@ def test_the_approach_brakes_late_and_hands_back_at_the_handback_range():
 def test_a_far_chase_turned_the_quicker_way_meets_much_sooner():
     # envelope case 324's start, calm, the tanker's 90 deg right turn from 30 s
     kw = dict(**_FAR_WEST, turn_dps=1.0, stop_s=3500.0)
-    off = simulate(_case(**kw, turnback=False), record_every=1 << 30)
-    on = simulate(_case(**kw), record_every=20)
+    off = simulate_in_process(_case(**kw, turnback=False), record_every=1 << 30)
+    on = simulate_in_process(_case(**kw), record_every=20)
     assert off.rendezvous and on.rendezvous
     assert on.time < off.time - 500.0, (on.time, off.time)
     f = on.final

@@ -68,12 +68,12 @@ def _compare(a, b):
 @pytest.fixture(scope="module")
 def fig2_jacobi(fmu_dir):
     """Fig. 2 through the FMUs, Jacobi coupling, to the rendezvous: run once."""
-    return system.simulate(scenario.load("fig2").case, fmu_dir)
+    return system.simulate_fmus(scenario.load("fig2").case, fmu_dir)
 
 
 def test_jacobi_master_matches_the_in_process_reference(fig2_jacobi):
     case = scenario.load("fig2").case
-    ref = reference.simulate(case)
+    ref = reference.simulate_in_process(case)
     cos = fig2_jacobi
     assert cos.rendezvous and ref.rendezvous
     assert cos.time == ref.time and cos.steps == ref.steps
@@ -93,7 +93,7 @@ def test_time_is_step_count_times_step_and_no_temp_folder_is_left(fmu_dir):
 
 def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir, fig2_jacobi):
     case = scenario.load("fig2").case
-    gs = system.simulate(case, fmu_dir, order=system.GAUSS_SEIDEL_ORDER)
+    gs = system.simulate_fmus(case, fmu_dir, order=system.GAUSS_SEIDEL_ORDER)
     # Jacobi's first 60 s: the rows of the full run up to t = 60 s (a run stopped at
     # 60 s records the same rows, bit for bit)
     n60 = round(60.0 / case.step) + 1
@@ -112,7 +112,7 @@ def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir, fig2_j
 
 @pytest.mark.parametrize("name", ["table2_square", "table2_diamond", "table2_circle"])
 def test_table2_starts_in_wind_through_the_fmus(fmu_dir, name):
-    res = system.simulate(scenario.load(name).case, fmu_dir, record_every=800)
+    res = system.simulate_fmus(scenario.load(name).case, fmu_dir, record_every=800)
     assert res.rendezvous and res.error is None
     f = res.final
     assert f["distance"] / FT < 19.0

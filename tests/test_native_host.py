@@ -137,7 +137,7 @@ def test_fig2_system_in_a_native_host_equals_the_fmpy_master(fmus, host, tmp_pat
     rendezvous: the same guidance commands and aircraft states as the fmpy master."""
     fmu_dir = Path(fmus["WindField"].path).parent
     case = scenario.load("fig2").case
-    reference = system.simulate(case, fmu_dir)
+    reference = system.simulate_fmus(case, fmu_dir)
     assert reference.rendezvous and reference.error is None
     master = system.build_master(case, fmu_dir)
     by_path = {str(Path(f.path).resolve()): f for f in fmus.values()}

@@ -238,7 +238,7 @@ def test_airspeed_out_of_range_message_gives_range():
     assert "-5.0" in str(exc.value) and "182.88" in str(exc.value) and "243.84" in str(exc.value)
 
 
-@pytest.mark.parametrize("index, name", [(0, "heading_rate_cmd"), (1, "accel_cmd"),
+@pytest.mark.parametrize("index, name", [(0, "heading_rate_cmd"), (1, "acceleration_cmd"),
                                          (2, "wind_north"), (3, "wind_east"), (4, "dt")])
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
 def test_step_rejects_non_finite_inputs_without_changing_state(index, name, bad):
@@ -288,7 +288,7 @@ def test_step_accepts_ints_and_float_subclasses_as_the_plain_check_did():
     assert all(type(v) is float for v in c.get_state().values())
 
 
-@pytest.mark.parametrize("name, index", [("heading_rate_cmd", 0), ("accel_cmd", 1),
+@pytest.mark.parametrize("name, index", [("heading_rate_cmd", 0), ("acceleration_cmd", 1),
                                          ("wind_north", 2), ("wind_east", 3), ("dt", 4)])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, "x"])
 def test_step_names_the_bad_input_and_keeps_the_state(name, index, bad):

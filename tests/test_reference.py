@@ -7,7 +7,7 @@ import pytest
 
 from cosim import scenario
 from cosim.case import RendezvousMonitor
-from cosim.reference import simulate
+from cosim.reference import simulate_in_process
 from cosim.units import FPS, FT
 
 PAPER = ["fig2", "table2_square", "table2_diamond", "table2_circle"]
@@ -24,7 +24,7 @@ def _with_lags(case, tau):
 def test_paper_starts_in_wind_reach_the_published_end_state(name, lag_s):
     sc = scenario.load(name)
     assert len(sc.case.wind.east_breakpoints) > 1
-    result = simulate(_with_lags(sc.case, lag_s), record_every=800)
+    result = simulate_in_process(_with_lags(sc.case, lag_s), record_every=800)
     assert result.rendezvous, f"{name}: no rendezvous by {result.sim_time} s"
     f = result.final
     assert f["distance"] / FT < 19.0
@@ -43,8 +43,8 @@ def test_wind_is_on_and_varies_with_east_position():
 
 def test_jacobi_run_is_deterministic():
     case = dataclasses.replace(scenario.load("fig2").case, stop_time=60.0)
-    a = simulate(case)
-    b = simulate(case)
+    a = simulate_in_process(case)
+    b = simulate_in_process(case)
     assert a.columns == b.columns
     assert len(a.columns["time"]) == 60 * 80 + 1
     assert a.columns["time"][-1] == 4800 * case.step   # step count x step, no drift
@@ -73,7 +73,7 @@ def test_head_on_pass_after_a_left_tanker_turn_still_meets(turn_dps, duration_s)
     case = scenario.load("table2_square").case
     case = dataclasses.replace(case, stop_time=3000.0, flight_plan=FlightPlan(
         [Segment(30.0, duration_s, turn_dps * DEG)]))
-    result = simulate(case, record_every=80)
+    result = simulate_in_process(case, record_every=80)
     assert result.rendezvous
     assert result.final["distance"] / FT < 19.0
     # one record per second: after the first minute it had to reorient (mode 0) again
@@ -92,7 +92,7 @@ def test_receiver_ahead_beside_or_behind_the_straight_tanker_meets(north_ft, eas
     case = dataclasses.replace(case, stop_time=3000.0, receiver=dict(
         case.receiver, north=north_ft * FT, east=east_ft * FT,
         heading=math.radians(heading_deg)))
-    result = simulate(case, record_every=800)
+    result = simulate_in_process(case, record_every=800)
     assert result.rendezvous, (north_ft, east_ft, heading_deg, result.final)
     assert result.final["distance"] / FT < 19.0
     assert math.degrees(result.final["heading_error"]) < 0.01

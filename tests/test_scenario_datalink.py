@@ -91,8 +91,8 @@ def test_both_engines_are_bit_identical_with_a_link(fmus):
     case = _fig2(datalink={"jitter_s": 0.1, "loss_nd": 0.1, "outage_mean_s": 1.0},
                  navigation={})
     case.stop_time = 60.0
-    fmi = system.simulate(case, fmu_dir)
-    ref = reference.simulate(case)
+    fmi = system.simulate_fmus(case, fmu_dir)
+    ref = reference.simulate_in_process(case)
     assert fmi.error is None and fmi.columns == ref.columns
     assert MODE_HOLD in fmi.columns["guidance.mode"][:5]  # holds course before a message
 
@@ -102,5 +102,5 @@ def test_the_realistic_link_meets_the_notes_end_state_on_the_point_mass(name):
     """On the TRUE states (the monitor watches the aircraft, not the messages)."""
     data = scenario_mod.read_toml(scenario_mod.resolve(name), "scenario")
     data.update(datalink={}, navigation={})
-    result = reference.simulate(scenario_mod.parse(data).case, record_every=1 << 30)
+    result = reference.simulate_in_process(scenario_mod.parse(data).case, record_every=1 << 30)
     assert _end_state_ok(result), result.final

@@ -40,7 +40,7 @@ def check_end_state(name, res):
 def fig2_reference():
     """The in-process 6-DOF Fig. 2 run, every step recorded: simulated once for the
     end-state test and the FMU comparison."""
-    return reference.simulate(six_dof("fig2"))
+    return reference.simulate_in_process(six_dof("fig2"))
 
 
 @pytest.mark.parametrize("name", STARTS)
@@ -52,7 +52,7 @@ def test_the_note_starts_in_wind_meet_the_published_end_state_in_6dof(name, requ
         keep = [i for i in range(n) if i % 400 == 0 or i == n - 1]
         cols = {k: [v[i] for i in keep] for k, v in res.columns.items()}
     else:
-        res = reference.simulate(case, record_every=400)
+        res = reference.simulate_in_process(case, record_every=400)
         cols = res.columns
     check_end_state(name, res)
     # both aircraft held their altitudes (1,000 ft apart) and flew coordinated
@@ -72,7 +72,7 @@ def fmu_dir(fmus, tmp_path_factory):
 
 def test_the_fmu_system_reproduces_the_reference_in_6dof(fmu_dir, fig2_reference):
     case = six_dof("fig2")
-    fmi = system.simulate(case, fmu_dir)
+    fmi = system.simulate_fmus(case, fmu_dir)
     ref = fig2_reference
     check_end_state("fig2 (FMUs)", fmi)
     assert fmi.steps == ref.steps and fmi.time == ref.time

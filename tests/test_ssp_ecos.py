@@ -200,10 +200,10 @@ def test_ecos_runs_the_ssp_like_the_master_with_jacobi_coupling(ssp_file, segmen
 
 
 def test_ecos_flies_the_full_scenario_to_rendezvous(ssp_file, case, fmu_dir):
-    res = ecos.simulate(case, ssp_file, record_every=80)
+    res = ecos.simulate_ecos(case, ssp_file, record_every=80)
     assert res.error is None
     assert res.rendezvous, res.final
-    ref = system.simulate(case, fmu_dir, record_every=80)
+    ref = system.simulate_fmus(case, fmu_dir, record_every=80)
     print(f"\nEcos: rendezvous at {res.time} s ({res.steps} steps, {res.wall_time:.2f} s "
           f"wall); master: {ref.time} s ({ref.wall_time:.2f} s wall)")
     assert res.time == ref.time and res.steps == ref.steps

@@ -258,7 +258,7 @@ def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_di
     assert strip(rows[0]) == strip(rows[2])
     assert rows[0]["final_distance_ft"] != rows[1]["final_distance_ft"]
     for spec, row in ((a, rows[0]), (b, rows[1])):
-        fresh = system.simulate(scenario.parse(spec.scenario).case, fmu_dir)
+        fresh = system.simulate_fmus(scenario.parse(spec.scenario).case, fmu_dir)
         assert row["final_distance_ft"] == fresh.final["distance"] / 0.3048
         assert row["min_distance_ft"] == fresh.final["min_distance"] / 0.3048
         assert row["steps"] == fresh.steps and row["time_s"] == fresh.time

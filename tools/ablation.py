@@ -5,7 +5,7 @@ places (each is documented where it is made, in guidance_fmu/estimator.py, pn.py
 velocity.py and the GuidanceParams defaults in law.py).  This script reverts each
 departure on its own to the printed form, then all of them at once, and flies every
 shipped scenario with the in-process reference simulation
-(:func:`cosim.reference.simulate`, point mass, 80 Hz, records at 1 Hz, stop time
+(:func:`cosim.reference.simulate_in_process`, point mass, 80 Hz, records at 1 Hz, stop time
 2000 s).  It is a measurement script, not a test: it prints what happens and asserts
 nothing about it.
 
@@ -470,7 +470,7 @@ def simulate_variant(variant: Variant, case_name: str,
     """
     case = make_case(variant, case_name, maneuver)
     guidance, counters = guidance_class(variant)
-    result = reference.simulate(case, record_every=RECORD_EVERY, guidance_factory=guidance)
+    result = reference.simulate_in_process(case, record_every=RECORD_EVERY, guidance_factory=guidance)
     calls = {name: c.calls for name, c in counters.items()}
     differs = {name: c.differs for name, c in counters.items() if hasattr(c, "differs")}
     unused = [name for name, n in calls.items() if n == 0]

@@ -5,7 +5,7 @@ turn and the alternating airstreams varied, expanded by the project's own campai
 :class:`cosim.campaigns.campaign.Campaign`) is flown from the three Table 2 starts (the
 receiver sections of the shipped ``table2_square``, ``table2_diamond`` and
 ``table2_circle`` scenarios) with the in-process reference engine
-(:func:`cosim.reference.simulate`, bit-identical to the FMU path), point mass, 80 Hz.
+(:func:`cosim.reference.simulate_in_process`, bit-identical to the FMU path), point mass, 80 Hz.
 Each gives the three times to rendezvous and, for the square, the time the receiver
 converges onto the tanker's flight path (:func:`convergence_time`), scored against the
 note (:func:`score`).  A measurement script: it asserts nothing.
@@ -117,7 +117,7 @@ def fly(data: dict, plant: str | None = None):
         data.setdefault("simulation", {})["plant"] = plant
     case = scenario.parse(data).case
     every = max(1, round(1.0 / (RECORD_HZ * case.step)))
-    result = reference.simulate(case, record_every=every)
+    result = reference.simulate_in_process(case, record_every=every)
     return (result.time if result.rendezvous else math.nan), result, case
 
 

@@ -42,7 +42,7 @@ def main(argv=None) -> int:
             data.update(datalink={}, navigation={})
             case = scenario.parse(data).case
             wall = time.perf_counter()
-            r = engines.simulate(case, args.engine, fmu_dir=args.fmus, record_every=8)
+            r = engines.simulate_with(case, args.engine, fmu_dir=args.fmus, record_every=8)
             f = r.final
             e = (f["distance"] / FT, math.degrees(f["heading_error"]),
                  f["airspeed_error"] / FT)

@@ -68,7 +68,7 @@ def run_one(job):
         data["datalink"] = dict(link)
         data["navigation"] = dict(nav)
     w = time.perf_counter()
-    result = reference.simulate(scenario.parse(data).case, record_every=EVERY)
+    result = reference.simulate_in_process(scenario.parse(data).case, record_every=EVERY)
     f = result.final
     e = (f["distance"] / FT, math.degrees(f["heading_error"]), f["airspeed_error"] / FT)
     met = bool(result.rendezvous and all(x < lim for x, lim in zip(e, END_STATE)))

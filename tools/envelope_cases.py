@@ -3,7 +3,7 @@
 The cases are expanded by the project's own campaign code
 (:meth:`cosim.campaigns.campaign.Campaign.case`: the same scenario dicts
 ``rendezvous sweep`` runs) and flown with the in-process reference engine
-(:func:`cosim.reference.simulate`, bit-identical to the FMU path and about 4x
+(:func:`cosim.reference.simulate_in_process`, bit-identical to the FMU path and about 4x
 cheaper), on 1 or more processes.  Prints one line per case as it finishes, then the
 campaign statistics of the cases run.  A measurement script: it asserts nothing.
 
@@ -88,7 +88,7 @@ def run_case(task) -> dict:
         case = scenario.parse(data).case
         # mode at 1 Hz is enough to time the turn-back
         every = max(1, round(1.0 / case.step))
-        result = reference.simulate(case, record_every=every)
+        result = reference.simulate_in_process(case, record_every=every)
     except Exception as exc:                      # a measurement: report and go on
         row.update(rendezvous=False, error=f"{type(exc).__name__}: {exc}",
                    wall_time_s=time.perf_counter() - wall0)

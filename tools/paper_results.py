@@ -48,7 +48,7 @@ def reference_table() -> str:
     for name in STARTS:
         sc = scenario.load(name)
         for tau in (0.0, 1.0):
-            r = reference.simulate(with_lags(sc.case, tau), record_every=800)
+            r = reference.simulate_in_process(with_lags(sc.case, tau), record_every=800)
             lag = "perfect tracking" if tau == 0 else "1 s command lags"
             lines.append(_row(f"{sc.case.name}, wind, {lag}", r))
     return "\n".join(lines)
@@ -61,7 +61,7 @@ def fmu_table(fmu_dir: Path) -> str:
              "(paper < 0.7) | real-time factor |", "|---|---|---|---|---|---|---|"]
     for name in ("table2_square", "table2_diamond", "table2_circle"):
         sc = scenario.load(name)
-        r = system.simulate(sc.case, fmu_dir, record_every=800)
+        r = system.simulate_fmus(sc.case, fmu_dir, record_every=800)
         f = r.final
         t = f"{r.time:.1f}" if r.rendezvous else "no rendezvous"
         lines.append(f"| {sc.case.name} | {PAPER_TIMES[name]:.0f} | {t} | "
@@ -99,7 +99,7 @@ def real_time_factors(name: str, fmu_dir: Path, repeats: int) -> list:
     """Real-time factors of ``repeats`` 6-DOF runs of ``name`` through the FMUs."""
     case = dataclasses.replace(scenario.load(name).case, plant="jsbsim")
     system.ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF)
-    return [system.simulate(case, fmu_dir).real_time_factor for _ in range(repeats)]
+    return [system.simulate_fmus(case, fmu_dir).real_time_factor for _ in range(repeats)]
 
 
 def figure(name: str, out: Path, engine: str, fmu_dir: Path) -> int:

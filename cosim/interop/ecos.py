@@ -23,7 +23,7 @@ machine with pip alone:
   loads the Python it was built with and starts it (no ``LD_PRELOAD``).
 * **Threads and the GIL.** Ecos steps instances in parallel threads; the Python
   FMUs then fight over the GIL (about 20 times slower on 2 cores).
-  :func:`simulate` runs Ecos in a worker process pinned to one core.
+  :func:`simulate_ecos` runs Ecos in a worker process pinned to one core.
 * **Litter.** Ecos writes ``logs/`` into the working directory and extracts the
   SSP and its FMUs into ``$TMPDIR/ecos_*``; every run here gets a temporary
   working and temporary folder, removed afterwards.
@@ -259,11 +259,11 @@ def run_worker(job: dict, keep: Path | None = None, timeout: float = 900.0):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def simulate(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
+def simulate_ecos(case, ssp_path: str | Path, record_every: int = 1, extra_record=(),
              proxy: bool = False, logs: Path | None = None):
     """Run ``case``'s exported SSP in Ecos to rendezvous (or the stop time), in a
     worker process pinned to one core; returns a :class:`cosim.case.Result`
-    like :func:`cosim.system.simulate`.
+    like :func:`cosim.system.simulate_fmus`.
 
     ``proxy``: the SSP names ``proxyfmu://`` sources (``proxyfmu`` is put on the
     worker's ``PATH``).  ``logs``: copy Ecos's ``logs/`` folder there."""
