@@ -14,8 +14,9 @@ ends a turn on the same step as a master that computes ``t = k * h``.
 from __future__ import annotations
 
 import bisect
-import math
 from dataclasses import dataclass
+
+from .finite import finite
 
 __all__ = ["Segment", "FlightPlan", "MAX_SEGMENTS"]
 
@@ -65,15 +66,7 @@ def _as_segment(index: int, item) -> Segment:
     for field, value in zip(_FIELDS, raw):
         if value is None:
             raise ValueError(f"segment {index}: field {field} is missing")
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"segment {index}: {field} = {value!r} is not a number; expected a finite real"
-            ) from None
-        if not math.isfinite(v):
-            raise ValueError(f"segment {index}: {field} = {v!r} is not finite; expected a finite real")
-        values.append(v)
+        values.append(finite(f"segment {index}: {field}", value))
     start, duration, turn_rate, accel = values
     if not start >= 0.0:
         raise ValueError(f"segment {index}: start = {start!r} s is out of range; allowed range is >= 0")
@@ -113,12 +106,7 @@ class FlightPlan:
     def active_segment(self, t: float):
         """The segment active at time ``t`` (s), or None."""
         if not (type(t) is float and t - t == 0.0):     # not a finite float: check
-            try:
-                t = float(t)
-            except (TypeError, ValueError):
-                raise ValueError(f"t = {t!r} is not a number; expected a finite real") from None
-            if not math.isfinite(t):
-                raise ValueError(f"t = {t!r} is not finite; expected a finite real")
+            t = finite("t", t)
         scale = abs(t)
         t += TIME_TOLERANCE * (scale if scale > 1.0 else 1.0)   # max(1.0, abs(t))
         i = bisect.bisect_right(self._starts, t) - 1

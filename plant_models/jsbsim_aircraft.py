@@ -74,6 +74,7 @@ from pathlib import Path
 import jsbsim
 
 from .autopilot import Autopilot, AutopilotGains, Controls, Measurements, Trim
+from .finite import finite
 from .point_mass import wrap_heading
 
 __all__ = ["JSBSimAircraft", "DEFAULT_GAINS", "MODEL_PATCHES", "MODEL_CODES", "OUTPUT_KEYS",
@@ -243,16 +244,6 @@ def _restore_log_at_exit() -> None:
     _log_users = -(10 ** 9)      # later releases (finalizers at exit) do nothing
 
 
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is not a number; expected a finite real") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} = {value!r} is not finite; expected a finite real")
-    return v
-
-
 class JSBSimAircraft:
     """One JSBSim aircraft flown by :class:`~plant_models.autopilot.Autopilot`.
 
@@ -289,18 +280,18 @@ class JSBSimAircraft:
                  wind_north: float = 0.0, wind_east: float = 0.0, gains=None,
                  rate: float = 160.0, frame_altitude: float = 7620.0) -> None:
         self.model = model
-        self._north0 = _finite("north", north)
-        self._east0 = _finite("east", east)
-        self._heading0 = wrap_heading(_finite("heading", heading))
-        self._airspeed0 = _finite("airspeed", airspeed)
-        self._altitude0 = _finite("altitude", altitude)
-        self.turn_rate_max = _finite("turn_rate_max", turn_rate_max)
-        self.accel_max = _finite("accel_max", accel_max)
-        self.airspeed_min = _finite("airspeed_min", airspeed_min)
-        self.airspeed_max = _finite("airspeed_max", airspeed_max)
-        self._wind0 = (_finite("wind_north", wind_north), _finite("wind_east", wind_east))
-        self.rate = _finite("rate", rate)
-        self.frame_altitude = _finite("frame_altitude", frame_altitude)
+        self._north0 = finite("north", north)
+        self._east0 = finite("east", east)
+        self._heading0 = wrap_heading(finite("heading", heading))
+        self._airspeed0 = finite("airspeed", airspeed)
+        self._altitude0 = finite("altitude", altitude)
+        self.turn_rate_max = finite("turn_rate_max", turn_rate_max)
+        self.accel_max = finite("accel_max", accel_max)
+        self.airspeed_min = finite("airspeed_min", airspeed_min)
+        self.airspeed_max = finite("airspeed_max", airspeed_max)
+        self._wind0 = (finite("wind_north", wind_north), finite("wind_east", wind_east))
+        self.rate = finite("rate", rate)
+        self.frame_altitude = finite("frame_altitude", frame_altitude)
         for name in ("turn_rate_max", "accel_max", "airspeed_min", "airspeed_max", "rate"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is out of range; allowed "
@@ -487,11 +478,11 @@ class JSBSimAircraft:
         ValueError (state unchanged) for a non-finite input or a ``dt`` that is
         not a whole number of JSBSim steps; ValueError if the aircraft has left
         the envelope the autopilot can fly (the instance must then be reset)."""
-        r_cmd = _finite("heading_rate_cmd", heading_rate_cmd)
-        a_cmd = _finite("acceleration_cmd", acceleration_cmd)
-        wn = _finite("wind_north", wind_north)
-        we = _finite("wind_east", wind_east)
-        dt = _finite("dt", dt)
+        r_cmd = finite("heading_rate_cmd", heading_rate_cmd)
+        a_cmd = finite("acceleration_cmd", acceleration_cmd)
+        wn = finite("wind_north", wind_north)
+        we = finite("wind_east", wind_east)
+        dt = finite("dt", dt)
         if self._failed is not None:
             raise ValueError(self._failed)
         n = self.substeps(dt)

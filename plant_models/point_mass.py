@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 
+from .finite import finite
+
 __all__ = ["PointMassAircraft", "wrap_heading", "sinc"]
 
 _TWO_PI = 2.0 * math.pi
@@ -74,25 +76,15 @@ def sinc(x: float) -> float:
     return math.sin(x) / x
 
 
-def _require_finite(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is not a number; expected a finite real") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{name} = {value!r} is not finite; expected a finite real")
-    return value
-
-
 def _require_positive(name: str, value: float) -> float:
-    value = _require_finite(name, value)
+    value = finite(name, value)
     if not value > 0.0:
         raise ValueError(f"{name} = {value!r} is out of range; allowed range is > 0 (finite)")
     return value
 
 
 def _require_non_negative(name: str, value: float) -> float:
-    value = _require_finite(name, value)
+    value = finite(name, value)
     if not value >= 0.0:
         raise ValueError(f"{name} = {value!r} is out of range; allowed range is >= 0 (finite)")
     return value
@@ -138,10 +130,10 @@ class PointMassAircraft:
         wind_north: float = 0.0,
         wind_east: float = 0.0,
     ) -> None:
-        north = _require_finite("north", north)
-        east = _require_finite("east", east)
-        heading = _require_finite("heading", heading)
-        airspeed = _require_finite("airspeed", airspeed)
+        north = finite("north", north)
+        east = finite("east", east)
+        heading = finite("heading", heading)
+        airspeed = finite("airspeed", airspeed)
         self.turn_rate_max = _require_positive("turn_rate_max", turn_rate_max)
         self.accel_max = _require_positive("accel_max", accel_max)
         self.airspeed_min = _require_positive("airspeed_min", airspeed_min)
@@ -158,8 +150,8 @@ class PointMassAircraft:
             )
         self.turn_rate_tau = _require_non_negative("turn_rate_tau", turn_rate_tau)
         self.accel_tau = _require_non_negative("accel_tau", accel_tau)
-        wind_north = _require_finite("wind_north", wind_north)
-        wind_east = _require_finite("wind_east", wind_east)
+        wind_north = finite("wind_north", wind_north)
+        wind_east = finite("wind_east", wind_east)
 
         self._initial = {
             "north": north,
@@ -198,7 +190,7 @@ class PointMassAircraft:
         missing = [k for k in _STATE_KEYS if k not in state]
         if missing:
             raise ValueError(f"state is missing keys {missing}; expected {list(_STATE_KEYS)}")
-        values = {k: _require_finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS}
+        values = {k: finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS}
         self._north = values["north"]
         self._east = values["east"]
         self._heading = values["heading"]
@@ -253,7 +245,7 @@ class PointMassAircraft:
                 ("wind_east", wind_east),
                 ("dt", dt),
             ):
-                _require_finite(name, value)
+                finite(name, value)
             heading_rate_cmd = float(heading_rate_cmd)
             acceleration_cmd = float(acceleration_cmd)
             wind_north = float(wind_north)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import bisect
 import math
 
+from .finite import finite
+
 __all__ = ["WindProfile", "MAX_POINTS", "airstream_table"]
 
 #: Largest table accepted.  The WindField FMU exposes exactly this many
@@ -45,11 +47,11 @@ def airstream_table(strength, wavelength, phase_deg=0.0, shape=0.0, east_min=-1.
     they fit.  Lengths in any one unit, speeds in any one unit; returns
     ``(breakpoints, north_values)``, two lists of equal length.
     """
-    strength = _finite("strength", strength)
-    wavelength = _finite("wavelength", wavelength)
-    phase_deg = _finite("phase_deg", phase_deg)
-    shape = _finite("shape", shape)
-    lo, hi = _finite("east_min", east_min), _finite("east_max", east_max)
+    strength = finite("strength", strength)
+    wavelength = finite("wavelength", wavelength)
+    phase_deg = finite("phase_deg", phase_deg)
+    shape = finite("shape", shape)
+    lo, hi = finite("east_min", east_min), finite("east_max", east_max)
     if not wavelength > 0.0:
         raise ValueError(f"wavelength = {wavelength!r} is out of range; allowed range is > 0")
     if not 0.0 <= shape <= 1.0:
@@ -86,16 +88,6 @@ def airstream_table(strength, wavelength, phase_deg=0.0, shape=0.0, east_min=-1.
         shrink = 0.5 * min(wavelength / len(offsets), (hi - lo) / 4.0)
         lo, hi = lo + shrink, hi - shrink
     return points, [round(value(e), 12) for e in points]
-
-
-def _finite(name: str, value) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is not a number; expected a finite real") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} = {out!r} is not finite; expected a finite real")
-    return out
 
 
 class WindProfile:
@@ -139,9 +131,9 @@ class WindProfile:
                 f"east_values has {len(e_vals)} entries but east_breakpoints has "
                 f"{len(bps)}; the lengths must be equal"
             )
-        self.east_breakpoints = tuple(_finite(f"east_breakpoints[{i}]", v) for i, v in enumerate(bps))
-        self.north_values = tuple(_finite(f"north_values[{i}]", v) for i, v in enumerate(n_vals))
-        self.east_values = tuple(_finite(f"east_values[{i}]", v) for i, v in enumerate(e_vals))
+        self.east_breakpoints = tuple(finite(f"east_breakpoints[{i}]", v) for i, v in enumerate(bps))
+        self.north_values = tuple(finite(f"north_values[{i}]", v) for i, v in enumerate(n_vals))
+        self.east_values = tuple(finite(f"east_values[{i}]", v) for i, v in enumerate(e_vals))
         for i in range(1, len(self.east_breakpoints)):
             prev, cur = self.east_breakpoints[i - 1], self.east_breakpoints[i]
             if not cur > prev:
@@ -149,15 +141,15 @@ class WindProfile:
                     f"east_breakpoints[{i}] = {cur!r} is out of range; breakpoints must be "
                     f"strictly increasing, allowed range is > east_breakpoints[{i - 1}] = {prev!r}"
                 )
-        self.uniform_north = _finite("uniform_north", uniform_north)
-        self.uniform_east = _finite("uniform_east", uniform_east)
+        self.uniform_north = finite("uniform_north", uniform_north)
+        self.uniform_east = finite("uniform_east", uniform_east)
 
     def at(self, north: float, east: float) -> tuple[float, float]:
         """Wind (north, east) components in m/s at the given position in m."""
         if not (type(north) is float and type(east) is float and north - north == 0.0
                 and east - east == 0.0):
-            _finite("north", north)     # not two finite floats: check, naming the input
-            east = _finite("east", east)
+            finite("north", north)     # not two finite floats: check, naming the input
+            east = finite("east", east)
         # the table (runs once per aircraft and step: one method, names bound locally)
         bps = self.east_breakpoints
         if not bps:
