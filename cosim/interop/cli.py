@@ -70,11 +70,18 @@ def _export(what: str, out_file: Path, write):
              f"space or give another --out", EXIT_FAILED)
 
 
-@click.command("export-ssp", short_help="Write a scenario's system as an SSP 1.0 archive.")
-@click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(path_type=Path),
-              required=True, help="the .ssp file to write")
-@fmus_option()
+def _export_command(name: str, short_help: str, suffix: str):
+    """The options every export takes: SCENARIO, --out FILE (required), --fmus."""
+    def decorate(function):
+        function = fmus_option()(function)
+        function = click.option("--out", "out_file", type=click.Path(path_type=Path),
+                                required=True, help=f"the {suffix} file to write")(function)
+        function = click.argument("scenario")(function)
+        return click.command(name, short_help=short_help)(function)
+    return decorate
+
+
+@_export_command("export-ssp", "Write a scenario's system as an SSP 1.0 archive.", ".ssp")
 def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     """Write SCENARIO's system as an SSP 1.0 archive: the FMUs, components,
     connectors with units, connections and the scenario's parameter values (SSV
@@ -86,11 +93,7 @@ def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
                f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
 
 
-@click.command("export-fmu", short_help="Write a scenario's whole system as one FMU.")
-@click.argument("scenario")
-@click.option("--out", "out_file", type=click.Path(path_type=Path),
-              required=True, help="the .fmu file to write")
-@fmus_option()
+@_export_command("export-fmu", "Write a scenario's whole system as one FMU.", ".fmu")
 def export_fmu(scenario: str, out_file: Path, fmu_dir: Path) -> None:
     """Write SCENARIO's whole system as one FMU (fmpy's Container FMU, FMI 2.0
     co-simulation, fixed internal step = the scenario's step)."""
