@@ -87,13 +87,15 @@ def main() -> None:
 
 
 @main.command(short_help="Build the FMUs.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True, help="folder for the .fmu files")
+@fmus_option("folder for the .fmu files")
+@click.option("--out", "old_out_dir", type=click.Path(file_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --fmus
 @click.argument("names", nargs=-1)
-def build(out_dir: Path, names: tuple) -> None:
+def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple) -> None:
     """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
     project's own binary, compiled with the machine's C compiler."""
     from fmus import build as build_mod
+    out_dir = old_out_dir or fmu_dir
     t0 = time.perf_counter()
     try:
         paths = build_mod.build_fmus(out_dir, list(names) or None)

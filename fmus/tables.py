@@ -168,7 +168,7 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
         path = fmu_dir / f"{name}.fmu"
         if not path.is_file():
             raise FileNotFoundError(f"{path} does not exist; build the FMUs first "
-                                    f"(rendezvous build --out {fmu_dir})")
+                                    f"(rendezvous build --fmus {fmu_dir})")
         root = _model_description(path)
         parts.append(f"\n## `{name}.fmu`\n\n")
         about = root.get("description")

@@ -508,7 +508,7 @@ def test_a_killed_build_leaves_a_folder_that_the_next_build_removes(tmp_path):
         proc.wait()
     folder = left[0].parent
     assert folder.exists()
-    res = subprocess.run(_rendezvous("build", "--out", tmp_path / "b", "WindField"), env=env,
+    res = subprocess.run(_rendezvous("build", "--fmus", tmp_path / "b", "WindField"), env=env,
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert not folder.exists()
