@@ -406,7 +406,7 @@ def test_bench_times_an_own_fmu_through_the_fmus_and_says_what_it_leaves_out(
     assert code == 0, out
     assert "400 steps of 0.0125 s, 5.0 s simulated" in out
     fmu_line = next(ln for ln in out.splitlines() if "FMUs + fmpy master (6 instances):" in ln)
-    assert "us/step" in fmu_line and "target <= 40: " in fmu_line
+    assert "us/step" in fmu_line and "real time" in fmu_line and "target" not in fmu_line
     note = next(ln for ln in out.splitlines() if "in-process (no FMI):" in ln)
     assert "not measured: 'receiver.fmu' is an own FMU" in note
     assert "FMI cost:" not in out and "results identical:" not in out
