@@ -37,6 +37,15 @@ FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance
              "JSBSimAircraft", "Datalink")
 FMI_DISCARD = 2
 FMI_ERROR = 3
+#: The aircraft ports both aircraft FMUs declare: name -> (causality, unit).
+POINT_MASS_PORTS = {
+    "heading_rate_cmd": ("input", "rad/s"), "acceleration_cmd": ("input", "m/s2"),
+    "wind_north": ("input", "m/s"), "wind_east": ("input", "m/s"),
+    "north": ("output", "m"), "east": ("output", "m"), "v_north": ("output", "m/s"),
+    "v_east": ("output", "m/s"), "heading": ("output", "rad"), "airspeed": ("output", "m/s"),
+    "groundspeed": ("output", "m/s"), "turn_rate": ("output", "rad/s"),
+    "accel": ("output", "m/s2"),
+}
 
 
 def sigint_default():

@@ -16,20 +16,13 @@ pytest.importorskip("fmpy")
 pytest.importorskip("jsbsim")
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR, Instance, fmu_script, run_actions  # noqa: E402
+from fmu_support import (FMI_DISCARD, FMI_ERROR, POINT_MASS_PORTS, Instance,  # noqa: E402
+                         fmu_script, run_actions)
 
 from plant_models.jsbsim_aircraft import OUTPUT_KEYS, JSBSimAircraft  # noqa: E402
 
 H = 1.0 / 80.0
 DEG = math.pi / 180.0
-POINT_MASS_PORTS = {
-    "heading_rate_cmd": ("input", "rad/s"), "acceleration_cmd": ("input", "m/s2"),
-    "wind_north": ("input", "m/s"), "wind_east": ("input", "m/s"),
-    "north": ("output", "m"), "east": ("output", "m"), "v_north": ("output", "m/s"),
-    "v_east": ("output", "m/s"), "heading": ("output", "rad"), "airspeed": ("output", "m/s"),
-    "groundspeed": ("output", "m/s"), "turn_rate": ("output", "rad/s"),
-    "accel": ("output", "m/s2"),
-}
 EXTRA = {"altitude": "m", "bank": "rad", "pitch": "rad", "alpha": "rad", "beta": "rad",
          "throttle": "1", "yaw": "rad"}
 OUTS = list(POINT_MASS_PORTS)[4:] + list(EXTRA)

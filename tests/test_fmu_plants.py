@@ -23,7 +23,8 @@ pytest.importorskip("pythonfmu")
 
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noqa: E402
+from fmu_support import (FMI_DISCARD, FMI_ERROR, POINT_MASS_PORTS, assert_close,  # noqa: E402
+                         run_actions)
 
 from fmus.build import complete_model_description, BuildError  # noqa: E402
 from plant_models import FlightPlan, PointMassAircraft, Segment, WindProfile  # noqa: E402
@@ -60,11 +61,7 @@ def test_model_description_is_complete(fmus, name):
 def test_aircraft_interface(fmus):
     v = fmus["PointMassAircraft"].vars
     expected = {
-        "heading_rate_cmd": ("input", "rad/s"), "acceleration_cmd": ("input", "m/s2"),
-        "wind_north": ("input", "m/s"), "wind_east": ("input", "m/s"),
-        "north": ("output", "m"), "east": ("output", "m"), "v_north": ("output", "m/s"),
-        "v_east": ("output", "m/s"), "heading": ("output", "rad"), "airspeed": ("output", "m/s"),
-        "groundspeed": ("output", "m/s"), "turn_rate": ("output", "rad/s"),
+        **POINT_MASS_PORTS,
         "initial_airspeed": ("parameter", "m/s"), "turn_rate_max": ("parameter", "rad/s"),
         "accel_max": ("parameter", "m/s2"), "turn_rate_tau": ("parameter", "s"),
     }
