@@ -57,6 +57,16 @@ def sigint_default():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def wait_for_a_case_row(proc, csv_path: Path, seconds: float) -> None:
+    """Wait until the sweep ``proc`` has written its first row into ``csv_path``
+    (header and one row), it has ended, or ``seconds`` have passed."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and proc.poll() is None:
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2:
+            return
+        time.sleep(0.05)
+
+
 def interrupt_once_simulated(args: list, seconds: float) -> tuple[int, str, str]:
     """Run ``python -m cosim.cli ARGS`` in its own process, send it SIGINT once its
     progress bar (tqdm, on stderr) shows at least ``seconds`` simulated, and return its

@@ -12,7 +12,6 @@ import statistics
 import subprocess
 import sys
 import textwrap
-import time
 import tomllib
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from cosim.campaigns import pool as local_pool
 from cosim.campaigns import runner as case_runner
 from cosim.campaigns import report as sweep_report
 from cosim.campaigns.campaign import CampaignError
-from fmu_support import sigint_default
+from fmu_support import sigint_default, wait_for_a_case_row
 
 # A short campaign whose cases run ~30 s of simulated time each.  The rendezvous rule
 # is loosened (|closure rate| < 300 ft/s for 2 s anywhere) so that some cases meet it
@@ -365,11 +364,7 @@ def test_ctrl_c_keeps_finished_cases_and_the_same_command_resumes(fmu_dir, tmp_p
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, preexec_fn=sigint_default)
     csv_path = out_dir / "cases.csv"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and proc.poll() is None:
-        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2:
-            break
-        time.sleep(0.05)
+    wait_for_a_case_row(proc, csv_path, 90)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, out + err

@@ -26,6 +26,7 @@ from cosim.campaigns import campaign, report, store, sweep
 from cosim.campaigns.campaign import CampaignError
 from cosim.campaigns.runner import SCRATCH_PREFIX
 from fmus import scratch
+from fmu_support import wait_for_a_case_row
 
 # cases of 1 s simulated time: a worker's start (extracting the FMUs) costs more
 QUICK = """name = "quick"
@@ -254,12 +255,7 @@ def _alive(pid: int) -> bool:
 def _start_and_wait_for_a_row(cmd, env, tmp_path, out_dir, **kw):
     err = open(tmp_path / "stderr.txt", "w")
     proc = subprocess.Popen(cmd, stdout=err, stderr=err, env=env, **kw)
-    csv_path = out_dir / "cases.csv"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2:
-            break
-        time.sleep(0.05)
+    wait_for_a_case_row(proc, out_dir / "cases.csv", 120)
     assert proc.poll() is None, (tmp_path / "stderr.txt").read_text()
     children = _children(proc.pid)   # the two workers and multiprocessing's resource tracker
     workers = [c for c in children
