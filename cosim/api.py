@@ -42,7 +42,7 @@ INTEGER_VARIABLES = ("mode",)
 def load(scenario) -> Scenario:
     """A validated :class:`~cosim.scenario.Scenario` from a file path, a shipped
     scenario's name (``"fig2"``, ``"table2_square"``), or a dict in the file's form
-    (keys in the note's units, as in the README's scenario section).  An invalid one
+    (keys in the note's units, as in docs/scenarios.md).  An invalid one
     raises :class:`ScenarioError` naming the key, the value and what is allowed.
 
     Paths inside a dict (an aircraft's ``fmu.file``) are relative to the current
@@ -114,8 +114,9 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
     order = None
     if coupling == "gauss-seidel":
         from .system import GAUSS_SEIDEL_ORDER as order
-    return engines.simulate(case, engine, Path(fmu_dir), order=order, progress=progress,
-                            on_master=on_master, build=build, record_every=int(record_every))
+    return engines.simulate_with(case, engine, Path(fmu_dir), order=order, progress=progress,
+                                 on_master=on_master, build=build,
+                                 record_every=int(record_every))
 
 
 def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str = "jacobi",
@@ -206,7 +207,7 @@ class Run:
     @cached_property
     def summary(self) -> dict:
         """summary.json's fields as a plain dict, in the note's units (``time_s``,
-        ``final_distance_ft``, ...; see the README)."""
+        ``final_distance_ft``, ...; see docs/command-line.md)."""
         return report.run_summary(self.case.name, self.plant, self.result)
 
     def save(self, out_dir: str | Path) -> Path:

@@ -285,9 +285,9 @@ def test_the_reference_engine_cannot_fly_an_own_fmu(uav, fmu_dir, tmp_path):
     assert "engine 'reference'" in one_error_line(out) and "'receiver.fmu'" in out
 
 
-def test_every_port_is_documented_in_the_readme():
-    readme = (HERE.parent / "README.md").read_text()
-    section = readme.split("[receiver.fmu]", 1)[1].split("\n## ", 1)[0]
+def test_every_port_is_documented():
+    doc = (HERE.parent / "docs" / "scenarios.md").read_text()
+    section = doc.split("\n## Bring your own aircraft FMU\n", 1)[1].split("\n## ", 1)[0]
     for port in PORTS:
         assert f"`{port}`" in section, port
 
@@ -406,7 +406,7 @@ def test_bench_times_an_own_fmu_through_the_fmus_and_says_what_it_leaves_out(
     assert code == 0, out
     assert "400 steps of 0.0125 s, 5.0 s simulated" in out
     fmu_line = next(ln for ln in out.splitlines() if "FMUs + fmpy master (6 instances):" in ln)
-    assert "us/step" in fmu_line and "target <= 40: " in fmu_line
+    assert "us/step" in fmu_line and "real time" in fmu_line and "target" not in fmu_line
     note = next(ln for ln in out.splitlines() if "in-process (no FMI):" in ln)
     assert "not measured: 'receiver.fmu' is an own FMU" in note
     assert "FMI cost:" not in out and "results identical:" not in out

@@ -144,7 +144,7 @@ def test_missing_or_stale_fmus_are_built(tmp_path):
     assert len(system.ensure_fmus(d)) == every
 
 
-def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
+def test_bench_prints_every_figure_with_the_load(fmu_dir, tmp_path):
     """On a 5 s case: in-process and FMU timings, FMI cost, identical results, 6-DOF,
     the whole command, and the load average beside them."""
     text = (system.Path(cli.scenario_mod.SCENARIO_DIR) / "fig2.toml").read_text()
@@ -163,18 +163,17 @@ def test_bench_prints_every_figure_of_issue_14_with_the_load(fmu_dir, tmp_path):
     assert "results identical:" in out and "yes (every recorded series" in out
     assert "master's step loop: C, " in out     # the FMUs' compiler built it too
     assert out.count("load average") >= 4
-    assert "target <= 10" in out and "target >= 100" in out
+    assert "target" not in out and "missed" not in out and " met" not in out   # figures only
 
 
 def test_bench_prints_the_whole_commands_best_and_median_wall_time():
-    """The whole command varies from run to run on a shared machine: the target is
-    judged on the best wall time, and the median is printed beside it."""
+    """The whole command varies from run to run on a shared machine: the best wall
+    time is printed, and the median beside it."""
     from cosim import benchmark
     (line,) = benchmark.command_lines("fig2", [1.9, 1.4, 1.6], [2.5, 2.0, 2.2])
-    assert "wall   1.40 s, CPU 2.00 s (best of 3, median 1.60 s" in line
-    assert line.endswith("target <= 1.5: met")
+    assert line.endswith("wall   1.40 s, CPU 2.00 s (best of 3, median 1.60 s; FMUs built)")
     (line,) = benchmark.command_lines("fig2", [1.7], [2.5])
-    assert "(best of 1; FMUs built)" in line and line.endswith("target <= 1.5: missed")
+    assert line.endswith("wall   1.70 s, CPU 2.50 s (best of 1; FMUs built)")
 
 
 def test_an_fmu_error_in_a_step_reaches_the_output_and_summary_with_its_own_text(
@@ -509,8 +508,52 @@ def test_a_killed_build_leaves_a_folder_that_the_next_build_removes(tmp_path):
         proc.wait()
     folder = left[0].parent
     assert folder.exists()
-    res = subprocess.run(_rendezvous("build", "--out", tmp_path / "b", "WindField"), env=env,
+    res = subprocess.run(_rendezvous("build", "--fmus", tmp_path / "b", "WindField"), env=env,
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert not folder.exists()
     assert not list(tmp.glob("rendezvous_fmu_build_*"))
+
+
+def test_the_progress_bars_first_estimate_comes_from_the_stepping_alone():
+    """A slow start (FMU instances starting, a loaded machine) before the first step
+    does not enter the estimate of the time left: stepping at about 100 simulated s
+    per s toward a 2000 s stop time, every estimate printed is under a minute."""
+    import io
+    import re
+    import time as time_mod
+
+    out = io.StringIO()
+    bar = cli._Progress(2000.0, file=out)
+    time_mod.sleep(1.0)                      # the start before the first step
+    for t in range(1, 60):
+        bar(float(t), 1000.0)
+        time_mod.sleep(0.01)
+    bar.close()
+    remaining = re.findall(r"<(\d+):(\d+)(?::(\d+))?", out.getvalue())
+    assert remaining, out.getvalue()
+    for parts in remaining:
+        h, m, s = (0, *map(int, parts[:2])) if not parts[2] else map(int, parts)
+        assert 3600 * h + 60 * m + s < 60, out.getvalue()
+
+
+def test_run_says_where_it_builds_the_fmus(tmp_path, monkeypatch):
+    from fmus import build
+
+    def no_compiler(*args, **kwargs):
+        raise build.BuildError("no C compiler (test)")
+    monkeypatch.setattr(build, "build_fmus", no_compiler)
+    monkeypatch.chdir(tmp_path)
+    res = invoke("run", "--quiet")
+    assert res.exit_code == 3
+    assert (f"building the FMUs into {tmp_path.resolve() / 'fmus'}/ (none there yet; "
+            f"--fmus DIR builds them elsewhere)") in res.output
+    assert "could not build the FMUs into fmus: no C compiler (test)" in res.output
+
+
+def test_the_top_level_help_lines_are_complete():
+    res = invoke("--help")
+    commands = res.output.split("Commands:\n", 1)[1].splitlines()
+    assert len(commands) == len(cli.main.commands)
+    for line in commands:
+        assert not line.rstrip().endswith("...") and line.rstrip().endswith("."), line

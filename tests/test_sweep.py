@@ -12,7 +12,6 @@ import statistics
 import subprocess
 import sys
 import textwrap
-import time
 import tomllib
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from cosim.campaigns import pool as local_pool
 from cosim.campaigns import runner as case_runner
 from cosim.campaigns import report as sweep_report
 from cosim.campaigns.campaign import CampaignError
-from fmu_support import sigint_default
+from fmu_support import sigint_default, wait_for_a_case_row
 
 # A short campaign whose cases run ~30 s of simulated time each.  The rendezvous rule
 # is loosened (|closure rate| < 300 ft/s for 2 s anywhere) so that some cases meet it
@@ -258,7 +257,7 @@ def test_a_worker_reuses_one_master_and_each_case_gets_its_own_parameters(fmu_di
     assert strip(rows[0]) == strip(rows[2])
     assert rows[0]["final_distance_ft"] != rows[1]["final_distance_ft"]
     for spec, row in ((a, rows[0]), (b, rows[1])):
-        fresh = system.simulate(scenario.parse(spec.scenario).case, fmu_dir)
+        fresh = system.simulate_fmus(scenario.parse(spec.scenario).case, fmu_dir)
         assert row["final_distance_ft"] == fresh.final["distance"] / 0.3048
         assert row["min_distance_ft"] == fresh.final["min_distance"] / 0.3048
         assert row["steps"] == fresh.steps and row["time_s"] == fresh.time
@@ -279,6 +278,31 @@ def test_local_pool_rows_hold_inputs_and_summary_fields(mix_reference):
         assert (r["time_s"] is not None) == r["rendezvous"]
     workers = {r["worker"] for r in rows.values()}
     assert 1 <= len(workers) <= 2   # two processes ran all six cases
+
+
+class _InThisProcess:
+    """A third executor (cosim.campaigns.executor): every case in this process, in
+    order, on one CaseRunner."""
+
+    def __init__(self, bundle):
+        self.runner = case_runner.CaseRunner(bundle)
+
+    def run(self, specs, on_row):
+        try:
+            for spec in specs:
+                on_row(self.runner.run(spec.index, spec.scenario))
+        finally:
+            self.runner.close()
+
+
+def test_another_executor_runs_the_sweep_unchanged(mix_reference, fmu_dir, tmp_path):
+    camp, local_rows = mix_reference
+    out = sweep.sweep(camp, tmp_path / "own", fmu_dir=fmu_dir, progress=False,
+                      executor=_InThisProcess)
+    assert out.ran == 6
+    assert without_timing(out.rows) == without_timing(local_rows)
+    import os
+    assert {r["worker"].rsplit(":", 1)[1] for r in out.rows.values()} == {str(os.getpid())}
 
 
 def test_dask_local_cluster_gives_the_local_pool_results(mix_reference, fmu_dir, tmp_path,
@@ -340,11 +364,7 @@ def test_ctrl_c_keeps_finished_cases_and_the_same_command_resumes(fmu_dir, tmp_p
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, preexec_fn=sigint_default)
     csv_path = out_dir / "cases.csv"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and proc.poll() is None:
-        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2:
-            break
-        time.sleep(0.05)
+    wait_for_a_case_row(proc, csv_path, 90)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, out + err

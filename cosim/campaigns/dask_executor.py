@@ -11,7 +11,7 @@ import time
 from typing import Callable, Iterable
 
 from .campaign import CaseSpec
-from .runner import CaseRunner, _one_line
+from .runner import CaseRunner, one_line
 
 _RUNNERS = threading.local()
 _ALL_RUNNERS: list[CaseRunner] = []
@@ -71,7 +71,7 @@ def run_dask(address: str, bundle: dict, specs: Iterable[CaseSpec],
                 row = f.result()
             except Exception as exc:   # the task's worker died (KilledWorker) or similar
                 row = {"case": spec.index, "scenario": spec.scenario.get("name"),
-                       "rendezvous": False, "error": _one_line(
+                       "rendezvous": False, "error": one_line(
                            f"Dask task failed: {type(exc).__name__}: {exc}")}
             on_row(row)
             f.release()
@@ -83,3 +83,14 @@ def run_dask(address: str, bundle: dict, specs: Iterable[CaseSpec],
             f.cancel()
         if own:
             client.close()
+
+
+class DaskExecutor:
+    """The executor (:mod:`.executor`) of a Dask cluster: the scheduler at ``address``,
+    or an open ``client``."""
+
+    def __init__(self, bundle: dict, address: str | None = None, client=None):
+        self.bundle, self.address, self.client = bundle, address, client
+
+    def run(self, specs: Iterable[CaseSpec], on_row: Callable[[dict], None]) -> None:
+        run_dask(self.address, self.bundle, specs, on_row, client=self.client)
