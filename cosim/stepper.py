@@ -13,6 +13,11 @@ into the user's cache folder, ``$XDG_CACHE_HOME/rendezvous-fmi/`` (default
 ``~/.cache/rendezvous-fmi/``), named by a hash of its source and flags: a changed
 source compiles again, concurrent processes (a campaign's workers) never load a
 half-written file.  ``rendezvous build`` compiles it too, so a first run does not.
+Where the cache folder cannot be written, or is not this user's alone, the library is
+kept in ``rendezvous-fmi-<uid>`` of the temporary folder instead.  Either folder is
+used only if it is private (:mod:`fmus.trusted`), and the library is loaded only if it
+matches the SHA-256 recorded beside it when it was compiled; otherwise it is compiled
+again (a truncated or foreign file is never mapped).
 
 Set ``RENDEZVOUS_MASTER_LOOP=python`` to make the master use its Python loop.
 """
@@ -55,16 +60,16 @@ def library_name() -> str:
 
 
 def compile_library(folder: Path | None = None, cc: str | None = None) -> Path:
-    """The compiled library in ``folder`` (default :func:`cache_dir`), compiled if it is
-    not there yet; its path.  Raises :class:`fmus.binary.CompilerMissing`, OSError, or
-    RuntimeError with the compiler's output."""
+    """The compiled library in ``folder`` (default :func:`cache_dir`; made private if
+    missing), compiled if it is not there yet, whole; its path.  Raises
+    :class:`fmus.binary.CompilerMissing`, :class:`fmus.trusted.UnsafeFolder` (the folder
+    is not this user's alone), OSError, or RuntimeError with the compiler's output."""
+    from fmus import trusted
     from fmus.binary import compile_shared
 
-    folder = Path(folder) if folder is not None else cache_dir()
-    out = folder / library_name()
-    if not out.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-    return compile_shared(out, [SOURCE], CFLAGS, cc=cc, what="the master's step loop")
+    folder = trusted.private_folder(folder if folder is not None else cache_dir())
+    return compile_shared(folder / library_name(), [SOURCE], CFLAGS, cc=cc,
+                          what="the master's step loop")
 
 
 def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:
@@ -108,12 +113,21 @@ def library() -> ctypes.CDLL | None:
 
 
 def _compiled() -> Path:
-    """The library in the cache folder, or, if that cannot be written, in a folder of
-    this user's in the temporary directory."""
+    """The library in the cache folder, or, if that cannot be written or is not this
+    user's alone, in a private folder of this user's in the temporary directory."""
     try:
         return compile_library()
-    except OSError:
-        return compile_library(Path(tempfile.gettempdir()) / f"rendezvous-fmi-{os.getuid()}")
+    except OSError as in_cache:
+        try:
+            return compile_library(fallback_dir())
+        except OSError as in_tmp:
+            raise OSError(f"{in_cache}; and in its place: {in_tmp}") from None
+
+
+def fallback_dir() -> Path:
+    """``rendezvous-fmi-<uid>`` in the temporary folder: the library's folder where
+    :func:`cache_dir` cannot be used."""
+    return Path(tempfile.gettempdir()) / f"rendezvous-fmi-{os.getuid()}"
 
 
 def unavailable() -> str | None:

@@ -34,7 +34,7 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
-from fmus import scratch
+from fmus import scratch, trusted
 
 NATIVE = Path(__file__).resolve().parent / "native"
 #: Sources of the FMI 2.0 binary, in compile order (bridge_instance.c: what the FMI 2.0
@@ -118,25 +118,37 @@ def _compile(sources, stem: str, out_dir: Path, cc: Optional[str]) -> Path:
 def compile_shared(out: Path, sources, cflags, libs=(), cc: Optional[str] = None,
                    what: str = "the library") -> Path:
     """The shared library ``out`` compiled from the C files ``sources`` with ``cflags``
-    and ``libs``, unless it is there already (its name should say what it was built
-    from); returns ``out``.  Written under a name of this process's own and renamed
-    into place, so concurrent builds never see a half-written library.  Raises
-    :class:`CompilerMissing` (no ``cc`` given and none found), OSError, or
-    RuntimeError with the compiler's output, naming ``what``."""
+    and ``libs``, unless it is there already, whole (its name should say what it was
+    built from); returns ``out``.  Its folder must be this user's own
+    (:func:`fmus.trusted.check_folder`); a library there is reused only if
+    :func:`fmus.trusted.verified` (a truncated, zeroed or foreign file is compiled
+    again), and a new one is recorded beside it.  Written under a name of this
+    process's own and renamed into place, the record first, so concurrent builds never
+    see a half-written library.  Raises :class:`CompilerMissing` (no ``cc`` given and
+    none found), :class:`fmus.trusted.UnsafeFolder`, OSError, or RuntimeError with the
+    compiler's output, naming ``what``."""
     out = Path(out)
-    if out.is_file():
+    trusted.check_folder(out.parent)
+    if trusted.verified(out):
         return out
     cc = cc or find_compiler()
     partial = scratch.partial_file(out)   # this process's own; stale ones removed
+    record = trusted.record_path(out)
+    record_partial = scratch.partial_file(record)
     cmd = [cc, *cflags, "-o", str(partial), *(str(s) for s in sources), *libs]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {what} failed ({' '.join(cmd)}):\n"
                                f"{proc.stderr[-4000:]}")
+        os.chmod(partial, 0o755)          # writable by this user only, whatever the umask
+        record_partial.write_text(trusted.record_text(trusted.digest(partial), out))
+        os.chmod(record_partial, 0o644)
+        os.replace(record_partial, record)
         os.replace(partial, out)
     finally:
         partial.unlink(missing_ok=True)
+        record_partial.unlink(missing_ok=True)
     return out
 
 
@@ -178,7 +190,8 @@ def runtime_config(guid: str, module: str) -> str:
 
 
 def cache_dir() -> Path:
-    """Where compiled binaries are kept between builds of one process."""
-    d = Path(tempfile.gettempdir()) / f"rendezvous_fmu_binary_{os.getuid()}"
-    d.mkdir(exist_ok=True)
-    return d
+    """Where compiled binaries are kept between builds: ``rendezvous_fmu_binary_<uid>``
+    in the temporary folder, made private and checked (:func:`fmus.trusted.private_folder`)."""
+    return trusted.private_folder(
+        Path(tempfile.gettempdir()) / f"rendezvous_fmu_binary_{os.getuid()}",
+        "or set TMPDIR to a folder of your own")

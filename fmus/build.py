@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
-from fmus import binary as fmu_binary, scratch
+from fmus import binary as fmu_binary, scratch, trusted
 
 __all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
@@ -426,7 +426,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     try:
         for version in sorted({s.fmi for s in specs}):
             binaries[version] = _FLAVOURS[version].compile(fmu_binary.cache_dir())
-    except (fmu_binary.CompilerMissing, RuntimeError) as exc:
+    except (fmu_binary.CompilerMissing, RuntimeError, trusted.UnsafeFolder) as exc:
         raise BuildError(str(exc)) from None
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     env.pop("PYTHONPATH", None)  # the staged copies, not the source tree, must be used

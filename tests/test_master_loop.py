@@ -244,7 +244,8 @@ def test_the_library_is_compiled_once_per_source_and_never_left_half_written(tmp
     with pytest.raises(RuntimeError, match="compiling the master's step loop failed"):
         stepper.compile_library(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == \
-        sorted([first.name, second.name])       # no partial file left
+        sorted([first.name, second.name, first.name + ".sha256",
+                second.name + ".sha256"])       # no partial file left
 
 
 @pytest.mark.parametrize("coupling", list(ORDERS))
@@ -297,4 +298,5 @@ def test_concurrent_processes_compile_into_one_library(tmp_path):
     outs = [p.communicate(timeout=120) for p in procs]
     assert [p.returncode for p in procs] == [0, 0, 0], outs
     assert {out.strip() for out, _ in outs} == {str(tmp_path / stepper.library_name())}
-    assert [p.name for p in tmp_path.iterdir()] == [stepper.library_name()]
+    assert sorted(p.name for p in tmp_path.iterdir()) == \
+        [stepper.library_name(), stepper.library_name() + ".sha256"]
