@@ -65,10 +65,10 @@ def check_folder(path: os.PathLike | str, remedy: str = "") -> None:
         fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
     except OSError as exc:
         if os.path.islink(path):
-            raise UnsafeFolder(f"refusing to keep compiled code in {path}: it is a "
+            raise UnsafeFolder(f"refusing to use {path} for compiled code: it is a "
                                f"symbolic link, not a folder of your own{tail}") from None
         if os.path.lexists(path) and not os.path.isdir(path):
-            raise UnsafeFolder(f"refusing to keep compiled code in {path}: it is not a "
+            raise UnsafeFolder(f"refusing to use {path} for compiled code: it is not a "
                                f"folder{tail}") from None
         raise exc
     try:
