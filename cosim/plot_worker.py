@@ -16,7 +16,10 @@ as :class:`FigureError` with its exit code.
 Ctrl-C: the worker ignores SIGINT (a terminal sends it to both processes); the command
 acts on it as before, and :meth:`Worker.close` then ends the worker with SIGTERM,
 which the worker turns into ``SystemExit`` so that a figure being saved is removed
-whole (``report._save``), as in-process.
+whole (``report._save``), as in-process.  SIGINT is blocked in the command while it
+forks, so the worker starts with it blocked and ignores it before unblocking it: a
+Ctrl-C at any instant of the worker's start-up is discarded there (and delivered to the
+command once the fork is done).
 
 The worker is forked only where that is safe and cheap: on a platform with ``fork``
 and in a process with one thread (a fork of a threaded process can inherit a lock
@@ -55,7 +58,11 @@ def start() -> "Worker | None":
         ours, theirs = ctx.Pipe()
         process = ctx.Process(target=_serve, args=(theirs, ours), name="rendezvous-figures",
                               daemon=True)
-        process.start()
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            process.start()         # the worker inherits SIGINT blocked
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)   # a Ctrl-C meanwhile: now
     except (OSError, ValueError):    # no fork here, out of processes: draw in-process
         return None
     theirs.close()
@@ -157,8 +164,9 @@ def _warm_up() -> None:
 
 def _serve(conn, parent_end) -> None:
     """The worker: import matplotlib, draw the one job, report how it went."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # the command decides on Ctrl-C;
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # one pending: discarded
     parent_end.close()          # so that a parent that dies gives EOF here
-    signal.signal(signal.SIGINT, signal.SIG_IGN)    # the command decides on Ctrl-C
     signal.signal(signal.SIGTERM, _terminated)
     try:
         _warm_up()

@@ -155,6 +155,90 @@ def test_close_ends_a_worker_that_waits_for_a_job_and_ignores_sigint():
     assert not worker._process.is_alive()
 
 
+# The worker's start-up interrupted by SIGINT at each of its Python events in turn, from
+# the fork on: a profile function, set in the child by an at-fork hook, counts the
+# events (calls, returns, C calls) and at event ``point`` sends SIGINT to its own process
+# (0: from the hook itself).  A calibrating start first finds the event of the
+# worker's first signal.signal; the points cover every event up to a few past it.  Run
+# in a process of its own (the hook cannot be removed), one thread, as rendezvous run.
+_SIGINT_SWEEP = r"""
+import _signal, json, os, select, signal, sys
+from cosim import plot_worker
+
+fired_r, fired_w = os.pipe()
+point = None            # the event at which the worker sends itself SIGINT
+calibrate = False       # report the event at which the worker calls signal.signal
+
+
+def armed():
+    if point is None and not calibrate:
+        return
+    n = 0
+
+    def prof(frame, event, arg):
+        nonlocal n
+        n += 1
+        if calibrate:
+            if event == "c_call" and arg is _signal.signal:
+                sys.setprofile(None)
+                os.write(fired_w, str(n).encode())
+        elif n >= point:
+            sys.setprofile(None)
+            os.write(fired_w, b"x")
+            os.kill(os.getpid(), signal.SIGINT)
+    if point == 0:
+        os.write(fired_w, b"x")
+        os.kill(os.getpid(), signal.SIGINT)
+    else:
+        sys.setprofile(prof)
+
+
+os.register_at_fork(after_in_child=armed)
+
+
+def started():
+    worker = plot_worker.start()
+    assert worker is not None
+    assert select.select([fired_r], [], [], 30)[0], "the worker reached no signal point"
+    return worker, os.read(fired_r, 64)
+
+
+calibrate = True
+worker, said = started()
+worker.close()
+events = int(said)
+calibrate = False
+outcomes = []
+for point in range(events + 5):
+    worker, _ = started()
+    worker._process.join(0.02)          # a KeyboardInterrupt kills it within this
+    alive = worker._process.is_alive()
+    worker.close()
+    outcomes.append((point, alive, worker._process.exitcode))
+print(json.dumps({"events": events, "outcomes": outcomes}))
+"""
+
+
+def test_a_sigint_at_any_point_of_the_worker_start_up_leaves_it_running(tmp_path):
+    """Ctrl-C right after a run starts: whenever it lands in the worker's start-up (the
+    fork, multiprocessing's bootstrap, the worker's own set-up), the worker lives on,
+    and ends by the SIGTERM of close() (143: its handler; -15: before its handler)."""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _SIGINT_SWEEP], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    swept = json.loads(proc.stdout)
+    assert swept["events"] > 20          # the calibration found the worker's set-up
+    assert len(swept["outcomes"]) == swept["events"] + 5
+    killed = [(point, code) for point, alive, code in swept["outcomes"]
+              if not alive or code not in (143, -signal.SIGTERM)]
+    assert killed == []
+    assert "KeyboardInterrupt" not in proc.stderr
+
+
 def test_a_failing_figure_fails_the_command_with_exit_3_after_results_csv(
         tmp_path, monkeypatch):
     def broken(*a, **kw):
