@@ -27,6 +27,7 @@ import hashlib
 import os
 import shutil
 import site
+import stat
 import subprocess
 import sys
 import sysconfig
@@ -141,9 +142,9 @@ def compile_shared(out: Path, sources, cflags, libs=(), cc: Optional[str] = None
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {what} failed ({' '.join(cmd)}):\n"
                                f"{proc.stderr[-4000:]}")
-        os.chmod(partial, 0o755)          # writable by this user only, whatever the umask
+        mode = stat.S_IMODE(os.stat(partial).st_mode)
+        os.chmod(partial, mode & ~0o022)  # writable by this user only, whatever the umask
         record_partial.write_text(trusted.record_text(trusted.digest(partial), out))
-        os.chmod(record_partial, 0o644)
         os.replace(record_partial, record)
         os.replace(partial, out)
     finally:
