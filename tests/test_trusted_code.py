@@ -37,7 +37,8 @@ def _damage(path: Path, how: str) -> None:
 
 
 def _env(tmp_path: Path, **extra) -> dict:
-    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"), TMPDIR=str(tmp_path / "tmp"))
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"),
+               TMPDIR=str(tmp_path / "tmp"))
     env.pop(stepper.LOOP_ENV, None)
     env.pop("CC", None)
     env.update(extra)
