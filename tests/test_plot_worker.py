@@ -222,7 +222,11 @@ print(json.dumps({"events": events, "outcomes": outcomes}))
 def test_a_sigint_at_any_point_of_the_worker_start_up_leaves_it_running(tmp_path):
     """Ctrl-C right after a run starts: whenever it lands in the worker's start-up (the
     fork, multiprocessing's bootstrap, the worker's own set-up), the worker lives on,
-    and ends by the SIGTERM of close() (143: its handler; -15: before its handler)."""
+    and close() ends it: by its SIGTERM (143: the worker's handler; -15: before the
+    handler is set), or 0 when Python drops the handler's SystemExit (raised in a
+    weakref callback of the import system: "Exception ignored in ... _get_module_lock")
+    and the worker, its import done, finds the pipe closed.  A KeyboardInterrupt ends
+    it with 1."""
     import json
     import subprocess
     import sys
@@ -233,9 +237,9 @@ def test_a_sigint_at_any_point_of_the_worker_start_up_leaves_it_running(tmp_path
     swept = json.loads(proc.stdout)
     assert swept["events"] > 20          # the calibration found the worker's set-up
     assert len(swept["outcomes"]) == swept["events"] + 5
-    killed = [(point, code) for point, alive, code in swept["outcomes"]
-              if not alive or code not in (143, -signal.SIGTERM)]
-    assert killed == []
+    killed = [(point, alive, code) for point, alive, code in swept["outcomes"]
+              if not alive or code not in (143, -signal.SIGTERM, 0)]
+    assert killed == [], proc.stderr[-2000:]
     assert "KeyboardInterrupt" not in proc.stderr
 
 
