@@ -164,7 +164,7 @@ def complete_model_description(xml: bytes) -> bytes:
     """Return a completed copy of a pythonfmu (FMI 2.0) ``modelDescription.xml``.
 
     Adds ``UnitDefinitions`` and rebuilds ``ModelStructure`` (Outputs and
-    InitialUnknowns).  Raises :class:`BuildError` listing every variable that
+    InitialUnknowns, with the ``dependencies`` the slave declared).  Raises :class:`BuildError` listing every variable that
     lacks a description, a unit (Real) or a required start value, or that
     uses an unknown unit.
     """
@@ -221,17 +221,22 @@ def complete_model_description(xml: bytes) -> bytes:
                 pos = i + 1
         root.insert(pos, unit_defs)
 
+    # the dependencies the slave declared (the FMU base writes them: its to_xml), kept
+    # as they are; an Unknown without them may depend on every known
+    declared = {}
     for old in root.findall("ModelStructure"):
+        for part in ("Outputs", "InitialUnknowns"):
+            for unknown in old.iterfind(f"{part}/Unknown"):
+                attrs = {k: unknown.get(k) for k in ("dependencies", "dependenciesKind")
+                         if unknown.get(k) is not None}
+                declared[(part, unknown.get("index"))] = attrs
         root.remove(old)
     structure = ET.SubElement(root, "ModelStructure")
-    if outputs:
-        node = ET.SubElement(structure, "Outputs")
-        for i in outputs:
-            ET.SubElement(node, "Unknown", index=str(i))
-    if initial_unknowns:
-        node = ET.SubElement(structure, "InitialUnknowns")
-        for i in initial_unknowns:
-            ET.SubElement(node, "Unknown", index=str(i))
+    for part, indices in (("Outputs", outputs), ("InitialUnknowns", initial_unknowns)):
+        if indices:
+            node = ET.SubElement(structure, part)
+            for i in indices:
+                ET.SubElement(node, "Unknown", index=str(i), **declared.get((part, str(i)), {}))
 
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"

@@ -232,6 +232,17 @@ class RendezvousGuidance:
         self.turn_back.restore(turn_back)
 
     # --- the law --------------------------------------------------------------
+    def evaluate(self, receiver: AircraftState, tanker: AircraftState) -> GuidanceOutput:
+        """What :meth:`update` gives for these states, with the internal state (engaged
+        latch, gain, turn-back) left as it was: the outputs at an instant, before any
+        step.  The commands do not depend on the step: only the gain's adaptation,
+        made after the commands, does."""
+        saved = self.snapshot()
+        try:
+            return self.update(receiver, tanker, 1.0)
+        finally:
+            self.restore(saved)
+
     def aim_point(self, tanker: AircraftState) -> tuple[float, float, float, float]:
         """Tanker aim point (east, north) and its ground velocity (east, north):
         the tanker position moved ``standoff_behind`` back along its heading."""

@@ -122,6 +122,20 @@ class LinkGuidance:
             return self.hold()
         return self.law.update(rec, tnk, dt)
 
+    def evaluate(self, receiver: AircraftState, tanker: AircraftState, t: float = 0.0,
+                 receiver_validity: float = -1.0, receiver_valid: bool = True,
+                 tanker_validity: float = -1.0, tanker_valid: bool = True) -> GuidanceOutput:
+        """What :meth:`update` gives for these inputs at ``t``, with the internal state
+        left as it was: the outputs at an instant, before any step (the FMU's outputs
+        in Initialization Mode).  The commands do not depend on the step: only the
+        gain's adaptation, made after the commands, does."""
+        saved = self.snapshot()
+        try:
+            return self.update(receiver, tanker, 1.0, t, receiver_validity, receiver_valid,
+                               tanker_validity, tanker_valid)
+        finally:
+            self.restore(saved)
+
     @staticmethod
     def _estimate(track, state, validity, valid, t, coast_limit):
         if validity < 0.0:

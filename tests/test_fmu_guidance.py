@@ -30,7 +30,7 @@ from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noq
 from cosim import case as case_mod, reference, scenario  # noqa: E402
 from fmus import tables as fmu_tables  # noqa: E402
 from fmus.build import UNIT_EXPONENTS  # noqa: E402
-from guidance_fmu.interface import LINK_INPUTS  # noqa: E402
+from guidance_fmu.interface import AIRSPEED_START, LINK_INPUTS  # noqa: E402
 from guidance_fmu.link import TRACKING_PARAMETERS  # noqa: E402
 from guidance_fmu import (MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, PARAMETERS,  # noqa: E402
                           AircraftState, GuidanceOutput, GuidanceParams, RendezvousGuidance)
@@ -119,10 +119,12 @@ def test_guidance_fmu_matches_plain_law_over_1000_steps(fmus, open_instances, tr
     h = COARSE * REC_STEP
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize()
-    # before the first step: zero commands, gain at gain_min, mode 0
+    # before the first step: the law's outputs for the inputs' start values, at once
+    # (not zero: a host that reads the range before stepping gets the true one)
+    start = AircraftState(0.0, 0.0, 0.0, 0.0, 0.0, AIRSPEED_START)
+    want, want_mode = _plain_row(RendezvousGuidance().evaluate(start, start))
     got, mode = _fmu_row(inst)
-    assert mode == MODE_REORIENT
-    assert got == [GuidanceParams().gain_min if n == "gain" else 0.0 for n in REAL_OUTPUTS]
+    assert (got, mode) == (want, want_mode)
     modes = _compare_with_plain(inst, RendezvousGuidance(), rows, h, "guidance")
     assert modes == {MODE_REORIENT, MODE_PN, MODE_PN_LOOKAHEAD}
     # the inputs really vary: the tanker turns and the receiver changes heading
@@ -143,7 +145,10 @@ def test_guidance_fmu_with_non_default_parameters_matches_plain_law(fmus, open_i
     assert set(params) == {p.name for p in PARAMETERS}
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
-    assert inst.get(["gain"]) == [2.5]
+    start = AircraftState(0.0, 0.0, 0.0, 0.0, 0.0, AIRSPEED_START)
+    law = RendezvousGuidance(GuidanceParams(**params))
+    assert _fmu_row(inst) == _plain_row(law.evaluate(start, start))
+    assert law.gain == 2.5      # evaluate left the law as it was
     modes = _compare_with_plain(inst, RendezvousGuidance(GuidanceParams(**params)),
                                 trajectory[::COARSE][:1000], COARSE * REC_STEP, "custom")
     assert MODE_PN in modes and MODE_PN_LOOKAHEAD in modes
@@ -246,10 +251,11 @@ def test_reset_then_second_run_is_identical(fmus, open_instances, trajectory):
     h = 2 * REC_STEP
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
+    initial = _fmu_row(inst)
     first = _run(inst, rows, 0, h)
     inst.slave.reset()
     inst.initialize(params)
-    assert _fmu_row(inst) == ([2.0 if n == "gain" else 0.0 for n in REAL_OUTPUTS], 0)
+    assert _fmu_row(inst) == initial
     second = _run(inst, rows, 0, h)
     assert second == first
     # after a reset the defaults are back: a run without parameters differs

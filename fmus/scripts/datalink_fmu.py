@@ -51,10 +51,13 @@ class DatalinkSlave(FmuSlaveBase):
             self.add_input(f"true_{name}", 0.0, unit, f"true {text} of the aircraft")
         for name in datalink.STATE_FIELDS:
             unit, text = _STATE_TEXT[name]
-            self.add_output(name, unit, f"{text} in the newest message received")
+            self.add_output(name, unit, f"{text} in the newest message received",
+                            depends_on=())
+        # at the start time no message has arrived yet: the outputs are the
+        # placeholders, whatever the inputs
         self.add_output("time_of_validity", "s",
-                        "time at which the newest message's state was true")
-        self.add_output("valid", "1", "1 once a message has arrived, 0 before")
+                        "time at which the newest message's state was true", depends_on=())
+        self.add_output("valid", "1", "1 once a message has arrived, 0 before", depends_on=())
 
     def create_model(self, params, inputs):
         return datalink.Datalink(datalink.LinkParams(**params))

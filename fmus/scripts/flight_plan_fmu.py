@@ -34,8 +34,10 @@ class FlightPlanSlave(FmuSlaveBase):
                                f"Heading-rate command during segment {k} (+ = clockwise)")
             self.add_parameter(f"seg_{k}_accel", 0.0, "m/s2",
                                f"Acceleration command during segment {k}")
-        self.add_output("heading_rate_cmd", "rad/s", "Heading-rate command (+ = clockwise, right turn)")
-        self.add_output("acceleration_cmd", "m/s2", "Longitudinal acceleration command")
+        self.add_output("heading_rate_cmd", "rad/s", "Heading-rate command (+ = clockwise, right turn)",
+                        depends_on=())
+        self.add_output("acceleration_cmd", "m/s2", "Longitudinal acceleration command",
+                        depends_on=())
 
     def create_model(self, params, inputs):
         n = params["n_segments"]

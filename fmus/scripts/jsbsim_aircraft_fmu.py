@@ -118,18 +118,26 @@ class JSBSimAircraftSlave(FmuSlaveBase):
         i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
         i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
 
-        o = self.add_output
-        o("north", "m", "North position in the common frame")
-        o("east", "m", "East position in the common frame")
+        # At the start time the model is trimmed in the wind inputs: every output of the
+        # trimmed flight may depend on them (a numerical trim: which ones change, in
+        # their last digits, varies with the values); position, altitude and the
+        # realized rates (zero) are the parameters'.
+        wind = ("wind_north", "wind_east")
+
+        def o(name, unit, text, start=0.0, depends_on=wind):
+            self.add_output(name, unit, text, start=start, depends_on=depends_on)
+
+        o("north", "m", "North position in the common frame", depends_on=())
+        o("east", "m", "East position in the common frame", depends_on=())
         o("v_north", "m/s", "Ground velocity north")
         o("v_east", "m/s", "Ground velocity east")
         o("heading", "rad", "Heading: direction of the air-relative velocity, clockwise from "
           "north, in [-pi, pi) (as the point mass's; see yaw)")
         o("airspeed", "m/s", "True airspeed", start=228.6)
         o("groundspeed", "m/s", "Ground speed", start=228.6)
-        o("turn_rate", "rad/s", "Realized heading rate over the last step")
-        o("accel", "m/s2", "Realized airspeed rate over the last step")
-        o("altitude", "m", "Altitude above sea level", start=7620.0)
+        o("turn_rate", "rad/s", "Realized heading rate over the last step", depends_on=())
+        o("accel", "m/s2", "Realized airspeed rate over the last step", depends_on=())
+        o("altitude", "m", "Altitude above sea level", start=7620.0, depends_on=())
         o("bank", "rad", "Bank angle phi (+ = right wing down)")
         o("pitch", "rad", "Pitch angle theta (+ = nose up)")
         o("alpha", "rad", "Angle of attack")

@@ -2,9 +2,9 @@
 
 Inputs are the heading-rate and acceleration commands and the wind at the
 aircraft; after doStep(t, h) the outputs are the aircraft's state at t + h.
-The initial outputs (after exitInitializationMode) are the state at the start
-time, with the ground velocity using the wind inputs set during
-initialization.
+The initial outputs (read in Initialization Mode, and after exitInitializationMode
+until the first step) are the state at the start time, the initial_* parameters,
+with the ground velocity using the wind inputs set in Initialization Mode.
 """
 
 import math
@@ -46,16 +46,22 @@ class PointMassAircraftSlave(FmuSlaveBase):
         i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
         i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
 
+        # at the start time the state is the initial_* parameters; the ground velocity
+        # adds the wind inputs
         o = self.add_output
-        o("north", "m", "North position")
-        o("east", "m", "East position")
-        o("v_north", "m/s", "Ground velocity north (air velocity + wind)")
-        o("v_east", "m/s", "Ground velocity east (air velocity + wind)")
-        o("heading", "rad", "Heading, clockwise from north, in [-pi, pi)")
-        o("airspeed", "m/s", "True airspeed", start=204.216)
-        o("groundspeed", "m/s", "Ground speed", start=204.216)
-        o("turn_rate", "rad/s", "Realized heading rate over the last step")
-        o("accel", "m/s2", "Realized longitudinal acceleration over the last step")
+        wind = ("wind_north", "wind_east")
+        o("north", "m", "North position", depends_on=())
+        o("east", "m", "East position", depends_on=())
+        o("v_north", "m/s", "Ground velocity north (air velocity + wind)",
+          depends_on=("wind_north",))
+        o("v_east", "m/s", "Ground velocity east (air velocity + wind)",
+          depends_on=("wind_east",))
+        o("heading", "rad", "Heading, clockwise from north, in [-pi, pi)", depends_on=())
+        o("airspeed", "m/s", "True airspeed", start=204.216, depends_on=())
+        o("groundspeed", "m/s", "Ground speed", start=204.216, depends_on=wind)
+        o("turn_rate", "rad/s", "Realized heading rate over the last step", depends_on=())
+        o("accel", "m/s2", "Realized longitudinal acceleration over the last step",
+          depends_on=())
 
     def create_model(self, params, inputs):
         vmin = params["airspeed_min"]

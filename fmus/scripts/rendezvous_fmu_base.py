@@ -189,7 +189,7 @@ class _Meta:
     """Registration data of one variable (beyond what pythonfmu keeps)."""
 
     __slots__ = ("name", "kind", "causality", "unit", "min", "max", "min_open", "max_open",
-                 "description", "start", "vr")
+                 "description", "start", "vr", "depends")
 
     def __init__(self, name, kind, causality, unit, lo, hi, lo_open, hi_open, description, start):
         self.name = name
@@ -203,6 +203,7 @@ class _Meta:
         self.description = description
         self.start = start
         self.vr = None
+        self.depends = None     # outputs: the inputs the start-time value depends on
 
     def allowed_text(self) -> str:
         unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
@@ -376,7 +377,11 @@ class FmuSlaveBase(Fmi2Slave):
         initialization.  Raise :class:`ParameterError` for a bad combination
         (``ValueError`` is also caught and logged).
     ``initial_outputs(self, model, start_time, inputs)``
-        Mapping of output values at the start time.
+        Mapping of output values at the start time, for the inputs given (it must not
+        change the model: it is also called in Initialization Mode, whenever a get
+        follows a set, and the model it is given may then be the one the instance
+        steps).  Each output declares (``depends_on`` of :meth:`add_output`) which
+        inputs its start-time value depends on; the model description says so.
     ``advance(self, model, t, h, inputs)``
         Advance the model from ``t`` to ``t + h`` with the given inputs and
         return the outputs at ``t + h``.  Raise ``ValueError`` to reject the
@@ -433,6 +438,13 @@ class FmuSlaveBase(Fmi2Slave):
         self._pending_restore: Optional[list] = None
         self._step_plan: Optional[_StepPlan] = None   # made at the first use
         self._saver: Optional[tuple] = None   # (model, take, restore): _step_saver
+        # Initialization Mode as FMI defines it (_refresh): until exitInitializationMode
+        # the outputs follow the parameters and inputs (_follow); a set marks them
+        # stale, a get (or the exit) computes them.
+        self._follow = True
+        self._stale = False
+        # (params, inputs, model, outputs) of the last start-time computation
+        self._initial: Optional[tuple] = None
         self.define_variables()
 
     # subclass hooks -----------------------------------------------------------
@@ -567,13 +579,65 @@ class FmuSlaveBase(Fmi2Slave):
         return self._register(name, "real", "input", unit, description, start, min, max,
                               min_open, max_open)
 
-    def add_output(self, name: str, unit: str, description: str, start: float = 0.0) -> str:
+    def add_output(self, name: str, unit: str, description: str, start: float = 0.0,
+                   depends_on: Optional[Iterable[str]] = None) -> str:
         """Real continuous output (initial = calculated).  ``start`` is only the
-        value reported before exitInitializationMode or by an invalid instance."""
-        return self._register(name, "real", "output", unit, description, start)
+        value reported before Initialization Mode or while the parameters or the
+        inputs cannot be initialized from (and by an invalid instance).
+        ``depends_on``: the inputs the output's value at the start time depends on
+        (None: every input); written into the model description's InitialUnknowns."""
+        return self._output(self._register(name, "real", "output", unit, description, start),
+                            depends_on)
 
-    def add_integer_output(self, name: str, description: str, start: int = 0) -> str:
-        return self._register(name, "integer", "output", None, description, start)
+    def add_integer_output(self, name: str, description: str, start: int = 0,
+                           depends_on: Optional[Iterable[str]] = None) -> str:
+        return self._output(self._register(name, "integer", "output", None, description,
+                                           start), depends_on)
+
+    def _output(self, name: str, depends_on) -> str:
+        if depends_on is not None:
+            depends_on = tuple(depends_on)
+            unknown = [n for n in depends_on
+                       if n not in self._meta or self._meta[n].causality != "input"]
+            if unknown:
+                raise ValueError(f"output {name} depends on {', '.join(unknown)}, which "
+                                 f"is not an input registered before it")
+        self._meta[name].depends = depends_on
+        return name
+
+    def initial_dependencies(self) -> Dict[str, tuple]:
+        """Output name -> the inputs its value at the start time depends on (in
+        Initialization Mode), as registered.  After exitInitializationMode no output
+        depends on an input set at a communication point: the outputs of doStep(t, h)
+        are those at t + h, computed from the inputs set for t."""
+        every = tuple(self._input_names)
+        return {n: every if self._meta[n].depends is None else self._meta[n].depends
+                for n in self._output_names}
+
+    def to_xml(self, model_options: Dict[str, str] = dict()):  # noqa: B006 - pythonfmu's
+        """pythonfmu's model description with the declared dependencies: under
+        ``Outputs`` none (``dependencies=""``: an output after a step does not depend
+        on an input set at that communication point), under ``InitialUnknowns`` the
+        registered ones (:meth:`initial_dependencies`) and the parameters (knowns in
+        Initialization Mode, as FMI 2.0 counts them)."""
+        from xml.etree.ElementTree import SubElement
+
+        root = super().to_xml(model_options)
+        index = {v.name: i for i, v in enumerate(self.vars.values(), start=1)}
+        for old in root.findall("ModelStructure"):
+            root.remove(old)
+        structure = SubElement(root, "ModelStructure")
+        if self._output_names:
+            outputs = SubElement(structure, "Outputs")
+            for name in self._output_names:
+                SubElement(outputs, "Unknown", index=str(index[name]), dependencies="")
+            initial = SubElement(structure, "InitialUnknowns")
+            params = [index[n] for n in self._param_names]
+            for name, inputs in self.initial_dependencies().items():
+                known = sorted(params + [index[n] for n in inputs])
+                SubElement(initial, "Unknown", index=str(index[name]),
+                           dependencies=" ".join(map(str, known)))
+        return root
 
     # helpers available to subclasses -------------------------------------------
     @property
@@ -613,6 +677,7 @@ class FmuSlaveBase(Fmi2Slave):
         try:
             if self._mode == _INSTANTIATED:
                 self._mode = _INITIALIZATION
+                self._stale = True
         except Exception as exc:  # pragma: no cover - defensive
             self._error(f"enterInitializationMode failed: {type(exc).__name__}: {exc}")
 
@@ -648,12 +713,13 @@ class FmuSlaveBase(Fmi2Slave):
                 errors.append(f"parameter {name} = {format_value(v)}{unit} {reason}")
         return errors
 
-    def _initialize(self) -> None:
-        if self._mode in (_STEP, _TERMINATED):
-            self._error(f"exitInitializationMode called in mode {self._mode!r}; ignored")
-            return
-        errors = self._check_parameters()
-        inputs = self._inputs()
+    def _start_values(self, params: Dict[str, Any], inputs: Dict[str, Any],
+                      check_parameters: bool = True):
+        """(model, outputs, problems) at the start time for ``params`` and ``inputs``:
+        the model :meth:`create_model` makes and the converted outputs
+        :meth:`initial_outputs` gives, or None, None and what is wrong.  Changes
+        nothing of the instance."""
+        errors = self._check_parameters() if check_parameters else []
         # Inputs need only be finite here: an importer may pass on outputs that are
         # not computed yet (Ecos transfers every connection before its sources
         # initialise, e.g. an airspeed of 0), so declared input ranges are checked
@@ -661,33 +727,72 @@ class FmuSlaveBase(Fmi2Slave):
         for name, v in inputs.items():
             if self._meta[name].kind == "real" and not math.isfinite(v):
                 errors.append(f"input {name} = {format_value(v)} {self._meta[name].check(v)}")
-        model = None
-        if not errors:
-            params = self._params()
-            try:
-                model = self.create_model(params, inputs)
-            except ValueError as exc:
-                errors.append(str(exc))
+        if errors:
+            return None, None, errors
+        try:
+            model = self.create_model(dict(params), dict(inputs))
+        except ValueError as exc:
+            return None, None, [str(exc)]
+        try:
+            outs = dict(self.initial_outputs(model, self._start_time, dict(inputs)))
+        except ValueError as exc:
+            return None, None, [f"initial outputs: {exc}"]
+        converted, problems = self._convert_outputs(outs)
+        if problems:
+            return None, None, problems
+        return model, converted, []
+
+    def _start_values_cached(self, params, inputs, check_parameters: bool = True):
+        """:meth:`_start_values`, reusing the last computation when the parameters and
+        the inputs are the same (a get in Initialization Mode, then the exit, make one
+        model, not two)."""
+        cached = self._initial
+        if cached is not None and cached[0] == params and cached[1] == inputs:
+            return cached[2], cached[3], []
+        model, outputs, problems = self._start_values(params, inputs, check_parameters)
+        self._initial = None if model is None else (params, inputs, model, outputs)
+        return model, outputs, problems
+
+    def _refresh(self) -> None:
+        """Outputs on demand: in Initialization Mode, after a set marked them stale, the
+        outputs exitInitializationMode would give for the current parameters and inputs
+        (the start values while those cannot be initialized from; the exit then says
+        why).  After the exit the outputs change with the steps only: an input set at
+        a communication point is used by the next step (the model description's
+        ``Outputs`` have no dependencies)."""
+        self._stale = False
+        if self._mode == _INITIALIZATION:
+            model, outputs, _ = self._start_values_cached(self._params(), self._inputs())
+            values = self._values
+            if model is None:
+                for name in self._output_names:
+                    values[name] = self._meta[name].start
             else:
-                try:
-                    outs = dict(self.initial_outputs(model, self._start_time, inputs))
-                except ValueError as exc:
-                    errors.append(f"initial outputs: {exc}")
-                else:
-                    converted, problems = self._convert_outputs(outs)
-                    errors.extend(problems)
-                    if not errors:
-                        self._values.update(converted)
-                        self._model = model
-                        self._model_params = params
-                        self._time = self._start_time
-                        self._config_errors = []
-                        self._mode = _STEP
-                        return
+                values.update(outputs)
+
+    def _initialize(self) -> None:
+        if self._mode in (_STEP, _TERMINATED):
+            self._error(f"exitInitializationMode called in mode {self._mode!r}; ignored")
+            return
+        params = self._params()
+        model, outputs, errors = self._start_values_cached(params, self._inputs())
+        self._stale = False
+        self._follow = False
+        self._initial = None
+        if model is not None:
+            self._values.update(outputs)
+            self._model = model
+            self._model_params = params
+            self._time = self._start_time
+            self._config_errors = []
+            self._mode = _STEP
+            return
         self._config_errors = errors
         self._model = None
         self._model_params = None
         self._mode = _INVALID
+        for name in self._output_names:
+            self._values[name] = self._meta[name].start
         for msg in errors:
             self._error(msg)
         self._error(f"initialization failed ({len(errors)} problem(s)); outputs keep their "
@@ -933,11 +1038,15 @@ class FmuSlaveBase(Fmi2Slave):
         return meta
 
     def _get(self, vrs, kind: str):
+        if self._stale:
+            self._refresh()
         action = f"get{kind.capitalize()}"
         values = self._values
         return [values[self._lookup(vr, kind, action).name] for vr in vrs]
 
     def get_real(self, vrs):
+        if self._stale:
+            self._refresh()
         values = self._values
         names = self._real_names
         try:
@@ -983,6 +1092,8 @@ class FmuSlaveBase(Fmi2Slave):
         store = self._values
         for name, v in updates:
             store[name] = v
+        if self._follow:
+            self._stale = True
 
     def set_real(self, vrs, values):
         names = self._real_inputs
@@ -994,6 +1105,8 @@ class FmuSlaveBase(Fmi2Slave):
         store = self._values
         for name, value in zip(targets, values):
             store[name] = float(value)
+        if self._follow:
+            self._stale = True
 
     def value_buffer(self):
         """What the FMU binary needs to serve fmi2GetReal, fmi2SetReal of the Real inputs
@@ -1040,6 +1153,8 @@ class FmuSlaveBase(Fmi2Slave):
             raise FmuError(f"getFMUstate: the instance's model state is lost "
                            f"({'; '.join(self._config_errors)}); set a state or fmi2Reset first")
         self._settle()
+        if self._stale:
+            self._refresh()
         try:
             model_state = None
             if self._model is not None:
@@ -1116,6 +1231,11 @@ class FmuSlaveBase(Fmi2Slave):
         self._time = time
         self._config_errors = config_errors
         self._pending_restore = None
+        # before exitInitializationMode the outputs follow the inputs again; the
+        # state's outputs are consistent with its inputs
+        self._follow = mode in (_INSTANTIATED, _INITIALIZATION)
+        self._stale = False
+        self._initial = None
 
     def _check_identity(self, state, where: str) -> None:
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:

@@ -4,7 +4,8 @@ Inputs are the receiver's and the tanker's states (SI).  doStep(t, h) runs one
 guidance update on the inputs set for time t and advances the adaptive gain over h;
 the commands it returns are the outputs after the step, to be held over the next
 one (sample and hold; in a Jacobi master that is one step of delay).  Before the
-first step the outputs are zero.
+first step (in Initialization Mode too) the outputs are the law's for the inputs as
+they are set, at the start time, with the law's state unchanged.
 
 Over a datalink (:mod:`guidance_fmu.link`): the inputs ``*_time_of_validity`` and
 ``*_valid`` (``interface.LINK_INPUTS``) say when the receiver and tanker inputs were
@@ -84,6 +85,15 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
         return {"gain": model.gain}
 
     def initial_outputs(self, model, start_time, inputs):
+        """The law's outputs for the inputs at the start time, its state unchanged
+        (``LinkGuidance.evaluate``); zero commands, mode 0 and the initial gain while
+        an airspeed input is not > 0 (a host that has not passed the aircraft's
+        values on yet; a step would reject it)."""
+        if all(inputs[name] > 0.0 for name in AIRSPEED_INPUTS):
+            try:
+                return vars(model.evaluate(*_law_inputs(inputs, start_time)))
+            except ValueError:      # the law refuses these inputs: a step would too
+                pass
         out = {name: 0.0 for name, _, _ in OUTPUTS}
         out["gain"] = model.gain
         out["mode"] = 0
@@ -106,3 +116,10 @@ _RECEIVER_INPUTS = operator.itemgetter(*(f"receiver_{n}" for n, _, _ in _STATE_I
                                        "receiver_turn_rate")
 _TANKER_INPUTS = operator.itemgetter(*(f"tanker_{n}" for n, _, _ in _STATE_INPUTS),
                                      "tanker_turn_rate")
+
+
+def _law_inputs(inputs, t):
+    """The arguments of ``LinkGuidance.evaluate`` for the FMU's inputs at time ``t``."""
+    return (AircraftState(*_RECEIVER_INPUTS(inputs)), AircraftState(*_TANKER_INPUTS(inputs)),
+            t, inputs["receiver_time_of_validity"], inputs["receiver_valid"] > 0.5,
+            inputs["tanker_time_of_validity"], inputs["tanker_valid"] > 0.5)

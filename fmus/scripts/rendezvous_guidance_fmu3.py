@@ -6,8 +6,13 @@ and :data:`guidance_fmu.law.PARAMETERS`), declared natively: ``Float64`` variabl
 with ``unit`` attributes and the ``UnitDefinitions`` they use; ``mode`` is an
 ``Int32`` output.  The same step semantics: doStep(t, h) runs one guidance update on
 the inputs set for time t and advances the adaptive gain over h; the outputs after
-the step are the commands to hold over the next one.  Before the first step the
-outputs are zero (``gain``: gain_min).
+the step are the commands to hold over the next one.  Before the first step (in
+Initialization Mode, computed when read after a set, and at exitInitializationMode)
+the outputs are the law's for the inputs as they are set, with the law's state
+unchanged; zero commands and ``gain`` = gain_min while an
+airspeed input is not > 0.  ``ModelStructure`` says so: every ``InitialUnknown``
+depends on every input (and the parameters), no ``Output`` on an input set after a
+step.
 
 Problems are logged with status error and reported through fmi3DoStep's status, as
 FMI 3.0 allows (the FMU's bridge, ``fmus/fmi3_bridge.py``, passes a step's status
@@ -96,6 +101,11 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         self._law = None
         self._error = None          # why the instance is unusable, or None
         self._time = 0.0
+        # outputs on demand in Initialization Mode (as the FMI 2.0 FMUs' base): a set
+        # marks them stale, a get or the exit computes them
+        self._follow = True
+        self._stale = False
+        self._init_mode = False
         self.register_variable(_Float64("time", unit="s", causality=Fmi3Causality.independent,
                                         variability=Fmi3Variability.continuous,
                                         description="simulation time",
@@ -118,6 +128,22 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         for name, unit, text in OUTPUTS:
             self._add(name, 0.0, unit, text, Fmi3Causality.output, Fmi3Variability.continuous)
 
+    def to_xml(self, model_options=None):
+        """pythonfmu3's model description with the dependencies declared: no ``Output``
+        depends on an input set after a step (``dependencies=""``: the outputs of
+        doStep(t, h) are computed from the inputs set for t); every ``InitialUnknown``
+        on every input and parameter (which inputs matter changes with the law's
+        mode and its limits)."""
+        root = super().to_xml(model_options or {})
+        refs = {v.name: v.value_reference for v in self.vars.values()}
+        known = " ".join(str(refs[n]) for n in sorted(self._param_names + self._input_names,
+                                                     key=refs.get))
+        for node in root.iterfind("ModelStructure/Output"):
+            node.set("dependencies", "")
+        for node in root.iterfind("ModelStructure/InitialUnknown"):
+            node.set("dependencies", known)
+        return root
+
     def _add(self, name, start, unit, description, causality, variability, initial=None,
              minimum=None, maximum=None):
         self._values[name] = float(start)
@@ -136,6 +162,70 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         except (TypeError, ValueError):
             self.log(f"[{self.instance_name}] {name} = {value!r} is not a number; ignored",
                      Fmi3Status.error)
+        if self._follow:
+            self._stale = True
+
+    def get_float64(self, vrs):
+        if self._stale:
+            self._refresh()
+        return super().get_float64(vrs)
+
+    def get_int32(self, vrs):
+        if self._stale:
+            self._refresh()
+        return super().get_int32(vrs)
+
+    def _params(self):
+        return {n: self._values[n] for n in self._param_names}
+
+    def _new_law(self, params):
+        bad = [n for n, v in params.items() if not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"parameter {bad[0]} = {params[bad[0]]!r} is not finite")
+        return RendezvousGuidance(GuidanceParams(**params))
+
+    def _start_outputs(self, law):
+        """The outputs at the start time for the inputs as they are set: the law's
+        (``evaluate``: its state unchanged), or zero commands, mode 0 and the law's gain
+        while an input is not finite or an airspeed not > 0."""
+        v = self._values
+        usable = all(math.isfinite(v[n]) for n in self._input_names) \
+            and all(v[n] > 0.0 for n in AIRSPEED_INPUTS)
+        out = None
+        if usable:
+            try:
+                out = law.evaluate(self._state("receiver"), self._state("tanker"))
+            except ValueError:
+                out = None
+        if out is None:
+            values = {name: 0.0 for name, _, _ in OUTPUTS}
+            values["gain"] = law.gain
+            return values, 0
+        values = {name: float(getattr(out, name)) for name, _, _ in OUTPUTS}
+        if not all(math.isfinite(x) for x in values.values()):
+            values = {name: 0.0 for name, _, _ in OUTPUTS}
+            values["gain"] = law.gain
+            return values, 0
+        return values, int(out.mode)
+
+    def _refresh(self):
+        """In Initialization Mode, the outputs made consistent with the parameters and
+        inputs: from a law made of the current parameters (the start values while
+        they are not valid; exitInitializationMode says why)."""
+        self._stale = False
+        if self._init_mode:
+            try:
+                law = self._new_law(self._params())
+            except Exception:       # exitInitializationMode says what is wrong
+                for name, _, _ in OUTPUTS:
+                    self._values[name] = 0.0
+                self._values["mode"] = 0
+                return
+        else:
+            return
+        values, mode = self._start_outputs(law)
+        self._values.update(values)
+        self._values["mode"] = mode
 
     # -------------------------------------------------------------- life cycle
     def setup_experiment(self, start_time):
@@ -144,14 +234,18 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         except (TypeError, ValueError):
             pass
 
+    def enter_initialization_mode(self):
+        super().enter_initialization_mode()
+        self._init_mode = True
+        self._stale = True
+
     def exit_initialization_mode(self):
+        self._init_mode = self._follow = self._stale = False
         try:
-            params = {n: self._values[n] for n in self._param_names}
-            bad = [n for n, v in params.items() if not math.isfinite(v)]
-            if bad:
-                raise ValueError(f"parameter {bad[0]} = {params[bad[0]]!r} is not finite")
-            self._law = RendezvousGuidance(GuidanceParams(**params))
-            self._values["gain"] = self._law.gain
+            self._law = self._new_law(self._params())
+            values, mode = self._start_outputs(self._law)
+            self._values.update(values)
+            self._values["mode"] = mode
             self._error = None
         except Exception as exc:      # a bad parameter (ValueError) or anything else
             self._law = None
@@ -211,6 +305,8 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
 
     # -------------------------------------------------------------- FMU state
     def _get_fmu_state(self):
+        if self._stale:
+            self._refresh()
         law = None
         if self._law is not None:
             law = {"params": {n: float(getattr(self._law.params, n)) for n in self._param_names},
@@ -226,6 +322,8 @@ class RendezvousGuidanceFmi3(Fmi3Slave):
         self._time = time
         self._error = error
         self._law = law
+        self._follow = self._init_mode      # outputs on demand until the exit
+        self._stale = False
 
     def _fmu_state_to_bytes(self, state):
         return json.dumps(state, sort_keys=True).encode("utf-8")

@@ -5,7 +5,8 @@ The profile is a table of wind components against east position with
 ``wind_east_bp_<i>``, i = 1..MAX_POINTS) plus a uniform part, so a new profile
 needs no rebuild.  After doStep(t, h) the outputs are the wind at the position
 inputs set for that step; the initial outputs use the inputs set during
-initialization.
+initialization (the wind at the position inputs as they are set, in
+Initialization Mode too).
 """
 
 # rendezvous_fmu_base: the FMU base, beside this script in the FMU\'s resources/ (and
@@ -42,8 +43,11 @@ class WindFieldSlave(FmuSlaveBase):
         self.add_parameter("uniform_east", 0.0, "m/s", "Uniform wind east component added everywhere")
         self.add_input("north", 0.0, "m", "North position where the wind is wanted")
         self.add_input("east", 0.0, "m", "East position where the wind is wanted")
-        self.add_output("wind_north", "m/s", "Wind north component at the position")
-        self.add_output("wind_east", "m/s", "Wind east component at the position")
+        # the table is against east position: the north input changes nothing
+        self.add_output("wind_north", "m/s", "Wind north component at the position",
+                        depends_on=("east",))
+        self.add_output("wind_east", "m/s", "Wind east component at the position",
+                        depends_on=("east",))
 
     def create_model(self, params, inputs):
         n = params["n_points"]
