@@ -52,7 +52,7 @@ from fmpy import calloc, free
 
 from fmus import scratch
 
-from . import interrupts, stepper as c_stepper
+from . import initialization, interrupts, stepper as c_stepper
 
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
@@ -363,13 +363,26 @@ class _Instance:
             raise FMUFailure(self.name, what, f"{type(exc).__name__}: {exc}", self.log) from None
 
     def start(self, start_time: float) -> None:
+        """Instantiate, and enter Initialization Mode with the parameters set (the
+        master then passes the connected values on and calls :meth:`exit`)."""
         s = self.slave
         self.call("instantiate", s.instantiate, False, self._callbacks, True)
         self.alive = True
         self.call("setupExperiment", s.setupExperiment, None, start_time)
         self.call("enterInitializationMode", s.enterInitializationMode)
         self.set_parameters()
-        self.call("exitInitializationMode", s.exitInitializationMode)
+
+    def exit(self) -> None:
+        self.call("exitInitializationMode", self.slave.exitInitializationMode)
+
+    def get_real(self, name: str) -> float:
+        """One Real variable, by name (Initialization Mode: computed on demand)."""
+        vr = self.vars[name].valueReference
+        return self.call(f"fmi2GetReal of {name}", self.slave.getReal, [vr])[0]
+
+    def set_real(self, name: str, value: float) -> None:
+        vr = self.vars[name].valueReference
+        self.call(f"fmi2SetReal of {name}", self.slave.setReal, [vr], [value])
 
     def set_parameters(self) -> None:
         for name, value in self.parameters.items():
@@ -385,13 +398,13 @@ class _Instance:
             self.call(f"set {name}", setter, [v.valueReference], [value])
 
     def restart(self, start_time: float) -> None:
-        """fmi2Reset, then initialise again with the same parameters."""
+        """fmi2Reset, then enter Initialization Mode again with the same parameters
+        (the master then passes the connected values on and calls :meth:`exit`)."""
         s = self.slave
         self.call("reset", s.reset)
         self.call("setupExperiment", s.setupExperiment, None, start_time)
         self.call("enterInitializationMode", s.enterInitializationMode)
         self.set_parameters()
-        self.call("exitInitializationMode", s.exitInitializationMode)
 
     # --- the per-step calls, on preallocated ctypes arrays ----------------------
     def prepare(self, vr_real, vr_int, vr_bool, vr_write) -> None:
@@ -655,8 +668,13 @@ class Master:
         return self._extracted[key]
 
     def start(self, start_time: float = 0.0) -> None:
-        """Instantiate and initialise every instance (once); a SIGINT noted meanwhile
-        (:func:`cosim.interrupts.held`) is raised between two instances."""
+        """Instantiate and initialise every instance (once), as FMI describes it: each
+        instantiated with its parameters set in Initialization Mode, then the connected
+        values passed on in the order of the FMUs' declared dependencies
+        (:mod:`cosim.initialization`), then every instance out of Initialization Mode.
+        A SIGINT noted meanwhile (:func:`cosim.interrupts.held`) is raised between two
+        instances."""
+        new = []
         for c in self.components:
             if c.name in self._instances:
                 continue
@@ -682,6 +700,42 @@ class Master:
                 raise FMUFileError(f"instance '{c.name}': FMU file {c.fmu} does not "
                                    f"instantiate: {_first_error(exc.log)}; {_FMU_FIX}",
                                    exc.log) from None
+            new.append(inst)
+        if new:
+            self._initialize(new)
+
+    def initialization_plan(self) -> list:
+        """The order in which the connected values are passed on in Initialization
+        Mode (:func:`cosim.initialization.plan`), from the FMUs' declared
+        dependencies."""
+        deps = {c.name: initialization.dependencies_of(self.description(c.name))
+                for c in self.components}
+        return initialization.plan(self.connections, deps)
+
+    def _initialize(self, entered: Sequence[_Instance]) -> None:
+        """Pass the connected values on into the instances ``entered`` (in
+        Initialization Mode), then take them out of it."""
+        if not entered:
+            return
+        waiting = {inst.name for inst in entered}
+        instances = self._instances
+
+        def get(ref):
+            inst, var = ref.split(".", 1)
+            return instances[inst].get_real(var)
+
+        def put(ref, value):
+            inst, var = ref.split(".", 1)
+            if inst in waiting:
+                instances[inst].set_real(var, value)
+
+        try:
+            initialization.propagate(self.initialization_plan(), get, put)
+        except initialization.InitializationError as exc:
+            raise MasterError(str(exc)) from None
+        for inst in entered:
+            interrupts.check()
+            inst.exit()
 
     def reset(self, parameters: dict | None = None) -> None:
         """Reset every instance (fmi2Reset) and initialise it again, optionally with
@@ -690,6 +744,7 @@ class Master:
             if parameters and name in parameters:
                 inst.parameters.update(parameters[name])
             inst.restart(0.0)
+        self._initialize(list(self._instances.values()))
 
     def close(self) -> None:
         """Free every instance and remove the extracted FMUs; Ctrl-C waits for it."""

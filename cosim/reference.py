@@ -4,9 +4,12 @@ Couples the plain receiver and tanker point-mass models, a wind profile, the tan
 flight plan and the guidance law with the same Jacobi exchange the co-simulation
 master uses: every component is stepped from t to t+h with the inputs read from the
 other components' outputs at t, and its outputs afterwards represent t+h.  Initial
-outputs are those an FMU has after initialisation with its inputs at their start
-values (zero): guidance commands are zero and the wind is the wind at the origin,
-both for the first step only.
+outputs are those the FMUs have after the master's Initialization Mode
+(:mod:`cosim.initialization`): each aircraft at its start state in the wind at its
+start position (the 6-DOF aircraft trimmed in it), the wind there, the flight plan's
+commands at t = 0 and the guidance law's outputs for those states (its state
+unchanged), as the FMUs compute them from the values passed on in the order of their
+dependencies.
 
 This is the reference the FMU co-simulation is checked against and the baseline for
 what FMI costs.
@@ -51,6 +54,18 @@ def _linked_update(links, rec_in: dict, tnk_in: dict, t: float, h: float):
     """One guidance update through the link models (as the FMUs are wired in
     :func:`cosim.system.connections`): the guidance reads each link's outputs at t,
     then every link steps from t with its aircraft's state at t."""
+    out = _linked_outputs(links, rec_in, tnk_in, t, h)
+    guidance, datalink, navigation = links
+    for link, state in ((navigation, rec_in), (datalink, tnk_in)):
+        if link is not None:
+            link.step(t, h, [state[k] for k in _LINKED])
+    return out
+
+
+def _linked_outputs(links, rec_in: dict, tnk_in: dict, t: float, h: float = 0.0,
+                    evaluate: bool = False):
+    """The guidance's update at t through the links' outputs (``evaluate``: its outputs
+    at t with its state left as it was, the FMU's in Initialization Mode)."""
     guidance, datalink, navigation = links
     args = []
     for link, out in ((navigation, rec_in), (datalink, tnk_in)):
@@ -63,10 +78,33 @@ def _linked_update(links, rec_in: dict, tnk_in: dict, t: float, h: float):
     (rec, rec_tov, rec_ok), (tnk, tnk_tov, tnk_ok) = args
     if navigation is None:
         rec = AircraftState(*(rec_in[k] for k in _LINKED[:-1]), 0.0)
-    out = guidance.update(rec, tnk, h, t, rec_tov, rec_ok, tnk_tov, tnk_ok)
-    for link, state in ((navigation, rec_in), (datalink, tnk_in)):
-        if link is not None:
-            link.step(t, h, [state[k] for k in _LINKED])
+    if evaluate:
+        return guidance.evaluate(rec, tnk, t, rec_tov, rec_ok, tnk_tov, tnk_ok)
+    return guidance.update(rec, tnk, h, t, rec_tov, rec_ok, tnk_tov, tnk_ok)
+
+
+def _initial_aircraft(make, kw: dict, wind_at):
+    """The aircraft ``make(**kw)`` at its start state in the wind at its position, as the
+    FMU is after Initialization Mode: the wind field reads the aircraft's position
+    outputs (which depend on the parameters only) and the aircraft is made in the wind
+    there (the 6-DOF one trimmed in it; its position outputs are its frame's, which may
+    differ from the parameters in the last digit)."""
+    aircraft = make(**kw)
+    out = aircraft.outputs()
+    wind = wind_at(out["north"], out["east"])
+    if (kw.get("wind_north", 0.0), kw.get("wind_east", 0.0)) != wind:
+        aircraft = make(**dict(kw, wind_north=wind[0], wind_east=wind[1]))
+    return aircraft, wind
+
+
+def _initial_guidance(guidance, links, rec_out: dict, tnk_out: dict) -> dict:
+    """The guidance's outputs at t = 0 for the aircraft's initial outputs (through the
+    links' initial outputs when there are links), its state left as it was: what the
+    guidance FMU computes in Initialization Mode."""
+    if links is None:
+        out = guidance.evaluate(_state(rec_out), _state(tnk_out))
+    else:
+        out = _linked_outputs(links, rec_out, tnk_out, 0.0, evaluate=True)
     return out
 
 
@@ -80,13 +118,13 @@ def simulate(case: Case, record_every: int = 1, progress=None,
     """
     if case.plant == "jsbsim":
         from plant_models.jsbsim_aircraft import JSBSimAircraft
-        receiver = JSBSimAircraft(**jsbsim_kwargs(case, "receiver"))
-        tanker = JSBSimAircraft(**jsbsim_kwargs(case, "tanker"))
+        make, kwargs = JSBSimAircraft, jsbsim_kwargs
     elif case.plant == "point-mass":
-        receiver = PointMassAircraft(**case.receiver)
-        tanker = PointMassAircraft(**case.tanker)
+        make, kwargs = PointMassAircraft, lambda c, who: dict(getattr(c, who))
     else:
         raise ValueError(f"plant = {case.plant!r}; allowed: 'point-mass', 'jsbsim'")
+    receiver, wind_rec = _initial_aircraft(make, kwargs(case, "receiver"), case.wind.at)
+    tanker, wind_tnk = _initial_aircraft(make, kwargs(case, "tanker"), case.wind.at)
     recorded = aircraft_recorded(case)
     guidance = guidance_factory(case.guidance)
     links = _links(case, guidance)
@@ -96,15 +134,13 @@ def simulate(case: Case, record_every: int = 1, progress=None,
     h = case.step
     n_steps = int(math.ceil(case.stop_time / h - 1e-9))
 
-    # Initial outputs, as after FMU initialisation.
+    # Initial outputs, as after the master's Initialization Mode.
     rec_out = receiver.outputs()
     tnk_out = tanker.outputs()
-    gd = dict.fromkeys(GUIDANCE_RECORDED, 0.0)
-    gd["gain"] = guidance.gain
-    cmd = (0.0, 0.0)
+    initial = _initial_guidance(guidance, links, rec_out, tnk_out)
+    gd = initial.__dict__
+    cmd = (initial.heading_rate_cmd, initial.acceleration_cmd)
     plan_out = case.flight_plan.commands(0.0)
-    wind_rec = case.wind.at(0.0, 0.0)
-    wind_tnk = wind_rec
 
     # Recorded rows are tuples (time, receiver outputs, tanker outputs, guidance
     # outputs), made into the columns once at the end: one tuple per row instead

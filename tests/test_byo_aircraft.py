@@ -107,18 +107,19 @@ def test_a_third_party_fmu_flies_both_aircraft_as_the_point_mass_fmu_does(
     assert ("tanker.psi_dot", "guidance.tanker_turn_rate") in conns
 
 
-def test_the_own_point_mass_differs_from_the_shipped_plant_only_by_the_initial_wind(
-        own_point_mass, fig2_api_run):
-    """An own FMU gets the wind at its start position during initialization (as the
-    6-DOF plant does for its trim); the shipped point mass starts with zero wind
-    inputs, so the first row's ground velocity differs by the wind."""
+def test_the_own_point_mass_flies_exactly_as_the_shipped_plant(own_point_mass, fig2_api_run):
+    """The same FMU through the own-FMU mechanism flies the same flight, bit for bit:
+    both start in the wind at their start position (the master passes the wind on in
+    Initialization Mode; an own FMU's start parameters carry it as well)."""
     shipped = fig2_api_run          # cosim.run("fig2") through the FMUs (conftest)
     case = shipped.case
     wn, _ = case.wind.at(case.receiver["north"], case.receiver["east"])
+    airspeed = case.receiver["airspeed"]
     own0, ship0 = own_point_mass.series[0], shipped.series[0]
-    assert own0["receiver.v_north"] - ship0["receiver.v_north"] == pytest.approx(wn)
-    assert own0["receiver.north"] == ship0["receiver.north"]
-    assert abs(own_point_mass.summary["time_s"] - shipped.summary["time_s"]) < 5.0
+    assert ship0["receiver.v_north"] == pytest.approx(
+        airspeed * np.cos(case.receiver["heading"]) + wn, abs=1e-9)
+    assert own_point_mass.series.tobytes() == shipped.series.tobytes()
+    assert own_point_mass.summary["time_s"] == shipped.summary["time_s"]
 
 
 def test_own_parameters_pass_through_by_name(uav, fmu_dir):

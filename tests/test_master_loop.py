@@ -265,7 +265,9 @@ def test_the_project_fmus_give_the_same_columns_in_both_loops(fmus, tmp_path_fac
             assert m.step_loop == loop
     assert runs["c"].columns == runs["python"].columns
     assert len(runs["c"].columns["time"]) == 1601
-    assert set(runs["c"].columns["guidance.mode"]) == {0.0, 1.0}   # read by fmi2GetInteger
+    # read by fmi2GetInteger: PN (1) from the first row on (the law's mode at t = 0;
+    # the output's start value is 0)
+    assert set(runs["c"].columns["guidance.mode"]) == {1.0}
 
 
 def test_the_library_links_no_python_and_build_reports_it(tmp_path, monkeypatch):
