@@ -62,6 +62,21 @@ def test_the_note_starts_in_wind_meet_the_published_end_state_in_6dof(name, requ
     assert case.tanker_altitude - case.receiver_altitude == pytest.approx(1000.0 * FT)
 
 
+def test_the_sideslip_has_no_step_jump_in_the_first_10_s(fig2_reference):
+    """Every row of the first 10 s, none skipped: each aircraft starts trimmed in the
+    wind at its position and flies its first step in that wind, with the guidance's
+    commands for the initial states, so the sideslip neither jumps at the first step
+    nor anywhere after (with the first step in the wind at the origin it was 4.44 deg
+    at t = 0.0125 s and -0.016 deg at the next step)."""
+    cols = fig2_reference.columns
+    rows = [k for k, t in enumerate(cols["time"]) if t <= 10.0]
+    assert len(rows) == 801                 # 80 Hz, t = 0 included
+    for who in ("receiver", "tanker"):
+        beta = [cols[f"{who}.beta"][k] for k in rows]
+        assert max(abs(b) for b in beta) < 0.2 * DEG, who
+        assert max(abs(b1 - b0) for b0, b1 in zip(beta, beta[1:])) < 0.01 * DEG, who
+
+
 @pytest.fixture(scope="module")
 def fmu_dir(fmus, tmp_path_factory):
     """The session's FMUs (conftest), stamped with the sources' fingerprint: not built again."""
