@@ -2,7 +2,7 @@
 
 Each built FMU carries its interface in ``modelDescription.xml``; this module turns
 those files into one markdown table per FMU (name, causality, unit, start value of
-parameters, description) and writes them into a README between two marker comments::
+parameters and inputs, what each output depends on at the start time, description) and writes them into a README between two marker comments::
 
     ## FMU variables
 
@@ -55,8 +55,8 @@ END_MARKER = "<!-- fmu-variables:end -->"
 FMU_ORDER = ("RendezvousGuidance", "PointMassAircraft", "JSBSimAircraft", "WindField",
              "FlightPlan", "Datalink")
 
-_HEADER = ("| name | causality | unit | start | description |\n"
-           "|---|---|---|---|---|\n")
+_HEADER = ("| name | causality | unit | start | at the start time depends on | description |\n"
+           "|---|---|---|---|---|---|\n")
 
 
 class MarkerError(ValueError):
@@ -70,8 +70,11 @@ class Row:
     name: str          #: markdown cell, e.g. ``east_bp_{i}`` (i = 1..32)
     causality: str
     unit: str
-    start: str         #: parameters only, else ""
+    start: str         #: parameters and inputs, else ""
     description: str
+    #: outputs: the inputs their value in Initialization Mode depends on (from
+    #: ModelStructure/InitialUnknowns), "parameters only" or "every input"; else ""
+    depends: str = ""
 
 
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\D*)$")
@@ -104,37 +107,64 @@ def variable_rows(fmu_path) -> List[Row]:
     root = _model_description(fmu_path)
     groups: dict = {}
     order: list = []
-    for sv in root.find("ModelVariables").findall("ScalarVariable"):
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    depends = _initial_dependencies(root, variables)
+    for index, sv in enumerate(variables, start=1):
         name = sv.get("name")
         typ = next(iter(sv))
         causality = sv.get("causality", "local")
         unit = typ.get("unit", "")
         desc = sv.get("description", "")
-        start = typ.get("start", "") if causality == "parameter" else ""
+        start = typ.get("start", "") if causality in ("parameter", "input") else ""
+        dep = depends.get(index, "every input") if causality == "output" else ""
         m = _NUMBERED.match(name)
         if m:
             number = m.group(2)
             key = ("family", m.group(1), m.group(3), causality, typ.tag, unit,
-                   re.sub(rf"\b{number}\b", "{i}", desc))
+                   re.sub(rf"\b{number}\b", "{i}", desc), dep)
         else:
             key = ("single", name)
         if key not in groups:
             groups[key] = []
             order.append(key)
-        groups[key].append((name, int(m.group(2)) if m else None, causality, unit, desc, start))
+        groups[key].append((name, int(m.group(2)) if m else None, causality, unit, desc, start,
+                            dep))
 
     rows = []
     for key in order:
         members = groups[key]
         if len(members) == 1:
-            name, _, causality, unit, desc, start = members[0]
-            rows.append(Row(f"`{name}`", causality, unit, start, desc))
+            name, _, causality, unit, desc, start, dep = members[0]
+            rows.append(Row(f"`{name}`", causality, unit, start, desc, dep))
             continue
-        _, prefix, suffix, causality, _, unit, generic = key
+        _, prefix, suffix, causality, _, unit, generic, dep = key
         numbers = [n for _, n, *_ in members]
         cell = f"`{prefix}{{i}}{suffix}` (i = {min(numbers)}..{max(numbers)})"
-        rows.append(Row(cell, causality, unit, _starts([m[5] for m in members]), generic))
+        rows.append(Row(cell, causality, unit, _starts([m[5] for m in members]), generic, dep))
     return rows
+
+
+def _initial_dependencies(root: ET.Element, variables) -> dict:
+    """Index of each output listed in InitialUnknowns -> what its value in
+    Initialization Mode depends on, as the table says it: the inputs it names, else
+    "parameters only"; "every input" when the entry has no dependencies."""
+    inputs = {i for i, sv in enumerate(variables, start=1) if sv.get("causality") == "input"}
+    out = {}
+    for unknown in root.iterfind("ModelStructure/InitialUnknowns/Unknown"):
+        index = int(unknown.get("index"))
+        deps = unknown.get("dependencies")
+        if deps is None:
+            out[index] = "every input"
+            continue
+        named = [int(k) for k in deps.split()]
+        used = [k for k in named if k in inputs]
+        if not used:
+            out[index] = "parameters only"
+        elif set(used) == inputs and len(inputs) > 2:
+            out[index] = "every input"
+        else:
+            out[index] = ", ".join(f"`{variables[k - 1].get('name')}`" for k in used)
+    return out
 
 
 def variables_table(fmu_path) -> str:
@@ -142,7 +172,7 @@ def variables_table(fmu_path) -> str:
     lines = [_HEADER]
     for r in variable_rows(fmu_path):
         lines.append(f"| {r.name} | {r.causality} | {_cell(r.unit) or '-'} | {_cell(r.start)} "
-                     f"| {_cell(r.description)} |\n")
+                     f"| {_cell(r.depends)} | {_cell(r.description)} |\n")
     return "".join(lines)
 
 
@@ -157,7 +187,10 @@ def fmu_variables_section(fmu_dir, names: Iterable[str] = FMU_ORDER) -> str:
         "Generated from the FMUs' model descriptions by `rendezvous fmu-tables "
         "--readme README.md`; do not edit by hand (a test checks that this section "
         "matches freshly built FMUs). Units are SI; \"start\" is the default value "
-        "of a parameter.\n",
+        "of a parameter or an input; \"at the start time depends on\" says which "
+        "inputs an output's value in Initialization Mode (and until the first step) "
+        "depends on, from the model description's InitialUnknowns; after a step no "
+        "output depends on an input set at that communication point.\n",
     ]
     for name in names:
         path = fmu_dir / f"{name}.fmu"

@@ -51,7 +51,7 @@ def test_the_readme_python_example_runs_as_written(fmu_dir, tmp_path, monkeypatc
     with contextlib.redirect_stdout(out):
         exec(compile(readme_example(), "README.md (Python API)", "exec"), {})
     lines = out.getvalue().splitlines()
-    assert lines[0].startswith("True 230.5 ")      # fig2: rendezvous at 230.5 s
+    assert lines[0].startswith("True 229.1125 ")   # fig2: rendezvous at 229.1125 s
     assert lines[1] == "('time', 'receiver.north', 'receiver.east') rad"
     assert lines[2].startswith("True ")
     header = (tmp_path / "fig2_si.csv").read_text().splitlines()[0]

@@ -504,7 +504,7 @@ def test_fmu_tables_have_a_row_for_every_variable(fmus):
     for name in fmu_tables.FMU_ORDER:
         table = fmu_tables.variables_table(fmus[name].path)
         lines = table.splitlines()
-        assert lines[0] == "| name | causality | unit | start | description |"
+        assert lines[0] == "| name | causality | unit | start | at the start time depends on | description |"
         cells = [[c.strip() for c in line.strip("|").split(" | ")] for line in lines[2:]]
         for v in fmus[name].md.modelVariables:
             family = [c for c in cells if c[0] == f"`{v.name}`"]

@@ -569,7 +569,7 @@ def test_variables_table_is_generated_from_the_model_description(fmus):
 
     md = variables_table(fmus["WindField"].path)
     lines = md.strip().splitlines()
-    assert lines[0] == "| name | causality | unit | start | description |"
+    assert lines[0] == "| name | causality | unit | start | at the start time depends on | description |"
     assert ("| `east_bp_{i}` (i = 1..32) | parameter | m | 0.0 ... 31.0 | East position of "
             "table point {i} (strictly increasing) |") in lines
     assert "| `wind_north` | output | m/s |  | Wind north component at the position |" in lines

@@ -7,6 +7,7 @@ iterated to its fixed point or refused with the loop named)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -389,3 +390,32 @@ def test_the_master_reads_the_initial_values_where_they_are_consistent(loop_toy)
     assert res.columns["a.y"][0] == 3.0          # a.u = 0: y = 3
     assert res.columns["b.y"][0] == 6.0          # b.u = a.y = 3 at t = 0
     assert res.columns["b.y"][1] == 6.0
+
+
+# ------------------------------------------------------------- the README's example
+def test_the_readme_example_drives_the_guidance_fmu_alone(fmus, capsys):
+    """The README's fmpy example, run as it stands on the built FMU: the range and the
+    commands read at t = 0 (in Initialization Mode) are the guidance's for the Fig. 2
+    start, those of the first row of the project's own run."""
+    import contextlib
+    import io
+    import re
+
+    from cosim import reference, scenario
+
+    text = (HERE.parent / "README.md").read_text(encoding="utf-8")
+    block = text.split("<!-- example:guidance-alone -->", 1)[1]
+    code = re.search(r"```python\n(.*?)```", block, re.S).group(1)
+    assert 'fmu = "fmus/RendezvousGuidance.fmu"' in code
+    code = code.replace('"fmus/RendezvousGuidance.fmu"', repr(str(fmus["RendezvousGuidance"].path)))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md example", "exec"), {})      # noqa: S102
+    lines = out.getvalue().splitlines()
+    first = reference.simulate(dataclasses.replace(scenario.load("fig2").case,
+                                                   stop_time=0.02)).columns
+    assert lines[0] == (f"t = 0: range {first['guidance.range'][0]:.1f} m, heading-rate "
+                        f"command {first['guidance.heading_rate_cmd'][0]:.5f} rad/s")
+    assert lines[0] == "t = 0: range 12028.0 m, heading-rate command -0.02887 rad/s"
+    assert "t = 0: range 12028.0 m, heading-rate command -0.02887 rad/s" in block
+    assert lines[1].startswith("t = 1 s: range ")

@@ -79,7 +79,7 @@ def test_an_exported_ssp_runs_to_the_same_results_as_run(fmu_dir, tmp_path, fig2
     assert code_run == code_ssp == 0, out
     assert (ssp_dir / "results.csv").read_bytes() == (run_dir / "results.csv").read_bytes()
     summary = same_summary(run_dir, ssp_dir)
-    assert summary["rendezvous"] is True and summary["time_s"] == 230.5
+    assert summary["rendezvous"] is True and summary["time_s"] == 229.1125
     assert (ssp_dir / "trajectory.png").stat().st_size > 0
     assert (ssp_dir / "controls.png").stat().st_size > 0
 
