@@ -182,5 +182,5 @@ def test_calibrated_starts_meet_the_note_end_state_in_6dof(name):
 
 def test_the_calibrated_files_are_what_the_calibration_writes(tmp_path):
     camp = campaign.load("calibration_local")
-    for path in calibrate.write_scenarios(camp, 17, tmp_path):
+    for path in calibrate.write_scenarios(camp, calibrate.CALIBRATED_CASE, tmp_path):
         assert path.read_text() == (scenario.SCENARIO_DIR / path.name).read_text(), path.name

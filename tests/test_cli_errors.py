@@ -292,7 +292,11 @@ def test_a_50_mb_model_description_is_refused_without_reading_it(good_fmus, tmp_
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert code == 3 and "52,454,8" in one_error_line(out)
+    import zipfile
+    with zipfile.ZipFile(d / "WindField.fmu") as z:
+        size = z.getinfo("modelDescription.xml").file_size
+    assert size > 50 << 20
+    assert code == 3 and f"has {size:,} bytes" in one_error_line(out)
     assert peak < 10 << 20, f"{peak:,} bytes allocated: the description was read"
 
 

@@ -47,9 +47,11 @@ TIME_TOLERANCE_ND = 0.10
 CONVERGENCE_TOLERANCE_S = 30.0
 STARTS = tuple(NOTE_TIMES_S)
 #: What the calibration reached (docs/calibration.md): the calibrated point's worst
-#: normalised error (see :func:`score`) was 2.32, the square's convergence time; rounded up, the bound
+#: normalised error (see :func:`score`) is 2.40, the square's convergence time; rounded up, the bound
 #: tests/test_calibration.py holds the shipped calibrated scenarios to.
 ACHIEVED_WORST_ND = 2.5
+#: The case of ``calibration_local`` the shipped ``*_calibrated.toml`` scenarios are.
+CALIBRATED_CASE = 57
 #: The order the starts are flown in: the quickest first, as a start that misses ends the case.
 FLY_ORDER = ("diamond", "square", "circle")
 #: Convergence onto the tanker's flight path: within this distance of the path the

@@ -713,13 +713,12 @@ class FmuSlaveBase(Fmi2Slave):
                 errors.append(f"parameter {name} = {format_value(v)}{unit} {reason}")
         return errors
 
-    def _start_values(self, params: Dict[str, Any], inputs: Dict[str, Any],
-                      check_parameters: bool = True):
+    def _start_values(self, params: Dict[str, Any], inputs: Dict[str, Any]):
         """(model, outputs, problems) at the start time for ``params`` and ``inputs``:
         the model :meth:`create_model` makes and the converted outputs
         :meth:`initial_outputs` gives, or None, None and what is wrong.  Changes
         nothing of the instance."""
-        errors = self._check_parameters() if check_parameters else []
+        errors = self._check_parameters()
         # Inputs need only be finite here: an importer may pass on outputs that are
         # not computed yet (Ecos transfers every connection before its sources
         # initialise, e.g. an airspeed of 0), so declared input ranges are checked
@@ -742,14 +741,14 @@ class FmuSlaveBase(Fmi2Slave):
             return None, None, problems
         return model, converted, []
 
-    def _start_values_cached(self, params, inputs, check_parameters: bool = True):
+    def _start_values_cached(self, params, inputs):
         """:meth:`_start_values`, reusing the last computation when the parameters and
         the inputs are the same (a get in Initialization Mode, then the exit, make one
         model, not two)."""
         cached = self._initial
         if cached is not None and cached[0] == params and cached[1] == inputs:
             return cached[2], cached[3], []
-        model, outputs, problems = self._start_values(params, inputs, check_parameters)
+        model, outputs, problems = self._start_values(params, inputs)
         self._initial = None if model is None else (params, inputs, model, outputs)
         return model, outputs, problems
 
