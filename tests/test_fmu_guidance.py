@@ -335,14 +335,39 @@ def test_all_four_fmus_in_one_process_reproduce_the_reference_run(fmus, open_ins
     w_rec = open_instances(fmus["WindField"], "wind_receiver")
     w_tnk = open_instances(fmus["WindField"], "wind_tanker")
     plan = open_instances(fmus["FlightPlan"], "plan")
-    g.initialize(dataclasses.asdict(case.guidance))
-    rec.initialize(_aircraft_parameters(case.receiver))
-    tnk.initialize(_aircraft_parameters(case.tanker))
-    w_rec.initialize(_wind_parameters(case.wind))
-    w_tnk.initialize(_wind_parameters(case.wind))
-    plan.initialize(_plan_parameters(case.flight_plan))
     state = list(STATE_FIELDS) + ["turn_rate"]
+    # Initialization Mode as FMI describes it: parameters, then the connected values
+    # in the order of the dependencies (positions, winds, ground velocities, the
+    # guidance's inputs, the commands), then the exit
+    for inst, params in ((g, dataclasses.asdict(case.guidance)),
+                         (rec, _aircraft_parameters(case.receiver)),
+                         (tnk, _aircraft_parameters(case.tanker)),
+                         (w_rec, _wind_parameters(case.wind)),
+                         (w_tnk, _wind_parameters(case.wind)),
+                         (plan, _plan_parameters(case.flight_plan))):
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(**params)
+    for aircraft, wind in ((rec, w_rec), (tnk, w_tnk)):
+        north, east = aircraft.get(["north", "east"])
+        wind.set(north=north, east=east)
+        wn, we = wind.get(["wind_north", "wind_east"])
+        aircraft.set(wind_north=wn, wind_east=we)
+    r, tk = rec.get(state), tnk.get(state)
+    g.set(**{f"receiver_{f}": v for f, v in zip(STATE_FIELDS, r)},
+          **{f"tanker_{f}": v for f, v in zip(STATE_FIELDS, tk)}, tanker_turn_rate=tk[6])
+    cmd = g.get(["heading_rate_cmd", "acceleration_cmd"])
+    rec.set(heading_rate_cmd=cmd[0], acceleration_cmd=cmd[1])
+    pc = plan.get(["heading_rate_cmd", "acceleration_cmd"])
+    tnk.set(heading_rate_cmd=pc[0], acceleration_cmd=pc[1])
+    for inst in (g, rec, tnk, w_rec, w_tnk, plan):
+        inst.slave.exitInitializationMode()
+    for who, inst in (("receiver", rec), ("tanker", tnk)):     # the first row too
+        assert_close(inst.get(list(case_mod.AIRCRAFT_RECORDED)),
+                     [ref[f"{who}.{c}"][0] for c in case_mod.AIRCRAFT_RECORDED], what=who)
     guidance_cols = [c for c in case_mod.GUIDANCE_RECORDED if c != "mode"]
+    assert_close(g.get(guidance_cols), [ref[f"guidance.{c}"][0] for c in guidance_cols],
+                 what="guidance at t = 0")
     modes = set()
     for k in range(n):
         t = k * h
