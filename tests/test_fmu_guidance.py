@@ -540,15 +540,27 @@ def test_fmu_tables_have_a_row_for_every_variable(fmus):
             row = family[0]
             assert row[1] == v.causality
             assert row[2] == (v.unit if v.type == "Real" else "-")
-            if v.causality == "parameter" and "{i}" not in row[0]:
+            if v.causality in ("parameter", "input") and "{i}" not in row[0]:
                 assert row[3] == str(v.start)
+            if v.causality == "output":
+                inputs = {u.name for u in fmus[name].md.modelVariables
+                          if u.causality == "input"}
+                assert row[4] in ("parameters only", "every input") or \
+                    {n.strip("`") for n in row[4].split(", ")} <= inputs, row[4]
+            else:
+                assert row[4] == ""
             description = v.description.replace("|", "\\|")
-            assert row[4] == description or ("{i}" in row[4] and _family_member(
-                row[4], description, code=False))
+            assert row[5] == description or ("{i}" in row[5] and _family_member(
+                row[5], description, code=False))
     # the guidance's description with '|' does not break its table row
     guidance = fmu_tables.variables_table(fmus["RendezvousGuidance"].path)
     row = next(line for line in guidance.splitlines() if line.startswith("| `speed_time_constant`"))
-    assert row.count(" | ") == 4 and "floor \\|dV\\|/T" in row
+    assert row.count(" | ") == 5 and "floor \\|dV\\|/T" in row
+    # what an output depends on at the start time, from InitialUnknowns
+    plants = fmu_tables.variables_table(fmus["PointMassAircraft"].path).splitlines()
+    assert "| `v_north` | output | m/s |  | `wind_north` |" in "\n".join(plants)
+    assert "| `north` | output | m |  | parameters only |" in "\n".join(plants)
+    assert "| `range` | output | m |  | every input |" in guidance
 
 
 def _family_member(pattern_cell: str, text: str, code: bool = True) -> bool:
