@@ -570,9 +570,11 @@ def test_variables_table_is_generated_from_the_model_description(fmus):
     md = variables_table(fmus["WindField"].path)
     lines = md.strip().splitlines()
     assert lines[0] == "| name | causality | unit | start | at the start time depends on | description |"
-    assert ("| `east_bp_{i}` (i = 1..32) | parameter | m | 0.0 ... 31.0 | East position of "
+    assert ("| `east_bp_{i}` (i = 1..32) | parameter | m | 0.0 ... 31.0 |  | East position of "
             "table point {i} (strictly increasing) |") in lines
-    assert "| `wind_north` | output | m/s |  | Wind north component at the position |" in lines
+    assert "| `east` | input | m | 0.0 |  | East position where the wind is wanted |" in lines
+    assert ("| `wind_north` | output | m/s |  | `east` | Wind north component at the "
+            "position |") in lines
     ac = variables_table(fmus["PointMassAircraft"].path)
     for v in fmus["PointMassAircraft"].md.modelVariables:
         assert f"| `{v.name}` | {v.causality} | {v.unit} |" in ac

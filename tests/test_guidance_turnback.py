@@ -143,8 +143,10 @@ def _case(north_ft, east_ft, heading_deg, airspeed_fps, turn_dps=0.0, stop_s=150
 
 
 def _starts(modes):
-    """How often the addition took over (mode entering MODE_TURN_BACK)."""
-    return sum(1 for a, b in zip(modes, modes[1:]) if b == MODE_TURN_BACK != a)
+    """How often the addition took over (mode entering MODE_TURN_BACK; at the first row
+    too: the guidance's outputs at t = 0 are already the law's)."""
+    modes = list(modes)
+    return sum(1 for a, b in zip([None] + modes, modes) if b == MODE_TURN_BACK != a)
 
 
 def test_a_receiver_waiting_ahead_turns_back_and_meets_much_sooner():
