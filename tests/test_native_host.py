@@ -156,8 +156,14 @@ def test_fig2_system_in_a_native_host_equals_the_fmpy_master(fmus, host, tmp_pat
         v = by_path[str(Path(comp.fmu).resolve())].vars[var]
         return [inst, TYPES[v.type], v.valueReference]
 
-    for con in master.connections:
-        plan.append(["connect", *ref(con.source), *ref(con.target)[::2]])
+    # the connections in the order the master passes them on in Initialization Mode
+    # (the host does that once, before the exits)
+    for stage in master.initialization_plan():
+        assert not stage.loop
+        for source in stage.outputs:
+            for target in stage.targets[source]:
+                plan.append(["connect", *ref(source), *ref(target)[::2]])
+    assert sum(1 for line in plan if line[0] == "connect") == len(master.connections)
     recorded = [r for r in system.recorded(case) if r in reference.columns]
     assert any(r.startswith("guidance.") for r in recorded)
     plan += [["record", *ref(r)] for r in recorded]

@@ -10,9 +10,12 @@
  *   run      <step size> <steps>
  *
  * Order of calls, as the project's fmpy master: per instance instantiate,
- * setupExperiment(0), enterInitializationMode, the set lines, exitInitialization-
- * Mode; then every step reads all connected outputs, sets every input, and steps
- * every instance at t = n h.  It prints one line per communication point with the
+ * setupExperiment(0), enterInitializationMode, the set lines; then, still in
+ * Initialization Mode, each connection once in the order of the connect lines (read
+ * the output, set the input: the plan lists them in the order of the FMUs' declared
+ * dependencies, cosim.initialization), then every exitInitializationMode; then every
+ * step reads all connected outputs, sets every input, and steps every instance at
+ * t = n h.  It prints one line per communication point with the
  * recorded values (%.17g), "log <instance> <status> <message>" lines for the FMUs'
  * messages, and "failed <function> <instance> <status>" when a call fails.
  * Exit status: 0 ran to the end, 2 an FMU failed, 1 bad plan.
@@ -158,6 +161,14 @@ int main(int argc, char **argv) {
         }
     }
     fclose(f);
+    for (int j = 0; j < n_con; ++j) {       /* Initialization Mode: in the plan's order */
+        double v = read_value(&src[j]);
+        Instance *k = &inst[dst[j].inst];
+        if (k->set_real(k->c, &dst[j].vr, 1, &v) > 1) {
+            printf("failed\tfmi2SetReal\t%s\t3\n", k->name);
+            return 2;
+        }
+    }
     for (int i = 0; i < n_inst; ++i)
         if (inst[i].exit_init(inst[i].c) > 1) {
             printf("failed\tfmi2ExitInitializationMode\t%s\t3\n", inst[i].name);
