@@ -109,6 +109,10 @@ def test_no_model_description_mentions_an_issue(fmus):
 PYTHON_BLOCKS = {
     ("README.md", 0): "tests/test_api.py::test_the_readme_python_example_runs_as_written",
     ("docs/interop.md", 0): "tests/test_ssp_ecos.py::test_the_documented_python_example_runs",
+    ("docs/interop.md", 1):
+        "tests/test_toolbox_container.py::test_the_container_flies_the_masters_flight_with_the_containers_initialization",
+    ("docs/initialization.md", 0):
+        "tests/test_initialization_mode.py::test_the_documented_example_drives_the_guidance_fmu_alone",
 }
 
 

@@ -30,7 +30,7 @@ from fmu_support import FMI_DISCARD, FMI_ERROR, assert_close, run_actions  # noq
 from cosim import case as case_mod, reference, scenario  # noqa: E402
 from fmus import tables as fmu_tables  # noqa: E402
 from fmus.build import UNIT_EXPONENTS  # noqa: E402
-from guidance_fmu.interface import LINK_INPUTS  # noqa: E402
+from guidance_fmu.interface import AIRSPEED_START, LINK_INPUTS  # noqa: E402
 from guidance_fmu.link import TRACKING_PARAMETERS  # noqa: E402
 from guidance_fmu import (MODE_PN, MODE_PN_LOOKAHEAD, MODE_REORIENT, PARAMETERS,  # noqa: E402
                           AircraftState, GuidanceOutput, GuidanceParams, RendezvousGuidance)
@@ -119,10 +119,12 @@ def test_guidance_fmu_matches_plain_law_over_1000_steps(fmus, open_instances, tr
     h = COARSE * REC_STEP
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize()
-    # before the first step: zero commands, gain at gain_min, mode 0
+    # before the first step: the law's outputs for the inputs' start values, at once
+    # (not zero: a host that reads the range before stepping gets the true one)
+    start = AircraftState(0.0, 0.0, 0.0, 0.0, 0.0, AIRSPEED_START)
+    want, want_mode = _plain_row(RendezvousGuidance().evaluate(start, start))
     got, mode = _fmu_row(inst)
-    assert mode == MODE_REORIENT
-    assert got == [GuidanceParams().gain_min if n == "gain" else 0.0 for n in REAL_OUTPUTS]
+    assert (got, mode) == (want, want_mode)
     modes = _compare_with_plain(inst, RendezvousGuidance(), rows, h, "guidance")
     assert modes == {MODE_REORIENT, MODE_PN, MODE_PN_LOOKAHEAD}
     # the inputs really vary: the tanker turns and the receiver changes heading
@@ -143,7 +145,10 @@ def test_guidance_fmu_with_non_default_parameters_matches_plain_law(fmus, open_i
     assert set(params) == {p.name for p in PARAMETERS}
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
-    assert inst.get(["gain"]) == [2.5]
+    start = AircraftState(0.0, 0.0, 0.0, 0.0, 0.0, AIRSPEED_START)
+    law = RendezvousGuidance(GuidanceParams(**params))
+    assert _fmu_row(inst) == _plain_row(law.evaluate(start, start))
+    assert law.gain == 2.5      # evaluate left the law as it was
     modes = _compare_with_plain(inst, RendezvousGuidance(GuidanceParams(**params)),
                                 trajectory[::COARSE][:1000], COARSE * REC_STEP, "custom")
     assert MODE_PN in modes and MODE_PN_LOOKAHEAD in modes
@@ -246,10 +251,11 @@ def test_reset_then_second_run_is_identical(fmus, open_instances, trajectory):
     h = 2 * REC_STEP
     inst = open_instances(fmus["RendezvousGuidance"])
     inst.initialize(params)
+    initial = _fmu_row(inst)
     first = _run(inst, rows, 0, h)
     inst.slave.reset()
     inst.initialize(params)
-    assert _fmu_row(inst) == ([2.0 if n == "gain" else 0.0 for n in REAL_OUTPUTS], 0)
+    assert _fmu_row(inst) == initial
     second = _run(inst, rows, 0, h)
     assert second == first
     # after a reset the defaults are back: a run without parameters differs
@@ -329,14 +335,39 @@ def test_all_four_fmus_in_one_process_reproduce_the_reference_run(fmus, open_ins
     w_rec = open_instances(fmus["WindField"], "wind_receiver")
     w_tnk = open_instances(fmus["WindField"], "wind_tanker")
     plan = open_instances(fmus["FlightPlan"], "plan")
-    g.initialize(dataclasses.asdict(case.guidance))
-    rec.initialize(_aircraft_parameters(case.receiver))
-    tnk.initialize(_aircraft_parameters(case.tanker))
-    w_rec.initialize(_wind_parameters(case.wind))
-    w_tnk.initialize(_wind_parameters(case.wind))
-    plan.initialize(_plan_parameters(case.flight_plan))
     state = list(STATE_FIELDS) + ["turn_rate"]
+    # Initialization Mode as FMI describes it: parameters, then the connected values
+    # in the order of the dependencies (positions, winds, ground velocities, the
+    # guidance's inputs, the commands), then the exit
+    for inst, params in ((g, dataclasses.asdict(case.guidance)),
+                         (rec, _aircraft_parameters(case.receiver)),
+                         (tnk, _aircraft_parameters(case.tanker)),
+                         (w_rec, _wind_parameters(case.wind)),
+                         (w_tnk, _wind_parameters(case.wind)),
+                         (plan, _plan_parameters(case.flight_plan))):
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(**params)
+    for aircraft, wind in ((rec, w_rec), (tnk, w_tnk)):
+        north, east = aircraft.get(["north", "east"])
+        wind.set(north=north, east=east)
+        wn, we = wind.get(["wind_north", "wind_east"])
+        aircraft.set(wind_north=wn, wind_east=we)
+    r, tk = rec.get(state), tnk.get(state)
+    g.set(**{f"receiver_{f}": v for f, v in zip(STATE_FIELDS, r)},
+          **{f"tanker_{f}": v for f, v in zip(STATE_FIELDS, tk)}, tanker_turn_rate=tk[6])
+    cmd = g.get(["heading_rate_cmd", "acceleration_cmd"])
+    rec.set(heading_rate_cmd=cmd[0], acceleration_cmd=cmd[1])
+    pc = plan.get(["heading_rate_cmd", "acceleration_cmd"])
+    tnk.set(heading_rate_cmd=pc[0], acceleration_cmd=pc[1])
+    for inst in (g, rec, tnk, w_rec, w_tnk, plan):
+        inst.slave.exitInitializationMode()
+    for who, inst in (("receiver", rec), ("tanker", tnk)):     # the first row too
+        assert_close(inst.get(list(case_mod.AIRCRAFT_RECORDED)),
+                     [ref[f"{who}.{c}"][0] for c in case_mod.AIRCRAFT_RECORDED], what=who)
     guidance_cols = [c for c in case_mod.GUIDANCE_RECORDED if c != "mode"]
+    assert_close(g.get(guidance_cols), [ref[f"guidance.{c}"][0] for c in guidance_cols],
+                 what="guidance at t = 0")
     modes = set()
     for k in range(n):
         t = k * h
@@ -498,7 +529,7 @@ def test_fmu_tables_have_a_row_for_every_variable(fmus):
     for name in fmu_tables.FMU_ORDER:
         table = fmu_tables.variables_table(fmus[name].path)
         lines = table.splitlines()
-        assert lines[0] == "| name | causality | unit | start | description |"
+        assert lines[0] == "| name | causality | unit | start | at the start time depends on | description |"
         cells = [[c.strip() for c in line.strip("|").split(" | ")] for line in lines[2:]]
         for v in fmus[name].md.modelVariables:
             family = [c for c in cells if c[0] == f"`{v.name}`"]
@@ -509,15 +540,27 @@ def test_fmu_tables_have_a_row_for_every_variable(fmus):
             row = family[0]
             assert row[1] == v.causality
             assert row[2] == (v.unit if v.type == "Real" else "-")
-            if v.causality == "parameter" and "{i}" not in row[0]:
+            if v.causality in ("parameter", "input") and "{i}" not in row[0]:
                 assert row[3] == str(v.start)
+            if v.causality == "output":
+                inputs = {u.name for u in fmus[name].md.modelVariables
+                          if u.causality == "input"}
+                assert row[4] in ("parameters only", "every input") or \
+                    {n.strip("`") for n in row[4].split(", ")} <= inputs, row[4]
+            else:
+                assert row[4] == ""
             description = v.description.replace("|", "\\|")
-            assert row[4] == description or ("{i}" in row[4] and _family_member(
-                row[4], description, code=False))
+            assert row[5] == description or ("{i}" in row[5] and _family_member(
+                row[5], description, code=False))
     # the guidance's description with '|' does not break its table row
     guidance = fmu_tables.variables_table(fmus["RendezvousGuidance"].path)
     row = next(line for line in guidance.splitlines() if line.startswith("| `speed_time_constant`"))
-    assert row.count(" | ") == 4 and "floor \\|dV\\|/T" in row
+    assert row.count(" | ") == 5 and "floor \\|dV\\|/T" in row
+    # what an output depends on at the start time, from InitialUnknowns
+    plants = fmu_tables.variables_table(fmus["PointMassAircraft"].path).splitlines()
+    assert "| `v_north` | output | m/s |  | `wind_north` |" in "\n".join(plants)
+    assert "| `north` | output | m |  | parameters only |" in "\n".join(plants)
+    assert "| `range` | output | m |  | every input |" in guidance
 
 
 def _family_member(pattern_cell: str, text: str, code: bool = True) -> bool:

@@ -29,7 +29,7 @@ from pathlib import Path
 from ..case import Case
 
 
-def _outputs():
+def exposed_outputs():
     """Outputs the container exposes: the recorded variables of the system and the
     aircraft states the rendezvous rule watches."""
     from ..system import AIRCRAFT_WATCHED, RECORDED
@@ -124,7 +124,7 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
             model_vars.append(mv)
             mappings[mv] = [(components[c.name], v)]
     ports = system.port_map(case)    # an own aircraft FMU's variables behind the port names
-    for ref in (outputs if outputs is not None else _outputs()):
+    for ref in (outputs if outputs is not None else exposed_outputs()):
         inst, name = ports.get(ref, ref).split(".", 1)
         v = variables[inst][name]
         mv = ModelVariable(type=v.type, variability=v.variability, causality="output",
