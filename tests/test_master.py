@@ -101,6 +101,13 @@ def test_gauss_seidel_reaches_rendezvous_and_differs_from_jacobi(fmu_dir, fig2_j
                                                     fig2_jacobi.columns.items()})
     assert jac.columns["time"][-1] == 60.0
     assert gs.rendezvous
+    # both start from the same true initial state (Initialization Mode does not depend
+    # on the coupling): the wind in the ground velocities, the guidance's commands
+    first = {k: v[0] for k, v in jac.columns.items()}
+    assert {k: v[0] for k, v in gs.columns.items()} == first
+    wn, _ = case.wind.at(case.receiver["north"], case.receiver["east"])
+    assert first["receiver.v_north"] == pytest.approx(wn, abs=1e-9)
+    assert first["guidance.heading_rate_cmd"] != 0.0 and first["guidance.range"] > 10000.0
     # Gauss-Seidel removes the one-step delays: the same system, not the same numbers
     # (after 60 s and ~14 km flown the tracks are within 1.5 % of the distance flown)
     n = len(jac.columns["time"])
