@@ -10,9 +10,9 @@ same library for every FMU; only the file name differs) and
 ``python_library``  libpython of the Python that built the FMU (used by hosts
                     without Python; the user may edit it, or set
                     ``RENDEZVOUS_FMU_PYTHON_LIBRARY``)
-``python_home``     that Python's ``sys.base_prefix`` (its standard library)
-``python_executable`` its ``sys.executable``: the embedded interpreter starts as
-                    if it were that program, so a venv's packages are found
+``python_executable`` its ``sys.executable``: the embedded interpreter of that
+                    library starts as if it were that program, so a venv's packages
+                    are found (another library starts as its own installation)
 ``python_version``  its ``major.minor``
 ``site``            its site-packages folders, one per line (third-party
                     modules an FMU imports, such as jsbsim)
@@ -43,7 +43,7 @@ FMI2_SOURCES = ("fmi2_python.c", "bridge_instance.c", "python_runtime.c")
 #: Sources of the FMI 3.0 binary (the FMI 3.0 guidance FMU), in compile order.
 FMI3_SOURCES = ("fmi3_python.c", "bridge_instance.c", "python_runtime.c")
 #: Headers the sources include.
-HEADERS = ("bridge_instance.h", "python_runtime.h")
+HEADERS = ("bridge_instance.h", "python_runtime.h", "python_config_layout.h")
 #: Python half of the binary and its name inside an FMU's resources.
 BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi2_bridge.py"
 BRIDGE_MODULE = "rendezvous_fmi2_bridge"
@@ -169,7 +169,6 @@ def runtime_config(guid: str, module: str) -> str:
         f"guid={guid}",
         f"module={module}",
         f"python_library={python_library()}",
-        f"python_home={sys.base_prefix}",
         f"python_executable={sys.executable}",
         f"python_version={sys.version_info.major}.{sys.version_info.minor}",
         *(f"site={d}" for d in site_folders()),

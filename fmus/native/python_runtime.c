@@ -8,18 +8,27 @@
  *      editable by the user);
  *   4. libpython3.X.so.1.0 by the dynamic linker's search, X the build-time minor
  *      version first, then 13 down to 10.
- * A library from 2-4 is opened with RTLD_NOW | RTLD_GLOBAL: the interpreter's
- * extension modules (math, _json, ...) resolve their Python symbols in the global
- * scope.
+ * A library from 2-4 is first opened privately and its version checked (one older
+ * than 3.RT_MIN_MINOR ends the search with that message), then opened with RTLD_NOW |
+ * RTLD_GLOBAL: the interpreter's extension modules (math, _json, ...) resolve their
+ * Python symbols in the global scope.  Its interpreter is started with an isolated
+ * configuration (start_isolated): the host's environment cannot change it, and a
+ * start that fails is a message, never Py_FatalError.
  */
 #define _GNU_SOURCE
 #include "python_runtime.h"
+#include "python_config_layout.h"
 
 #include <dlfcn.h>
+#include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+
+#define RT_STR_(x) #x
+#define RT_STR(x) RT_STR_(x)
 
 PythonApi py;
 
@@ -58,8 +67,6 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
         else if (!strcmp(key, "module")) copy_str(cfg->module, sizeof cfg->module, val);
         else if (!strcmp(key, "python_library"))
             copy_str(cfg->python_library, sizeof cfg->python_library, val);
-        else if (!strcmp(key, "python_home"))
-            copy_str(cfg->python_home, sizeof cfg->python_home, val);
         else if (!strcmp(key, "python_executable"))
             copy_str(cfg->python_executable, sizeof cfg->python_executable, val);
         else if (!strcmp(key, "python_version"))
@@ -83,7 +90,6 @@ static int resolve(void *handle, char *missing, size_t len) {
         if (!py.name) { copy_str(missing, len, #name); return -1; }       \
     } while (0)
     NEED(Py_IsInitialized);
-    NEED(Py_InitializeEx);
     NEED(PyEval_SaveThread);
     NEED(PyGILState_Ensure);
     NEED(PyGILState_Release);
@@ -121,18 +127,34 @@ static int resolve(void *handle, char *missing, size_t len) {
     NEED(PyErr_Occurred);
     NEED(PyErr_Fetch);
     NEED(PyErr_Clear);
-    NEED(Py_DecodeLocale);
 #undef NEED
-    *(void **)(&py.Py_SetPythonHome) = dlsym(handle, "Py_SetPythonHome");
-    *(void **)(&py.Py_SetProgramName) = dlsym(handle, "Py_SetProgramName");
     py.none = (PyObj *)dlsym(handle, "_Py_NoneStruct");
     if (!py.none) { copy_str(missing, len, "_Py_NoneStruct"); return -1; }
     return 0;
 }
 
-static void *open_library(const RuntimeConfig *cfg, char *tried, size_t len, int *is_build_lib) {
+/* CPython's version from the library `handle` (Py_GetVersion, "3.11.7 (main, ...)"):
+ * 0 with *major, *minor and the version's text, else -1 (not a libpython). */
+static int library_version(void *handle, int *major, int *minor, char *text, size_t len) {
+    const char *(*get_version)(void);
+    *(void **)(&get_version) = dlsym(handle, "Py_GetVersion");
+    if (!get_version) return -1;
+    const char *v = get_version();
+    if (!v || sscanf(v, "%d.%d", major, minor) != 2) return -1;
+    size_t n = strcspn(v, " ");
+    snprintf(text, len, "%.*s", (int)(n < 40 ? n : 40), v);
+    return 0;
+}
+
+/* Open the first usable libpython of the candidates (see the top of this file) with
+ * RTLD_NOW | RTLD_GLOBAL; NULL with the reason in err.  Each candidate is first
+ * opened privately and its version read: one older than 3.RT_MIN_MINOR is refused
+ * before anything of it runs. */
+static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *minor,
+                          char *version, size_t vlen, char *err, size_t errlen) {
     const char *candidates[8];
     char names[6][64];
+    char tried[3000];
     int n = 0;
     const char *env = getenv("RENDEZVOUS_FMU_PYTHON_LIBRARY");
     if (env && *env) {
@@ -142,28 +164,177 @@ static void *open_library(const RuntimeConfig *cfg, char *tried, size_t len, int
         int k = 0;
         if (cfg->python_version[0])
             snprintf(names[k++], sizeof names[0], "libpython%s.so.1.0", cfg->python_version);
-        for (int minor = 13; minor >= 10; --minor)
-            snprintf(names[k++], sizeof names[0], "libpython3.%d.so.1.0", minor);
+        for (int m = 13; m >= RT_MIN_MINOR; --m)
+            snprintf(names[k++], sizeof names[0], "libpython3.%d.so.1.0", m);
         for (int i = 0; i < k; ++i) candidates[n++] = names[i];
     }
+    const char *built = cfg->python_version[0] ? cfg->python_version : "3";
+    const char *how = "Point the FMU at a shared libpython (CPython >= 3." RT_STR(RT_MIN_MINOR)
+                      " built with --enable-shared; the FMU's Python packages must be "
+                      "importable by it) with the environment variable "
+                      "RENDEZVOUS_FMU_PYTHON_LIBRARY=/path/to/libpython3.X.so.1.0, or edit "
+                      "python_library in the FMU's resources/rendezvous_runtime.cfg";
 
     size_t used = 0;
     tried[0] = 0;
     for (int i = 0; i < n; ++i) {
-        void *h = dlopen(candidates[i], RTLD_NOW | RTLD_GLOBAL);
-        if (h) {
-            *is_build_lib = (candidates[i] == cfg->python_library);
-            return h;
+        void *probe = dlopen(candidates[i], RTLD_NOW | RTLD_LOCAL);
+        const char *why = probe ? NULL : dlerror();
+        int major = 0;
+        if (probe && library_version(probe, &major, minor, version, vlen) != 0) {
+            dlclose(probe);
+            probe = NULL;
+            why = "not a libpython: it has no Py_GetVersion";
         }
-        const char *why = dlerror();
-        int w = snprintf(tried + used, len - used, "%s  %s (%s)", used ? "\n" : "",
+        if (probe && (major != 3 || *minor < RT_MIN_MINOR)) {
+            snprintf(err, errlen,
+                     "%s is Python %s, and this FMU needs CPython 3.%d or newer (it was "
+                     "built with %s). %s", candidates[i], version, RT_MIN_MINOR, built, how);
+            dlclose(probe);
+            return NULL;
+        }
+        if (probe) {
+            void *h = dlopen(candidates[i], RTLD_NOW | RTLD_GLOBAL);   /* now global */
+            dlclose(probe);
+            if (h) {
+                *is_build_lib = (candidates[i] == cfg->python_library);
+                return h;
+            }
+            why = dlerror();
+        }
+        int w = snprintf(tried + used, sizeof tried - used, "%s  %s (%s)", used ? "\n" : "",
                          candidates[i], why ? why : "not found");
-        if (w > 0 && (size_t)w < len - used) used += (size_t)w;
+        if (w > 0 && (size_t)w < sizeof tried - used) used += (size_t)w;
     }
+    snprintf(err, errlen,
+             "no usable Python runtime: this FMU runs Python %s code and the host "
+             "process has no Python. Looked for:\n%s\n%s", built, tried, how);
     return NULL;
 }
 
+/* The installation the library `handle` belongs to: the nearest folder above the
+ * library's real path that holds lib/python3.<minor>/os.py (or the zipped
+ * lib/python3<minor>.zip); 0 with it in home, else -1. */
+static int library_home(void *handle, int minor, char *home, size_t len) {
+    Dl_info info;
+    void *sym = dlsym(handle, "Py_GetVersion");
+    char real[PATH_MAX];
+    if (!sym || !dladdr(sym, &info) || !info.dli_fname || !realpath(info.dli_fname, real))
+        return -1;
+    char probe[PATH_MAX + 64];
+    for (char *slash = strrchr(real, '/'); slash; slash = strrchr(real, '/')) {
+        *slash = 0;
+        const char *dir = real[0] ? real : "";
+        snprintf(probe, sizeof probe, "%s/lib/python3.%d/os.py", dir, minor);
+        int found = access(probe, R_OK) == 0;
+        if (!found) {
+            snprintf(probe, sizeof probe, "%s/lib/python3%d.zip", dir, minor);
+            found = access(probe, R_OK) == 0;
+        }
+        if (found) {
+            snprintf(home, len, "%s", real[0] ? real : "/");
+            return 0;
+        }
+    }
+    return -1;
+}
+
+/* The initialization API of the library `handle`. */
+typedef struct {
+    void (*pre_init_isolated)(RtPyPreConfig *);
+    RtPyStatus (*pre_initialize)(const RtPyPreConfig *);
+    void (*init_isolated)(void *);
+    RtPyStatus (*set_bytes_string)(void *, void *, const char *);
+    RtPyStatus (*initialize_from_config)(void *);
+    void (*clear)(void *);
+    int (*is_exception)(RtPyStatus);
+} InitApi;
+
+static int resolve_init(void *handle, InitApi *api, char *missing, size_t len) {
+#define NEED_INIT(field, name)                                            \
+    do {                                                                  \
+        *(void **)(&api->field) = dlsym(handle, name);                    \
+        if (!api->field) { copy_str(missing, len, name); return -1; }     \
+    } while (0)
+    NEED_INIT(pre_init_isolated, "PyPreConfig_InitIsolatedConfig");
+    NEED_INIT(pre_initialize, "Py_PreInitialize");
+    NEED_INIT(init_isolated, "PyConfig_InitIsolatedConfig");
+    NEED_INIT(set_bytes_string, "PyConfig_SetBytesString");
+    NEED_INIT(initialize_from_config, "Py_InitializeFromConfig");
+    NEED_INIT(clear, "PyConfig_Clear");
+    NEED_INIT(is_exception, "PyStatus_Exception");
+#undef NEED_INIT
+    return 0;
+}
+
+static void status_text(RtPyStatus st, char *out, size_t len) {
+    snprintf(out, len, "%s%s%s", st.func ? st.func : "", st.func ? ": " : "",
+             st.err_msg ? st.err_msg : (st._type == 2 ? "the interpreter asked to exit"
+                                                      : "unknown error"));
+}
+
+/* Start the interpreter of `handle` (CPython 3.<minor>) with an isolated configuration:
+ * no environment variable, user site folder or current directory of the host's counts,
+ * the file-system encoding is UTF-8 whatever the locale, the locale is left alone, no
+ * signal handler is installed.  The interpreter is the installation's the library
+ * belongs to; the library the FMU was built with starts as that build's executable
+ * (a venv's python: the venv's packages).  0, or -1 with the reason in err. */
+static int start_isolated(void *handle, int minor, const char *version, const char *program,
+                          char *err, size_t errlen) {
+    const RtConfigLayout *layout = NULL;
+    for (size_t i = 0; i < sizeof RT_CONFIG_LAYOUTS / sizeof RT_CONFIG_LAYOUTS[0]; ++i)
+        if (RT_CONFIG_LAYOUTS[i].minor == minor) layout = &RT_CONFIG_LAYOUTS[i];
+    if (!layout) {
+        snprintf(err, errlen,
+                 "this FMU's binary can start CPython 3.%d to 3.%d in a host without Python, "
+                 "and the library found is Python %s: point RENDEZVOUS_FMU_PYTHON_LIBRARY "
+                 "or python_library in the FMU's resources/rendezvous_runtime.cfg at one of "
+                 "those, or run the FMU in a Python host", RT_CONFIG_LAYOUTS[0].minor,
+                 RT_CONFIG_LAYOUTS[sizeof RT_CONFIG_LAYOUTS / sizeof RT_CONFIG_LAYOUTS[0] - 1].minor,
+                 version);
+        return -1;
+    }
+    InitApi api;
+    char missing[128] = "", why[1024];
+    if (resolve_init(handle, &api, missing, sizeof missing) != 0) {
+        snprintf(err, errlen, "the Python runtime (Python %s) lacks %s", version, missing);
+        return -1;
+    }
+    RtPyPreConfig pre;
+    memset(&pre, 0, sizeof pre);
+    api.pre_init_isolated(&pre);
+    if (pre.isolated != 1 || pre.use_environment != 0) {
+        snprintf(err, errlen, "the Python runtime (Python %s) has a start-up structure "
+                 "this FMU's binary does not know", version);
+        return -1;
+    }
+    pre.utf8_mode = 1;
+    RtPyStatus st = api.pre_initialize(&pre);
+    if (api.is_exception(st)) goto failed;
+
+    _Alignas(16) unsigned char config[RT_CONFIG_ROOM];
+    memset(config, 0, sizeof config);
+    api.init_isolated(config);
+    char home[PATH_MAX];
+    if (program && program[0] && access(program, X_OK) == 0)
+        st = api.set_bytes_string(config, config + layout->program_name, program);
+    else if (library_home(handle, minor, home, sizeof home) == 0)
+        st = api.set_bytes_string(config, config + layout->home, home);
+    if (!api.is_exception(st)) st = api.initialize_from_config(config);
+    api.clear(config);
+    if (!api.is_exception(st)) return 0;
+failed:
+    status_text(st, why, sizeof why);
+    snprintf(err, errlen,
+             "the Python interpreter (Python %s) did not start: %s. Its installation "
+             "(standard library) must be complete: point RENDEZVOUS_FMU_PYTHON_LIBRARY or "
+             "python_library in the FMU's resources/rendezvous_runtime.cfg at the "
+             "libpython of a complete CPython 3.%d or newer", version, why, RT_MIN_MINOR);
+    return -1;
+}
+
 int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen) {
+    static char start_failed[4096];   /* a start that failed: the same answer for good */
     char missing[128] = "";
     *own = 0;
     pthread_mutex_lock(&start_lock);
@@ -171,48 +342,35 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
         pthread_mutex_unlock(&start_lock);
         return 0;
     }
+    if (start_failed[0]) {
+        copy_str(err, errlen, start_failed);
+        pthread_mutex_unlock(&start_lock);
+        return -1;
+    }
     int from_host = dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL &&
                     dlsym(RTLD_DEFAULT, "PyGILState_Ensure") != NULL;
     void *handle = RTLD_DEFAULT;
-    int is_build_lib = 0;
+    int is_build_lib = 0, minor = 0;
+    char version[48] = "";
     if (!from_host) {
-        char tried[3000];
-        handle = open_library(cfg, tried, sizeof tried, &is_build_lib);
+        handle = open_library(cfg, &is_build_lib, &minor, version, sizeof version, err, errlen);
         if (!handle) {
-            snprintf(err, errlen,
-                     "no usable Python runtime: this FMU runs Python %s code and the host "
-                     "process has no Python. Looked for:\n%s\nPoint the FMU at a shared "
-                     "libpython (CPython >= 3.10 built with --enable-shared; the FMU's "
-                     "Python packages must be importable by it) with the environment "
-                     "variable RENDEZVOUS_FMU_PYTHON_LIBRARY=/path/to/libpython3.X.so.1.0, "
-                     "or edit python_library in the FMU's resources/rendezvous_runtime.cfg",
-                     cfg->python_version[0] ? cfg->python_version : "3", tried);
             pthread_mutex_unlock(&start_lock);
             return -1;
         }
     }
     if (resolve(handle, missing, sizeof missing) != 0) {
         snprintf(err, errlen, "the Python runtime lacks the C API function %s "
-                 "(CPython >= 3.10 is needed)", missing);
+                 "(CPython >= 3.%d is needed)", missing, RT_MIN_MINOR);
         pthread_mutex_unlock(&start_lock);
         return -1;
     }
     if (!py.Py_IsInitialized()) {
-        /* A host without Python: start the interpreter, without signal handlers
-         * (the host owns its signals), and release the GIL for PyGILState_Ensure.
-         * It is never finalized: the process exit ends it. */
-        if (is_build_lib && cfg->python_executable[0] && py.Py_SetProgramName) {
-            /* As if started as the building Python: a venv's python makes the
-             * interpreter find the venv (pyvenv.cfg), its sys.prefix and packages. */
-            void *exe = py.Py_DecodeLocale(cfg->python_executable, NULL); /* kept for life */
-            if (exe) py.Py_SetProgramName(exe);
-        } else if (is_build_lib && cfg->python_home[0] && py.Py_SetPythonHome) {
-            void *home = py.Py_DecodeLocale(cfg->python_home, NULL); /* kept for life */
-            if (home) py.Py_SetPythonHome(home);
-        }
-        py.Py_InitializeEx(0);
-        if (!py.Py_IsInitialized()) {
-            snprintf(err, errlen, "the Python interpreter did not start");
+        /* A host without Python: start the interpreter and release the GIL for
+         * PyGILState_Ensure.  It is never finalized: the process exit ends it. */
+        if (start_isolated(handle, minor, version,
+                           is_build_lib ? cfg->python_executable : NULL, err, errlen) != 0) {
+            copy_str(start_failed, sizeof start_failed, err);
             pthread_mutex_unlock(&start_lock);
             return -1;
         }

@@ -24,7 +24,6 @@ typedef struct {
     char guid[128];            /* the model description's guid / instantiationToken */
     char module[256];          /* the FMU script's module name */
     char python_library[1024]; /* libpython of the Python the FMU was built with */
-    char python_home[1024];    /* that Python's sys.base_prefix */
     char python_executable[1024]; /* its sys.executable (a venv's python: the venv) */
     char python_version[16];   /* "3.11" */
     int n_sites;
@@ -34,7 +33,6 @@ typedef struct {
 /* The Python C API functions the FMU uses (stable ABI). */
 typedef struct {
     int (*Py_IsInitialized)(void);
-    void (*Py_InitializeEx)(int);
     void *(*PyEval_SaveThread)(void);
     int (*PyGILState_Ensure)(void);
     void (*PyGILState_Release)(int);
@@ -72,9 +70,6 @@ typedef struct {
     PyObj *(*PyErr_Occurred)(void);
     void (*PyErr_Fetch)(PyObj **, PyObj **, PyObj **);
     void (*PyErr_Clear)(void);
-    void (*Py_SetPythonHome)(const void *);          /* optional (deprecated API) */
-    void (*Py_SetProgramName)(const void *);         /* optional (deprecated API) */
-    void *(*Py_DecodeLocale)(const char *, size_t *);
     PyObj *none;                                      /* &_Py_NoneStruct */
 } PythonApi;
 
