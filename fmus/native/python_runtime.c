@@ -45,6 +45,13 @@ static void strip(char *s) {
         s[--n] = 0;
 }
 
+/* A path of the configuration: an absolute one as it is, a relative one inside the
+ * FMU's resources folder. */
+static void in_resources(char *dst, size_t len, const char *resources, const char *path) {
+    if (path[0] == '/' || !path[0]) copy_str(dst, len, path);
+    else snprintf(dst, len, "%s/%s", resources, path);
+}
+
 int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t errlen) {
     char path[4200];
     char line[1400];
@@ -64,15 +71,16 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
         *eq = 0;
         const char *key = line, *val = eq + 1;
         if (!strcmp(key, "guid")) copy_str(cfg->guid, sizeof cfg->guid, val);
+        else if (!strcmp(key, "self_contained")) cfg->self_contained = !strcmp(val, "1");
         else if (!strcmp(key, "module")) copy_str(cfg->module, sizeof cfg->module, val);
         else if (!strcmp(key, "python_library"))
-            copy_str(cfg->python_library, sizeof cfg->python_library, val);
+            in_resources(cfg->python_library, sizeof cfg->python_library, resources, val);
         else if (!strcmp(key, "python_executable"))
             copy_str(cfg->python_executable, sizeof cfg->python_executable, val);
         else if (!strcmp(key, "python_version"))
             copy_str(cfg->python_version, sizeof cfg->python_version, val);
         else if (!strcmp(key, "site") && cfg->n_sites < RT_MAX_SITES)
-            copy_str(cfg->sites[cfg->n_sites++], sizeof cfg->sites[0], val);
+            in_resources(cfg->sites[cfg->n_sites++], sizeof cfg->sites[0], resources, val);
     }
     fclose(f);
     if (!cfg->module[0] || !cfg->guid[0]) {
@@ -157,7 +165,9 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
     char tried[3000];
     int n = 0;
     const char *env = getenv("RENDEZVOUS_FMU_PYTHON_LIBRARY");
-    if (env && *env) {
+    if (cfg->self_contained) {
+        candidates[n++] = cfg->python_library;   /* the FMU's own runtime, nothing else */
+    } else if (env && *env) {
         candidates[n++] = env;   /* the user's explicit choice: that one or none */
     } else {
         if (cfg->python_library[0]) candidates[n++] = cfg->python_library;
@@ -280,7 +290,7 @@ static void status_text(RtPyStatus st, char *out, size_t len) {
  * belongs to; the library the FMU was built with starts as that build's executable
  * (a venv's python: the venv's packages).  0, or -1 with the reason in err. */
 static int start_isolated(void *handle, int minor, const char *version, const char *program,
-                          char *err, size_t errlen) {
+                          const char *own_home, char *err, size_t errlen) {
     const RtConfigLayout *layout = NULL;
     for (size_t i = 0; i < sizeof RT_CONFIG_LAYOUTS / sizeof RT_CONFIG_LAYOUTS[0]; ++i)
         if (RT_CONFIG_LAYOUTS[i].minor == minor) layout = &RT_CONFIG_LAYOUTS[i];
@@ -316,7 +326,9 @@ static int start_isolated(void *handle, int minor, const char *version, const ch
     memset(config, 0, sizeof config);
     api.init_isolated(config);
     char home[PATH_MAX];
-    if (program && program[0] && access(program, X_OK) == 0)
+    if (own_home)
+        st = api.set_bytes_string(config, config + layout->home, own_home);
+    else if (program && program[0] && access(program, X_OK) == 0)
         st = api.set_bytes_string(config, config + layout->program_name, program);
     else if (library_home(handle, minor, home, sizeof home) == 0)
         st = api.set_bytes_string(config, config + layout->home, home);
@@ -368,8 +380,17 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
     if (!py.Py_IsInitialized()) {
         /* A host without Python: start the interpreter and release the GIL for
          * PyGILState_Ensure.  It is never finalized: the process exit ends it. */
+        char own_home[sizeof cfg->python_library];
+        if (cfg->self_contained) {   /* resources/python/lib/libpython... -> resources/python */
+            copy_str(own_home, sizeof own_home, cfg->python_library);
+            for (int up = 0; up < 2; ++up) {
+                char *slash = strrchr(own_home, '/');
+                if (slash) *slash = 0;
+            }
+        }
         if (start_isolated(handle, minor, version,
-                           is_build_lib ? cfg->python_executable : NULL, err, errlen) != 0) {
+                           is_build_lib ? cfg->python_executable : NULL,
+                           cfg->self_contained ? own_home : NULL, err, errlen) != 0) {
             copy_str(start_failed, sizeof start_failed, err);
             pthread_mutex_unlock(&start_lock);
             return -1;

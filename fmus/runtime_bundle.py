@@ -1,0 +1,270 @@
+"""Self-contained FMUs: a built FMU with its own Python runtime inside.
+
+:func:`make_self_contained` turns an FMU written by :func:`fmus.build.build_fmus`
+into one that runs on a machine without Python.  It adds, under
+``resources/python/`` (the runtime's home):
+
+``lib/libpython3.X.so.1.0``  the building interpreter's shared libpython (stripped
+                             of its symbol tables when ``strip`` is there)
+``lib/python3X.zip``         the standard-library modules the FMU's code imports,
+                             compiled, uncompressed inside (zipimport then needs
+                             no zlib; the ``.fmu`` compresses them)
+``lib/python3.X/lib-dynload/`` the standard library's extension modules among them
+                             (only those that need nothing beyond the C library)
+``site-packages/``           the third-party packages of the FMU's ``requires``
+
+and rewrites ``resources/rendezvous_runtime.cfg`` with paths relative to
+``resources/`` and ``self_contained=1``: the binary then loads that libpython and
+no other, with an isolated configuration (see ``native/python_runtime.c``).  The
+model description says ``needsExecutionTool="false"``, and the licences of what is
+bundled are in ``documentation/`` (FMI 3.0: ``documentation/licenses/``).
+
+Which standard-library modules an FMU needs is found by :mod:`modulefinder` from
+every Python file in the FMU's resources, with the modules the interpreter imports
+at its own start-up.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import modulefinder
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, List, Tuple
+
+from fmus import binary as fmu_binary, scratch
+
+#: The runtime's home inside ``resources/``.
+HOME = "python"
+VERSION = f"{sys.version_info.major}.{sys.version_info.minor}"
+LIBRARY = f"{HOME}/lib/libpython{VERSION}.so.1.0"
+STDLIB_ZIP = f"{HOME}/lib/python{sys.version_info.major}{sys.version_info.minor}.zip"
+DYNLOAD = f"{HOME}/lib/python{VERSION}/lib-dynload"
+SITE = f"{HOME}/site-packages"
+#: Shared libraries an extension module may need: the C library's own and zlib's
+#: (in the base system of every glibc distribution).  An extension module that needs
+#: another (OpenSSL, libffi, ...) is not bundled: the modules that import one fall
+#: back without it (hashlib) or are not used by the FMUs.
+SYSTEM_LIBRARIES = ("libc.so", "libm.so", "libpthread.so", "libdl.so", "libutil.so",
+                    "librt.so", "ld-linux", "libz.so.1")
+#: Standard-library parts never bundled (imported only by code paths an FMU does not
+#: take: interactive use, tests, GUIs, the package installer).
+EXCLUDED = ("test", "tkinter", "idlelib", "turtledemo", "ensurepip", "lib2to3", "pydoc",
+            "pydoc_data", "unittest", "distutils", "venv", "__main__", "_pyrepl")
+
+
+class BundleError(RuntimeError):
+    """A self-contained FMU cannot be made (message says why and what to do)."""
+
+
+def _stdlib_dirs() -> Tuple[Path, Path]:
+    stdlib = Path(sysconfig.get_paths()["stdlib"])
+    return stdlib, stdlib / "lib-dynload"
+
+
+@functools.lru_cache(maxsize=None)
+def _startup_modules() -> tuple:
+    """Modules an isolated interpreter of this Python imports before any code runs."""
+    out = subprocess.run([sys.executable, "-I", "-c",
+                          "import sys; print('\\n'.join(sorted(sys.modules)))"],
+                         capture_output=True, text=True, check=True).stdout
+    return tuple(m for m in out.split() if m != "__main__")
+
+
+
+def needed_modules(resources_dirs: List[Path], extra: Iterable[str] = ()) -> List[Tuple[str, Path]]:
+    """(module name, file) of every standard-library module (source or extension)
+    that the Python files under the FMUs' ``resources_dirs`` import, directly or
+    not, with the interpreter's start-up modules, ``runpy`` (the binary loads its
+    bridge with it) and ``extra``.  (The FMUs of one build share their common
+    modules file for file, so one search serves them all.)"""
+    stdlib, dynload = _stdlib_dirs()
+    dirs = [Path(d) for d in resources_dirs]
+    finder = modulefinder.ModuleFinder(path=[*map(str, dirs), str(stdlib), str(dynload)],
+                                       excludes=list(EXCLUDED))
+    names = [*_startup_modules(), "runpy", "encodings.utf_8", "encodings.latin_1",
+             "encodings.ascii", *extra]
+    for resources in dirs:
+        for path in sorted(resources.rglob("*.py")):
+            parts = path.relative_to(resources).with_suffix("").parts
+            names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    for name in dict.fromkeys(names):
+        try:
+            finder.import_hook(name)
+        except ImportError:
+            pass    # a built-in module, or one that imports what no FMU runs
+    found = []
+    for name, module in finder.modules.items():
+        file = getattr(module, "__file__", None)
+        if file and Path(file).resolve().is_relative_to(stdlib.resolve()) \
+                and "site-packages" not in Path(file).parts:
+            found.append((name, Path(file)))
+    return sorted(found)
+
+
+def _needs_only_system_libraries(path: Path) -> bool:
+    proc = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        return False
+    needed = [line.split("[", 1)[1].rstrip("]") for line in proc.stdout.splitlines()
+              if "(NEEDED)" in line]
+    return all(n.startswith(SYSTEM_LIBRARIES) for n in needed)
+
+
+def _compiled(source: Path) -> bytes:
+    """``source`` compiled as an unchecked hash-based .pyc (reproducible: no time)."""
+    from importlib import _bootstrap_external
+    data = source.read_bytes()
+    code = compile(data, str(source.name), "exec", dont_inherit=True)
+    return _bootstrap_external._code_to_hash_pyc(
+        code, importlib.util.source_hash(data), checked=False)
+
+
+def _libpython() -> Path:
+    lib = fmu_binary.python_library()
+    if not lib:
+        raise BundleError(
+            f"a self-contained FMU bundles the building Python's shared libpython, and "
+            f"{sys.executable} (Python {VERSION}) has none: build with a CPython "
+            f"configured with --enable-shared (Debian: the libpython{VERSION} package; "
+            f"pyenv: PYTHON_CONFIGURE_OPTS=--enable-shared)")
+    return Path(lib)
+
+
+def _copy_stripped(src: Path, dest: Path) -> None:
+    """``src`` copied to ``dest`` without its symbol tables (``strip``, when the
+    machine has it; the dynamic symbols stay)."""
+    shutil.copy2(src, dest)
+    strip = shutil.which("strip")
+    if strip:
+        subprocess.run([strip, "--strip-unneeded", str(dest)], check=True,
+                       capture_output=True)
+
+
+def _licences(fmi: int) -> List[Tuple[str, bytes]]:
+    folder = "documentation/licenses" if fmi == 3 else "documentation"
+    stdlib, _ = _stdlib_dirs()
+    text = (stdlib / "LICENSE.txt").read_bytes()
+    return [(f"{folder}/python-LICENSE.txt", text)]
+
+
+def _runtime_config(guid: str, module: str) -> str:
+    return "\n".join([
+        "# Read by the FMU's binary at instantiation; written by 'rendezvous build",
+        "# --self-contained'.  Paths are relative to this folder (resources/): the FMU",
+        "# runs the Python bundled here and no other.",
+        f"guid={guid}",
+        f"module={module}",
+        "self_contained=1",
+        f"python_library={LIBRARY}",
+        f"python_version={VERSION}",
+    ]) + "\n"
+
+
+def _read_config(text: str) -> dict:
+    values = {}
+    for line in text.splitlines():
+        if line and not line.startswith("#") and "=" in line:
+            key, value = line.split("=", 1)
+            values.setdefault(key, value)
+    return values
+
+
+class Runtime:
+    """What every self-contained FMU of one build carries, made once: the stripped
+    libpython, the zipped standard-library subset, the extension modules."""
+
+    def __init__(self, folder: Path, resources_dirs: List[Path]):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        modules = needed_modules(resources_dirs)
+        self.library = self.folder / "libpython"
+        _copy_stripped(_libpython(), self.library)
+        stdlib, dynload = _stdlib_dirs()
+        self.stdlib_zip = self.folder / "stdlib.zip"
+        self.extensions: List[Path] = []
+        with zipfile.ZipFile(self.stdlib_zip, "w", compression=zipfile.ZIP_STORED) as z:
+            for _name, file in modules:
+                if file.suffix == ".py":
+                    z.writestr(str(file.relative_to(stdlib).with_suffix(".pyc")),
+                               _compiled(file))
+                elif file.parent == dynload and _needs_only_system_libraries(file):
+                    target = self.folder / file.name
+                    _copy_stripped(file, target)
+                    self.extensions.append(target)
+
+    def write(self, src: Path, dst: Path) -> Path:
+        """Write ``dst``: the FMU ``src`` with this runtime.  Raises BundleError."""
+        src, dst = Path(src), Path(dst)
+        with zipfile.ZipFile(src) as zin:
+            cfg = _read_config(zin.read(f"resources/{fmu_binary.RUNTIME_CONFIG}").decode())
+            xml = zin.read("modelDescription.xml")
+            fmi = 3 if b'fmiVersion="3.' in xml else 2
+            if b'needsExecutionTool="true"' not in xml:
+                raise BundleError(f"{src}: its model description does not say "
+                                  f'needsExecutionTool="true" (not an FMU of this build)')
+            xml = xml.replace(b'needsExecutionTool="true"', b'needsExecutionTool="false"', 1)
+            partial = scratch.partial_file(dst)
+            try:
+                with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+                    zout.writestr("modelDescription.xml", xml)
+                    for info in zin.infolist():
+                        if info.filename in ("modelDescription.xml",
+                                             f"resources/{fmu_binary.RUNTIME_CONFIG}") \
+                                or info.is_dir() or info.filename.startswith("sources/"):
+                            continue    # sources/: the binary is this platform's only
+                        zout.writestr(info.filename, zin.read(info),
+                                      compress_type=zipfile.ZIP_DEFLATED)
+                    zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
+                                  _runtime_config(cfg["guid"], cfg["module"]))
+                    zout.write(self.library, f"resources/{LIBRARY}")
+                    zout.write(self.stdlib_zip, f"resources/{STDLIB_ZIP}")
+                    for ext in self.extensions:
+                        zout.write(ext, f"resources/{DYNLOAD}/{ext.name}")
+                    for name, data in _licences(fmi):
+                        zout.writestr(name, data)
+                os.chmod(partial, 0o666 & ~_umask())
+                os.replace(partial, dst)
+            except BaseException:
+                partial.unlink(missing_ok=True)
+                raise
+        return dst
+
+
+def make_self_contained_all(pairs) -> List[Path]:
+    """Write each (src, dst) of ``pairs``: FMUs built by this project, made
+    self-contained with one runtime for all (the standard-library modules any of
+    them needs).  Returns the written paths.  Raises :class:`BundleError`."""
+    pairs = [(Path(a), Path(b)) for a, b in pairs]
+    with tempfile.TemporaryDirectory() as tmp:
+        dirs = []
+        for k, (src, _) in enumerate(pairs):
+            res = Path(tmp) / f"fmu{k}"
+            with zipfile.ZipFile(src) as z:
+                for name in z.namelist():
+                    if name.startswith("resources/") and name.endswith(".py"):
+                        target = res / name
+                        target.parent.mkdir(parents=True, exist_ok=True)
+                        target.write_bytes(z.read(name))
+            dirs.append(res / "resources")
+        runtime = Runtime(Path(tmp) / "runtime", dirs) if pairs else None
+        return [runtime.write(src, dst) for src, dst in pairs]
+
+
+def make_self_contained(src: Path, dst: Path) -> Path:
+    """Write ``dst``: the FMU ``src`` (built by this project) with its own Python
+    runtime.  Raises :class:`BundleError`."""
+    return make_self_contained_all([(src, dst)])[0]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

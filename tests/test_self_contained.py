@@ -1,0 +1,200 @@
+"""Self-contained FMUs (``rendezvous build --self-contained``): each FMU carries its
+own Python runtime and runs on a machine where no Python can be found.
+
+The machine without Python is ``tests/sandbox.py``'s (a private mount namespace that
+hides every CPython, libpython, site-packages folder and the checkout; an empty
+environment).  There the C test host ``tests/native/fmi2_host.c`` (dlopen with
+RTLD_NOW | RTLD_LOCAL) runs every pure-Python FMU and the whole Fig. 2 system; the
+results are bit-identical to the same calls through fmpy on the FMUs of the
+ordinary build (the same Python code on the same CPython version and C library,
+so the same floating-point operations in the same order)."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+
+import sandbox
+from fmu_support import FMU_NAMES, BuiltFmu
+from fmus import runtime_bundle
+from test_native_host import H, INPUTS, STEPS, TYPES, _fmpy_run
+
+HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
+#: The FMUs of pure Python (standard library only), and the size they must keep to.
+PURE = [n for n in FMU_NAMES if n != "JSBSimAircraft"]
+MAX_PURE_BYTES = 8 * 1024 * 1024
+
+pytestmark = pytest.mark.skipif(bool(sandbox.available()), reason=sandbox.available())
+
+
+@pytest.fixture(scope="module")
+def sc_fmus(fmus, tmp_path_factory):
+    """The session's FMUs made self-contained: name -> BuiltFmu (with the .fmu's
+    mode as written under umask 022)."""
+    out = tmp_path_factory.mktemp("self_contained")
+    old = os.umask(0o022)
+    try:
+        made = dict(zip(PURE, runtime_bundle.make_self_contained_all(
+            [(fmus[n].path, out / f"{n}.fmu") for n in PURE])))
+    finally:
+        os.umask(old)
+    return {n: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / f"{n}_unzipped"))))
+            for n, p in made.items()}
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    exe = tmp_path_factory.mktemp("sc_host") / "fmi2_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    return exe
+
+
+def _binary(fmu):
+    return Path(fmu.dir) / "binaries" / "linux64" / f"{fmu.md.coSimulation.modelIdentifier}.so"
+
+
+def _plan_one(fmu, name):
+    plan = [["instance", "x", _binary(fmu), fmu.md.guid, (Path(fmu.dir) / "resources").as_uri()]]
+    plan += [["set", "x", "R", fmu.vr[k], repr(v)] for k, v in INPUTS[name].items()]
+    plan += [["record", "x", TYPES[v.type], v.valueReference]
+             for v in fmu.md.modelVariables if v.causality == "output"]
+    plan.append(["run", H, STEPS])
+    return plan
+
+
+def _run(host, plan, tmp_path, in_sandbox=True, env=None, cwd=None):
+    path = tmp_path / "plan.tsv"
+    path.write_text("\n".join("\t".join(str(x) for x in line) for line in plan) + "\n")
+    if in_sandbox:
+        proc = sandbox.run([host, path], cwd=cwd or tmp_path, keep=[tmp_path, host.parent])
+    else:
+        proc = subprocess.run([str(host), str(path)], capture_output=True, env=env or {},
+                              cwd=cwd or tmp_path, timeout=600)
+    out = proc.stdout.decode("utf-8", "replace")
+    rows = [[float(x) for x in line.split("\t")[1:]]
+            for line in out.splitlines() if line.startswith("row")]
+    return proc, rows, out + proc.stderr.decode("utf-8", "replace")
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_a_self_contained_fmu_runs_where_there_is_no_python(fmus, sc_fmus, host, tmp_path,
+                                                              name):
+    fmu = sc_fmus[name]
+    proc, rows, text = _run(host, _plan_one(fmu, name), tmp_path)
+    assert proc.returncode == 0, text[-3000:]
+    assert len(rows) == STEPS + 1 and all(math.isfinite(v) for r in rows for v in r)
+    assert rows == _fmpy_run(fmus[name], INPUTS[name], STEPS, H)
+
+
+def test_the_sandbox_has_no_python(tmp_path):
+    """No python program, and every folder of Python on this machine (the checkout
+    among them) empty there."""
+    folders = [str(p) for p in sandbox.hidden_paths() if p.is_dir()]
+    assert str(sandbox.CHECKOUT) in folders
+    proc = sandbox.run(["sh", "-c", 'for p in python3 python; do command -v "$p"; done; '
+                        'for d in "$@"; do ls -A "$d"; done', "sh", *folders], cwd=tmp_path)
+    assert proc.returncode in (0, 1) and proc.stdout.decode().split() == [], proc.stdout
+
+
+def test_the_ordinary_fmu_needs_a_python_the_sandbox_lacks(fmus, host, tmp_path):
+    plan = _plan_one(fmus["WindField"], "WindField")
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 2, text[-3000:]
+    assert "no usable Python runtime" in text and rows == []
+
+
+def test_the_host_environment_does_not_reach_the_bundled_python(fmus, sc_fmus, host,
+                                                                tmp_path):
+    """Outside the sandbox, with PYTHONHOME and PYTHONPATH pointing at a fake standard
+    library and a fake module in the working directory: not imported, same rows."""
+    fake = tmp_path / "fake"
+    for d in (fake / "encodings", tmp_path / "cwd" / "encodings"):
+        d.mkdir(parents=True)
+        (d / "__init__.py").write_text("raise SystemExit('fake encodings imported')\n")
+    for d in (fake, tmp_path / "cwd"):
+        (d / "math.py").write_text("raise SystemExit('fake math imported')\n")
+        (d / "json.py").write_text("raise SystemExit('fake json imported')\n")
+    env = {"PYTHONHOME": str(fake), "PYTHONPATH": str(fake), "PYTHONSTARTUP": str(fake / "json.py"),
+           "RENDEZVOUS_FMU_PYTHON_LIBRARY": "/nonexistent/libpython3.11.so.1.0"}
+    name = "RendezvousGuidance"
+    proc, rows, text = _run(host, _plan_one(sc_fmus[name], name), tmp_path, in_sandbox=False,
+                            env=env, cwd=tmp_path / "cwd")
+    assert proc.returncode == 0, text[-3000:]
+    assert "fake" not in text
+    assert rows == _fmpy_run(fmus[name], INPUTS[name], STEPS, H)
+
+
+def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, host,
+                                                                       tmp_path):
+    """Six instances of four self-contained FMUs in one process without Python,
+    sharing one bundled interpreter: every recorded value equal, to the bit, to
+    the fmpy master's run of the ordinary FMUs (``rendezvous run``'s engine)."""
+    from cosim import scenario, system
+    from test_native_host import test_fig2_system_in_a_native_host_equals_the_fmpy_master \
+        as _unused  # noqa: F401  (the same plan, built below on the self-contained FMUs)
+    case = scenario.load("fig2").case
+    fmu_dir = Path(sc_fmus["WindField"].path).parent
+    reference = system.simulate(case, fmu_dir)
+    assert reference.rendezvous and reference.error is None
+    master = system.build_master(case, fmu_dir)
+    by_path = {str(Path(f.path).resolve()): f for f in sc_fmus.values()}
+    plan = []
+    for comp in master.components:
+        fmu = by_path[str(Path(comp.fmu).resolve())]
+        plan.append(["instance", comp.name, _binary(fmu), fmu.md.guid,
+                     (Path(fmu.dir) / "resources").as_uri()])
+        for key, value in comp.parameters.items():
+            v = fmu.vars[key]
+            text = repr(float(value)) if v.type == "Real" else str(int(value))
+            plan.append(["set", comp.name, TYPES[v.type], v.valueReference, text])
+
+    def ref(name):
+        inst, var = name.split(".", 1)
+        comp = next(c for c in master.components if c.name == inst)
+        v = by_path[str(Path(comp.fmu).resolve())].vars[var]
+        return [inst, TYPES[v.type], v.valueReference]
+
+    for con in master.connections:
+        plan.append(["connect", *ref(con.source), *ref(con.target)[::2]])
+    recorded = [r for r in system.recorded(case) if r in reference.columns]
+    plan += [["record", *ref(r)] for r in recorded]
+    plan.append(["run", case.step, reference.steps])
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 0, text[-3000:]
+    assert len(rows) == reference.steps + 1
+    for j, name in enumerate(recorded):
+        assert [r[j] for r in rows] == reference.columns[name], name
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
+    fmu = sc_fmus[name]
+    path = Path(fmu.path)
+    assert path.stat().st_size <= MAX_PURE_BYTES, path.stat().st_size
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644          # the umask's, not 0600
+    md = read_model_description(str(path))
+    assert md.coSimulation.needsExecutionTool is False
+    folder = "documentation/licenses" if md.fmiVersion.startswith("3") else "documentation"
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        licence = z.read(f"{folder}/python-LICENSE.txt").decode()
+        cfg = z.read("resources/rendezvous_runtime.cfg").decode()
+    assert "PYTHON SOFTWARE FOUNDATION LICENSE" in licence
+    assert not any(n.startswith("sources/") for n in names)
+    assert f"resources/{runtime_bundle.LIBRARY}" in names
+    # nothing of the building machine: no absolute path
+    for line in cfg.splitlines():
+        if "=" in line and not line.startswith("#"):
+            assert not line.split("=", 1)[1].startswith("/"), line
+    for p in (sys.prefix, sys.base_prefix, str(sandbox.CHECKOUT)):
+        assert p not in cfg
