@@ -35,6 +35,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from typing import Iterable, List, Tuple
@@ -47,7 +48,7 @@ VERSION = f"{sys.version_info.major}.{sys.version_info.minor}"
 LIBRARY = f"{HOME}/lib/libpython{VERSION}.so.1.0"
 STDLIB_ZIP = f"{HOME}/lib/python{sys.version_info.major}{sys.version_info.minor}.zip"
 DYNLOAD = f"{HOME}/lib/python{VERSION}/lib-dynload"
-SITE = f"{HOME}/site-packages"
+SITE = f"{HOME}/lib/python{VERSION}/site-packages"   # the interpreter's own: site finds it
 #: Shared libraries an extension module may need: the C library's own and zlib's
 #: (in the base system of every glibc distribution).  An extension module that needs
 #: another (OpenSSL, libffi, ...) is not bundled: the modules that import one fall
@@ -79,16 +80,19 @@ def _startup_modules() -> tuple:
 
 
 
-def needed_modules(resources_dirs: List[Path], extra: Iterable[str] = ()) -> List[Tuple[str, Path]]:
+def needed_modules(resources_dirs: List[Path], extra: Iterable[str] = (),
+                   extra_dirs: Iterable[Path] = ()) -> List[Tuple[str, Path]]:
     """(module name, file) of every standard-library module (source or extension)
     that the Python files under the FMUs' ``resources_dirs`` import, directly or
     not, with the interpreter's start-up modules, ``runpy`` (the binary loads its
-    bridge with it) and ``extra``.  (The FMUs of one build share their common
+    bridge with it) and ``extra`` (third-party packages, found in ``extra_dirs``).
+    (The FMUs of one build share their common
     modules file for file, so one search serves them all.)"""
     stdlib, dynload = _stdlib_dirs()
     dirs = [Path(d) for d in resources_dirs]
-    finder = modulefinder.ModuleFinder(path=[*map(str, dirs), str(stdlib), str(dynload)],
-                                       excludes=list(EXCLUDED))
+    finder = modulefinder.ModuleFinder(
+        path=[*map(str, dirs), str(stdlib), str(dynload), *map(str, extra_dirs)],
+        excludes=list(EXCLUDED))
     names = [*_startup_modules(), "runpy", "encodings.utf_8", "encodings.latin_1",
              "encodings.ascii", *extra]
     for resources in dirs:
@@ -148,14 +152,18 @@ def _copy_stripped(src: Path, dest: Path) -> None:
                        capture_output=True)
 
 
+def _licence_folder(fmi: int) -> str:
+    return "documentation/licenses" if fmi == 3 else "documentation"
+
+
 def _licences(fmi: int) -> List[Tuple[str, bytes]]:
-    folder = "documentation/licenses" if fmi == 3 else "documentation"
+    folder = _licence_folder(fmi)
     stdlib, _ = _stdlib_dirs()
     text = (stdlib / "LICENSE.txt").read_bytes()
     return [(f"{folder}/python-LICENSE.txt", text)]
 
 
-def _runtime_config(guid: str, module: str) -> str:
+def _runtime_config(guid: str, module: str, packages: bool = False) -> str:
     return "\n".join([
         "# Read by the FMU's binary at instantiation; written by 'rendezvous build",
         "# --self-contained'.  Paths are relative to this folder (resources/): the FMU",
@@ -165,6 +173,7 @@ def _runtime_config(guid: str, module: str) -> str:
         "self_contained=1",
         f"python_library={LIBRARY}",
         f"python_version={VERSION}",
+        *([f"site={SITE}"] if packages else []),
     ]) + "\n"
 
 
@@ -177,14 +186,67 @@ def _read_config(text: str) -> dict:
     return values
 
 
+def _jsbsim_data(root: Path) -> set:
+    """The files of jsbsim's data folders that the project's aircraft need: their own
+    folders, and the engines, thrusters and systems their definitions name."""
+    from plant_models.jsbsim_aircraft import MODEL_CODES
+
+    keep = set()
+    for model in MODEL_CODES.values():
+        folder = root / "aircraft" / model
+        for f in folder.rglob("*"):
+            if f.is_file():
+                keep.add(f.relative_to(root))
+            if f.suffix == ".xml":
+                for element in ET.parse(f).iter():
+                    name = element.get("file")
+                    for sub in ("engine", "systems"):
+                        if name and (root / sub / f"{name}.xml").is_file():
+                            keep.add(Path(sub) / f"{name}.xml")
+    return keep
+
+
+#: Per third-party package: (its data folders, the function that says which of their
+#: files an FMU needs).  Files outside the data folders are bundled whole.
+PACKAGE_DATA = {"jsbsim": (("aircraft", "engine", "systems", "scripts"), _jsbsim_data)}
+#: Per third-party package: the packages it imports that a self-contained FMU
+#: replaces by a placeholder module (see the module's text for why).
+PLACEHOLDERS = {"jsbsim": {"numpy": Path(__file__).resolve().parent / "numpy_placeholder.py"}}
+
+
+def package_files(package: str) -> List[Tuple[Path, Path]]:
+    """(file, path under site-packages/) of the installed package ``package`` as a
+    self-contained FMU bundles it.  Raises BundleError if it is not installed."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.origin:
+        raise BundleError(f"a self-contained FMU bundles the package {package!r}, which "
+                          f"this Python ({sys.executable}) lacks: install {package} "
+                          f"(pip install {package})")
+    root = Path(spec.origin).parent
+    data, select = PACKAGE_DATA.get(package, ((), None))
+    keep = select(root) if select else set()
+    out = []
+    for f in sorted(root.rglob("*")):
+        rel = f.relative_to(root)
+        if not f.is_file() or "__pycache__" in rel.parts or f.suffix in (".pyc", ".pyi"):
+            continue
+        if rel.parts[0] in data and rel not in keep:
+            continue
+        out.append((f, Path(package) / rel))
+    return out
+
+
 class Runtime:
     """What every self-contained FMU of one build carries, made once: the stripped
     libpython, the zipped standard-library subset, the extension modules."""
 
-    def __init__(self, folder: Path, resources_dirs: List[Path]):
+    def __init__(self, folder: Path, resources_dirs: List[Path], packages: Iterable[str] = ()):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        modules = needed_modules(resources_dirs)
+        self.packages = {p: package_files(p) for p in packages}
+        roots = {files[0][0].parents[len(files[0][1].parts) - 1] for files in
+                 self.packages.values() if files}
+        modules = needed_modules(resources_dirs, list(self.packages), sorted(roots))
         self.library = self.folder / "libpython"
         _copy_stripped(_libpython(), self.library)
         stdlib, dynload = _stdlib_dirs()
@@ -222,8 +284,16 @@ class Runtime:
                             continue    # sources/: the binary is this platform's only
                         zout.writestr(info.filename, zin.read(info),
                                       compress_type=zipfile.ZIP_DEFLATED)
+                    requires = _requires(cfg["module"])
                     zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
-                                  _runtime_config(cfg["guid"], cfg["module"]))
+                                  _runtime_config(cfg["guid"], cfg["module"], bool(requires)))
+                    for package in requires:
+                        for name, source in PLACEHOLDERS.get(package, {}).items():
+                            zout.write(source, f"resources/{SITE}/{name}/__init__.py")
+                        for file, rel in self._package(package):
+                            zout.write(file, f"resources/{SITE}/{rel}")
+                            if file.name.endswith("LICENSE.txt") and len(rel.parts) == 2:
+                                zout.write(file, f"{_licence_folder(fmi)}/{package}-{file.name}")
                     zout.write(self.library, f"resources/{LIBRARY}")
                     zout.write(self.stdlib_zip, f"resources/{STDLIB_ZIP}")
                     for ext in self.extensions:
@@ -236,6 +306,21 @@ class Runtime:
                 partial.unlink(missing_ok=True)
                 raise
         return dst
+
+
+    def _package(self, package: str):
+        if package not in self.packages:
+            raise BundleError(f"the runtime was made without the package {package!r}")
+        return self.packages[package]
+
+
+def _requires(module: str) -> tuple:
+    """The third-party packages the FMU whose script is ``module`` imports."""
+    from fmus.build import FMU_SPECS
+    for spec in FMU_SPECS:
+        if spec.module == module:
+            return spec.requires
+    return ()
 
 
 def make_self_contained_all(pairs) -> List[Path]:
@@ -254,7 +339,12 @@ def make_self_contained_all(pairs) -> List[Path]:
                         target.parent.mkdir(parents=True, exist_ok=True)
                         target.write_bytes(z.read(name))
             dirs.append(res / "resources")
-        runtime = Runtime(Path(tmp) / "runtime", dirs) if pairs else None
+        packages = set()
+        for src, _ in pairs:
+            with zipfile.ZipFile(src) as z:
+                cfg = _read_config(z.read(f"resources/{fmu_binary.RUNTIME_CONFIG}").decode())
+            packages.update(_requires(cfg["module"]))
+        runtime = Runtime(Path(tmp) / "runtime", dirs, sorted(packages)) if pairs else None
         return [runtime.write(src, dst) for src, dst in pairs]
 
 

@@ -29,9 +29,13 @@ from fmus import runtime_bundle
 from test_native_host import H, INPUTS, STEPS, TYPES, _fmpy_run
 
 HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
-#: The FMUs of pure Python (standard library only), and the size they must keep to.
+#: The FMUs of pure Python (standard library only), and the size they must keep to;
+#: the 6-DOF FMU's (it bundles jsbsim).
 PURE = [n for n in FMU_NAMES if n != "JSBSimAircraft"]
 MAX_PURE_BYTES = 8 * 1024 * 1024
+MAX_JSBSIM_BYTES = 25 * 1024 * 1024
+#: The 6-DOF FMU alone is flown 10 s.
+JSBSIM_STEPS = 800
 
 pytestmark = pytest.mark.skipif(bool(sandbox.available()), reason=sandbox.available())
 
@@ -43,8 +47,8 @@ def sc_fmus(fmus, tmp_path_factory):
     out = tmp_path_factory.mktemp("self_contained")
     old = os.umask(0o022)
     try:
-        made = dict(zip(PURE, runtime_bundle.make_self_contained_all(
-            [(fmus[n].path, out / f"{n}.fmu") for n in PURE])))
+        made = dict(zip(FMU_NAMES, runtime_bundle.make_self_contained_all(
+            [(fmus[n].path, out / f"{n}.fmu") for n in FMU_NAMES])))
     finally:
         os.umask(old)
     return {n: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / f"{n}_unzipped"))))
@@ -63,12 +67,12 @@ def _binary(fmu):
     return Path(fmu.dir) / "binaries" / "linux64" / f"{fmu.md.coSimulation.modelIdentifier}.so"
 
 
-def _plan_one(fmu, name):
+def _plan_one(fmu, name, steps=STEPS):
     plan = [["instance", "x", _binary(fmu), fmu.md.guid, (Path(fmu.dir) / "resources").as_uri()]]
     plan += [["set", "x", "R", fmu.vr[k], repr(v)] for k, v in INPUTS[name].items()]
     plan += [["record", "x", TYPES[v.type], v.valueReference]
              for v in fmu.md.modelVariables if v.causality == "output"]
-    plan.append(["run", H, STEPS])
+    plan.append(["run", H, steps])
     return plan
 
 
@@ -86,14 +90,15 @@ def _run(host, plan, tmp_path, in_sandbox=True, env=None, cwd=None):
     return proc, rows, out + proc.stderr.decode("utf-8", "replace")
 
 
-@pytest.mark.parametrize("name", PURE)
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_a_self_contained_fmu_runs_where_there_is_no_python(fmus, sc_fmus, host, tmp_path,
                                                               name):
     fmu = sc_fmus[name]
-    proc, rows, text = _run(host, _plan_one(fmu, name), tmp_path)
+    steps = JSBSIM_STEPS if name == "JSBSimAircraft" else STEPS
+    proc, rows, text = _run(host, _plan_one(fmu, name, steps), tmp_path)
     assert proc.returncode == 0, text[-3000:]
-    assert len(rows) == STEPS + 1 and all(math.isfinite(v) for r in rows for v in r)
-    assert rows == _fmpy_run(fmus[name], INPUTS[name], STEPS, H)
+    assert len(rows) == steps + 1 and all(math.isfinite(v) for r in rows for v in r)
+    assert rows == _fmpy_run(fmus[name], INPUTS[name], steps, H)
 
 
 def test_the_sandbox_has_no_python(tmp_path):
@@ -176,11 +181,12 @@ def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, ho
         assert [r[j] for r in rows] == reference.columns[name], name
 
 
-@pytest.mark.parametrize("name", PURE)
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
     fmu = sc_fmus[name]
     path = Path(fmu.path)
-    assert path.stat().st_size <= MAX_PURE_BYTES, path.stat().st_size
+    budget = MAX_JSBSIM_BYTES if name == "JSBSimAircraft" else MAX_PURE_BYTES
+    assert path.stat().st_size <= budget, path.stat().st_size
     assert stat.S_IMODE(path.stat().st_mode) == 0o644          # the umask's, not 0600
     md = read_model_description(str(path))
     assert md.coSimulation.needsExecutionTool is False
@@ -190,6 +196,11 @@ def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
         licence = z.read(f"{folder}/python-LICENSE.txt").decode()
         cfg = z.read("resources/rendezvous_runtime.cfg").decode()
     assert "PYTHON SOFTWARE FOUNDATION LICENSE" in licence
+    if name == "JSBSimAircraft":
+        assert f"{folder}/jsbsim-LICENSE.txt" in names
+        aircraft = {n.split("/jsbsim/aircraft/")[1].split("/")[0] for n in names
+                    if "/jsbsim/aircraft/" in n}
+        assert aircraft == {"f16", "737"}                     # only what it flies
     assert not any(n.startswith("sources/") for n in names)
     assert f"resources/{runtime_bundle.LIBRARY}" in names
     # nothing of the building machine: no absolute path
