@@ -14,6 +14,7 @@ Ecos, container FMU).
 The Python API (:mod:`.api`) is re-exported here: ``cosim.run("fig2")``,
 ``cosim.load(...)``, ``cosim.read_cases(folder)``; see the README."""
 
+import fmus  # noqa: F401,E402  (first: it refuses a Python older than the project's)
 from .api import Run, ScenarioError, load, read_cases, run, simulate, to_array, units  # noqa: E402
 
 __all__ = ["Run", "ScenarioError", "load", "read_cases", "run", "simulate", "to_array", "units"]

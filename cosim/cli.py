@@ -97,15 +97,21 @@ def main() -> None:
 @main.command()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("fmus"), show_default=True, help="folder for the .fmu files")
+@click.option("--self-contained", "self_contained", is_flag=True,
+              help="bundle a Python runtime into every FMU: it then runs on machines "
+                   "without Python")
 @click.argument("names", nargs=-1)
-def build(out_dir: Path, names: tuple) -> None:
+def build(out_dir: Path, names: tuple, self_contained: bool) -> None:
     """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
     project's own binary, compiled with the machine's C compiler."""
     from fmus import build as build_mod
     t0 = time.perf_counter()
     try:
         paths = build_mod.build_fmus(out_dir, list(names) or None)
-    except build_mod.BuildError as exc:
+        if self_contained:
+            from fmus import runtime_bundle
+            paths = runtime_bundle.make_self_contained_all([(p, p) for p in paths])
+    except build_mod.BuildError as exc:      # runtime_bundle.BundleError among them
         _fail(str(exc))
     for p in paths:
         click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")

@@ -9,3 +9,13 @@
 Built ``.fmu`` files written into this folder by ``rendezvous build`` are output, not
 source.
 """
+
+import sys as _sys
+
+#: The oldest Python the project runs on and builds FMUs with (pyproject.toml's
+#: requires-python).  Checked here, before anything else of the project is imported,
+#: in a way every Python 3 can read.
+MIN_PYTHON = (3, 11)
+if _sys.version_info < MIN_PYTHON:
+    raise SystemExit("rendezvous-fmi needs Python %d.%d or newer; this is Python %s (%s)"
+                     % (MIN_PYTHON + (_sys.version.split()[0], _sys.executable)))

@@ -453,6 +453,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
             partial = scratch.partial_file(final)   # never shared by two builds
             try:
                 _finish(built, partial, spec, binaries[spec.fmi], set(job["inert"]))
+                os.chmod(partial, file_mode())   # a file like any other, not the partial's 0600
             except BaseException:
                 partial.unlink(missing_ok=True)
                 raise
@@ -461,6 +462,13 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     if names is None:
         write_fingerprint(out_dir)
     return results
+
+
+def file_mode() -> int:
+    """The mode of a new file under this process's umask (0644 under umask 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_fingerprint(out_dir) -> None:

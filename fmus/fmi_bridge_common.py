@@ -99,7 +99,14 @@ def find_slave_class(module_name, base, base_label):
 def describe_failure(module_name, exc):
     """The message of an instantiation that failed with ``exc``, with its traceback."""
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    return f"cannot create the slave of {module_name}.py: {type(exc).__name__}: {exc}\n{tb}"
+    text = f"cannot create the slave of {module_name}.py: {type(exc).__name__}: {exc}"
+    if isinstance(exc, ModuleNotFoundError) and exc.name:
+        package = exc.name.split(".")[0]
+        text += (f". The FMU needs the Python package {package!r}, which the Python "
+                 f"running it (Python {sys.version.split()[0]}, {sys.prefix}) lacks: "
+                 f"install {package} into that Python (pip install {package}), or use "
+                 f"the self-contained FMU ('rendezvous build --self-contained')")
+    return f"{text}\n{tb}"
 
 
 def finite(x):

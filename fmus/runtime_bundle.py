@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Iterable, List, Tuple
 
 from fmus import binary as fmu_binary, scratch
+from fmus.build import FMU_SPECS, BuildError, file_mode
 
 #: The runtime's home inside ``resources/``.
 HOME = "python"
@@ -61,7 +62,7 @@ EXCLUDED = ("test", "tkinter", "idlelib", "turtledemo", "ensurepip", "lib2to3", 
             "pydoc_data", "unittest", "distutils", "venv", "__main__", "_pyrepl")
 
 
-class BundleError(RuntimeError):
+class BundleError(BuildError):
     """A self-contained FMU cannot be made (message says why and what to do)."""
 
 
@@ -300,7 +301,7 @@ class Runtime:
                         zout.write(ext, f"resources/{DYNLOAD}/{ext.name}")
                     for name, data in _licences(fmi):
                         zout.writestr(name, data)
-                os.chmod(partial, 0o666 & ~_umask())
+                os.chmod(partial, file_mode())
                 os.replace(partial, dst)
             except BaseException:
                 partial.unlink(missing_ok=True)
@@ -316,7 +317,6 @@ class Runtime:
 
 def _requires(module: str) -> tuple:
     """The third-party packages the FMU whose script is ``module`` imports."""
-    from fmus.build import FMU_SPECS
     for spec in FMU_SPECS:
         if spec.module == module:
             return spec.requires
@@ -352,9 +352,3 @@ def make_self_contained(src: Path, dst: Path) -> Path:
     """Write ``dst``: the FMU ``src`` (built by this project) with its own Python
     runtime.  Raises :class:`BundleError`."""
     return make_self_contained_all([(src, dst)])[0]
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

@@ -209,3 +209,50 @@ def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
             assert not line.split("=", 1)[1].startswith("/"), line
     for p in (sys.prefix, sys.base_prefix, str(sandbox.CHECKOUT)):
         assert p not in cfg
+
+
+INSTANTIATE_SCRIPT = """
+import json, sys
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+messages = []
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(lambda e, i, s, c, m: messages.append(m.decode()))
+md = read_model_description(sys.argv[1])
+s = FMU2Slave(guid=md.guid, unzipDirectory=sys.argv[2],
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+try:
+    s.instantiate(callbacks=cb, loggingOn=True)
+    ok = True
+except Exception:
+    ok = False
+print(json.dumps({"ok": ok, "messages": messages}))
+"""
+
+
+def _instantiate_in(python, fmu, cwd):
+    proc = subprocess.run([str(python), "-I", "-c", INSTANTIATE_SCRIPT, str(fmu.path), fmu.dir],
+                          capture_output=True, text=True, cwd=cwd, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    import json
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_the_ordinary_jsbsim_fmu_says_install_jsbsim_where_python_lacks_it(fmus, clean_python):
+    """fmpy in a virtual environment with fmpy only (no jsbsim): the ordinary 6-DOF FMU
+    fails to instantiate with a message that says what to install."""
+    py, root = clean_python
+    out = _instantiate_in(py, fmus["JSBSimAircraft"], root)
+    assert not out["ok"]
+    text = "\n".join(out["messages"])
+    assert "The FMU needs the Python package 'jsbsim'" in text
+    assert "install jsbsim into that Python (pip install jsbsim)" in text
+
+
+def test_a_self_contained_jsbsim_fmu_uses_the_python_host_s_packages(sc_fmus, clean_python):
+    """In a Python host the FMU runs on the host's interpreter: its bundled packages are
+    not put on that interpreter's path, so the same message, not a foreign module."""
+    py, root = clean_python
+    out = _instantiate_in(py, sc_fmus["JSBSimAircraft"], root)
+    assert not out["ok"]
+    assert "pip install jsbsim" in "\n".join(out["messages"])
