@@ -256,3 +256,22 @@ def test_a_self_contained_jsbsim_fmu_uses_the_python_host_s_packages(sc_fmus, cl
     out = _instantiate_in(py, sc_fmus["JSBSimAircraft"], root)
     assert not out["ok"]
     assert "pip install jsbsim" in "\n".join(out["messages"])
+
+
+def test_the_ordinary_fmus_are_written_with_the_umask_s_mode(fmus):
+    mask = os.umask(0)
+    os.umask(mask)
+    assert {stat.S_IMODE(f.path.stat().st_mode) for f in fmus.values()} == {0o666 & ~mask}
+
+
+def test_the_build_command_makes_self_contained_fmus(tmp_path):
+    from click.testing import CliRunner
+
+    from cosim import cli
+    res = CliRunner().invoke(cli.main, ["build", "--self-contained", "--out", str(tmp_path),
+                                        "WindField"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    md = read_model_description(str(tmp_path / "WindField.fmu"))
+    assert md.coSimulation.needsExecutionTool is False
+    with zipfile.ZipFile(tmp_path / "WindField.fmu") as z:
+        assert f"resources/{runtime_bundle.LIBRARY}" in z.namelist()
