@@ -275,3 +275,69 @@ def test_the_build_command_makes_self_contained_fmus(tmp_path):
     assert md.coSimulation.needsExecutionTool is False
     with zipfile.ZipFile(tmp_path / "WindField.fmu") as z:
         assert f"resources/{runtime_bundle.LIBRARY}" in z.namelist()
+
+
+# ------------------------------------------- Python hosts of other CPython versions
+#: Other CPython versions on this machine to host the FMUs under fmpy (pyenv's).
+OTHER_HOSTS = [p for p in (f"/root/.pyenv/versions/{v}/bin/python3" for v in ("3.12.1", "3.13.0"))
+               if Path(p).is_file()]
+FMPY_RUN_SCRIPT = """
+import json, sys
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+path, unzipped, inputs, steps, h = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+outs = [v for v in md.modelVariables if v.causality == "output"]
+s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+for name, value in inputs.items():
+    s.setReal([vr[name]], [value])
+s.exitInitializationMode()
+def row():
+    return [float(s.getReal([v.valueReference])[0]) if v.type == "Real"
+            else float(s.getInteger([v.valueReference])[0]) for v in outs]
+rows = [row()]
+for n in range(steps):
+    s.doStep(n * h, h)
+    rows.append(row())
+s.terminate()
+s.freeInstance()
+print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]]))
+"""
+#: 10 s of each FMU.
+HOST_STEPS = 800
+
+
+@pytest.fixture(scope="module", params=OTHER_HOSTS, ids=lambda p: Path(p).parents[1].name)
+def other_host(request, tmp_path_factory):
+    """A virtual environment of another CPython version with fmpy only."""
+    env = tmp_path_factory.mktemp("host_env") / "venv"
+    subprocess.run([request.param, "-m", "venv", "--without-pip", str(env)], check=True)
+    py = env / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "fmpy"],
+                   check=True, capture_output=True, timeout=900)
+    return py
+
+
+def _fmpy_rows(python, fmu, name, cwd):
+    import json
+    proc = subprocess.run([str(python), "-I", "-c", FMPY_RUN_SCRIPT, str(fmu.path), fmu.dir,
+                           json.dumps(INPUTS[name]), str(HOST_STEPS), repr(H)],
+                          capture_output=True, text=True, cwd=cwd, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, other_host,
+                                                                      tmp_path, name):
+    """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter, 10 s,
+    every output bit-identical to fmpy under this Python (3.11)."""
+    version, rows = _fmpy_rows(other_host, sc_fmus[name], name, tmp_path)
+    here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
+    assert version != here
+    assert len(rows) == HOST_STEPS + 1 and rows == reference
