@@ -56,6 +56,10 @@ SITE = f"{HOME}/lib/python{VERSION}/site-packages"   # the interpreter's own: si
 #: back without it (hashlib) or are not used by the FMUs.
 SYSTEM_LIBRARIES = ("libc.so", "libm.so", "libpthread.so", "libdl.so", "libutil.so",
                     "librt.so", "ld-linux", "libz.so.1")
+#: Shared libraries bundled with the extension modules that need them (in
+#: ``lib/``; the binary loads them before the interpreter, so that the modules find
+#: them by name): libffi, for ctypes (pythonfmu3 imports it).
+BUNDLED_LIBRARIES = ("libffi.so",)
 #: Standard-library parts never bundled (imported only by code paths an FMU does not
 #: take: interactive use, tests, GUIs, the package installer).
 EXCLUDED = ("test", "tkinter", "idlelib", "turtledemo", "ensurepip", "lib2to3", "pydoc",
@@ -114,13 +118,25 @@ def needed_modules(resources_dirs: List[Path], extra: Iterable[str] = (),
     return sorted(found)
 
 
-def _needs_only_system_libraries(path: Path) -> bool:
+def _needed(path: Path):
+    """The shared libraries ``path`` needs beyond the system's: {soname: file}, or
+    None when one of them is neither the system's nor one of BUNDLED_LIBRARIES."""
     proc = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True)
     if proc.returncode != 0:
-        return False
+        return None
     needed = [line.split("[", 1)[1].rstrip("]") for line in proc.stdout.splitlines()
               if "(NEEDED)" in line]
-    return all(n.startswith(SYSTEM_LIBRARIES) for n in needed)
+    extra = [n for n in needed if not n.startswith(SYSTEM_LIBRARIES)]
+    if not all(n.startswith(BUNDLED_LIBRARIES) for n in extra):
+        return None
+    found = {}
+    if extra:
+        ldd = subprocess.run(["ldd", str(path)], capture_output=True, text=True).stdout
+        for line in ldd.splitlines():
+            name, _, rest = line.strip().partition(" => ")
+            if name in extra and rest.startswith("/"):
+                found[name] = Path(rest.split()[0])
+    return found if len(found) == len(extra) else None
 
 
 def _compiled(source: Path) -> bytes:
@@ -164,7 +180,8 @@ def _licences(fmi: int) -> List[Tuple[str, bytes]]:
     return [(f"{folder}/python-LICENSE.txt", text)]
 
 
-def _runtime_config(guid: str, module: str, packages: bool = False) -> str:
+def _runtime_config(guid: str, module: str, packages: bool = False,
+                    preload: Iterable[str] = ()) -> str:
     return "\n".join([
         "# Read by the FMU's binary at instantiation; written by 'rendezvous build",
         "# --self-contained'.  Paths are relative to this folder (resources/): the FMU",
@@ -175,6 +192,7 @@ def _runtime_config(guid: str, module: str, packages: bool = False) -> str:
         f"python_library={LIBRARY}",
         f"python_version={VERSION}",
         *([f"site={SITE}"] if packages else []),
+        *(f"preload={HOME}/lib/{soname}" for soname in preload),
     ]) + "\n"
 
 
@@ -253,15 +271,20 @@ class Runtime:
         stdlib, dynload = _stdlib_dirs()
         self.stdlib_zip = self.folder / "stdlib.zip"
         self.extensions: List[Path] = []
+        self.libraries: dict = {}       # soname -> the copy bundled in lib/
         with zipfile.ZipFile(self.stdlib_zip, "w", compression=zipfile.ZIP_STORED) as z:
             for _name, file in modules:
                 if file.suffix == ".py":
                     z.writestr(str(file.relative_to(stdlib).with_suffix(".pyc")),
                                _compiled(file))
-                elif file.parent == dynload and _needs_only_system_libraries(file):
+                elif file.parent == dynload and _needed(file) is not None:
                     target = self.folder / file.name
                     _copy_stripped(file, target)
                     self.extensions.append(target)
+                    for soname, lib in _needed(file).items():
+                        if soname not in self.libraries:
+                            self.libraries[soname] = self.folder / soname
+                            _copy_stripped(lib, self.libraries[soname])
 
     def write(self, src: Path, dst: Path) -> Path:
         """Write ``dst``: the FMU ``src`` with this runtime.  Raises BundleError."""
@@ -287,7 +310,8 @@ class Runtime:
                                       compress_type=zipfile.ZIP_DEFLATED)
                     requires = _requires(cfg["module"])
                     zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
-                                  _runtime_config(cfg["guid"], cfg["module"], bool(requires)))
+                                  _runtime_config(cfg["guid"], cfg["module"], bool(requires),
+                                                  sorted(self.libraries)))
                     for package in requires:
                         for name, source in PLACEHOLDERS.get(package, {}).items():
                             zout.write(source, f"resources/{SITE}/{name}/__init__.py")
@@ -297,6 +321,8 @@ class Runtime:
                                 zout.write(file, f"{_licence_folder(fmi)}/{package}-{file.name}")
                     zout.write(self.library, f"resources/{LIBRARY}")
                     zout.write(self.stdlib_zip, f"resources/{STDLIB_ZIP}")
+                    for soname, lib in self.libraries.items():
+                        zout.write(lib, f"resources/{HOME}/lib/{soname}")
                     for ext in self.extensions:
                         zout.write(ext, f"resources/{DYNLOAD}/{ext.name}")
                     for name, data in _licences(fmi):

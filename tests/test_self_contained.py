@@ -341,3 +341,41 @@ def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, oth
     here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
     assert version != here
     assert len(rows) == HOST_STEPS + 1 and rows == reference
+
+
+# ------------------------------------------------------------------ FMI 3.0
+HOST3_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
+FMI3_NAME = "RendezvousGuidanceFmi3"
+
+
+def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(tmp_path):
+    """The FMI 3.0 guidance FMU, self-contained, in the FMI 3.0 C host in the sandbox:
+    the same rows as the ordinary FMU in the same host outside it."""
+    from fmus.build import build_fmus
+    (ordinary,) = build_fmus(tmp_path / "fmus", [FMI3_NAME])
+    sc = runtime_bundle.make_self_contained(ordinary, tmp_path / f"sc_{FMI3_NAME}.fmu")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    exe = tmp_path / "fmi3_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST3_SOURCE), "-ldl"], check=True)
+    md = read_model_description(str(sc))
+    assert md.coSimulation.needsExecutionTool is False
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    floats = [v.valueReference for v in md.modelVariables
+              if v.causality == "output" and v.type == "Float64"]
+    ints = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Int32"]
+
+    def run(fmu, in_sandbox):
+        unzipped = str(extract(str(fmu), unzipdir=str(tmp_path / f"{Path(fmu).stem}_x")))
+        args = [exe, Path(unzipped) / "binaries" / "x86_64-linux" / f"{FMI3_NAME}.so",
+                md.guid, str(Path(unzipped) / "resources") + "/", repr(H), "40",
+                ",".join(map(str, floats)), ",".join(map(str, ints)),
+                *(f"{vr[n]}={v!r}" for n, v in INPUTS["RendezvousGuidance"].items())]
+        proc = sandbox.run(args, cwd=tmp_path, keep=[tmp_path]) if in_sandbox else \
+            subprocess.run([str(a) for a in args], capture_output=True, env={}, timeout=300)
+        out = proc.stdout.decode()
+        assert proc.returncode == 0, out[-3000:] + proc.stderr.decode()[-2000:]
+        return [line for line in out.splitlines() if line.startswith("row")]
+
+    rows = run(sc, True)
+    assert len(rows) == 40 and rows == run(ordinary, False)

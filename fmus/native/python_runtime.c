@@ -79,6 +79,8 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
             copy_str(cfg->python_executable, sizeof cfg->python_executable, val);
         else if (!strcmp(key, "python_version"))
             copy_str(cfg->python_version, sizeof cfg->python_version, val);
+        else if (!strcmp(key, "preload") && cfg->n_preload < 4)
+            in_resources(cfg->preload[cfg->n_preload++], sizeof cfg->preload[0], resources, val);
         else if (!strcmp(key, "site") && cfg->n_sites < RT_MAX_SITES)
             in_resources(cfg->sites[cfg->n_sites++], sizeof cfg->sites[0], resources, val);
     }
@@ -167,6 +169,15 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
     const char *env = getenv("RENDEZVOUS_FMU_PYTHON_LIBRARY");
     if (cfg->self_contained) {
         candidates[n++] = cfg->python_library;   /* the FMU's own runtime, nothing else */
+        /* the libraries its extension modules need, loaded first: they then find
+         * them by name, wherever the FMU is unpacked (kept loaded for good) */
+        for (int i = 0; i < cfg->n_preload; ++i)
+            if (!dlopen(cfg->preload[i], RTLD_NOW | RTLD_LOCAL)) {
+                const char *why = dlerror();
+                snprintf(err, errlen, "the FMU's own library %s cannot be loaded (%s): "
+                         "unpack the FMU again", cfg->preload[i], why ? why : "not found");
+                return NULL;
+            }
     } else if (env && *env) {
         candidates[n++] = env;   /* the user's explicit choice: that one or none */
     } else {

@@ -27,6 +27,8 @@ typedef struct {
     char python_executable[1024]; /* its sys.executable (a venv's python: the venv) */
     char python_version[16];   /* "3.11" */
     int self_contained;        /* 1: python_library is the FMU's own runtime, the only one */
+    int n_preload;
+    char preload[4][1024];     /* self-contained: libraries its extension modules need */
     int n_sites;
     char sites[RT_MAX_SITES][1024]; /* its site-packages folders (third-party modules) */
 } RuntimeConfig;
