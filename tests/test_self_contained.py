@@ -379,3 +379,19 @@ def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(tmp_path
 
     rows = run(sc, True)
     assert len(rows) == 40 and rows == run(ordinary, False)
+
+
+def test_a_self_contained_fmu_whose_runtime_cannot_load_says_why(sc_fmus, host, tmp_path):
+    """Its libpython damaged (as a machine whose C library is too old would refuse
+    it): a NULL instance, the loader's reason and what the machine must have."""
+    fmu = sc_fmus["WindField"]
+    moved = tmp_path / "fmu"
+    shutil.copytree(fmu.dir, moved)
+    (moved / "resources" / runtime_bundle.LIBRARY).write_bytes(b"\x7fELF truncated")
+    plan = _plan_one(fmu, "WindField")
+    plan[0][2] = moved / "binaries" / "linux64" / plan[0][2].name
+    plan[0][4] = (moved / "resources").as_uri()
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 2, text[-3000:]
+    assert "this self-contained FMU's own Python runtime cannot be loaded" in text
+    assert runtime_bundle.LIBRARY in text and "GNU C library" in text and rows == []

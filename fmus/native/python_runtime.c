@@ -227,9 +227,16 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
                          candidates[i], why ? why : "not found");
         if (w > 0 && (size_t)w < sizeof tried - used) used += (size_t)w;
     }
-    snprintf(err, errlen,
-             "no usable Python runtime: this FMU runs Python %s code and the host "
-             "process has no Python. Looked for:\n%s\n%s", built, tried, how);
+    if (cfg->self_contained)
+        snprintf(err, errlen,
+                 "this self-contained FMU's own Python runtime cannot be loaded:\n%s\n"
+                 "The machine must be x86-64 Linux with a GNU C library at least as new as "
+                 "the one the FMU was built against (the loader's reason above names what "
+                 "is missing), and the FMU must be unpacked whole", tried);
+    else
+        snprintf(err, errlen,
+                 "no usable Python runtime: this FMU runs Python %s code and the host "
+                 "process has no Python. Looked for:\n%s\n%s", built, tried, how);
     return NULL;
 }
 
