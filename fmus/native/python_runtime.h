@@ -24,9 +24,11 @@ typedef struct {
     char guid[128];            /* the model description's guid / instantiationToken */
     char module[256];          /* the FMU script's module name */
     char python_library[1024]; /* libpython of the Python the FMU was built with */
-    char python_home[1024];    /* that Python's sys.base_prefix */
     char python_executable[1024]; /* its sys.executable (a venv's python: the venv) */
     char python_version[16];   /* "3.11" */
+    int self_contained;        /* 1: python_library is the FMU's own runtime, the only one */
+    int n_preload;
+    char preload[4][1024];     /* self-contained: libraries its extension modules need */
     int n_sites;
     char sites[RT_MAX_SITES][1024]; /* its site-packages folders (third-party modules) */
 } RuntimeConfig;
@@ -34,7 +36,6 @@ typedef struct {
 /* The Python C API functions the FMU uses (stable ABI). */
 typedef struct {
     int (*Py_IsInitialized)(void);
-    void (*Py_InitializeEx)(int);
     void *(*PyEval_SaveThread)(void);
     int (*PyGILState_Ensure)(void);
     void (*PyGILState_Release)(int);
@@ -72,9 +73,6 @@ typedef struct {
     PyObj *(*PyErr_Occurred)(void);
     void (*PyErr_Fetch)(PyObj **, PyObj **, PyObj **);
     void (*PyErr_Clear)(void);
-    void (*Py_SetPythonHome)(const void *);          /* optional (deprecated API) */
-    void (*Py_SetProgramName)(const void *);         /* optional (deprecated API) */
-    void *(*Py_DecodeLocale)(const char *, size_t *);
     PyObj *none;                                      /* &_Py_NoneStruct */
 } PythonApi;
 

@@ -1,0 +1,397 @@
+"""Self-contained FMUs (``rendezvous build --self-contained``): each FMU carries its
+own Python runtime and runs on a machine where no Python can be found.
+
+The machine without Python is ``tests/sandbox.py``'s (a private mount namespace that
+hides every CPython, libpython, site-packages folder and the checkout; an empty
+environment).  There the C test host ``tests/native/fmi2_host.c`` (dlopen with
+RTLD_NOW | RTLD_LOCAL) runs every pure-Python FMU and the whole Fig. 2 system; the
+results are bit-identical to the same calls through fmpy on the FMUs of the
+ordinary build (the same Python code on the same CPython version and C library,
+so the same floating-point operations in the same order)."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+
+import sandbox
+from fmu_support import FMU_NAMES, BuiltFmu
+from fmus import runtime_bundle
+from test_native_host import H, INPUTS, STEPS, TYPES, _fmpy_run
+
+HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
+#: The FMUs of pure Python (standard library only), and the size they must keep to;
+#: the 6-DOF FMU's (it bundles jsbsim).
+PURE = [n for n in FMU_NAMES if n != "JSBSimAircraft"]
+MAX_PURE_BYTES = 8 * 1024 * 1024
+MAX_JSBSIM_BYTES = 25 * 1024 * 1024
+#: The 6-DOF FMU alone is flown 10 s.
+JSBSIM_STEPS = 800
+
+pytestmark = pytest.mark.skipif(bool(sandbox.available()), reason=sandbox.available())
+
+
+@pytest.fixture(scope="module")
+def sc_fmus(fmus, tmp_path_factory):
+    """The session's FMUs made self-contained: name -> BuiltFmu (with the .fmu's
+    mode as written under umask 022)."""
+    out = tmp_path_factory.mktemp("self_contained")
+    old = os.umask(0o022)
+    try:
+        made = dict(zip(FMU_NAMES, runtime_bundle.make_self_contained_all(
+            [(fmus[n].path, out / f"{n}.fmu") for n in FMU_NAMES])))
+    finally:
+        os.umask(old)
+    return {n: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / f"{n}_unzipped"))))
+            for n, p in made.items()}
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    exe = tmp_path_factory.mktemp("sc_host") / "fmi2_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    return exe
+
+
+def _binary(fmu):
+    return Path(fmu.dir) / "binaries" / "linux64" / f"{fmu.md.coSimulation.modelIdentifier}.so"
+
+
+def _plan_one(fmu, name, steps=STEPS):
+    plan = [["instance", "x", _binary(fmu), fmu.md.guid, (Path(fmu.dir) / "resources").as_uri()]]
+    plan += [["set", "x", "R", fmu.vr[k], repr(v)] for k, v in INPUTS[name].items()]
+    plan += [["record", "x", TYPES[v.type], v.valueReference]
+             for v in fmu.md.modelVariables if v.causality == "output"]
+    plan.append(["run", H, steps])
+    return plan
+
+
+def _run(host, plan, tmp_path, in_sandbox=True, env=None, cwd=None):
+    path = tmp_path / "plan.tsv"
+    path.write_text("\n".join("\t".join(str(x) for x in line) for line in plan) + "\n")
+    if in_sandbox:
+        proc = sandbox.run([host, path], cwd=cwd or tmp_path, keep=[tmp_path, host.parent])
+    else:
+        proc = subprocess.run([str(host), str(path)], capture_output=True, env=env or {},
+                              cwd=cwd or tmp_path, timeout=600)
+    out = proc.stdout.decode("utf-8", "replace")
+    rows = [[float(x) for x in line.split("\t")[1:]]
+            for line in out.splitlines() if line.startswith("row")]
+    return proc, rows, out + proc.stderr.decode("utf-8", "replace")
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_a_self_contained_fmu_runs_where_there_is_no_python(fmus, sc_fmus, host, tmp_path,
+                                                              name):
+    fmu = sc_fmus[name]
+    steps = JSBSIM_STEPS if name == "JSBSimAircraft" else STEPS
+    proc, rows, text = _run(host, _plan_one(fmu, name, steps), tmp_path)
+    assert proc.returncode == 0, text[-3000:]
+    assert len(rows) == steps + 1 and all(math.isfinite(v) for r in rows for v in r)
+    assert rows == _fmpy_run(fmus[name], INPUTS[name], steps, H)
+
+
+def test_the_sandbox_has_no_python(tmp_path):
+    """No python program, and every folder of Python on this machine (the checkout
+    among them) empty there."""
+    folders = [str(p) for p in sandbox.hidden_paths() if p.is_dir()]
+    assert str(sandbox.CHECKOUT) in folders
+    proc = sandbox.run(["sh", "-c", 'for p in python3 python; do command -v "$p"; done; '
+                        'for d in "$@"; do ls -A "$d"; done', "sh", *folders], cwd=tmp_path)
+    assert proc.returncode in (0, 1) and proc.stdout.decode().split() == [], proc.stdout
+
+
+def test_the_ordinary_fmu_needs_a_python_the_sandbox_lacks(fmus, host, tmp_path):
+    plan = _plan_one(fmus["WindField"], "WindField")
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 2, text[-3000:]
+    assert "no usable Python runtime" in text and rows == []
+
+
+def test_the_host_environment_does_not_reach_the_bundled_python(fmus, sc_fmus, host,
+                                                                tmp_path):
+    """Outside the sandbox, with PYTHONHOME and PYTHONPATH pointing at a fake standard
+    library and a fake module in the working directory: not imported, same rows."""
+    fake = tmp_path / "fake"
+    for d in (fake / "encodings", tmp_path / "cwd" / "encodings"):
+        d.mkdir(parents=True)
+        (d / "__init__.py").write_text("raise SystemExit('fake encodings imported')\n")
+    for d in (fake, tmp_path / "cwd"):
+        (d / "math.py").write_text("raise SystemExit('fake math imported')\n")
+        (d / "json.py").write_text("raise SystemExit('fake json imported')\n")
+    env = {"PYTHONHOME": str(fake), "PYTHONPATH": str(fake), "PYTHONSTARTUP": str(fake / "json.py"),
+           "RENDEZVOUS_FMU_PYTHON_LIBRARY": "/nonexistent/libpython3.11.so.1.0"}
+    name = "RendezvousGuidance"
+    proc, rows, text = _run(host, _plan_one(sc_fmus[name], name), tmp_path, in_sandbox=False,
+                            env=env, cwd=tmp_path / "cwd")
+    assert proc.returncode == 0, text[-3000:]
+    assert "fake" not in text
+    assert rows == _fmpy_run(fmus[name], INPUTS[name], STEPS, H)
+
+
+def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, host,
+                                                                       tmp_path):
+    """Six instances of four self-contained FMUs in one process without Python,
+    sharing one bundled interpreter: every recorded value equal, to the bit, to
+    the fmpy master's run of the ordinary FMUs (``rendezvous run``'s engine)."""
+    from cosim import scenario, system
+    from test_native_host import test_fig2_system_in_a_native_host_equals_the_fmpy_master \
+        as _unused  # noqa: F401  (the same plan, built below on the self-contained FMUs)
+    case = scenario.load("fig2").case
+    fmu_dir = Path(sc_fmus["WindField"].path).parent
+    reference = system.simulate(case, fmu_dir)
+    assert reference.rendezvous and reference.error is None
+    master = system.build_master(case, fmu_dir)
+    by_path = {str(Path(f.path).resolve()): f for f in sc_fmus.values()}
+    plan = []
+    for comp in master.components:
+        fmu = by_path[str(Path(comp.fmu).resolve())]
+        plan.append(["instance", comp.name, _binary(fmu), fmu.md.guid,
+                     (Path(fmu.dir) / "resources").as_uri()])
+        for key, value in comp.parameters.items():
+            v = fmu.vars[key]
+            text = repr(float(value)) if v.type == "Real" else str(int(value))
+            plan.append(["set", comp.name, TYPES[v.type], v.valueReference, text])
+
+    def ref(name):
+        inst, var = name.split(".", 1)
+        comp = next(c for c in master.components if c.name == inst)
+        v = by_path[str(Path(comp.fmu).resolve())].vars[var]
+        return [inst, TYPES[v.type], v.valueReference]
+
+    for con in master.connections:
+        plan.append(["connect", *ref(con.source), *ref(con.target)[::2]])
+    recorded = [r for r in system.recorded(case) if r in reference.columns]
+    plan += [["record", *ref(r)] for r in recorded]
+    plan.append(["run", case.step, reference.steps])
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 0, text[-3000:]
+    assert len(rows) == reference.steps + 1
+    for j, name in enumerate(recorded):
+        assert [r[j] for r in rows] == reference.columns[name], name
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
+    fmu = sc_fmus[name]
+    path = Path(fmu.path)
+    budget = MAX_JSBSIM_BYTES if name == "JSBSimAircraft" else MAX_PURE_BYTES
+    assert path.stat().st_size <= budget, path.stat().st_size
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644          # the umask's, not 0600
+    md = read_model_description(str(path))
+    assert md.coSimulation.needsExecutionTool is False
+    folder = "documentation/licenses" if md.fmiVersion.startswith("3") else "documentation"
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        licence = z.read(f"{folder}/python-LICENSE.txt").decode()
+        cfg = z.read("resources/rendezvous_runtime.cfg").decode()
+    assert "PYTHON SOFTWARE FOUNDATION LICENSE" in licence
+    if name == "JSBSimAircraft":
+        assert f"{folder}/jsbsim-LICENSE.txt" in names
+        aircraft = {n.split("/jsbsim/aircraft/")[1].split("/")[0] for n in names
+                    if "/jsbsim/aircraft/" in n}
+        assert aircraft == {"f16", "737"}                     # only what it flies
+    assert not any(n.startswith("sources/") for n in names)
+    assert f"resources/{runtime_bundle.LIBRARY}" in names
+    # nothing of the building machine: no absolute path
+    for line in cfg.splitlines():
+        if "=" in line and not line.startswith("#"):
+            assert not line.split("=", 1)[1].startswith("/"), line
+    for p in (sys.prefix, sys.base_prefix, str(sandbox.CHECKOUT)):
+        assert p not in cfg
+
+
+INSTANTIATE_SCRIPT = """
+import json, sys
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+messages = []
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(lambda e, i, s, c, m: messages.append(m.decode()))
+md = read_model_description(sys.argv[1])
+s = FMU2Slave(guid=md.guid, unzipDirectory=sys.argv[2],
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+try:
+    s.instantiate(callbacks=cb, loggingOn=True)
+    ok = True
+except Exception:
+    ok = False
+print(json.dumps({"ok": ok, "messages": messages}))
+"""
+
+
+def _instantiate_in(python, fmu, cwd):
+    proc = subprocess.run([str(python), "-I", "-c", INSTANTIATE_SCRIPT, str(fmu.path), fmu.dir],
+                          capture_output=True, text=True, cwd=cwd, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    import json
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_the_ordinary_jsbsim_fmu_says_install_jsbsim_where_python_lacks_it(fmus, clean_python):
+    """fmpy in a virtual environment with fmpy only (no jsbsim): the ordinary 6-DOF FMU
+    fails to instantiate with a message that says what to install."""
+    py, root = clean_python
+    out = _instantiate_in(py, fmus["JSBSimAircraft"], root)
+    assert not out["ok"]
+    text = "\n".join(out["messages"])
+    assert "The FMU needs the Python package 'jsbsim'" in text
+    assert "install jsbsim into that Python (pip install jsbsim)" in text
+
+
+def test_a_self_contained_jsbsim_fmu_uses_the_python_host_s_packages(sc_fmus, clean_python):
+    """In a Python host the FMU runs on the host's interpreter: its bundled packages are
+    not put on that interpreter's path, so the same message, not a foreign module."""
+    py, root = clean_python
+    out = _instantiate_in(py, sc_fmus["JSBSimAircraft"], root)
+    assert not out["ok"]
+    assert "pip install jsbsim" in "\n".join(out["messages"])
+
+
+def test_the_ordinary_fmus_are_written_with_the_umask_s_mode(fmus):
+    mask = os.umask(0)
+    os.umask(mask)
+    assert {stat.S_IMODE(f.path.stat().st_mode) for f in fmus.values()} == {0o666 & ~mask}
+
+
+def test_the_build_command_makes_self_contained_fmus(tmp_path):
+    from click.testing import CliRunner
+
+    from cosim import cli
+    res = CliRunner().invoke(cli.main, ["build", "--self-contained", "--out", str(tmp_path),
+                                        "WindField"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    md = read_model_description(str(tmp_path / "WindField.fmu"))
+    assert md.coSimulation.needsExecutionTool is False
+    with zipfile.ZipFile(tmp_path / "WindField.fmu") as z:
+        assert f"resources/{runtime_bundle.LIBRARY}" in z.namelist()
+
+
+# ------------------------------------------- Python hosts of other CPython versions
+#: Other CPython versions on this machine to host the FMUs under fmpy (pyenv's).
+OTHER_HOSTS = [p for p in (f"/root/.pyenv/versions/{v}/bin/python3" for v in ("3.12.1", "3.13.0"))
+               if Path(p).is_file()]
+FMPY_RUN_SCRIPT = """
+import json, sys
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+path, unzipped, inputs, steps, h = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+outs = [v for v in md.modelVariables if v.causality == "output"]
+s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+for name, value in inputs.items():
+    s.setReal([vr[name]], [value])
+s.exitInitializationMode()
+def row():
+    return [float(s.getReal([v.valueReference])[0]) if v.type == "Real"
+            else float(s.getInteger([v.valueReference])[0]) for v in outs]
+rows = [row()]
+for n in range(steps):
+    s.doStep(n * h, h)
+    rows.append(row())
+s.terminate()
+s.freeInstance()
+print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]]))
+"""
+#: 10 s of each FMU.
+HOST_STEPS = 800
+
+
+@pytest.fixture(scope="module", params=OTHER_HOSTS, ids=lambda p: Path(p).parents[1].name)
+def other_host(request, tmp_path_factory):
+    """A virtual environment of another CPython version with fmpy only."""
+    env = tmp_path_factory.mktemp("host_env") / "venv"
+    subprocess.run([request.param, "-m", "venv", "--without-pip", str(env)], check=True)
+    py = env / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "fmpy"],
+                   check=True, capture_output=True, timeout=900)
+    return py
+
+
+def _fmpy_rows(python, fmu, name, cwd):
+    import json
+    proc = subprocess.run([str(python), "-I", "-c", FMPY_RUN_SCRIPT, str(fmu.path), fmu.dir,
+                           json.dumps(INPUTS[name]), str(HOST_STEPS), repr(H)],
+                          capture_output=True, text=True, cwd=cwd, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, other_host,
+                                                                      tmp_path, name):
+    """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter, 10 s,
+    every output bit-identical to fmpy under this Python (3.11)."""
+    version, rows = _fmpy_rows(other_host, sc_fmus[name], name, tmp_path)
+    here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
+    assert version != here
+    assert len(rows) == HOST_STEPS + 1 and rows == reference
+
+
+# ------------------------------------------------------------------ FMI 3.0
+HOST3_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
+FMI3_NAME = "RendezvousGuidanceFmi3"
+
+
+def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(tmp_path):
+    """The FMI 3.0 guidance FMU, self-contained, in the FMI 3.0 C host in the sandbox:
+    the same rows as the ordinary FMU in the same host outside it."""
+    from fmus.build import build_fmus
+    (ordinary,) = build_fmus(tmp_path / "fmus", [FMI3_NAME])
+    sc = runtime_bundle.make_self_contained(ordinary, tmp_path / f"sc_{FMI3_NAME}.fmu")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    exe = tmp_path / "fmi3_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST3_SOURCE), "-ldl"], check=True)
+    md = read_model_description(str(sc))
+    assert md.coSimulation.needsExecutionTool is False
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    floats = [v.valueReference for v in md.modelVariables
+              if v.causality == "output" and v.type == "Float64"]
+    ints = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Int32"]
+
+    def run(fmu, in_sandbox):
+        unzipped = str(extract(str(fmu), unzipdir=str(tmp_path / f"{Path(fmu).stem}_x")))
+        args = [exe, Path(unzipped) / "binaries" / "x86_64-linux" / f"{FMI3_NAME}.so",
+                md.guid, str(Path(unzipped) / "resources") + "/", repr(H), "40",
+                ",".join(map(str, floats)), ",".join(map(str, ints)),
+                *(f"{vr[n]}={v!r}" for n, v in INPUTS["RendezvousGuidance"].items())]
+        proc = sandbox.run(args, cwd=tmp_path, keep=[tmp_path]) if in_sandbox else \
+            subprocess.run([str(a) for a in args], capture_output=True, env={}, timeout=300)
+        out = proc.stdout.decode()
+        assert proc.returncode == 0, out[-3000:] + proc.stderr.decode()[-2000:]
+        return [line for line in out.splitlines() if line.startswith("row")]
+
+    rows = run(sc, True)
+    assert len(rows) == 40 and rows == run(ordinary, False)
+
+
+def test_a_self_contained_fmu_whose_runtime_cannot_load_says_why(sc_fmus, host, tmp_path):
+    """Its libpython damaged (as a machine whose C library is too old would refuse
+    it): a NULL instance, the loader's reason and what the machine must have."""
+    fmu = sc_fmus["WindField"]
+    moved = tmp_path / "fmu"
+    shutil.copytree(fmu.dir, moved)
+    (moved / "resources" / runtime_bundle.LIBRARY).write_bytes(b"\x7fELF truncated")
+    plan = _plan_one(fmu, "WindField")
+    plan[0][2] = moved / "binaries" / "linux64" / plan[0][2].name
+    plan[0][4] = (moved / "resources").as_uri()
+    proc, rows, text = _run(host, plan, tmp_path)
+    assert proc.returncode == 2, text[-3000:]
+    assert "this self-contained FMU's own Python runtime cannot be loaded" in text
+    assert runtime_bundle.LIBRARY in text and "GNU C library" in text and rows == []
