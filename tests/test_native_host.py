@@ -132,13 +132,12 @@ def test_wrong_guid_fails_instantiate_in_a_native_host(fmus, host, tmp_path):
 
 
 # --------------------------------------------------------- the Fig. 2 system in C
-def test_fig2_system_in_a_native_host_equals_the_fmpy_master(fmus, host, tmp_path):
-    """Six instances of four FMUs in one process without Python, Jacobi at 80 Hz, to
-    rendezvous: the same guidance commands and aircraft states as the fmpy master."""
-    fmu_dir = Path(fmus["WindField"].path).parent
-    case = scenario.load("fig2").case
-    reference = system.simulate_fmus(case, fmu_dir)
-    assert reference.rendezvous and reference.error is None
+def system_plan(case, fmu_dir, fmus, columns):
+    """The C host's plan for ``case``'s system built from ``fmu_dir`` (``fmus``: name ->
+    BuiltFmu of those files): every instance with
+    its parameters, the connections in the order the master passes them on in
+    Initialization Mode (the host does that once, before the exits), and a record of
+    each recorded variable in ``columns``; with those recorded names."""
     master = system.build_master(case, fmu_dir)
     by_path = {str(Path(f.path).resolve()): f for f in fmus.values()}
     plan = []
@@ -156,17 +155,25 @@ def test_fig2_system_in_a_native_host_equals_the_fmpy_master(fmus, host, tmp_pat
         v = by_path[str(Path(comp.fmu).resolve())].vars[var]
         return [inst, TYPES[v.type], v.valueReference]
 
-    # the connections in the order the master passes them on in Initialization Mode
-    # (the host does that once, before the exits)
     for stage in master.initialization_plan():
         assert not stage.loop
         for source in stage.outputs:
             for target in stage.targets[source]:
                 plan.append(["connect", *ref(source), *ref(target)[::2]])
     assert sum(1 for line in plan if line[0] == "connect") == len(master.connections)
-    recorded = [r for r in system.recorded(case) if r in reference.columns]
-    assert any(r.startswith("guidance.") for r in recorded)
+    recorded = [r for r in system.recorded(case) if r in columns]
     plan += [["record", *ref(r)] for r in recorded]
+    return plan, recorded
+
+def test_fig2_system_in_a_native_host_equals_the_fmpy_master(fmus, host, tmp_path):
+    """Six instances of four FMUs in one process without Python, Jacobi at 80 Hz, to
+    rendezvous: the same guidance commands and aircraft states as the fmpy master."""
+    fmu_dir = Path(fmus["WindField"].path).parent
+    case = scenario.load("fig2").case
+    reference = system.simulate_fmus(case, fmu_dir)
+    assert reference.rendezvous and reference.error is None
+    plan, recorded = system_plan(case, fmu_dir, fmus, reference.columns)
+    assert any(r.startswith("guidance.") for r in recorded)
     plan.append(["run", case.step, reference.steps])
     proc, rows, other = run_host(host, plan, tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]

@@ -26,7 +26,7 @@ from fmpy import extract, read_model_description
 import sandbox
 from fmu_support import FMU_NAMES, BuiltFmu
 from fmus import runtime_bundle
-from test_native_host import H, INPUTS, STEPS, TYPES, _fmpy_run
+from test_native_host import H, INPUTS, STEPS, TYPES, _binary, _fmpy_run
 
 HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
 #: The FMUs of pure Python (standard library only), and the size they must keep to;
@@ -61,10 +61,6 @@ def host(tmp_path_factory):
     exe = tmp_path_factory.mktemp("sc_host") / "fmi2_host"
     subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
     return exe
-
-
-def _binary(fmu):
-    return Path(fmu.dir) / "binaries" / "linux64" / f"{fmu.md.coSimulation.modelIdentifier}.so"
 
 
 def _plan_one(fmu, name, steps=STEPS):
@@ -145,34 +141,13 @@ def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, ho
     sharing one bundled interpreter: every recorded value equal, to the bit, to
     the fmpy master's run of the ordinary FMUs (``rendezvous run``'s engine)."""
     from cosim import scenario, system
-    from test_native_host import test_fig2_system_in_a_native_host_equals_the_fmpy_master \
-        as _unused  # noqa: F401  (the same plan, built below on the self-contained FMUs)
+    from test_native_host import system_plan
+
     case = scenario.load("fig2").case
     fmu_dir = Path(sc_fmus["WindField"].path).parent
-    reference = system.simulate(case, fmu_dir)
+    reference = system.simulate_fmus(case, fmu_dir)
     assert reference.rendezvous and reference.error is None
-    master = system.build_master(case, fmu_dir)
-    by_path = {str(Path(f.path).resolve()): f for f in sc_fmus.values()}
-    plan = []
-    for comp in master.components:
-        fmu = by_path[str(Path(comp.fmu).resolve())]
-        plan.append(["instance", comp.name, _binary(fmu), fmu.md.guid,
-                     (Path(fmu.dir) / "resources").as_uri()])
-        for key, value in comp.parameters.items():
-            v = fmu.vars[key]
-            text = repr(float(value)) if v.type == "Real" else str(int(value))
-            plan.append(["set", comp.name, TYPES[v.type], v.valueReference, text])
-
-    def ref(name):
-        inst, var = name.split(".", 1)
-        comp = next(c for c in master.components if c.name == inst)
-        v = by_path[str(Path(comp.fmu).resolve())].vars[var]
-        return [inst, TYPES[v.type], v.valueReference]
-
-    for con in master.connections:
-        plan.append(["connect", *ref(con.source), *ref(con.target)[::2]])
-    recorded = [r for r in system.recorded(case) if r in reference.columns]
-    plan += [["record", *ref(r)] for r in recorded]
+    plan, recorded = system_plan(case, fmu_dir, sc_fmus, reference.columns)
     plan.append(["run", case.step, reference.steps])
     proc, rows, text = _run(host, plan, tmp_path)
     assert proc.returncode == 0, text[-3000:]
