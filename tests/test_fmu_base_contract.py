@@ -363,7 +363,15 @@ def _corrupt(state, path, value):
     return state
 
 
-_DELETE = object()
+class _Deleted:
+    """The marker of a field taken out of the state (its repr names the test case the
+    same way in every process)."""
+
+    def __repr__(self) -> str:
+        return "<deleted>"
+
+
+_DELETE = _Deleted()
 
 CORRUPTIONS = [
     (("format",), "other-format-9", "not a state of an FMU of this project"),
