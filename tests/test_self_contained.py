@@ -364,7 +364,7 @@ def test_a_self_contained_fmu_whose_runtime_cannot_load_says_why(sc_fmus, host, 
     shutil.copytree(fmu.dir, moved)
     (moved / "resources" / runtime_bundle.LIBRARY).write_bytes(b"\x7fELF truncated")
     plan = _plan_one(fmu, "WindField")
-    plan[0][2] = moved / "binaries" / "linux64" / plan[0][2].name
+    plan[0][2] = moved / "binaries" / "linux64" / Path(plan[0][2]).name
     plan[0][4] = (moved / "resources").as_uri()
     proc, rows, text = _run(host, plan, tmp_path)
     assert proc.returncode == 2, text[-3000:]
