@@ -23,6 +23,10 @@ speed floor's time constant).  A measurement script: it asserts nothing.
     python tools/phases.py                                   # the calibrated square
     python tools/phases.py --scenarios table2_square table2_square_turn30 --markdown
     python tools/phases.py --plant jsbsim --only constants
+    python tools/phases.py --configs baseline stopping_fraction=0.3 --json phases.json
+
+``python tools/calibrate.py report`` prints these tables for the calibrated square on
+both plants, with the other figures of docs/calibration.md.
 """
 
 from __future__ import annotations
@@ -167,13 +171,22 @@ def main(argv=None) -> int:
                     help="override the scenarios' plant")
     ap.add_argument("--only", choices=("deviations", "constants"),
                     help="only the printed-form reverts, or only the constants' steps")
+    ap.add_argument("--configs", nargs="+", metavar="KEY",
+                    help="only these configurations: " + ", ".join(c.key for c in configs()))
     ap.add_argument("--markdown", action="store_true", help="markdown tables")
     ap.add_argument("--json", metavar="PATH", help="write every row here")
     args = ap.parse_args(argv)
+    chosen = configs(args.only)
+    if args.configs:
+        by_key = {c.key: c for c in configs()}
+        unknown = [k for k in args.configs if k not in by_key]
+        if unknown:
+            ap.error(f"--configs: unknown {', '.join(unknown)}; known: {', '.join(by_key)}")
+        chosen = [by_key[k] for k in args.configs]
     all_rows = []
     for name in args.scenarios:
         results = []
-        for cfg in configs(args.only):
+        for cfg in chosen:
             row = measure(name, cfg, args.plant)
             results.append(row)
             print(f"# {name} {cfg.key}: {_f(row['time_s'])} s, join {_f(row['join_s'])} s "
