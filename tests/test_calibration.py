@@ -1,10 +1,11 @@
-"""Issue 18's calibration: the family of wind stand-ins (alternating airstreams) and its
+"""The calibration to the note's Table 2: the family of wind stand-ins (alternating airstreams) and its
 campaign keys, the measure of the Fig. 5 transient (convergence onto the tanker's
 flight path), and the calibrated scenarios against the note."""
 
 from __future__ import annotations
 
-import dataclasses
+import importlib.util
+import json
 import math
 import sys
 import tomllib
@@ -12,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim import reference, scenario
+from cosim import scenario
 from cosim.campaigns import campaign
 from cosim.campaigns.campaign import CampaignError
-from cosim.units import DEG, FPS, FT
+from cosim.units import FT
 from plant_models import MAX_POINTS, WindProfile
 from plant_models.wind import MIN_RAMP, airstream_table
 
@@ -128,23 +129,25 @@ def test_score_is_within_one_exactly_at_the_acceptance():
 
 
 # --- the calibrated scenarios -----------------------------------------------------------
-def _calibrated(name, plant="point-mass"):
-    case = scenario.load(f"{name}_calibrated").case
-    return dataclasses.replace(case, plant=plant)
+#: What `python tools/calibrate.py report --write` measured (docs/calibration.md quotes it).
+PINS = json.loads(calibrate.PINS_PATH.read_text())
 
 
-def _end_state(res):
-    assert res.error is None and res.rendezvous
-    f = res.final
-    assert f["distance"] / FT < 19.0
-    assert f["heading_error"] / DEG < 0.01
-    assert f["airspeed_error"] / FPS < 0.7
+def _plants():
+    return ["point-mass", pytest.param("jsbsim", marks=pytest.mark.skipif(
+        importlib.util.find_spec("jsbsim") is None, reason="the 6-DOF plant needs jsbsim"))]
 
 
 @pytest.fixture(scope="module")
-def point_mass():
-    return {name: reference.simulate(_calibrated(name), record_every=40)
-            for name in ("fig2", *CALIBRATED)}
+def flown():
+    """Every calibrated scenario flown once per plant, as the report flies it."""
+    cache = {}
+
+    def get(plant, name):
+        if (plant, name) not in cache:
+            cache[plant, name] = calibrate.fly_calibrated(name, plant)
+        return cache[plant, name]
+    return get
 
 
 def test_todays_scenarios_are_not_the_calibrated_ones():
@@ -153,34 +156,48 @@ def test_todays_scenarios_are_not_the_calibrated_ones():
         b = tomllib.loads(scenario.resolve(f"{name}_calibrated").read_text())
         assert a["receiver"] == b["receiver"]          # the note's start
         assert a["wind"] != b["wind"] and a["tanker"] != b["tanker"]
+        # the note's turn "after 30 s", flown on the plant the note's times come from
+        assert b["tanker"]["maneuver"][0]["start_s"] == 30.0
+        assert b["simulation"]["plant"] == "jsbsim"
 
 
+@pytest.mark.parametrize("plant", _plants())
 @pytest.mark.parametrize("name", ["fig2", *CALIBRATED])
-def test_calibrated_starts_meet_the_note_end_state_on_the_point_mass(point_mass, name):
-    _end_state(point_mass[name])
+def test_calibrated_starts_meet_the_note_end_state_at_the_documented_times(flown, plant, name):
+    got = flown(plant, name)
+    assert got["rendezvous"]
+    assert got["final_distance_ft"] < 19.0
+    assert got["heading_error_deg"] < 0.01
+    assert got["airspeed_error_fps"] < 0.7
+    pin = PINS[plant][name]
+    # the documented times, to the step (a change of the law, the plants or the
+    # scenarios that moves them fails here: regenerate with `calibrate.py report --write`)
+    assert got["time_s"] == pytest.approx(pin["time_s"], abs=1e-6), (plant, name)
+    assert got["join_s"] == pytest.approx(pin["join_s"], abs=1e-6), (plant, name)
 
 
-def test_calibrated_times_against_the_note(point_mass):
-    times = {n.split("_")[1]: point_mass[n].time for n in CALIBRATED}
+@pytest.mark.parametrize("plant", _plants())
+def test_calibrated_times_against_the_note(flown, plant):
+    times = {s: flown(plant, f"table2_{s}")["time_s"] for s in calibrate.STARTS}
     assert times["diamond"] < min(times["square"], times["circle"])    # the note's order
-    case = _calibrated("table2_square")
-    conv = calibrate.convergence_time(point_mass["table2_square"].columns,
-                                      calibrate.maneuver_end(case))
-    objective, worst = calibrate.score(times, conv)
-    assert worst <= calibrate.ACHIEVED_WORST_ND, (times, conv)
-    # the diamond and the circle within issue 18's 10 %; the square and its transient
-    # are the calibration's shortfall (docs/calibration.md)
-    for s in ("diamond", "circle"):
-        assert abs(times[s] / calibrate.NOTE_TIMES_S[s] - 1.0) <= calibrate.TIME_TOLERANCE_ND
+    join = flown(plant, "table2_square")["join_s"]
+    objective, worst = calibrate.score(times, join)
+    assert worst <= calibrate.ACHIEVED_WORST_ND[plant], (times, join)
+    if plant == "jsbsim":       # the note's times are 6-DOF times: the goals, each
+        for s, t in times.items():
+            assert abs(t / calibrate.NOTE_TIMES_S[s] - 1.0) <= calibrate.TIME_TOLERANCE_ND
+        assert abs(join / calibrate.NOTE_CONVERGENCE_S - 1.0) <= 0.10
 
 
-@pytest.mark.parametrize("name", ["fig2", *CALIBRATED])
-def test_calibrated_starts_meet_the_note_end_state_in_6dof(name):
-    pytest.importorskip("jsbsim")
-    _end_state(reference.simulate(_calibrated(name, "jsbsim"), record_every=400))
+def test_the_documented_figures_are_the_pinned_ones():
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "calibration.md").read_text()
+    for plant in PINS:
+        for name in ("table2_square", "table2_diamond", "table2_circle"):
+            assert f"{PINS[plant][name]['time_s']:.1f}" in doc, (plant, name)
+    assert f"{PINS['jsbsim']['table2_square']['join_s']:.1f}" in doc
 
 
 def test_the_calibrated_files_are_what_the_calibration_writes(tmp_path):
-    camp = campaign.load("calibration_local")
-    for path in calibrate.write_scenarios(camp, 17, tmp_path):
+    camp = campaign.load(calibrate.CALIBRATED_CAMPAIGN)
+    for path in calibrate.write_scenarios(camp, calibrate.CALIBRATED_CASE, tmp_path):
         assert path.read_text() == (scenario.SCENARIO_DIR / path.name).read_text(), path.name

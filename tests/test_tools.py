@@ -57,6 +57,22 @@ def test_ablation_baseline_and_one_revert_on_fig2(tmp_path):
     assert "baseline" in text
 
 
+def test_phases_measures_the_join_and_the_closing_per_configuration(tmp_path):
+    out = tmp_path / "phases.json"
+    text = run_tool("phases.py", "--scenarios", "table2_square_calibrated", "--plant",
+                    "point-mass", "--configs", "baseline", "stopping_fraction=0.05",
+                    "--json", out)
+    base, low = json.loads(out.read_text())
+    assert (base["config"], low["config"]) == ("baseline", "stopping_fraction=0.05")
+    for r in (base, low):
+        assert r["plant"] == "point-mass" and r["join_s"] > 30.0
+        assert r["closing_s"] == pytest.approx(r["time_s"] - r["join_s"])
+    # a tighter stopping-distance bound lets the receiver close more slowly
+    assert low["join_excess_fps"] < base["join_excess_fps"]
+    assert low["closing_s"] > base["closing_s"]
+    assert "join, s" in text and "rho = 0.05" in text
+
+
 def test_bench_fmu_step_prints_a_per_step_cost(fmus):
     fmu_dir = next(iter(fmus.values())).path.parent
     text = run_tool("bench_fmu_step.py", "--fmus", fmu_dir, "--steps", 200)

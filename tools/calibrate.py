@@ -1,21 +1,26 @@
-"""Calibrate the unknown tanker turn and wind stand-ins to the note's Table 2 (issue 18).
+"""Calibrate the unknown tanker turn and wind stand-ins to the note's Table 2.
 
 Each case of a calibration campaign (``cosim/campaigns/calibration*.toml``: the tanker
-turn and the alternating airstreams varied, expanded by the project's own campaign code,
+turn, the alternating airstreams and, in the ``calibration_turn30`` stages, the law's
+stopping-distance bound varied, expanded by the project's own campaign code,
 :class:`cosim.campaigns.campaign.Campaign`) is flown from the three Table 2 starts (the
 receiver sections of the shipped ``table2_square``, ``table2_diamond`` and
 ``table2_circle`` scenarios) with the in-process reference engine
-(:func:`cosim.reference.simulate`, bit-identical to the FMU path), point mass, 80 Hz.
-Each gives the three times to rendezvous and, for the square, the time the receiver
-converges onto the tanker's flight path (:func:`convergence_time`), scored against the
-note (:func:`score`).  A measurement script: it asserts nothing.
+(:func:`cosim.reference.simulate`, bit-identical to the FMU path), 80 Hz, on the
+campaign's plant (the point mass, or the 6-DOF plant where the campaign sets
+``simulation.plant``).  Each gives the three times to rendezvous and, for the square,
+the time the receiver converges onto the tanker's flight path
+(:func:`convergence_time`), scored against the note (:func:`score`).  A measurement
+script: it asserts nothing.
 
-    python tools/calibrate.py run --campaign calibration --processes 2 --csv coarse.csv
-    python tools/calibrate.py top coarse.csv refine.csv --n 10
-    python tools/calibrate.py write --campaign calibration_refine --case 17
-    python tools/calibrate.py sensitivity --campaign calibration_refine --case 17
+    python tools/calibrate.py run --campaign calibration_turn30_local --csv local.csv
+    python tools/calibrate.py top coarse.csv local.csv --n 10
+    python tools/calibrate.py write --campaign calibration_turn30_local --case 0
+    python tools/calibrate.py sensitivity --campaign calibration_turn30_local --case 0 \
+        --csv sens.csv
+    python tools/calibrate.py report --write    # every figure of docs/calibration.md
     python tools/calibrate.py fig2                      # starts around Fig. 2's
-    python tools/calibrate.py figure coarse.csv refine.csv --sensitivity sens.csv
+    python tools/calibrate.py figure coarse.csv local.csv --sensitivity sens.csv
 
 ``run`` appends to ``--csv`` and skips the cases already in it (a stopped run resumes).
 ``write`` writes ``cosim/scenarios/{fig2,table2_*}_calibrated.toml`` from one case.
@@ -42,14 +47,14 @@ from cosim.units import FT
 #: "at approximately 295 s, when the receiver converges onto the tanker's flight path".
 NOTE_TIMES_S = {"square": 453.0, "diamond": 316.0, "circle": 496.0}
 NOTE_CONVERGENCE_S = 295.0
-#: The acceptance of issue 18: each time within 10 %, the transient within 30 s.
+#: The acceptance: each time within 10 %, the transient within 30 s.
 TIME_TOLERANCE_ND = 0.10
 CONVERGENCE_TOLERANCE_S = 30.0
 STARTS = tuple(NOTE_TIMES_S)
-#: What the calibration reached (docs/calibration.md): the calibrated point's worst
-#: normalised error (see :func:`score`) was 2.32, the square's convergence time; rounded up, the bound
-#: tests/test_calibration.py holds the shipped calibrated scenarios to.
-ACHIEVED_WORST_ND = 2.5
+#: What the calibration reached (docs/calibration.md), the bound tests/test_calibration.py
+#: holds the shipped calibrated scenarios to: the worst normalised error (see
+#: :func:`score`) within 1 on both plants, the acceptance (6-DOF 0.84, point mass 0.91).
+ACHIEVED_WORST_ND = {"jsbsim": 1.0, "point-mass": 1.0}
 #: The order the starts are flown in: the quickest first, as a start that misses ends the case.
 FLY_ORDER = ("diamond", "square", "circle")
 #: Convergence onto the tanker's flight path: within this distance of the path the
@@ -101,7 +106,7 @@ def score(times: dict, converge_s: float) -> tuple[float, float]:
     """(objective, worst): the normalised errors are each time's error over 10 % of the
     note's and the convergence time's over 30 s; the objective is their sum of
     squares (infinite if a start does not reach rendezvous), the worst their largest
-    magnitude (<= 1: issue 18's acceptance)."""
+    magnitude (<= 1: the acceptance)."""
     errs = [(times[s] - NOTE_TIMES_S[s]) / (TIME_TOLERANCE_ND * NOTE_TIMES_S[s])
             for s in STARTS]
     errs.append((converge_s - NOTE_CONVERGENCE_S) / CONVERGENCE_TOLERANCE_S)
@@ -235,7 +240,7 @@ def cmd_top(args) -> int:
     acc = sum(1 for r in rows if r["worst_nd"] <= 1.0)
     fastest = sum(1 for r in rows if r.get("diamond_fastest") == "True")
     print(f"{len(rows)} cases: {met} reach rendezvous from all three starts, "
-          f"{fastest} with the diamond fastest, {acc} within issue 18's acceptance")
+          f"{fastest} with the diamond fastest, {acc} within the acceptance (worst <= 1)")
     print("  ".join(["source", "case", *[k.split(".")[-1] for k in keys], "square",
                      "diamond", "circle", "converge", "objective", "worst"]))
     for r in rows[:args.n]:
@@ -280,13 +285,16 @@ def write_scenarios(camp, index: int, out_dir: Path) -> list[Path]:
         title = src["name"]
         d = copy.deepcopy(data)
         d["receiver"] = src["receiver"]
-        d["simulation"] = src["simulation"]
+        d["simulation"] = dict(src["simulation"])
+        if "plant" in data.get("simulation", {}):     # the plant the calibration flew
+            d["simulation"]["plant"] = data["simulation"]["plant"]
         lines = [
-            f"# {title}, calibrated (issue 18; docs/calibration.md).",
-            f"# The receiver's start is the note's, as in {name}.toml.  The tanker turn and the",
-            "# wind are the stand-ins of the calibration: case "
-            f"{index} of the campaign '{camp.name}'",
-            f"# (cosim/campaigns/{Path(camp.source).name}), whose varied values are:",
+            f"# {title}, calibrated (docs/calibration.md).",
+            f"# The receiver's start is the note's, as in {name}.toml.  The tanker turn, the",
+            "# wind and the law's constants set below are those of the calibration: case "
+            f"{index} of",
+            f"# the campaign '{camp.name}' (cosim/campaigns/{Path(camp.source).name}), "
+            "whose varied values are:",
             params,
             "# written by `python tools/calibrate.py write --campaign "
             f"{Path(camp.source).stem} --case {index}`.",
@@ -322,6 +330,220 @@ def cmd_write(args) -> int:
     return 0
 
 
+# --- the calibrated scenarios: times, joins and pins -----------------------------------
+#: The shipped calibrated scenarios (``{name}_calibrated.toml``) and the plants reported.
+CALIBRATED = ("fig2", *(f"table2_{s}" for s in STARTS))
+PLANTS = ("jsbsim", "point-mass")
+#: The calibrated scenarios' figures on both plants, as `report --write` measured them:
+#: the numbers docs/calibration.md quotes and tests/test_calibration.py holds them to.
+PINS_PATH = Path(__file__).resolve().parents[1] / "docs" / "calibration_data" / "calibrated.json"
+#: The campaign and case the calibrated scenarios are written from (`write`).
+CALIBRATED_CAMPAIGN = "calibration_turn30_local"
+CALIBRATED_CASE = 0
+
+
+def fly_calibrated(name: str, plant: str) -> dict:
+    """One shipped calibrated scenario on ``plant``: its figures in the note's units."""
+    import dataclasses
+    case = dataclasses.replace(scenario.load(f"{name}_calibrated").case, plant=plant)
+    every = max(1, round(1.0 / (RECORD_HZ * case.step)))
+    r = reference.simulate(case, record_every=every)
+    f = r.final
+    return {"rendezvous": r.rendezvous, "time_s": r.time if r.rendezvous else math.nan,
+            "join_s": convergence_time(r.columns, maneuver_end(case)),
+            # the same condition at any time, the tanker's turn included
+            "join_any_s": convergence_time(r.columns),
+            "final_distance_ft": f["distance"] / FT,
+            "heading_error_deg": math.degrees(f["heading_error"]),
+            "airspeed_error_fps": f["airspeed_error"] / FT}
+
+
+def measure_calibrated(plants=PLANTS) -> dict:
+    """{plant: {scenario: figures}} for every shipped calibrated scenario."""
+    out = {}
+    for plant in plants:
+        out[plant] = {}
+        for name in CALIBRATED:
+            out[plant][name] = fly_calibrated(name, plant)
+            print(f"# {name}_calibrated, {plant}: {_fmt(out[plant][name]['time_s'])} s, "
+                  f"join {_fmt(out[plant][name]['join_s'])} s", file=sys.stderr, flush=True)
+    return out
+
+
+def calibrated_table(figs: dict) -> str:
+    """The docs' result table: each start on both plants against the note."""
+    head = ("| start | note, s | 6-DOF, s | vs note | point mass, s | vs note | join onto "
+            "the tanker's path, s: 6-DOF / point mass | final distance, ft | heading "
+            "error, deg | airspeed error, ft/s |\n|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    six, pm = figs["jsbsim"], figs["point-mass"]
+    for name in CALIBRATED:
+        s = name.split("_")[-1]
+        note = NOTE_TIMES_S.get(s)
+
+        def rel(t):
+            return f"{100 * (t / note - 1):+.1f}%" if note and math.isfinite(t) else ""
+        a, b = six[name], pm[name]
+        lines.append(
+            f"| {'Fig. 2' if s == 'fig2' else 'Table 2, ' + s} | {note or ''} | "
+            f"**{a['time_s']:.1f}** | {rel(a['time_s'])} | {b['time_s']:.1f} | "
+            f"{rel(b['time_s'])} | {_fmt(a['join_s'])} / {_fmt(b['join_s'])} | "
+            f"{a['final_distance_ft']:.2g} / {b['final_distance_ft']:.2g} | "
+            f"{a['heading_error_deg']:.2g} / {b['heading_error_deg']:.2g} | "
+            f"{a['airspeed_error_fps']:.2g} / {b['airspeed_error_fps']:.2g} |")
+    for plant, figs_p in (("6-DOF", six), ("point mass", pm)):
+        times = {s: figs_p[f"table2_{s}"]["time_s"] for s in STARTS}
+        obj, worst = score(times, figs_p["table2_square"]["join_s"])
+        lines.append(f"\n{plant}: objective {obj:.2f}, worst normalised error {worst:.2f}, "
+                     f"diamond fastest: "
+                     f"{'yes' if times['diamond'] < min(times['square'], times['circle']) else 'no'}")
+    return "\n".join(lines)
+
+
+# --- the assumptions where the note is silent -------------------------------------------
+def fly_starts(data: dict) -> dict:
+    """{start: (time or NaN, Result, Case)}: the three Table 2 starts flown with
+    ``data``'s tanker, wind and settings (every start, even after a miss)."""
+    out = {}
+    for s, rec in table2_receivers().items():
+        d = copy.deepcopy(data)
+        d["receiver"] = copy.deepcopy(rec)
+        out[s] = fly(d)
+    return out
+
+
+def _first_within(result, distance_ft: float) -> float:
+    c = result.columns
+    for t, rn, re_, tn, te in zip(c["time"], c["receiver.north"], c["receiver.east"],
+                                  c["tanker.north"], c["tanker.east"]):
+        if math.hypot(rn - tn, re_ - te) <= distance_ft * FT:
+            return t
+    return math.nan
+
+
+def _split_turn(data: dict, straight_s: float) -> dict:
+    """The same heading change in two equal turns with ``straight_s`` of straight
+    flight between them."""
+    d = copy.deepcopy(data)
+    turn = d["tanker"]["maneuver"][0]
+    half = 0.5 * turn["duration_s"]
+    first = dict(turn, duration_s=half)
+    second = dict(turn, start_s=turn["start_s"] + half + straight_s, duration_s=half)
+    d["tanker"]["maneuver"] = [first, second]
+    return d
+
+
+def assumptions(camp_name: str, index: int) -> list[tuple[str, dict]]:
+    """(what is assumed otherwise, {start: time, "join": join time}) for each of the
+    assumptions where the note is silent, on the campaign case's plant."""
+    camp = campaign_mod.load(camp_name)
+    spec = camp.case(index)
+    values = {**camp.fixed, **spec.inputs}
+
+    def with_values(**changes):
+        d = copy.deepcopy(camp.base)
+        campaign_mod.apply(d, {**values, **changes})
+        return d
+
+    def row(label, flown, times=None):
+        t = {s: flown[s][0] for s in STARTS} if times is None else times
+        sq = flown["square"]
+        join = convergence_time(sq[1].columns, maneuver_end(sq[2]))
+        print(f"# {label}: " + " / ".join(_fmt(t[s]) for s in STARTS), file=sys.stderr,
+              flush=True)
+        return label, {**t, "join": join}
+
+    rows = []
+    base = fly_starts(spec.scenario)
+    rows.append(row("as calibrated", base))
+    hold = base["square"][2].hold_time
+    rows.append(row(f"time at the start of the final {hold:.0f} s hold (not at the "
+                    "declaration)", base, {s: base[s][0] - hold for s in STARTS}))
+    for ft in (100.0, 19.0):
+        rows.append(row(f"time of first coming within {ft:.0f} ft", base,
+                        {s: _first_within(base[s][1], ft) for s in STARTS}))
+    gate = copy.deepcopy(spec.scenario)
+    for ft, label in ((1e7, "no range gate (the note's closure rule alone)"),
+                      (1000.0, "a 1,000 ft range gate")):
+        gate.setdefault("rendezvous", {})["range_max_ft"] = ft
+        rows.append(row(label, fly_starts(gate)))
+    calm = copy.deepcopy(spec.scenario)
+    calm["wind"] = {}
+    rows.append(row("calm (no wind)", fly_starts(calm)))
+    first = copy.deepcopy(spec.scenario)
+    first["wind"] = scenario.read_toml(scenario.resolve("table2_square"), "scenario")["wind"]
+    rows.append(row("the uncalibrated stand-in wind (+-40 ft/s triangle, table2_*.toml)",
+                    fly_starts(first)))
+    for shape in (0.0, 1.0):
+        rows.append(row(f"wind shape {shape:g} ({'triangle' if shape == 0 else 'near-square'}"
+                        " airstreams)", fly_starts(with_values(**{"wind.shape_nd": shape}))))
+    rows.append(row("no uniform part (equal north and south airstreams)",
+                    fly_starts(with_values(**{"wind.uniform_north_fps": 0.0}))))
+    rows.append(row("the turn in two halves, 60 s straight between",
+                    fly_starts(_split_turn(spec.scenario, 60.0))))
+    return rows
+
+
+def row_permutations(times: dict, join: float) -> list[tuple[str, float, float]]:
+    """(assignment, objective, worst) of the note's three times to the three starts in
+    every order: what the row-to-symbol inference is worth."""
+    import itertools
+    note = [NOTE_TIMES_S[s] for s in STARTS]
+    out = []
+    for perm in itertools.permutations(range(3)):
+        assigned = dict(zip(STARTS, (note[i] for i in perm)))
+        errs = [(times[s] - assigned[s]) / (TIME_TOLERANCE_ND * assigned[s]) for s in STARTS]
+        errs.append((join - NOTE_CONVERGENCE_S) / CONVERGENCE_TOLERANCE_S)
+        label = ", ".join(f"{s} {assigned[s]:.0f} s" for s in STARTS)
+        out.append((label, sum(e * e for e in errs), max(abs(e) for e in errs)))
+    return out
+
+
+def assumptions_table(rows) -> str:
+    base = rows[0][1]
+    lines = ["| assumed instead | square, s | diamond, s | circle, s | square's join, s |",
+             "|---|---|---|---|---|"]
+    for label, r in rows:
+        cells = []
+        for k in (*STARTS, "join"):
+            v = r[k]
+            d = "" if r is base or not math.isfinite(v) else f" ({v - base[k]:+.1f})"
+            cells.append(_fmt(v) + d)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def cmd_report(args) -> int:
+    """Every figure of docs/calibration.md's result sections, from the shipped files."""
+    import json
+    parts = set(args.parts)
+    if "times" in parts:
+        figs = measure_calibrated()
+        print("## The calibrated scenarios\n")
+        print(calibrated_table(figs))
+        six = figs["jsbsim"]
+        print("\n## The note's times assigned to the starts in every order (6-DOF)\n")
+        print("| assignment | objective | worst |\n|---|---|---|")
+        times = {s: six[f"table2_{s}"]["time_s"] for s in STARTS}
+        for label, obj, worst in row_permutations(times, six["table2_square"]["join_s"]):
+            print(f"| {label} | {obj:.2f} | {worst:.2f} |")
+        if args.write:
+            PINS_PATH.write_text(json.dumps(figs, indent=1, sort_keys=True) + "\n")
+            print(f"\nwrote {PINS_PATH}", file=sys.stderr)
+    if "assumptions" in parts:
+        print(f"\n## The assumptions ({args.campaign} case {args.case})\n")
+        print(assumptions_table(assumptions(args.campaign, args.case)))
+    if "phases" in parts:
+        import phases
+        for plant in PLANTS:
+            results = [phases.measure("table2_square_calibrated", cfg, plant)
+                       for cfg in phases.configs()]
+            print(f"\n## The square's phases by ablation ({plant})\n")
+            print(phases.ablation.table(list(phases.HEADERS), phases.rows_for(results),
+                                        True))
+    return 0
+
+
 # --- sensitivity ----------------------------------------------------------------------
 #: One-at-a-time perturbations around the calibrated point: key -> steps (the key's unit).
 SENSITIVITY = {
@@ -336,6 +558,7 @@ SENSITIVITY = {
     "wind.phase_deg": (-10.0, 10.0),
     "wind.shape_nd": (-0.1, 0.1),
     "wind.uniform_north_fps": (-2.0, 2.0),
+    "guidance.stopping_fraction": (-0.02, 0.02),
 }
 
 
@@ -383,8 +606,11 @@ def camp_mod_get(data: dict, key: str):
 
 def cmd_sensitivity(args) -> int:
     tasks = [(args.campaign, args.case, "", 0.0)]
+    camp = campaign_mod.load(args.campaign)
+    spec = camp.case(args.case)
+    # a key of the law only where the campaign moves it (elsewhere it is the default)
     tasks += [(args.campaign, args.case, k, s) for k, steps in SENSITIVITY.items()
-              for s in steps]
+              for s in steps if not k.startswith("guidance.") or k in spec.inputs]
     fields = ["key", "step", *RESULT_FIELDS[1:]]
     pool = (multiprocessing.get_context("spawn").Pool(args.processes)
             if args.processes > 1 else None)
@@ -555,6 +781,14 @@ def main(argv=None) -> int:
     p.add_argument("--case", type=int, required=True)
     p.add_argument("--processes", type=int, default=1)
     p.add_argument("--csv", required=True)
+    p = sub.add_parser("report", help="the figures of docs/calibration.md from the shipped "
+                                      "calibrated scenarios (and the pins the tests hold)")
+    p.add_argument("--parts", nargs="+", choices=("times", "assumptions", "phases"),
+                   default=["times", "assumptions", "phases"])
+    p.add_argument("--campaign", default=CALIBRATED_CAMPAIGN)
+    p.add_argument("--case", type=int, default=CALIBRATED_CASE)
+    p.add_argument("--write", action="store_true",
+                   help=f"write the calibrated figures to {PINS_PATH.name}")
     p = sub.add_parser("fig2", help="the calibrated stand-ins from starts around Fig. 2's")
     p.add_argument("--scenario", default="fig2_calibrated")
     p.add_argument("--plant", choices=("point-mass", "jsbsim"))
@@ -568,7 +802,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="docs")
     args = ap.parse_args(argv)
     return {"run": cmd_run, "top": cmd_top, "write": cmd_write,
-            "sensitivity": cmd_sensitivity, "fig2": cmd_fig2, "figure": cmd_figure}[args.cmd](args)
+            "sensitivity": cmd_sensitivity, "fig2": cmd_fig2, "figure": cmd_figure,
+            "report": cmd_report}[args.cmd](args)
 
 
 if __name__ == "__main__":
