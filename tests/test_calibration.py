@@ -91,11 +91,17 @@ def test_airstream_keys_of_a_campaign_set_the_wind_table(tmp_path):
 
 
 def test_the_calibration_campaigns_expand():
-    for name in ("calibration", "calibration_refine", "calibration_local"):
+    for name in ("calibration", "calibration_refine", "calibration_local",
+                 "calibration_turn30", "calibration_turn30_local"):
         camp = campaign.load(name)
         spec = camp.case(camp.n_cases - 1)
         assert "wind.airstream_fps" in spec.inputs
-        scenario.parse(spec.scenario)
+        case = scenario.parse(spec.scenario).case
+        if name.startswith("calibration_turn30"):
+            # the note's turn from 30 s, its 6-DOF plant, rho moved in the case alone
+            assert case.flight_plan.segments[0].start == 30.0
+            assert case.plant == "jsbsim"
+            assert case.guidance.stopping_fraction == spec.inputs["guidance.stopping_fraction"]
 
 
 # --- the Fig. 5 transient: convergence onto the tanker's flight path -------------------

@@ -692,7 +692,7 @@ def cmd_figure(args) -> int:
     axes[0].legend(fontsize=7, loc="upper left")
     fig.colorbar(sc, ax=axes, label="square: convergence onto the tanker path, s")
     fig.suptitle("Calibration cases that reach rendezvous from all three Table 2 starts "
-                 "(point mass)")
+                 f"({args.plant_label})")
     fig.savefig(out / "calibration_cases.png", dpi=110, bbox_inches="tight")
     print(f"wrote {out / 'calibration_cases.png'}")
 
@@ -719,8 +719,8 @@ def cmd_figure(args) -> int:
                            fontsize=7, rotation=30)
         ax.axhline(0, color="k", lw=0.8)
         ax.set_ylabel("change from the calibrated point, s")
-        ax.set_title("Sensitivity around the calibrated point (point mass): one key "
-                     "at a time")
+        ax.set_title(f"Sensitivity around the calibrated point ({args.plant_label}): "
+                     "one key at a time")
         ax.legend(fontsize=7, ncol=4)
         ax.grid(axis="y", alpha=0.3)
         fig.savefig(out / "calibration_sensitivity.png", dpi=110, bbox_inches="tight")
@@ -745,7 +745,7 @@ def cmd_figure(args) -> int:
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        ax.set_title("Calibrated Table 2 tracks (point mass), as the note's Fig. 4")
+        ax.set_title(f"Calibrated Table 2 tracks ({args.plant_label}), as the note's Fig. 4")
         fig.savefig(out / "calibration_tracks.png", dpi=110, bbox_inches="tight")
         print(f"wrote {out / 'calibration_tracks.png'}")
     return 0
@@ -799,6 +799,8 @@ def main(argv=None) -> int:
     p.add_argument("--calibrated", type=float, nargs=3,
                    metavar=("SQUARE", "DIAMOND", "CIRCLE"))
     p.add_argument("--tracks", action="store_true", help="also the calibrated tracks")
+    p.add_argument("--plant-label", default="6-DOF",
+                   help="the plant the runs flew, for the titles (default 6-DOF)")
     p.add_argument("--out", default="docs")
     args = ap.parse_args(argv)
     return {"run": cmd_run, "top": cmd_top, "write": cmd_write,
