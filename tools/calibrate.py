@@ -373,8 +373,8 @@ def measure_calibrated(plants=PLANTS) -> dict:
 def calibrated_table(figs: dict) -> str:
     """The docs' result table: each start on both plants against the note."""
     head = ("| start | note, s | 6-DOF, s | vs note | point mass, s | vs note | join onto "
-            "the tanker's path, s: 6-DOF / point mass | final distance, ft | heading "
-            "error, deg | airspeed error, ft/s |\n|---|---|---|---|---|---|---|---|---|---|")
+            "the tanker's path, s: 6-DOF / point mass | final distance, ft (6-DOF / "
+            "point mass) | heading error, deg | airspeed error, ft/s |\n|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     six, pm = figs["jsbsim"], figs["point-mass"]
     for name in CALIBRATED:
