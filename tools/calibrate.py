@@ -591,7 +591,11 @@ def _sens_task(task) -> dict:
         else:
             values[key] = float(camp_mod_get(spec.scenario, key)) + step
         data = copy.deepcopy(camp.base)
-        campaign_mod.apply(data, values)
+        try:
+            campaign_mod.apply(data, values)
+        except campaign_mod.CampaignError as exc:     # a step out of the key's range
+            row.update(met=False, objective_nd=math.nan, worst_nd=math.nan, error=str(exc))
+            return row
         row.update(evaluate(data))
     row["cpu_s"] = time.process_time() - cpu0
     return row
@@ -611,7 +615,7 @@ def cmd_sensitivity(args) -> int:
     # a key of the law only where the campaign moves it (elsewhere it is the default)
     tasks += [(args.campaign, args.case, k, s) for k, steps in SENSITIVITY.items()
               for s in steps if not k.startswith("guidance.") or k in spec.inputs]
-    fields = ["key", "step", *RESULT_FIELDS[1:]]
+    fields = ["key", "step", *RESULT_FIELDS[1:], "error"]
     pool = (multiprocessing.get_context("spawn").Pool(args.processes)
             if args.processes > 1 else None)
     with open(args.csv, "w", newline="") as fh:
