@@ -25,43 +25,35 @@ from .units import DEG, FPS2  # noqa: E402
 from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED,  # noqa: E402
                          EXIT_INVALID, EXIT_NOT_MET as EXIT_NO_RENDEZVOUS,
                          EXIT_OK as EXIT_RENDEZVOUS, ensure_fmus, fail as _fail,
-                         fmus_option, load_scenario, lock_out_dir, prepare_out_dir, slug,
-                         unlock_out_dirs)
-
-
-def _summary_table(summary: dict) -> str:
-    def fmt(key, v):
-        if key == "rendezvous":
-            return "yes" if v else "no"
-        if key == "error":
-            return v or "none"
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.6g}"
-        return str(v)
-    width = max(len(label) for _, label in report.SUMMARY)
-    return "\n".join(f"  {label:<{width}}  {fmt(key, summary[key])}"
-                     for key, label in report.SUMMARY)
+                         default_out_dir, fmus_option, load_scenario, lock_out_dir,
+                         prepare_out_dir, unlock_out_dirs)
 
 
 class _Progress:
-    """tqdm bar over simulated time with real-time factor and range."""
+    """tqdm bar over simulated time with real-time factor and range.
 
-    def __init__(self, total: float):
+    The bar is shown at once; its clock starts with the first simulated second, so
+    that the time to the stop time is estimated from the stepping alone, not from the
+    start of the FMU instances before it."""
+
+    def __init__(self, total: float, file=None):
         from tqdm import tqdm
         import time
         self._time = time.perf_counter
-        self.t0 = self._time()
-        self.bar = tqdm(total=round(total), unit="sim-s", dynamic_ncols=True,
+        self.t0 = self.t_first = None
+        self.bar = tqdm(total=round(total), unit="sim-s", dynamic_ncols=True, file=file,
                         bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]")
         self.last = 0.0
 
     def __call__(self, t: float, rng: float) -> None:
+        if self.t0 is None:        # the first step: from here on the rate is the run's
+            self.t0, self.t_first = self._time(), t
+            self.bar.unpause()
         wall = self._time() - self.t0
         self.bar.update(t - self.last)
         self.last = t
-        self.bar.set_postfix_str(f"RTF {t / wall if wall > 0 else 0:.0f}x, "
+        rtf = (t - self.t_first) / wall if wall > 0 else 0
+        self.bar.set_postfix_str(f"RTF {rtf:.0f}x, "
                                  f"range {rng / 0.3048:,.0f} ft", refresh=False)
 
     def close(self) -> None:
@@ -94,18 +86,26 @@ def main() -> None:
     """Aerial-refueling rendezvous: adaptive-PN guidance as FMI co-simulation."""
 
 
-@main.command()
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("fmus"), show_default=True, help="folder for the .fmu files")
+@main.command(short_help="Build the FMUs.")
+@fmus_option("folder for the .fmu files")
+@click.option("--out", "old_out_dir", type=click.Path(file_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --fmus
+@click.option("--self-contained", "self_contained", is_flag=True,
+              help="bundle a Python runtime into every FMU: it then runs on machines "
+                   "without Python")
 @click.argument("names", nargs=-1)
-def build(out_dir: Path, names: tuple) -> None:
+def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained: bool) -> None:
     """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
     project's own binary, compiled with the machine's C compiler."""
     from fmus import build as build_mod
+    out_dir = old_out_dir or fmu_dir
     t0 = time.perf_counter()
     try:
         paths = build_mod.build_fmus(out_dir, list(names) or None)
-    except build_mod.BuildError as exc:
+        if self_contained:
+            from fmus import runtime_bundle
+            paths = runtime_bundle.make_self_contained_all([(p, p) for p in paths])
+    except build_mod.BuildError as exc:      # runtime_bundle.BundleError among them
         _fail(str(exc))
     for p in paths:
         click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")
@@ -114,10 +114,11 @@ def build(out_dir: Path, names: tuple) -> None:
     click.echo(f"master's step loop: {stepper.prepare()}")
 
 
-@main.command()
+@main.command(short_help="Run a scenario to rendezvous; write its results and figures.")
 @click.argument("scenario", required=False, default="fig2")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              help="output folder (default results/<scenario name>/)")
+              help="output folder (default results/SCENARIO/: the shipped name, or the "
+                   "file's name without .toml)")
 @click.option("--plant", type=click.Choice(scenario_mod.PLANTS),
               help="aircraft model for both aircraft (overrides the scenario)")
 @click.option("--engine", type=click.Choice(engines.ENGINES), default="fmi",
@@ -160,18 +161,18 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     from . import plot_worker
     figures = plot_worker.start()   # imports matplotlib on the other core meanwhile
     try:
-        _run_scenario(sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet, compare,
-                      figures)
+        _run_scenario(scenario, sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet,
+                      compare, figures)
     finally:
         if figures is not None:
             figures.close()
 
 
-def _run_scenario(sc, case, plant: str, out_dir: Path | None, engine: str, coupling: str,
-                  fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
+def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine: str,
+                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
     from . import api, plot_worker
     given = out_dir is not None
-    out_dir = out_dir or Path("results") / slug(sc.case.name)
+    out_dir = out_dir or default_out_dir(typed, "scenario")
     prepare_out_dir(out_dir, given)    # before the run: a run that cannot be saved
     lock_out_dir(out_dir, given)       # one run at a time per output folder
 
@@ -202,7 +203,7 @@ def _run_scenario(sc, case, plant: str, out_dir: Path | None, engine: str, coupl
     phase = "output writing"
     try:
         _write_outputs(out_dir, result.columns, summary, sc, figures)
-        click.echo(_summary_table(summary))
+        click.echo(report.summary_table(summary))
         if compare and not result.error:
             phase = "the --compare run"
             from . import compare as compare_mod
@@ -308,7 +309,7 @@ def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
     return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir)
 
 
-@main.command()
+@main.command(short_help="Time a scenario: in-process, through the FMUs, 6-DOF, whole run.")
 @click.argument("scenario", required=False, default="fig2")
 @fmus_option("where the FMUs are (built there if missing or stale)")
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
@@ -320,8 +321,8 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     """Time SCENARIO (default fig2) in-process and through the FMUs and the fmpy master
     (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
     command, with the machine's load average beside them.  Figures are CPU time of the
-    run (robust on a shared machine) with the wall time beside it, against issue 14's
-    targets.  The campaign figure: python tools/bench_campaign.py.
+    run (robust on a shared machine) with the wall time beside it.  The campaign
+    figure: python tools/bench_campaign.py.
 
     A scenario with an own aircraft FMU ([receiver.fmu], [tanker.fmu]) is timed
     through the FMUs only (the in-process engine cannot fly it); the figures that
@@ -379,7 +380,7 @@ def _write_outputs(out_dir: Path, columns: dict, summary: dict, sc, figures=None
     that process while the files are written; the outcome is the same."""
     plotted = len(columns.get("time", [])) > 1
     g = sc.case.guidance
-    args = (sc.case.name, g.turn_rate_max / DEG, g.accel_max / FPS2)
+    args = (report.run_label(summary), g.turn_rate_max / DEG, g.accel_max / FPS2)
     if plotted and figures is not None:
         figures.draw(out_dir, columns, *args)
     with interrupts.deferred():
@@ -406,40 +407,48 @@ def _plot(out_dir: Path, columns: dict, title: str, turn_rate_max_dps: float,
         raise FigureError(f"{type(exc).__name__}: {exc}") from exc
 
 
-@main.command("fmu-tables")
-@click.option("--readme", type=click.Path(dir_okay=False, path_type=Path),
-              help="README to update between the marker comments (default: print the section)")
+@main.command("fmu-tables", short_help="Print or update the tables of the FMUs' variables.")
+@click.option("--doc", type=click.Path(dir_okay=False, path_type=Path),
+              help="document to update between its marker comments, such as "
+                   "docs/fmu-variables.md (default: print the section)")
 @click.option("--check", is_flag=True,
-              help="with --readme: do not write, exit 1 if the section is stale")
-@click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path),
+              help="with --doc: do not write, exit 1 if the section is stale")
+@click.option("--fmus", "fmu_dir", type=click.Path(file_okay=False, path_type=Path),
               help="folder with the built FMUs (default: build them afresh in a temporary folder)")
-def fmu_tables(readme: Path | None, check: bool, fmu_dir: Path | None) -> None:
+@click.option("--readme", "old_doc", type=click.Path(dir_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --doc
+@click.option("--fmu-dir", "old_fmu_dir", type=click.Path(file_okay=False, path_type=Path),
+              hidden=True)                                   # the former name of --fmus
+def fmu_tables(doc: Path | None, check: bool, fmu_dir: Path | None,
+               old_doc: Path | None, old_fmu_dir: Path | None) -> None:
     """Print the tables of the FMUs' variables generated from their model descriptions,
-    or write them into README between its marker comments.
+    or write them into a document between its marker comments.
 
-    Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the README's
-    markers are missing or out of order."""
+    Exit status: 0 done (or up to date with --check), 1 stale (--check), 2 the
+    document's markers are missing or out of order."""
     from fmus import scratch, tables
+    doc = doc or old_doc
+    fmu_dir = fmu_dir or old_fmu_dir
     with scratch.Folder("rendezvous_fmu_tables_") as tmp:    # removed, also after a kill
         if fmu_dir is None:
             from fmus.build import build_fmus
             build_fmus(tmp, tables.FMU_ORDER)
             fmu_dir = Path(tmp)
         section = tables.fmu_variables_section(fmu_dir)
-        if readme is None:
+        if doc is None:
             click.echo(section, nl=False)
             return
         try:
-            stale = tables.current_section(readme.read_text(encoding="utf-8")) != section
+            stale = tables.current_section(doc.read_text(encoding="utf-8")) != section
             if check:
                 if stale:
-                    _fail(f"{readme}: the FMU variables section is stale; run "
-                          f"rendezvous fmu-tables --readme {readme}", EXIT_NO_RENDEZVOUS)
+                    _fail(f"{doc}: the FMU variables section is stale; run "
+                          f"rendezvous fmu-tables --doc {doc}", EXIT_NO_RENDEZVOUS)
                 return
-            changed = tables.update_readme(readme, fmu_dir)
+            changed = tables.update_document(doc, fmu_dir)
         except tables.MarkerError as exc:
-            _fail(f"{readme}: {exc}", EXIT_INVALID)
-    click.echo(f"{readme}: {'updated' if changed else 'already up to date'}")
+            _fail(f"{doc}: {exc}", EXIT_INVALID)
+    click.echo(f"{doc}: {'updated' if changed else 'already up to date'}")
 
 
 # The wings' commands (the only import of a wing from the core).

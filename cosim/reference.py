@@ -108,7 +108,7 @@ def _initial_guidance(guidance, links, rec_out: dict, tnk_out: dict) -> dict:
     return out
 
 
-def simulate(case: Case, record_every: int = 1, progress=None,
+def simulate_in_process(case: Case, record_every: int = 1, progress=None,
              guidance_factory=RendezvousGuidance) -> Result:
     """Run one case to rendezvous (or stop time) with Jacobi coupling at ``case.step``.
 

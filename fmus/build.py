@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
-from fmus import binary as fmu_binary, scratch
+from fmus import binary as fmu_binary, scratch, trusted
 
 __all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
@@ -431,7 +431,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     try:
         for version in sorted({s.fmi for s in specs}):
             binaries[version] = _FLAVOURS[version].compile(fmu_binary.cache_dir())
-    except (fmu_binary.CompilerMissing, RuntimeError) as exc:
+    except (fmu_binary.CompilerMissing, RuntimeError, trusted.UnsafeFolder) as exc:
         raise BuildError(str(exc)) from None
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     env.pop("PYTHONPATH", None)  # the staged copies, not the source tree, must be used
@@ -458,6 +458,7 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
             partial = scratch.partial_file(final)   # never shared by two builds
             try:
                 _finish(built, partial, spec, binaries[spec.fmi], set(job["inert"]))
+                os.chmod(partial, file_mode())   # a file like any other, not the partial's 0600
             except BaseException:
                 partial.unlink(missing_ok=True)
                 raise
@@ -466,6 +467,13 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     if names is None:
         write_fingerprint(out_dir)
     return results
+
+
+def file_mode() -> int:
+    """The mode of a new file under this process's umask (0644 under umask 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_fingerprint(out_dir) -> None:

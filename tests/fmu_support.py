@@ -37,6 +37,15 @@ FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance
              "JSBSimAircraft", "Datalink")
 FMI_DISCARD = 2
 FMI_ERROR = 3
+#: The aircraft ports both aircraft FMUs declare: name -> (causality, unit).
+POINT_MASS_PORTS = {
+    "heading_rate_cmd": ("input", "rad/s"), "acceleration_cmd": ("input", "m/s2"),
+    "wind_north": ("input", "m/s"), "wind_east": ("input", "m/s"),
+    "north": ("output", "m"), "east": ("output", "m"), "v_north": ("output", "m/s"),
+    "v_east": ("output", "m/s"), "heading": ("output", "rad"), "airspeed": ("output", "m/s"),
+    "groundspeed": ("output", "m/s"), "turn_rate": ("output", "rad/s"),
+    "accel": ("output", "m/s2"),
+}
 
 
 def sigint_default():
@@ -46,6 +55,16 @@ def sigint_default():
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def wait_for_a_case_row(proc, csv_path: Path, seconds: float) -> None:
+    """Wait until the sweep ``proc`` has written its first row into ``csv_path``
+    (header and one row), it has ended, or ``seconds`` have passed."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and proc.poll() is None:
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2:
+            return
+        time.sleep(0.05)
 
 
 def interrupt_once_simulated(args: list, seconds: float) -> tuple[int, str, str]:

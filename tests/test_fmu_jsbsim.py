@@ -16,20 +16,13 @@ pytest.importorskip("fmpy")
 pytest.importorskip("jsbsim")
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_support import FMI_DISCARD, FMI_ERROR, Instance, fmu_script, run_actions  # noqa: E402
+from fmu_support import (FMI_DISCARD, FMI_ERROR, POINT_MASS_PORTS, Instance,  # noqa: E402
+                         fmu_script, run_actions)
 
 from plant_models.jsbsim_aircraft import OUTPUT_KEYS, JSBSimAircraft  # noqa: E402
 
 H = 1.0 / 80.0
 DEG = math.pi / 180.0
-POINT_MASS_PORTS = {
-    "heading_rate_cmd": ("input", "rad/s"), "acceleration_cmd": ("input", "m/s2"),
-    "wind_north": ("input", "m/s"), "wind_east": ("input", "m/s"),
-    "north": ("output", "m"), "east": ("output", "m"), "v_north": ("output", "m/s"),
-    "v_east": ("output", "m/s"), "heading": ("output", "rad"), "airspeed": ("output", "m/s"),
-    "groundspeed": ("output", "m/s"), "turn_rate": ("output", "rad/s"),
-    "accel": ("output", "m/s2"),
-}
 EXTRA = {"altitude": "m", "bank": "rad", "pitch": "rad", "alpha": "rad", "beta": "rad",
          "throttle": "1", "yaw": "rad"}
 OUTS = list(POINT_MASS_PORTS)[4:] + list(EXTRA)
@@ -273,6 +266,15 @@ def test_the_largest_positions_come_back_unwrapped(tmp_path):
     names = ["north", "east"]
     assert s.get_real([s._meta[n].vr for n in names]) == [module.NORTH_RANGE,
                                                          -module.EAST_RANGE]
+
+
+def test_the_scenario_positions_are_inside_the_ones_the_6dof_fmu_takes():
+    from cosim.scenario import EAST_FT, NORTH_FT
+    from cosim.units import FT
+
+    module = _slave_class()
+    assert -module.NORTH_RANGE <= NORTH_FT.low * FT and NORTH_FT.high * FT <= module.NORTH_RANGE
+    assert -module.EAST_RANGE <= EAST_FT.low * FT and EAST_FT.high * FT <= module.EAST_RANGE
 
 
 @pytest.mark.parametrize("start, heading, what", [

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+import doc_blocks
 import ecos_support
 from fmu_support import prebuilt_fmu_dir
 
@@ -199,10 +200,10 @@ def test_ecos_runs_the_ssp_like_the_master_with_jacobi_coupling(ssp_file, segmen
 
 
 def test_ecos_flies_the_full_scenario_to_rendezvous(ssp_file, case, fmu_dir):
-    res = ecos.simulate(case, ssp_file, record_every=80)
+    res = ecos.simulate_ecos(case, ssp_file, record_every=80)
     assert res.error is None
     assert res.rendezvous, res.final
-    ref = system.simulate(case, fmu_dir, record_every=80)
+    ref = system.simulate_fmus(case, fmu_dir, record_every=80)
     print(f"\nEcos: rendezvous at {res.time} s ({res.steps} steps, {res.wall_time:.2f} s "
           f"wall); master: {ref.time} s ({ref.wall_time:.2f} s wall)")
     assert res.time == ref.time and res.steps == ref.steps
@@ -267,8 +268,8 @@ def test_ecos_program_runs_the_ssp_without_preload(ssp_file, segment, master_seg
     assert "LD_PRELOAD" not in ecos.host_environment(Path("/tmp"))
 
 
-def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
-    """The README's shell steps: ``eval "$(rendezvous ecos-env DIR)"`` then
+def test_documented_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file, tmp_path):
+    """docs/interop.md's shell steps: ``eval "$(rendezvous ecos-env DIR)"`` then
     ``ecos simulate ...``.  libtbb.so.12 comes from the PyPI package tbb, installed
     by pip with the project; nothing from the system's package manager."""
     import shlex
@@ -294,3 +295,12 @@ def test_readme_ecos_commands_run_the_ssp_with_pip_installed_libraries(ssp_file,
     rows = (run_dir / "fig2.csv").read_text().splitlines()
     assert rows[0].startswith("iterations, time, ") and len(rows) == 1 + 81   # t = 0 .. 1 s
     assert "guidance::range[REAL]" in rows[0]
+
+
+def test_the_documented_python_example_runs(ssp_file, tmp_path, monkeypatch, capsys):
+    """docs/interop.md's Python block, as written, next to an exported fig2.ssp."""
+    block = doc_blocks.blocks("docs/interop.md", "python")[0]
+    (tmp_path / "fig2.ssp").write_bytes(ssp_file.read_bytes())
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "docs/interop.md (python)", "exec"), {})
+    assert capsys.readouterr().out.split() == ["True", "229.1125"]

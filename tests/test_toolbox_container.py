@@ -40,8 +40,23 @@ def fmu_dir(fmus, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def container_run(case, fmu_dir, tmp_path_factory):
+    """The container built by docs/interop.md's Python block, as written, in a folder
+    whose ``fmus/`` holds the built FMUs (the build does not depend on the stop time)."""
+    import os
+
+    import doc_blocks
+
     folder = tmp_path_factory.mktemp("toolbox_container")
-    path = fmucontainer.build(case, fmu_dir, folder, "fig2_system")
+    (folder / "fmus").symlink_to(fmu_dir, target_is_directory=True)
+    block = doc_blocks.blocks("docs/interop.md", "python")[1]
+    assert "fmucontainer.build(" in block
+    here = os.getcwd()
+    os.chdir(folder)
+    try:
+        exec(compile(block, "docs/interop.md (python)", "exec"), {})   # noqa: S102
+    finally:
+        os.chdir(here)
+    path = folder / "fig2_toolbox" / "fig2_system.fmu"
     return fmpy.simulate_fmu(str(path), stop_time=STOP, step_size=case.step,
                              output_interval=case.step, fmi_type="CoSimulation")
 

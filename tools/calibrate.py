@@ -6,7 +6,7 @@ stopping-distance bound varied, expanded by the project's own campaign code,
 :class:`cosim.campaigns.campaign.Campaign`) is flown from the three Table 2 starts (the
 receiver sections of the shipped ``table2_square``, ``table2_diamond`` and
 ``table2_circle`` scenarios) with the in-process reference engine
-(:func:`cosim.reference.simulate`, bit-identical to the FMU path), 80 Hz, on the
+(:func:`cosim.reference.simulate_in_process`, bit-identical to the FMU path), 80 Hz, on the
 campaign's plant (the point mass, or the 6-DOF plant where the campaign sets
 ``simulation.plant``).  Each gives the three times to rendezvous and, for the square,
 the time the receiver converges onto the tanker's flight path
@@ -122,7 +122,7 @@ def fly(data: dict, plant: str | None = None):
         data.setdefault("simulation", {})["plant"] = plant
     case = scenario.parse(data).case
     every = max(1, round(1.0 / (RECORD_HZ * case.step)))
-    result = reference.simulate(case, record_every=every)
+    result = reference.simulate_in_process(case, record_every=every)
     return (result.time if result.rendezvous else math.nan), result, case
 
 
@@ -347,7 +347,7 @@ def fly_calibrated(name: str, plant: str) -> dict:
     import dataclasses
     case = dataclasses.replace(scenario.load(f"{name}_calibrated").case, plant=plant)
     every = max(1, round(1.0 / (RECORD_HZ * case.step)))
-    r = reference.simulate(case, record_every=every)
+    r = reference.simulate_in_process(case, record_every=every)
     f = r.final
     return {"rendezvous": r.rendezvous, "time_s": r.time if r.rendezvous else math.nan,
             "join_s": convergence_time(r.columns, maneuver_end(case)),

@@ -4,7 +4,7 @@ tanker's flight path, and how long it then takes to close.
 The note's square "converges onto the tanker's flight path" at about 295 s and meets at
 453 s: 158 s of closing.  This script flies one or more scenarios (by default the
 calibrated square, ``table2_square_calibrated``) with the in-process reference engine
-(:func:`cosim.reference.simulate`, bit-identical to the FMU master), and for each
+(:func:`cosim.reference.simulate_in_process`, bit-identical to the FMU master), and for each
 configuration of the guidance law reports
 
 * the *join time*: :func:`calibrate.convergence_time`, the first time after the
@@ -128,7 +128,7 @@ def measure(name: str, cfg: Config, plant: str | None = None) -> dict:
         case.guidance = dataclasses.replace(case.guidance, **params)
     guidance, _ = ablation.guidance_class(variant)
     every = max(1, round(1.0 / (RECORD_HZ * case.step)))
-    r = reference.simulate(case, record_every=every, guidance_factory=guidance)
+    r = reference.simulate_in_process(case, record_every=every, guidance_factory=guidance)
     t = r.time if r.rendezvous else math.nan
     join = calibrate.convergence_time(r.columns, calibrate.maneuver_end(case))
     row = {"scenario": name, "plant": case.plant, "config": cfg.key, "label": cfg.label,

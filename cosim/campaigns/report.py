@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-from ..report import _atomic
+from ..report import atomic_file
 from .campaign import NMI_FT, Campaign
 
 PERCENTILES = (5, 25, 50, 75, 95, 99)
@@ -139,7 +139,7 @@ def write_worst(campaign: Campaign, rows: list[dict], folder: Path) -> list[Path
         if r.get("error"):
             header += f"\nerror: {r['error'][:300]}"
         p = folder / f"case_{spec.index:0{width}d}.toml"
-        with _atomic(p, encoding="utf-8") as fh:
+        with atomic_file(p, encoding="utf-8") as fh:
             fh.write(dump_toml(spec.scenario, header))
         paths.append(p)
     return paths
@@ -296,6 +296,7 @@ def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     ok = [r for r in rows.values() if status(r) == "rendezvous"]
     times = [r["time_s"] for r in ok]
@@ -323,6 +324,7 @@ def plot_histograms(path: Path, rows: dict[int, dict], title: str) -> None:
     fig.suptitle(f"{title}: {len(ok)} of {len(rows)} cases reach rendezvous")
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))    # counts of cases
     fig.tight_layout()
     _save(fig, path)
 
@@ -378,7 +380,7 @@ def write_report(campaign: Campaign, rows: dict[int, dict], out_dir: Path,
         plot_map(out_dir / "map.png", rows, campaign.name, heading,
                  stop if "simulation.stop_time_s" not in campaign.keys else None)
         plot_histograms(out_dir / "histograms.png", rows, campaign.name)
-    with _atomic(out_dir / "summary.json", encoding="utf-8") as fh:
+    with atomic_file(out_dir / "summary.json", encoding="utf-8") as fh:
         fh.write(json.dumps(stats | {"campaign": campaign.name,
                                      "worst": [{"case": r["case"], "result": status(r),
                                                 "file": str(p)} for r, p in zip(w, paths)]},

@@ -47,7 +47,7 @@ def configuration(case: Case, fmu_dir: Path, folder: Path, name: str = "system")
     """Write ``folder``/``name``.json and the instances' FMUs beside it (see the
     module's text); the JSON file's path."""
     from ..system import components, connections
-    from .container import _outputs
+    from .container import exposed_outputs
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -69,7 +69,7 @@ def configuration(case: Case, fmu_dir: Path, folder: Path, name: str = "system")
         "auto_parameter": False, "auto_local": False,
         "fmu": fmus,
         "link": [port(c.source) + port(c.target) for c in connections(case)],
-        "output": [port(ref) + [output_name(ref)] for ref in _outputs()],
+        "output": [port(ref) + [output_name(ref)] for ref in exposed_outputs()],
         "start": start,
     }
     path = folder / f"{name}.json"
