@@ -34,8 +34,10 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import importlib.util
 import inspect
 import math
+import os
 import sys
 import traceback
 
@@ -68,13 +70,26 @@ class LogMessage:
         self.debug = debug
 
 
+#: The folder, beside a self-contained FMU's site-packages, of its placeholder
+#: modules (stand-ins for packages its own packages import and it never uses).
+PLACEHOLDERS = "rendezvous_placeholders"
+
+
+class RuntimeMismatch(ImportError):
+    """The Python running the FMU cannot serve its bundled packages (message says why
+    and what to do)."""
+
+
 def prepare_runtime(resources, site_dirs, own_interpreter):
     """Make the FMU's resources folder importable.  In an interpreter that an FMU
     binary started (a host without Python), also add the site folders of the
-    Python the FMU was built with (third-party packages)."""
+    Python the FMU was built with (third-party packages).  A self-contained FMU's
+    own packages (its site folder lies in its resources) are imported now, from that
+    folder, in any interpreter (:func:`import_own_packages`)."""
     if own_interpreter:
         sys._rendezvous_fmu_embedded = True
-    if getattr(sys, "_rendezvous_fmu_embedded", False):
+    embedded = getattr(sys, "_rendezvous_fmu_embedded", False)
+    if embedded:
         import site
 
         for d in site_dirs:
@@ -82,6 +97,78 @@ def prepare_runtime(resources, site_dirs, own_interpreter):
                 site.addsitedir(d)
     if resources and resources not in sys.path:
         sys.path.insert(0, resources)
+    root = os.path.realpath(resources) + os.sep if resources else None
+    for d in site_dirs:
+        if root and os.path.realpath(d).startswith(root):
+            import_own_packages(d)
+
+
+def _bundled_versions(folder):
+    """The CPython versions ("3.12") whose extension modules the package folder has."""
+    found = set()
+    for name in os.listdir(folder):
+        tag = name.split(".")[1] if name.endswith(".so") and name.count(".") >= 2 else ""
+        if tag.startswith("cpython-3") and tag[8:].split("-")[0].isdigit():
+            found.add(int(tag[8:].split("-")[0][1:]))
+    return [f"3.{m}" for m in sorted(found)]
+
+
+def import_own_packages(site_dir):
+    """Import every package of a self-contained FMU's ``site_dir`` from it, before the
+    FMU's code asks for them by name (so that its code gets these, the ones it was
+    built and tested with, whatever the host's interpreter has on its path).  A
+    package they import that the interpreter lacks is stood in for by the FMU's
+    placeholder for that import only: the placeholder never takes the place of a
+    package the interpreter has (its numpy), and is gone from ``sys.modules``
+    afterwards.  Raises RuntimeMismatch when the interpreter cannot load them."""
+    placeholders = os.path.join(os.path.dirname(site_dir), PLACEHOLDERS)
+    packages = sorted(n for n in os.listdir(site_dir)
+                      if os.path.isfile(os.path.join(site_dir, n, "__init__.py")))
+    stand_ins = {}
+    if os.path.isdir(placeholders):
+        for name in sorted(os.listdir(placeholders)):
+            init = os.path.join(placeholders, name, "__init__.py")
+            if not os.path.isfile(init) or name in sys.modules \
+                    or importlib.util.find_spec(name) is not None:
+                continue
+            spec = importlib.util.spec_from_file_location(name, init)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            stand_ins[name] = sys.modules[name] = module
+    added = site_dir not in sys.path
+    if added:
+        sys.path.insert(0, site_dir)
+    try:
+        for name in packages:
+            folder = os.path.join(site_dir, name)
+            have = sys.modules.get(name)
+            if have is not None:
+                where = os.path.realpath(getattr(have, "__file__", None) or "")
+                if not where.startswith(os.path.realpath(folder) + os.sep):
+                    raise RuntimeMismatch(
+                        f"this process has already imported the package {name!r} from "
+                        f"{where or 'elsewhere'}, and this self-contained FMU carries its "
+                        f"own {name} (one process holds only one): run the FMU in a "
+                        f"process that has not imported {name}, or in a host without Python")
+                continue
+            try:
+                importlib.import_module(name)
+            except ImportError as exc:
+                versions = _bundled_versions(folder)
+                here = ".".join(map(str, sys.version_info[:2]))
+                if versions and here not in versions:
+                    raise RuntimeMismatch(
+                        f"this self-contained FMU carries {name} for CPython "
+                        f"{', '.join(versions)}, and the Python running it is {here} "
+                        f"({sys.executable}): run it in a host of one of those versions, "
+                        f"or in a host without Python (it then starts its own)") from exc
+                raise
+    finally:
+        if added and site_dir in sys.path:
+            sys.path.remove(site_dir)
+        for name, module in stand_ins.items():
+            if sys.modules.get(name) is module:
+                del sys.modules[name]
 
 
 def find_slave_class(module_name, base, base_label):

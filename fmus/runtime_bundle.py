@@ -27,9 +27,11 @@ at its own start-up.
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib.util
 import modulefinder
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -42,6 +44,7 @@ from typing import Iterable, List, Tuple
 
 from fmus import binary as fmu_binary, scratch
 from fmus.build import FMU_SPECS, BuildError, file_mode
+from fmus.fmi_bridge_common import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
 #: The runtime's home inside ``resources/``.
 HOME = "python"
@@ -50,6 +53,10 @@ LIBRARY = f"{HOME}/lib/libpython{VERSION}.so.1.0"
 STDLIB_ZIP = f"{HOME}/lib/python{sys.version_info.major}{sys.version_info.minor}.zip"
 DYNLOAD = f"{HOME}/lib/python{VERSION}/lib-dynload"
 SITE = f"{HOME}/lib/python{VERSION}/site-packages"   # the interpreter's own: site finds it
+#: Placeholder modules for packages the bundled ones import and the FMU does not use
+#: (beside site-packages, never on a path: the bridge puts one in place only for the
+#: import of the FMU's packages, and only when the Python has no such package).
+PLACEHOLDER_DIR = f"{HOME}/lib/python{VERSION}/{PLACEHOLDER_FOLDER}"
 #: Shared libraries an extension module may need: the C library's own and zlib's
 #: (in the base system of every glibc distribution).  An extension module that needs
 #: another (OpenSSL, libffi, ...) is not bundled: the modules that import one fall
@@ -233,9 +240,124 @@ PACKAGE_DATA = {"jsbsim": (("aircraft", "engine", "systems", "scripts"), _jsbsim
 PLACEHOLDERS = {"jsbsim": {"numpy": Path(__file__).resolve().parent / "numpy_placeholder.py"}}
 
 
+def host_minors() -> Tuple[int, ...]:
+    """The CPython 3 minor versions the FMU binary runs on (the table of
+    ``native/python_config_layout.h``): a self-contained FMU carries its packages'
+    extension modules for each, so that a Python host of any of them can run it."""
+    header = (Path(__file__).resolve().parent / "native" / "python_config_layout.h").read_text()
+    return tuple(int(m) for m in re.findall(r"^\s*\{(\d+), \d+, \d+, \d+\},", header, re.M))
+
+
+def _extension_suffix(minor: int) -> str:
+    """The file-name suffix of CPython 3.<minor>'s own extension modules on this
+    platform (``.cpython-312-x86_64-linux-gnu.so``): each interpreter imports only
+    the file of its own version."""
+    here = sysconfig.get_config_var("EXT_SUFFIX")
+    return here.replace(f"-{sys.version_info.major}{sys.version_info.minor}-",
+                        f"-{sys.version_info.major}{minor}-", 1)
+
+
+def _extension_stem(rel: Path):
+    """The module name of an extension module's file (``_jsbsim`` of ``_jsbsim.so`` or
+    ``_jsbsim.cpython-311-x86_64-linux-gnu.so``), None for any other file."""
+    if rel.suffix != ".so":
+        return None
+    stem, _, tag = rel.name[:-3].partition(".")
+    return stem if not tag or rel.name.endswith(sysconfig.get_config_var("EXT_SUFFIX")) else None
+
+
+#: SHA-256 of the wheels whose extension modules a self-contained FMU carries for the
+#: other Python versions: (package, version, minor) -> digest.  A downloaded wheel
+#: that differs is refused; one of a version not listed here is pinned by the digest
+#: of its first download (kept beside it in the cache).
+WHEEL_SHA256 = {
+    ("jsbsim", "1.3.3", 10): "3e01c55e3137b3c81240cd1722ef5bd50a2d2ee808762992242c06b63053457b",
+    ("jsbsim", "1.3.3", 11): "23fba8e4b2a5d83c10d5e9539305d78717ca90c562d41a7983569828fd9acb8e",
+    ("jsbsim", "1.3.3", 12): "24a5df2fa606baabe16bf2b4faf12aeac41153c8226cb7d70e1e7950a2616dbb",
+    ("jsbsim", "1.3.3", 13): "3a933792b350f2c2e75783ea746daa026dd59a160101682fdd32654faa7a5a6f",
+}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def wheel_for(package: str, version: str, minor: int) -> Path:
+    """The wheel of ``package`` ``version`` for CPython 3.<minor> on this platform (the
+    platform tags of the installed wheel), from the user's cache folder or downloaded
+    into it with pip; its digest checked (:data:`WHEEL_SHA256`).  Raises BundleError."""
+    from importlib import metadata
+
+    from cosim.stepper import cache_dir
+
+    folder = cache_dir() / "wheels"
+    folder.mkdir(parents=True, exist_ok=True)
+    pattern = f"{package}-{version}-cp3{minor}-cp3{minor}-*.whl"
+    found = sorted(folder.glob(pattern))
+    if not found:
+        tags = [line.split(":", 1)[1].strip() for line in
+                (metadata.distribution(package).read_text("WHEEL") or "").splitlines()
+                if line.startswith("Tag:")]
+        platforms = sorted({t.split("-", 2)[2] for t in tags if t.count("-") == 2})
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            proc = subprocess.run(
+                [sys.executable, "-m", "pip", "download", "-q", "--no-deps",
+                 "--only-binary=:all:", "--python-version", f"3.{minor}",
+                 "--implementation", "cp", "--abi", f"cp3{minor}",
+                 *(a for p in platforms for a in ("--platform", p)),
+                 f"{package}=={version}", "-d", tmp],
+                capture_output=True, text=True, timeout=600)
+            got = sorted(Path(tmp).glob(pattern))
+            if proc.returncode != 0 or not got:
+                raise BundleError(
+                    f"a self-contained FMU carries {package} for every Python it can run "
+                    f"in (3.{min(host_minors())} to 3.{max(host_minors())}), and pip could "
+                    f"not download {package} {version} for Python 3.{minor} "
+                    f"({(proc.stderr.strip().splitlines() or ['no wheel'])[-1]}): the "
+                    f"build needs the package index (PyPI) once; the wheels are then kept "
+                    f"in {folder}")
+            os.replace(got[0], folder / got[0].name)
+            found = [folder / got[0].name]
+    wheel = found[0]
+    digest = _sha256(wheel)
+    pinned = WHEEL_SHA256.get((package, version, minor))
+    record = wheel.with_name(wheel.name + ".sha256")
+    if pinned is None:
+        if not record.is_file():
+            record.write_text(digest + "\n")
+        pinned = record.read_text().strip()
+    if digest != pinned:
+        raise BundleError(f"{wheel}: its SHA-256 is {digest}, not the pinned {pinned}: "
+                          f"delete it and build again (it is downloaded anew)")
+    return wheel
+
+
+def _extension_from_wheel(wheel: Path, members: List[str]) -> Path:
+    """The first of the files ``members`` that ``wheel`` has, unpacked once beside it
+    in the cache."""
+    with zipfile.ZipFile(wheel) as z:
+        member = next((m for m in members if m in z.namelist()), None)
+        if member is None:
+            raise BundleError(f"{wheel} has none of {', '.join(members)} (another layout "
+                              f"than the installed package's)")
+        target = wheel.with_name(f"{wheel.name}.files") / member
+        data = None if target.is_file() else z.read(member)
+    if data is not None:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = scratch.partial_file(target)
+        partial.write_bytes(data)
+        os.replace(partial, target)
+    return target
+
+
 def package_files(package: str) -> List[Tuple[Path, Path]]:
     """(file, path under site-packages/) of the installed package ``package`` as a
-    self-contained FMU bundles it.  Raises BundleError if it is not installed."""
+    self-contained FMU bundles it: its extension modules once per Python version of
+    :func:`host_minors` (the other versions' from the same release's wheels, see
+    :func:`wheel_for`), each under its version's file name.  Raises BundleError if it
+    is not installed or a wheel cannot be had."""
+    from importlib import metadata
+
     spec = importlib.util.find_spec(package)
     if spec is None or not spec.origin:
         raise BundleError(f"a self-contained FMU bundles the package {package!r}, which "
@@ -251,7 +373,20 @@ def package_files(package: str) -> List[Tuple[Path, Path]]:
             continue
         if rel.parts[0] in data and rel not in keep:
             continue
-        out.append((f, Path(package) / rel))
+        stem = _extension_stem(rel)
+        if stem is None:
+            out.append((f, Path(package) / rel))
+            continue
+        version = metadata.version(package)
+        for minor in host_minors():
+            name = rel.with_name(stem + _extension_suffix(minor))
+            if minor == sys.version_info.minor:
+                out.append((f, Path(package) / name))
+            else:
+                wheel = wheel_for(package, version, minor)
+                members = [(Path(package) / r).as_posix()
+                           for r in (rel.with_name(stem + ".so"), name)]
+                out.append((_extension_from_wheel(wheel, members), Path(package) / name))
     return out
 
 
@@ -314,7 +449,7 @@ class Runtime:
                                                   sorted(self.libraries)))
                     for package in requires:
                         for name, source in PLACEHOLDERS.get(package, {}).items():
-                            zout.write(source, f"resources/{SITE}/{name}/__init__.py")
+                            zout.write(source, f"resources/{PLACEHOLDER_DIR}/{name}/__init__.py")
                         for file, rel in self._package(package):
                             zout.write(file, f"resources/{SITE}/{rel}")
                             if file.name.endswith("LICENSE.txt") and len(rel.parts) == 2:

@@ -138,6 +138,16 @@ def frame_scales(frame_altitude: float) -> tuple[float, float]:
     return m_radius + frame_altitude, (n_radius + frame_altitude) * math.cos(REFERENCE_LATITUDE)
 
 
+def data_root() -> Path:
+    """The aircraft, engine and systems folders' parent: the imported jsbsim
+    package's own folder (its data are installed with it).  jsbsim's
+    ``get_default_root_dir`` searches the interpreter's site folders instead, and
+    finds none when the package is imported from elsewhere (a self-contained FMU's
+    own copy in a Python host)."""
+    own = Path(jsbsim.__file__).resolve().parent
+    return own if (own / "aircraft").is_dir() else Path(jsbsim.get_default_root_dir())
+
+
 def prepare_model(model: str, dest: Path) -> Path:
     """Copy the installed aircraft folder of ``model`` into ``dest/aircraft/``
     and patch the copy; returns ``dest/aircraft`` (the aircraft path to load from).
@@ -145,7 +155,7 @@ def prepare_model(model: str, dest: Path) -> Path:
     The copy has no top-level ``<input>``/``<output>`` element and carries the
     patches of :data:`MODEL_PATCHES`.  Raises ValueError if the model is not
     installed or a patch no longer applies."""
-    root = Path(jsbsim.get_default_root_dir())
+    root = data_root()
     src = root / "aircraft" / model
     if not isinstance(model, str) or not model or "/" in model or "\\" in model \
             or not (src / f"{model}.xml").is_file():
@@ -336,7 +346,7 @@ class JSBSimAircraft:
         try:
             with tempfile.TemporaryDirectory(prefix="jsbsim_aircraft_") as tmp:
                 aircraft_path = prepare_model(self.model, Path(tmp))
-                root = Path(jsbsim.get_default_root_dir())
+                root = data_root()
                 fdm = jsbsim.FGFDMExec(str(tmp))
                 fdm.set_debug_level(0)
                 ok = fdm.load_model_with_paths(self.model, str(aircraft_path),

@@ -29,9 +29,8 @@ from fmus import runtime_bundle
 from test_native_host import H, INPUTS, STEPS, TYPES, _fmpy_run
 
 HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
-#: The FMUs of pure Python (standard library only), and the size they must keep to;
-#: the 6-DOF FMU's (it bundles jsbsim).
-PURE = [n for n in FMU_NAMES if n != "JSBSimAircraft"]
+#: The size the FMUs of pure Python (standard library only) must keep to; the 6-DOF
+#: FMU's (it bundles jsbsim).
 MAX_PURE_BYTES = 8 * 1024 * 1024
 MAX_JSBSIM_BYTES = 25 * 1024 * 1024
 #: The 6-DOF FMU alone is flown 10 s.
@@ -149,7 +148,7 @@ def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, ho
         as _unused  # noqa: F401  (the same plan, built below on the self-contained FMUs)
     case = scenario.load("fig2").case
     fmu_dir = Path(sc_fmus["WindField"].path).parent
-    reference = system.simulate(case, fmu_dir)
+    reference = system.simulate_fmus(case, fmu_dir)
     assert reference.rendezvous and reference.error is None
     master = system.build_master(case, fmu_dir)
     by_path = {str(Path(f.path).resolve()): f for f in sc_fmus.values()}
@@ -169,8 +168,13 @@ def test_fig2_system_of_self_contained_fmus_where_there_is_no_python(sc_fmus, ho
         v = by_path[str(Path(comp.fmu).resolve())].vars[var]
         return [inst, TYPES[v.type], v.valueReference]
 
-    for con in master.connections:
-        plan.append(["connect", *ref(con.source), *ref(con.target)[::2]])
+    # the connections in the order the master passes them on in Initialization Mode
+    for stage in master.initialization_plan():
+        assert not stage.loop
+        for source in stage.outputs:
+            for target in stage.targets[source]:
+                plan.append(["connect", *ref(source), *ref(target)[::2]])
+    assert sum(1 for line in plan if line[0] == "connect") == len(master.connections)
     recorded = [r for r in system.recorded(case) if r in reference.columns]
     plan += [["record", *ref(r)] for r in recorded]
     plan.append(["run", case.step, reference.steps])
@@ -201,6 +205,11 @@ def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
         aircraft = {n.split("/jsbsim/aircraft/")[1].split("/")[0] for n in names
                     if "/jsbsim/aircraft/" in n}
         assert aircraft == {"f16", "737"}                     # only what it flies
+        site = f"resources/{runtime_bundle.SITE}/jsbsim/"
+        assert {n[len(site):] for n in names if n.startswith(site) and n.endswith(".so")} \
+            == {f"_jsbsim.cpython-3{m}-x86_64-linux-gnu.so" for m in runtime_bundle.host_minors()}
+        assert f"resources/{runtime_bundle.PLACEHOLDER_DIR}/numpy/__init__.py" in names
+        assert not any(n.startswith(f"resources/{runtime_bundle.SITE}/numpy") for n in names)
     assert not any(n.startswith("sources/") for n in names)
     assert f"resources/{runtime_bundle.LIBRARY}" in names
     # nothing of the building machine: no absolute path
@@ -249,13 +258,36 @@ def test_the_ordinary_jsbsim_fmu_says_install_jsbsim_where_python_lacks_it(fmus,
     assert "install jsbsim into that Python (pip install jsbsim)" in text
 
 
-def test_a_self_contained_jsbsim_fmu_uses_the_python_host_s_packages(sc_fmus, clean_python):
-    """In a Python host the FMU runs on the host's interpreter: its bundled packages are
-    not put on that interpreter's path, so the same message, not a foreign module."""
+#: Appended to FMPY_RUN_SCRIPT: which numpy and jsbsim the host process holds after the run.
+MODULES_AFTER = """
+import numpy as after
+print(json.dumps({"same": after is REAL_NUMPY, "numpy": after.__file__,
+                  "ndarray": hasattr(after, "ndarray"), "jsbsim": sys.modules["jsbsim"].__file__}))
+"""
+
+
+def test_a_self_contained_jsbsim_fmu_runs_in_a_python_host_without_jsbsim(sc_fmus, clean_python,
+                                                                            tmp_path):
+    """fmpy in a virtual environment with fmpy only (no jsbsim), numpy (fmpy's)
+    imported before the FMU is loaded: the FMU imports its own jsbsim, its numpy
+    placeholder never takes the host's numpy's place, and the rows of 10 s equal
+    fmpy's under this Python."""
+    import json
     py, root = clean_python
-    out = _instantiate_in(py, sc_fmus["JSBSimAircraft"], root)
-    assert not out["ok"]
-    assert "pip install jsbsim" in "\n".join(out["messages"])
+    name = "JSBSimAircraft"
+    fmu = sc_fmus[name]
+    args = [str(fmu.path), fmu.dir, json.dumps(INPUTS[name]), str(HOST_STEPS), repr(H)]
+    script = "import numpy\nREAL_NUMPY = numpy\n" + FMPY_RUN_SCRIPT + MODULES_AFTER
+    proc = subprocess.run([str(py), "-I", "-c", script, *args], capture_output=True, text=True,
+                          cwd=root, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    rows, modules = json.loads(lines[-2])[1], json.loads(lines[-1])
+    assert modules["same"] and modules["ndarray"], modules
+    assert modules["numpy"].startswith(str(Path(root).resolve())), modules   # the venv's
+    assert modules["jsbsim"].startswith(str(Path(fmu.dir).resolve())), modules  # the FMU's
+    _version, reference = _fmpy_rows(sys.executable, fmu, name, tmp_path)
+    assert len(rows) == HOST_STEPS + 1 and rows == reference
 
 
 def test_the_ordinary_fmus_are_written_with_the_umask_s_mode(fmus):
@@ -312,15 +344,46 @@ print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]])
 HOST_STEPS = 800
 
 
+def fmpy_env(python) -> Path:
+    """The python of a virtual environment of the interpreter ``python`` with only
+    this session's fmpy version (and what it needs) installed.  Made once per
+    interpreter and fmpy version in the user's cache folder (``test-hosts/``):
+    installing fmpy takes 30-40 s per interpreter, checking the cached one 0.1 s.  A
+    cached environment whose check fails (an import error, another package found) is
+    made again."""
+    import fmpy
+    from cosim.stepper import cache_dir
+
+    version = subprocess.run([python, "-I", "-c", "import sys; print(sys.version.split()[0])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    folder = cache_dir() / "test-hosts" / f"python-{version}-fmpy-{fmpy.__version__}"
+    probe = ("import importlib.util, fmpy; print(fmpy.__version__, [m for m in "
+             "('jsbsim', 'plant_models', 'pythonfmu', 'cosim') if importlib.util.find_spec(m)])")
+
+    def usable(env):
+        if not (env / "bin" / "python").is_file():
+            return False
+        proc = subprocess.run([str(env / "bin" / "python"), "-I", "-c", probe],
+                              capture_output=True, text=True, cwd=env)
+        return proc.returncode == 0 and proc.stdout.split() == [fmpy.__version__, "[]"]
+
+    if not usable(folder):
+        work = folder.with_name(f".{folder.name}.{os.getpid()}")
+        shutil.rmtree(work, ignore_errors=True)
+        subprocess.run([python, "-m", "venv", "--without-pip", str(work)], check=True)
+        subprocess.run([sys.executable, "-m", "pip", "--python", str(work / "bin" / "python"),
+                        "install", "-q", f"fmpy=={fmpy.__version__}"],
+                       check=True, capture_output=True, timeout=900)
+        assert usable(work)
+        shutil.rmtree(folder, ignore_errors=True)
+        os.replace(work, folder)
+    return folder / "bin" / "python"
+
+
 @pytest.fixture(scope="module", params=OTHER_HOSTS, ids=lambda p: Path(p).parents[1].name)
-def other_host(request, tmp_path_factory):
+def other_host(request):
     """A virtual environment of another CPython version with fmpy only."""
-    env = tmp_path_factory.mktemp("host_env") / "venv"
-    subprocess.run([request.param, "-m", "venv", "--without-pip", str(env)], check=True)
-    py = env / "bin" / "python"
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "fmpy"],
-                   check=True, capture_output=True, timeout=900)
-    return py
+    return fmpy_env(request.param)
 
 
 def _fmpy_rows(python, fmu, name, cwd):
@@ -332,11 +395,12 @@ def _fmpy_rows(python, fmu, name, cwd):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("name", PURE)
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, other_host,
                                                                       tmp_path, name):
-    """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter, 10 s,
-    every output bit-identical to fmpy under this Python (3.11)."""
+    """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter (the
+    6-DOF FMU with its own jsbsim, whose extension module it carries for each
+    version), 10 s, every output bit-identical to fmpy under this Python (3.11)."""
     version, rows = _fmpy_rows(other_host, sc_fmus[name], name, tmp_path)
     here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
     assert version != here
@@ -395,3 +459,26 @@ def test_a_self_contained_fmu_whose_runtime_cannot_load_says_why(sc_fmus, host, 
     assert proc.returncode == 2, text[-3000:]
     assert "this self-contained FMU's own Python runtime cannot be loaded" in text
     assert runtime_bundle.LIBRARY in text and "GNU C library" in text and rows == []
+
+
+def test_a_self_contained_fmu_in_a_python_it_carries_no_extension_for_says_so(sc_fmus,
+                                                                               other_host,
+                                                                               tmp_path):
+    """The 6-DOF FMU without its jsbsim extension module for the host's Python version
+    (as under a Python newer than the FMU knows): instantiate fails, and the message
+    names the versions it carries and what to do."""
+    fmu = sc_fmus["JSBSimAircraft"]
+    moved = tmp_path / "fmu"
+    shutil.copytree(fmu.dir, moved)
+    version = subprocess.run([str(other_host), "-c", "import sys; print(sys.version_info[1])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    (moved / "resources" / runtime_bundle.SITE / "jsbsim"
+     / f"_jsbsim.cpython-3{version}-x86_64-linux-gnu.so").unlink()
+    out = _instantiate_in(other_host, BuiltFmu(fmu.path, str(moved)), tmp_path)
+    text = "\n".join(out["messages"])
+    assert not out["ok"]
+    carried = ", ".join(f"3.{m}" for m in runtime_bundle.host_minors() if str(m) != version)
+    assert f"this self-contained FMU carries jsbsim for CPython {carried}, and the Python " \
+           f"running it is 3.{version}" in text, text[-2000:]
+    assert "run it in a host of one of those versions, or in a host without Python" in text
+    assert "pip install jsbsim" not in text
