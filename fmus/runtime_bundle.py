@@ -288,9 +288,7 @@ def wheel_for(package: str, version: str, minor: int) -> Path:
     into it with pip; its digest checked (:data:`WHEEL_SHA256`).  Raises BundleError."""
     from importlib import metadata
 
-    from cosim.stepper import cache_dir
-
-    folder = cache_dir() / "wheels"
+    folder = fmu_binary.cache_dir() / "wheels"
     folder.mkdir(parents=True, exist_ok=True)
     pattern = f"{package}-{version}-cp3{minor}-cp3{minor}-*.whl"
     found = sorted(folder.glob(pattern))
