@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
-from fmus import binary as fmu_binary, scratch, trusted
+from fmus import binary as fmu_binary, scratch, source_listing, trusted
 
 __all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
@@ -521,6 +521,8 @@ def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path, inert: set) -> No
         _check_runtime_imports(zin, spec, inert)
         try:
             xml = flavour.finish_description(zin.read("modelDescription.xml"))
+            if spec.fmi == 2:
+                xml = source_listing.with_fmi2_listing(xml, flavour.sources)
         except BuildError as exc:
             raise BuildError(f"FMU {spec.name}: {exc}") from None
         token = ET.fromstring(xml).get(flavour.token)
@@ -543,3 +545,6 @@ def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path, inert: set) -> No
                           fmu_binary.runtime_config(token, module))
             for name in (*flavour.sources, *fmu_binary.HEADERS):
                 zout.write(fmu_binary.NATIVE / name, f"sources/{name}")
+            if spec.fmi == 3:
+                zout.writestr("sources/buildDescription.xml",
+                              source_listing.build_description(spec.name, flavour.sources))

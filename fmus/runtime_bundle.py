@@ -42,7 +42,7 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, List, Tuple
 
-from fmus import binary as fmu_binary, scratch
+from fmus import binary as fmu_binary, scratch, source_listing
 from fmus.build import FMU_SPECS, BuildError, file_mode
 from fmus.fmi_bridge_common import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
@@ -284,8 +284,8 @@ def _sha256(path: Path) -> str:
 
 def wheel_for(package: str, version: str, minor: int) -> Path:
     """The wheel of ``package`` ``version`` for CPython 3.<minor> on this platform (the
-    platform tags of the installed wheel), from the user's cache folder or downloaded
-    into it with pip; its digest checked (:data:`WHEEL_SHA256`).  Raises BundleError."""
+    platform tags of the installed wheel), from the build's cache folder
+    (:func:`fmus.binary.cache_dir`) or downloaded into it with pip; its digest checked (:data:`WHEEL_SHA256`).  Raises BundleError."""
     from importlib import metadata
 
     folder = fmu_binary.cache_dir() / "wheels"
@@ -430,6 +430,7 @@ class Runtime:
                 raise BundleError(f"{src}: its model description does not say "
                                   f'needsExecutionTool="true" (not an FMU of this build)')
             xml = xml.replace(b'needsExecutionTool="true"', b'needsExecutionTool="false"', 1)
+            xml = source_listing.without_fmi2_listing(xml)   # no sources/ (see below)
             partial = scratch.partial_file(dst)
             try:
                 with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zout:
