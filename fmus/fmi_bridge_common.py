@@ -32,8 +32,10 @@ module itself, with a copy of the few lines that find it next to the bridge.)
 
 from __future__ import annotations
 
+import filecmp
 import hashlib
 import importlib
+import importlib.machinery
 import importlib.util
 import inspect
 import math
@@ -113,6 +115,25 @@ def _bundled_versions(folder):
     return [f"3.{m}" for m in sorted(found)]
 
 
+def _same_package(module, folder):
+    """Whether the imported package ``module`` is the one in ``folder``: imported from
+    it, or from a folder whose ``__init__.py`` and extension modules for this Python
+    (the installed package's may lack the version in their names) are the same files
+    (another copy of the same FMU, or the installed release it was built from)."""
+    where = os.path.dirname(os.path.realpath(getattr(module, "__file__", None) or "/"))
+    if where == os.path.realpath(folder):
+        return True
+    own = importlib.machinery.EXTENSION_SUFFIXES[0]
+    for name in os.listdir(folder):
+        if name != "__init__.py" and not name.endswith(own):
+            continue
+        copies = [os.path.join(where, name), os.path.join(where, name.split(".")[0] + ".so")]
+        if not any(os.path.isfile(c) and filecmp.cmp(c, os.path.join(folder, name), shallow=False)
+                   for c in copies):
+            return False
+    return True
+
+
 def import_own_packages(site_dir):
     """Import every package of a self-contained FMU's ``site_dir`` from it, before the
     FMU's code asks for them by name (so that its code gets these, the ones it was
@@ -143,13 +164,13 @@ def import_own_packages(site_dir):
             folder = os.path.join(site_dir, name)
             have = sys.modules.get(name)
             if have is not None:
-                where = os.path.realpath(getattr(have, "__file__", None) or "")
-                if not where.startswith(os.path.realpath(folder) + os.sep):
+                if not _same_package(have, folder):
                     raise RuntimeMismatch(
-                        f"this process has already imported the package {name!r} from "
-                        f"{where or 'elsewhere'}, and this self-contained FMU carries its "
-                        f"own {name} (one process holds only one): run the FMU in a "
-                        f"process that has not imported {name}, or in a host without Python")
+                        f"this process has already imported another build of the package "
+                        f"{name!r} (from {getattr(have, '__file__', None) or 'elsewhere'}), "
+                        f"and this self-contained FMU carries its own {name} (one process "
+                        f"holds only one): run the FMU in a process that has not imported "
+                        f"{name}, or in a host without Python")
                 continue
             try:
                 importlib.import_module(name)

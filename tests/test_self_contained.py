@@ -482,3 +482,64 @@ def test_a_self_contained_fmu_in_a_python_it_carries_no_extension_for_says_so(sc
            f"running it is 3.{version}" in text, text[-2000:]
     assert "run it in a host of one of those versions, or in a host without Python" in text
     assert "pip install jsbsim" not in text
+
+
+TWO_COPIES_SCRIPT = """
+import json, shutil, sys
+import jsbsim                      # the host's own, imported before the FMU's
+host = jsbsim.__file__
+copy = sys.argv[2] + "_copy"
+shutil.copytree(sys.argv[2], copy)
+out = []
+for unzipped in (sys.argv[2], copy):
+    sys.argv[2] = unzipped
+    try:
+        exec(compile(CODE, "run", "exec"), {"__name__": "run"})
+        out.append("ran")
+    except Exception as exc:
+        out.append(type(exc).__name__)
+print(json.dumps({"host": host, "after": sys.modules["jsbsim"].__file__, "out": out}))
+"""
+
+
+def _two_copies(python, fmu, cwd):
+    import json
+    name = "JSBSimAircraft"
+    code = FMPY_RUN_SCRIPT.replace("print(json.dumps(", "(json.dumps(")
+    script = f"CODE = {code!r}\n" + TWO_COPIES_SCRIPT
+    args = [str(fmu.path), fmu.dir, json.dumps(INPUTS[name]), "40", repr(H)]
+    proc = subprocess.run([str(python), "-I", "-c", script, *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1]), proc.stderr
+
+
+def test_two_copies_of_the_jsbsim_fmu_in_a_host_that_imported_the_same_jsbsim(sc_fmus, tmp_path):
+    """This Python has jsbsim installed (the release the FMU was built from) and has
+    imported it: two unpacked copies of the self-contained 6-DOF FMU both run with it
+    (the same files); the host's module stays in place."""
+    fmu = sc_fmus["JSBSimAircraft"]
+    shutil.copytree(fmu.dir, tmp_path / "fmu")
+    out, err = _two_copies(sys.executable, BuiltFmu(fmu.path, str(tmp_path / "fmu")), tmp_path)
+    assert out["out"] == ["ran", "ran"], err[-3000:]
+    assert out["after"] == out["host"]
+
+
+def test_a_host_that_imported_another_jsbsim_is_told_why_the_fmu_cannot_run(sc_fmus, tmp_path):
+    fmu = sc_fmus["JSBSimAircraft"]
+    shutil.copytree(fmu.dir, tmp_path / "fmu")
+    other = tmp_path / "other"
+    (other / "jsbsim").mkdir(parents=True)
+    (other / "jsbsim" / "__init__.py").write_text("__version__ = '0.0'\n")
+    code = (f"import sys; sys.path.insert(0, {str(other)!r}); import jsbsim\n"
+            + INSTANTIATE_SCRIPT)
+    proc = subprocess.run([sys.executable, "-I", "-c", code, str(fmu.path), str(tmp_path / "fmu")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    import json
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    text = "\n".join(out["messages"])
+    assert not out["ok"]
+    assert "this process has already imported another build of the package 'jsbsim'" in text
+    assert "run the FMU in a process that has not imported jsbsim, or in a host without " \
+           "Python" in text
