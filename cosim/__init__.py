@@ -5,9 +5,9 @@ system wired from FMUs (:mod:`.system`), scenario files (:mod:`.scenario`), the 
 types (:mod:`.case`), own aircraft FMUs (:mod:`.aircraft_fmu`), the in-process
 reference engine (:mod:`.reference`), the engine choice (:mod:`.engines`), run outputs
 (:mod:`.report`), the figures drawn beside a run (:mod:`.plot_worker`), point mass
-against 6-DOF (:mod:`.compare`), the benchmark (:mod:`.benchmark`), the master's C
-step (:mod:`.stepper`), Ctrl-C raised only where it is safe (:mod:`.interrupts`), the
-Python API (:mod:`.api`) and the ``rendezvous`` command line (:mod:`.cli`,
+against 6-DOF (:mod:`.compare`), the benchmark (:mod:`.benchmark`), the master's step
+loop (:mod:`.stepper`; its C library, :mod:`.stepper_library`), Ctrl-C raised only
+where it is safe (:mod:`.interrupts`), the Python API (:mod:`.api`) and the ``rendezvous`` command line (:mod:`.cli`,
 :mod:`.cli_common`).  docs/contributing.md maps every file.
 Wings (subpackages that import the core,
 never each other; the core imports them only in :mod:`.cli`, to register their

@@ -110,8 +110,8 @@ def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained:
     for p in paths:
         click.echo(f"  {p}  ({p.stat().st_size / 1024:.0f} KiB)")
     click.echo(f"built {len(paths)} FMU(s) in {time.perf_counter() - t0:.2f} s")
-    from . import stepper
-    click.echo(f"master's step loop: {stepper.prepare()}")
+    from . import stepper_library
+    click.echo(f"master's step loop: {stepper_library.prepare()}")
 
 
 @main.command(short_help="Run a scenario to rendezvous; write its results and figures.")
@@ -345,8 +345,8 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     except MasterError as exc:
         _fail(str(exc))
     click.echo(f"  {fmi.steps} steps of {case.step:g} s, {fmi.sim_time:.1f} s simulated")
-    from . import stepper
-    click.echo(f"  master's step loop: {stepper.prepare()}")
+    from . import stepper_library
+    click.echo(f"  master's step loop: {stepper_library.prepare()}")
     for line in benchmark.engine_lines(ref, fmi, same, instances, note):
         click.echo(line)
     click.echo(f"  {benchmark.load_text()}")

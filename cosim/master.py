@@ -16,14 +16,16 @@ the outputs its sources have *after* their step, when they come earlier in the o
 
 Stepping
 --------
-A communication step is one ctypes call into a small C library of the project's
-(:mod:`cosim.stepper`, ``cosim/native/stepper.c``) that makes every fmi2SetReal,
-fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step through the
-FMUs' own function pointers.  Where it cannot be had (no C compiler, the environment
-variable ``RENDEZVOUS_MASTER_LOOP=python``) or an instance's functions are not those of
-a loaded library, the same calls are made one by one from Python.  Both loops make the
-same FMI calls with the same values in the same order: same results, bit for bit, and
-the same :class:`FMUFailure` when a call fails (``Master.step_loop`` says which ran).
+A run steps through one :class:`cosim.stepper.StepLoop`, chosen once as it starts:
+the C loop, one ctypes call a communication step into a small C library of the
+project's (:mod:`cosim.stepper_library`, ``cosim/native/stepper.c``) that makes every
+fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step
+through the FMUs' own function pointers; or, where that cannot be had (no C compiler,
+the environment variable ``RENDEZVOUS_MASTER_LOOP=python``, an instance whose
+functions are not those of a loaded library), the Python loop, which makes the same
+calls one by one.  Both make the same FMI calls with the same values in the same
+order: same results, bit for bit, and the same :class:`FMUFailure` when a call fails
+(``Master.step_loop`` says which ran, ``Master.step_loop_why`` why).
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ import collections
 import ctypes
 import difflib
 import math
-import operator
 import os
 import shutil
 import threading
@@ -52,7 +53,7 @@ from fmpy import calloc, free
 
 from fmus import scratch
 
-from . import initialization, interrupts, stepper as c_stepper
+from . import initialization, interrupts, stepper
 
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
@@ -283,26 +284,6 @@ def drive(state: RunState, h: float, n_steps: int, advance: Callable[[float, flo
             break
 
 
-def _picker(indices: Sequence[int]) -> Callable[[list], tuple]:
-    """``f(values)``: the tuple of ``values`` at ``indices`` (operator.itemgetter, which
-    gives a bare value for one index and needs at least one)."""
-    if len(indices) >= 2:
-        return operator.itemgetter(*indices)
-    if indices:
-        i = indices[0]
-        return lambda values: (values[i],)
-    return lambda values: ()
-
-
-def _call(function: str, t: float) -> str:
-    """A step's FMI call as an FMUFailure names it: fmi2DoStep with the step's start."""
-    return f"fmi2DoStep at t = {t:.6g} s" if function == "fmi2DoStep" else function
-
-
-def _nothing(flat) -> None:
-    """The write of an instance without connected inputs."""
-
-
 def _unit(variable) -> str | None:
     if getattr(variable, "unit", None):
         return variable.unit
@@ -451,7 +432,8 @@ class _Instance:
             self._handle = c_void_p(c) if self._bare else c
         return self._handle
 
-    def _check(self, what: str, status) -> None:
+    def check_status(self, what: str, status) -> None:
+        """Raise FMUFailure naming ``what`` for a status above fmi2Warning."""
         if status is not None and status > 1:
             label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
             raise FMUFailure(self.name, what, f"status {status} ({label})", self.log)
@@ -464,17 +446,17 @@ class _Instance:
         if n_r:
             status = self._get[0](c, self._vr[0], n_r, self._buf[0])
             if status > 1:
-                self._check("fmi2GetReal", status)
+                self.check_status("fmi2GetReal", status)
             out = self._buf[0][:]
         if n_i:
             status = self._get[1](c, self._vr[1], n_i, self._buf[1])
             if status > 1:
-                self._check("fmi2GetInteger", status)
+                self.check_status("fmi2GetInteger", status)
             out += [float(x) for x in self._buf[1]]
         if n_b:
             status = self._get[2](c, self._vr[2], n_b, self._buf[2])
             if status > 1:
-                self._check("fmi2GetBoolean", status)
+                self.check_status("fmi2GetBoolean", status)
             out += [float(bool(x)) for x in self._buf[2]]
         return out
 
@@ -485,7 +467,7 @@ class _Instance:
         c = self._handle if c is self._component else self._component_arg()
         status = self._set_real(c, self._vr[3], self._counts[3], buf)
         if status > 1:
-            self._check("fmi2SetReal", status)
+            self.check_status("fmi2SetReal", status)
 
     def writer(self, pick: Callable[[list], tuple]) -> Callable[[list], None]:
         """``write(flat)``: set the connected inputs to ``pick(flat)``, as :meth:`write`
@@ -495,7 +477,7 @@ class _Instance:
             return lambda flat: self.write(pick(flat))
         buf, vrs, count, set_real = self._buf[3], self._vr[3], self._counts[3], self._set_real
         c = self._component_arg()
-        check = self._check
+        check = self.check_status
 
         def write(flat):
             buf[:] = pick(flat)
@@ -510,14 +492,14 @@ class _Instance:
         n = sum(self._n[:3])
         end = offset + n
         if n == 0:
-            return _nothing
+            return stepper.nothing
         if not (self._bare and n == self._n[0]):    # Integer or Boolean outputs too
             def read_any(flat):
                 flat[offset:end] = self.read()
             return read_any
         buf, vrs, count, get_real = self._buf[0], self._vr[0], self._counts[0], self._get[0]
         c = self._component_arg()
-        check = self._check
+        check = self.check_status
 
         def read(flat):
             status = get_real(c, vrs, count, buf)
@@ -527,7 +509,7 @@ class _Instance:
         return read
 
     def native_spec(self, offset: int, sources: Sequence[int]) -> tuple | None:
-        """This instance as :class:`cosim.stepper.Stepper` takes it (the handle, the
+        """This instance as :class:`cosim.stepper.CLoop` takes it (the handle, the
         addresses of its FMI functions, its value references; ``sources``: the flat
         index feeding each written input), or None if its functions are not the bare
         ones of a loaded library."""
@@ -541,7 +523,7 @@ class _Instance:
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(self.slave.component, t, h, 1)
         if status > 1:
-            self._check(_call("fmi2DoStep", t), status)
+            self.check_status(stepper.call_name("fmi2DoStep", t), status)
 
     def stop(self) -> None:
         """Terminate and free the instance (once); Ctrl-C waits until it is done."""
@@ -580,8 +562,10 @@ class Master:
         self._extracted = dict(extracted or {})
         self._instances: dict[str, _Instance] = {}
         self._descriptions = {}
-        #: which loop stepped the last run: "c" (cosim.stepper) or "python"
+        #: which loop stepped the last run (:mod:`cosim.stepper`): "c" or "python",
+        #: and why (where the C library is, or why it was not used)
         self.step_loop: str | None = None
+        self.step_loop_why: str | None = None
         names = [c.name for c in self.components]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
@@ -804,8 +788,33 @@ class Master:
             r, i, b = self._reads.get(name, ([], [], []))
             inst.prepare(r, i, b, self._writes.get(name, ([], []))[0])
 
-    def _read(self, name: str) -> list[float]:
-        return self._instances[name].read()
+    def _outputs(self) -> list[float]:
+        """Every instance's read outputs in one flat list, as the instances give them
+        now (in definition order, each one's values as its read() lists them); notes
+        where each instance's values begin."""
+        flat: list = []
+        self._offsets = {}
+        for c in self.components:
+            self._offsets[c.name] = len(flat)
+            flat.extend(self._instances[c.name].read())
+        return flat
+
+    def _at(self, ref: str) -> int:
+        """The flat index of ``instance.variable``."""
+        return self._offsets[ref.split(".", 1)[0]] + self._read_index[ref]
+
+    def _step_loop(self, flat: list, record: Sequence[str], watch: tuple,
+                   rows: list) -> stepper.StepLoop:
+        """The run's step loop (:func:`cosim.stepper.choose`): the instances in
+        stepping order, the inputs each sets, the recorded and the watched values, all
+        as indices into ``flat``."""
+        at = self._at
+        instances = [(self._instances[name], self._offsets[name],
+                      [at(ref) for ref in self._writes.get(name, ((), ()))[1]])
+                     for name in self._sequence]
+        return stepper.choose(instances, flat, self.order is not None,
+                              [at(ref) for ref in record], watch,
+                              [at(ref) for ref in watch], rows)
 
     def run(self, stop_time: float, record: Sequence[str] = (), record_every: int = 1,
             stop_condition: Callable[[float, dict], bool] | None = None,
@@ -827,70 +836,25 @@ class Master:
         self._rows = rows = []          # (time, recorded values...) per recorded step
         self._row_names = ["time"] + record
         h = self.step
-        n_steps = step_count(stop_time, h)
-        names = [c.name for c in self.components]
         state = RunState()
         failure = None
         interrupted = False
+        loop = None
         wall0 = time.perf_counter()
-        # Every instance's outputs that are read, in one flat list (instances in
-        # definition order, each one's values as its read() lists them); the inputs
-        # each instance sets, the recorded and the watched values are picked from it
-        # by operator.itemgetter (C), made once the instances are planned.
-        flat: list = []
-        rec_of = watch_of = None
-        watch_names: tuple = ()
-        steppers: list = []     # per instance in stepping order: see _steppers
-        native = None           # or the C loop doing the steps (see _c_loop)
-
-        def snapshot(t):
-            rows.append((t,) + rec_of(flat))
-
-        def advance(t, h):
-            if jacobi:
-                for step in steppers:
-                    step[0](flat)
-                for step in steppers:
-                    step[1](t, h)
-                for step in steppers:
-                    step[2](flat)
-            else:
-                for write, do_step, read in steppers:
-                    write(flat)
-                    do_step(t, h)
-                    read(flat)
-
-        def watched():
-            return dict(zip(watch_names, watch_of(flat)))
-
-        jacobi = self.order is None
         try:
             with interrupts.held():
                 try:
+                    # instantiate, set the parameters, initialise (once)
                     self.start()
+                    # the value references each step sets and gets
                     self._plan(record + list(watch))
-                    offsets, n = {}, 0
-                    for name in names:
-                        offsets[name] = n
-                        flat.extend(self._read(name))
-                        n = len(flat)
-
-                    def at(ref):
-                        return offsets[ref.split(".", 1)[0]] + self._read_index[ref]
-
-                    watch_names = tuple(watch)
-                    loop = self._c_loop(offsets, at, flat, record, watch_names, rows)
-                    if loop is not None:    # the same calls, one C call per step
-                        native, advance, watched, snapshot = loop
-                        self.step_loop = "c"
-                    else:
-                        steppers.extend(self._steppers(offsets, at))
-                        rec_of = _picker([at(ref) for ref in record])
-                        watch_of = _picker([at(ref) for ref in watch])
-                        self.step_loop = "python"
-                    snapshot(0.0)
-                    drive(state, h, n_steps, advance, watched, snapshot, record_every,
-                          stop_condition, progress)
+                    # the outputs after initialisation: the first row and inputs
+                    loop = self._step_loop(self._outputs(), record, tuple(watch), rows)
+                    self.step_loop, self.step_loop_why = loop.kind, loop.why
+                    loop.snapshot(0.0)
+                    # per step: set the inputs, fmi2DoStep, get the outputs
+                    drive(state, h, step_count(stop_time, h), loop.advance, loop.watched,
+                          loop.snapshot, record_every, stop_condition, progress)
                 except FMUFailure as exc:
                     failure = exc
                     if interrupts.pending() or _interrupted_in_fmu(exc.log):
@@ -900,8 +864,8 @@ class Master:
         except KeyboardInterrupt:
             interrupted = True
         finally:
-            if native is not None:
-                native.close()
+            if loop is not None:
+                loop.close()
         interrupts.clear()      # acted on: this result says so
         columns = self.columns
         self._rows = None
@@ -930,66 +894,3 @@ class Master:
     @columns.setter
     def columns(self, value: dict) -> None:
         self.__dict__["_columns"] = value
-
-    def _c_loop(self, offsets: dict, at, flat: list, record: Sequence[str],
-                watch: tuple, rows: list):
-        """The run's C loop (:class:`cosim.stepper.Stepper`, one ctypes call per
-        communication step) as ``(stepper, advance, watched, snapshot)`` for
-        :func:`drive`, or None when the Python loop is to step: the library is not
-        available (:func:`cosim.stepper.unavailable` says why) or an instance's FMI
-        functions are not the bare ones.  Both loops make the same FMI calls with the
-        same values in the same order; a failed call raises the same FMUFailure."""
-        lib = c_stepper.library()
-        if lib is None:
-            return None
-        specs = []
-        for name in self._sequence:
-            plan = self._writes.get(name)
-            spec = self._instances[name].native_spec(
-                offsets[name], [at(ref) for ref in plan[1]] if plan is not None else [])
-            if spec is None:
-                return None
-            specs.append(spec)
-        picks = [at(ref) for ref in record] + [at(ref) for ref in watch]
-        try:
-            stepper = c_stepper.Stepper(lib, specs, len(flat), self.order is not None, picks)
-        except RuntimeError:
-            return None
-        try:
-            stepper.start(flat)
-        except BaseException:
-            stepper.close()
-            raise
-        step, handle = stepper.step_function()
-        picked = stepper.picked
-        n_rec, n_pick = len(record), len(picks)
-        sequence, instances = self._sequence, self._instances
-
-        def advance(t, h):
-            status = step(handle, t, h)
-            if status:
-                k, function = stepper.failed()
-                instances[sequence[k]]._check(_call(function, t), status)
-
-        def watched():
-            return dict(zip(watch, picked[n_rec:n_pick]))
-
-        def snapshot(t):
-            rows.append((t, *picked[:n_rec]))
-        return stepper, advance, watched, snapshot
-
-    def _steppers(self, offsets: dict, at) -> list:
-        """Per instance in stepping order (definition order for Jacobi coupling, the
-        Gauss-Seidel order otherwise): ``(write(flat), do_step(t, h), read(flat))``
-        for the run's loop.  ``write`` sets the instance's connected inputs from the
-        flat list of outputs, ``read`` puts its outputs back into it at its offset;
-        Real-only instances call the bare FMI functions on preallocated arrays
-        directly (no method call, no list of the values to set)."""
-        out = []
-        for name in self._sequence:
-            inst = self._instances[name]
-            plan = self._writes.get(name)
-            out.append((inst.writer(_picker([at(ref) for ref in plan[1]]))
-                        if plan is not None else _nothing,
-                        inst.do_step, inst.reader(offsets[name])))
-        return out

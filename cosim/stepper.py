@@ -1,150 +1,133 @@
-"""The master's communication step in C: compile, cache and load ``native/stepper.c``.
+"""The master's step loop: one interface, two implementations, chosen once per run.
 
-:class:`cosim.master.Master` steps its instances through :class:`Stepper`, one ctypes
-call per communication step (every fmi2SetReal, fmi2DoStep, fmi2GetReal,
-fmi2GetInteger and fmi2GetBoolean of the step made from C, through the FMUs' own
-function pointers), when the library is available; otherwise through its Python loop,
-which makes the same FMI calls with the same values in the same order (same results,
-bit for bit).
+A :class:`StepLoop` does a run's communication steps over one flat vector of the
+instances' outputs: :meth:`~StepLoop.advance` takes the system from t to t + h (each
+instance's connected inputs set, its step done, its outputs read), then
+:meth:`~StepLoop.watched` gives the values a stop condition looks at and
+:meth:`~StepLoop.snapshot` records a row; :func:`cosim.master.drive` calls them.
 
-The library is pure C (no libpython), compiled with the compiler the FMU build uses
-(:func:`fmus.binary.find_compiler`: ``$CC``, else ``cc``, ``gcc`` or ``clang``) once
-into the user's cache folder, ``$XDG_CACHE_HOME/rendezvous-fmi/`` (default
-``~/.cache/rendezvous-fmi/``), named by a hash of its source and flags: a changed
-source compiles again, concurrent processes (a campaign's workers) never load a
-half-written file.  ``rendezvous build`` compiles it too, so a first run does not.
-Where the cache folder cannot be written, or is not this user's alone, the library is
-kept in ``rendezvous-fmi-<uid>`` of the temporary folder instead.  Either folder is
-used only if it is private (:mod:`fmus.trusted`), and the library is loaded only if it
-matches the SHA-256 recorded beside it when it was compiled; otherwise it is compiled
-again (a truncated or foreign file is never mapped).
+- :class:`CLoop`: one ctypes call a step into the project's C library
+  (:mod:`cosim.stepper_library`, ``native/stepper.c``), which makes every fmi2SetReal,
+  fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step through the
+  FMUs' own function pointers.
+- :class:`PythonLoop`: the same FMI calls with the same values in the same order, one
+  by one from Python (same results, bit for bit; the same failure when a call fails).
 
-Set ``RENDEZVOUS_MASTER_LOOP=python`` to make the master use its Python loop.
+:func:`choose` takes the C loop where it can be had and otherwise the Python loop,
+with the reason (``RENDEZVOUS_MASTER_LOOP=python``, no compiler, an instance whose FMI
+functions are not those of a loaded library) in :attr:`StepLoop.why`.
+
+The instances are the master's: each gives ``name``, ``native_spec(offset, sources)``
+(its handle, FMI function addresses and value references for the C loop, or None),
+``writer(pick)``, ``do_step(t, h)``, ``reader(offset)`` and ``check_status(call,
+status)`` (raises the master's failure for a status above fmi2Warning).
 """
 
 from __future__ import annotations
 
+import abc
 import ctypes
-import hashlib
-import os
-import tempfile
-import threading
-from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
-from pathlib import Path
-from typing import Sequence
+import operator
+from ctypes import c_double, c_size_t, c_uint, c_void_p
+from typing import Callable, Sequence
+
+from . import stepper_library
 
 
-SOURCE = Path(__file__).resolve().parent / "native" / "stepper.c"
-#: No floating-point option that could change a value (the loop only copies doubles
-#: and converts ints): the results are those of the Python loop, bit for bit.
-CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra")
-#: Environment variable: ``python`` makes the master use its Python loop.
-LOOP_ENV = "RENDEZVOUS_MASTER_LOOP"
-#: The FMI functions the C loop calls, in the order rfmi_stepper_instance takes them;
-#: rfmi_stepper_failed_call gives the position of the one that failed, from 1.
-FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
-             "fmi2GetBoolean")
+def call_name(function: str, t: float) -> str:
+    """A step's FMI call as a failure names it: fmi2DoStep with the step's start."""
+    return f"fmi2DoStep at t = {t:.6g} s" if function == "fmi2DoStep" else function
 
 
-def cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/rendezvous-fmi`` (default ``~/.cache/rendezvous-fmi``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "rendezvous-fmi"
+def picker(indices: Sequence[int]) -> Callable[[list], tuple]:
+    """``f(values)``: the tuple of ``values`` at ``indices`` (operator.itemgetter, which
+    gives a bare value for one index and needs at least one)."""
+    if len(indices) >= 2:
+        return operator.itemgetter(*indices)
+    if indices:
+        i = indices[0]
+        return lambda values: (values[i],)
+    return lambda values: ()
 
 
-def library_name() -> str:
-    """The library's file name: ``stepper_<hash of source and flags>.so``."""
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join(CFLAGS).encode())
-    return f"stepper_{h.hexdigest()[:16]}.so"
+def nothing(flat) -> None:
+    """The write of an instance without connected inputs, the read of one without
+    read outputs."""
 
 
-def compile_library(folder: Path | None = None, cc: str | None = None) -> Path:
-    """The compiled library in ``folder`` (default :func:`cache_dir`; made private if
-    missing), compiled if it is not there yet, whole; its path.  Raises
-    :class:`fmus.binary.CompilerMissing`, :class:`fmus.trusted.UnsafeFolder` (the folder
-    is not this user's alone), OSError, or RuntimeError with the compiler's output."""
-    from fmus import trusted
-    from fmus.binary import compile_shared
+class StepLoop(abc.ABC):
+    """A run's communication steps over the flat output vector.
 
-    folder = trusted.private_folder(folder if folder is not None else cache_dir())
-    return compile_shared(folder / library_name(), [SOURCE], CFLAGS, cc=cc,
-                          what="the master's step loop")
+    ``instances``: per instance in stepping order (definition order for Jacobi
+    coupling, the Gauss-Seidel order otherwise) ``(instance, offset, sources)``: the
+    instance, the flat index of its first output, the flat index feeding each of its
+    connected inputs.  ``record`` and ``watch`` are flat indices; ``watch_names`` the
+    names :meth:`watched` gives their values under; :meth:`snapshot` appends
+    ``(t, recorded values...)`` to ``rows``."""
 
+    #: "c" or "python"
+    kind: str
 
-def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:
-    sig = {
-        "rfmi_stepper_new": (c_void_p, [c_size_t, c_size_t, c_int, c_size_t, c_void_p]),
-        "rfmi_stepper_instance": (c_int, [c_void_p, c_size_t, c_void_p, c_void_p, c_size_t,
-                                          c_size_t, c_void_p, c_void_p, c_size_t, c_void_p,
-                                          c_size_t, c_void_p, c_size_t, c_void_p]),
-        "rfmi_stepper_flat": (POINTER(c_double), [c_void_p]),
-        "rfmi_stepper_picked": (POINTER(c_double), [c_void_p]),
-        "rfmi_stepper_gather": (None, [c_void_p]),
-        "rfmi_stepper_step": (c_int, [c_void_p, c_double, c_double]),
-        "rfmi_stepper_failed_instance": (c_size_t, [c_void_p]),
-        "rfmi_stepper_failed_call": (c_int, [c_void_p]),
-        "rfmi_stepper_free": (None, [c_void_p]),
-    }
-    for name, (restype, argtypes) in sig.items():
-        fn = getattr(lib, name)
-        fn.restype = restype
-        fn.argtypes = argtypes
-    return lib
+    def __init__(self, why: str):
+        #: why this loop steps the run: where the C library is, or why it is not used
+        self.why = why
 
+    @abc.abstractmethod
+    def advance(self, t: float, h: float) -> None:
+        """One communication step from t to t + h."""
 
-_LOCK = threading.Lock()
-_LOADED: dict = {}      # "lib": the CDLL, or "error": why there is none (once per process)
+    @abc.abstractmethod
+    def watched(self) -> dict:
+        """The watched values after the last step, by name."""
+
+    @abc.abstractmethod
+    def snapshot(self, t: float) -> None:
+        """Append the row of time ``t`` and the recorded values."""
+
+    def close(self) -> None:
+        """Free what the loop holds (once; the loop is not used after)."""
 
 
-def library() -> ctypes.CDLL | None:
-    """The loaded library (compiled first if needed), or None when the master is to use
-    its Python loop: ``RENDEZVOUS_MASTER_LOOP=python``, or no compiler, or the compile
-    or the load failed (:func:`unavailable` says why).  Tried once per process."""
-    if os.environ.get(LOOP_ENV, "").strip().lower() == "python":
-        return None
-    with _LOCK:
-        if not _LOADED:
-            try:
-                _LOADED["lib"] = _bind(ctypes.CDLL(str(_compiled())))
-            except Exception as exc:    # no compiler, a failed compile, a failed load
-                _LOADED["error"] = " ".join(str(exc).split()) or type(exc).__name__
-        return _LOADED.get("lib")
+class PythonLoop(StepLoop):
+    """The FMI calls of each step made one by one from Python."""
 
+    kind = "python"
 
-def _compiled() -> Path:
-    """The library in the cache folder, or, if that cannot be written or is not this
-    user's alone, in a private folder of this user's in the temporary directory."""
-    try:
-        return compile_library()
-    except OSError as in_cache:
-        try:
-            return compile_library(fallback_dir())
-        except OSError as in_tmp:
-            raise OSError(f"{in_cache}; and in its place: {in_tmp}") from None
+    def __init__(self, instances: Sequence[tuple], flat: list, gauss_seidel: bool,
+                 record: Sequence[int], watch_names: tuple, watch: Sequence[int],
+                 rows: list, why: str):
+        super().__init__(why)
+        #: per instance in stepping order: (write(flat), do_step(t, h), read(flat))
+        self._steps = [(inst.writer(picker(sources)) if sources else nothing,
+                        inst.do_step, inst.reader(offset))
+                       for inst, offset, sources in instances]
+        self._flat = flat
+        self._jacobi = not gauss_seidel
+        self._recorded = picker(record)
+        self._watch_names = watch_names
+        self._watched = picker(watch)
+        self._rows = rows
 
+    def advance(self, t: float, h: float) -> None:
+        flat = self._flat
+        if self._jacobi:        # every input from the outputs of the same instant
+            for step in self._steps:
+                step[0](flat)
+            for step in self._steps:
+                step[1](t, h)
+            for step in self._steps:
+                step[2](flat)
+        else:                   # each instance sees the outputs of those stepped before
+            for write, do_step, read in self._steps:
+                write(flat)
+                do_step(t, h)
+                read(flat)
 
-def fallback_dir() -> Path:
-    """``rendezvous-fmi-<uid>`` in the temporary folder: the library's folder where
-    :func:`cache_dir` cannot be used."""
-    return Path(tempfile.gettempdir()) / f"rendezvous-fmi-{os.getuid()}"
+    def watched(self) -> dict:
+        return dict(zip(self._watch_names, self._watched(self._flat)))
 
-
-def unavailable() -> str | None:
-    """Why :func:`library` gave None (None if it gave the library or was not tried)."""
-    if os.environ.get(LOOP_ENV, "").strip().lower() == "python":
-        return f"{LOOP_ENV}=python"
-    return _LOADED.get("error")
-
-
-def prepare() -> str:
-    """Compile the library now if it is not in the cache (``rendezvous build`` does, so
-    that a first run does not); one line saying where it is, or why the master will use
-    its Python loop."""
-    lib = library()
-    if lib is None:
-        return f"Python (the C loop is not available: {unavailable()})"
-    return f"C, {lib._name}"
+    def snapshot(self, t: float) -> None:
+        self._rows.append((t,) + self._recorded(self._flat))
 
 
 def _array(ctype, values):
@@ -152,28 +135,34 @@ def _array(ctype, values):
     return (ctype * max(1, len(values)))(*values)
 
 
-class Stepper:
-    """One run's C loop: the flat output vector, the instances in stepping order.
+class CLoop(StepLoop):
+    """One ctypes call a communication step into the C library (``lib``).
 
-    ``instances`` holds, per instance in stepping order, ``(component, functions,
-    offset, vr_write, sources, vr_real, vr_int, vr_bool)``: the fmi2Component handle,
-    the addresses of the :data:`FUNCTIONS`, the flat index of its first output, the
-    value references of its written inputs with the flat index feeding each, and those
-    of its Real, Integer and Boolean outputs.  ``pick`` are the flat indices gathered
-    into :attr:`picked` after every step.  :meth:`close` frees it."""
+    ``specs`` holds, per instance in stepping order, what its ``native_spec`` gives:
+    ``(component, functions, offset, vr_write, sources, vr_real, vr_int, vr_bool)``,
+    the fmi2Component handle, the addresses of the
+    :data:`cosim.stepper_library.FUNCTIONS`, the flat index of its first output, the
+    value references of its written inputs with the flat index feeding each, and
+    those of its Real, Integer and Boolean outputs.  The library gathers the recorded
+    and the watched values after every step.  Raises RuntimeError if the library
+    refuses the plan."""
 
-    def __init__(self, lib: ctypes.CDLL, instances: Sequence[tuple], n_flat: int,
-                 gauss_seidel: bool, pick: Sequence[int]):
+    kind = "c"
+
+    def __init__(self, lib: ctypes.CDLL, instances: Sequence, specs: Sequence[tuple],
+                 flat: list, gauss_seidel: bool, record: Sequence[int], watch_names: tuple,
+                 watch: Sequence[int], rows: list, why: str):
+        super().__init__(why)
         self._lib = lib
-        pick_arr = _array(c_size_t, pick)
-        handle = lib.rfmi_stepper_new(len(instances), n_flat, int(gauss_seidel), len(pick),
-                                      pick_arr)
+        pick = list(record) + list(watch)
+        handle = lib.rfmi_stepper_new(len(specs), len(flat), int(gauss_seidel), len(pick),
+                                      _array(c_size_t, pick))
         if not handle:
             raise RuntimeError("rfmi_stepper_new refused the run's plan")
         self._handle = c_void_p(handle)
         try:
             for k, (comp, fns, offset, vr_write, sources, vr_real, vr_int, vr_bool) in \
-                    enumerate(instances):
+                    enumerate(specs):
                 rc = lib.rfmi_stepper_instance(
                     self._handle, k, comp, _array(c_void_p, fns), offset,
                     len(vr_write), _array(c_uint, vr_write), _array(c_size_t, sources),
@@ -181,36 +170,64 @@ class Stepper:
                     len(vr_bool), _array(c_uint, vr_bool))
                 if rc != 0:
                     raise RuntimeError(f"rfmi_stepper_instance refused instance {k}")
+            # the flat vector and the picked values: views of the C memory, valid
+            # until close; the flat vector starts as the instances' first reads gave it
+            n_flat = len(flat)
+            flat_c = (c_double * max(1, n_flat)).from_address(
+                ctypes.addressof(lib.rfmi_stepper_flat(self._handle).contents))
+            flat_c[:n_flat] = flat
+            lib.rfmi_stepper_gather(self._handle)
         except BaseException:
             self.close()
             raise
-        #: the flat output vector and the picked values, as ctypes double arrays (views
-        #: of the C memory: valid until close)
-        self.flat = (c_double * max(1, n_flat)).from_address(
-            ctypes.addressof(lib.rfmi_stepper_flat(self._handle).contents))
-        self.picked = (c_double * max(1, len(pick))).from_address(
+        self._picked = (c_double * max(1, len(pick))).from_address(
             ctypes.addressof(lib.rfmi_stepper_picked(self._handle).contents))
-        self.n_flat = n_flat
+        self._step = lib.rfmi_stepper_step
+        self._instances = list(instances)
+        self._n_rec = len(record)
+        self._n_pick = len(pick)
+        self._watch_names = watch_names
+        self._rows = rows
 
-    def start(self, values: Sequence[float]) -> None:
-        """The flat vector before the first step (as the instances' first reads gave
-        it), and the picked values of it."""
-        self.flat[:self.n_flat] = values
-        self._lib.rfmi_stepper_gather(self._handle)
+    def advance(self, t: float, h: float) -> None:
+        status = self._step(self._handle, t, h)
+        if status:
+            lib = self._lib
+            k = lib.rfmi_stepper_failed_instance(self._handle)
+            function = stepper_library.FUNCTIONS[lib.rfmi_stepper_failed_call(self._handle) - 1]
+            self._instances[k].check_status(call_name(function, t), status)
 
-    def step_function(self):
-        """``(step, handle)``: ``step(handle, t, h)`` does one communication step and
-        returns 0, or the status (> 1) of the FMI call that failed (:meth:`failed`)."""
-        return self._lib.rfmi_stepper_step, self._handle
+    def watched(self) -> dict:
+        return dict(zip(self._watch_names, self._picked[self._n_rec:self._n_pick]))
 
-    def failed(self) -> tuple[int, str]:
-        """After a failed step: the failing instance's position in the stepping order
-        and the FMI function that failed (one of :data:`FUNCTIONS`)."""
-        k = self._lib.rfmi_stepper_failed_instance(self._handle)
-        return k, FUNCTIONS[self._lib.rfmi_stepper_failed_call(self._handle) - 1]
+    def snapshot(self, t: float) -> None:
+        self._rows.append((t, *self._picked[:self._n_rec]))
 
     def close(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None
-        self.flat = self.picked = None
+        self._picked = None
         if handle is not None and handle.value:
             self._lib.rfmi_stepper_free(handle)
+
+
+def choose(instances: Sequence[tuple], flat: list, gauss_seidel: bool,
+           record: Sequence[int], watch_names: tuple, watch: Sequence[int],
+           rows: list) -> StepLoop:
+    """The run's step loop (arguments as :class:`StepLoop` describes them): the C loop
+    if the library is available and every instance's FMI functions are the bare ones
+    of a loaded library, else the Python loop, with the reason."""
+    args = (flat, gauss_seidel, record, watch_names, watch, rows)
+    lib = stepper_library.library()
+    if lib is None:
+        why = f"the C loop is not available: {stepper_library.unavailable()}"
+        return PythonLoop(instances, *args, why)
+    specs = [inst.native_spec(offset, sources) for inst, offset, sources in instances]
+    foreign = [inst.name for (inst, _, _), spec in zip(instances, specs) if spec is None]
+    if foreign:
+        why = (f"instance {foreign[0]}'s FMI functions are not those of a loaded "
+               f"library")
+        return PythonLoop(instances, *args, why)
+    try:
+        return CLoop(lib, [inst for inst, _, _ in instances], specs, *args, f"C, {lib._name}")
+    except RuntimeError as exc:
+        return PythonLoop(instances, *args, f"the C loop refused the run: {exc}")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import master as master_mod, scenario, stepper, system
+from cosim import master as master_mod, scenario, stepper_library, system
 from cosim.master import Component, Connection, Master
 
 HERE = Path(__file__).resolve().parent
@@ -98,7 +98,7 @@ def run_tracer(tracer, tmp_path, loop, order=None, stop_time=5.0, **a_parameters
         return watched["a.count"] >= 30
 
     env = {"TRACER_FMU_TRACE": str(trace),
-           stepper.LOOP_ENV: "python" if loop == "python" else "c"}
+           stepper_library.LOOP_ENV: "python" if loop == "python" else "c"}
     old = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
@@ -112,6 +112,8 @@ def run_tracer(tracer, tmp_path, loop, order=None, stop_time=5.0, **a_parameters
             else:
                 os.environ[k] = v
     assert m.step_loop == loop
+    assert (m.step_loop_why == f"the C loop is not available: {stepper_library.LOOP_ENV}=python"
+            if loop == "python" else m.step_loop_why.startswith("C, "))
     return res, trace.read_text().splitlines(), seen, logs
 
 
@@ -192,26 +194,27 @@ def test_a_fatal_status_is_reported_as_fatal_and_a_warning_passes(tracer, tmp_pa
 def test_the_python_loop_steps_where_the_library_cannot_be_had(tracer, tmp_path,
                                                                 monkeypatch):
     """No compiler: the master runs its Python loop, with the same results, and
-    stepper.unavailable() says why."""
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    stepper_library.unavailable() says why."""
+    monkeypatch.setattr(stepper_library, "_LOADED", {})
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.delenv(stepper.LOOP_ENV, raising=False)
-    assert stepper.library() is None
-    assert "no-such-cc" in stepper.unavailable()
-    assert not (tmp_path / "cache" / "rendezvous-fmi" / stepper.library_name()).exists()
+    monkeypatch.delenv(stepper_library.LOOP_ENV, raising=False)
+    assert stepper_library.library() is None
+    assert "no-such-cc" in stepper_library.unavailable()
+    assert not (tmp_path / "cache" / "rendezvous-fmi" / stepper_library.library_name()).exists()
     comps = [Component("a", tracer, {"x0": 1.0}), Component("b", tracer, {"x0": -2.0}),
              Component("c", tracer)]
     with Master(comps, CONNECTIONS, step=STEP) as m:
         fallback = m.run(2.0, record=RECORD)
-    assert m.step_loop == "python"
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    assert m.step_loop == "python" and "no-such-cc" in m.step_loop_why
+    monkeypatch.setattr(stepper_library, "_LOADED", {})
     monkeypatch.delenv("CC")
-    assert stepper.library() is not None     # compiled into the new cache folder
-    assert (tmp_path / "cache" / "rendezvous-fmi" / stepper.library_name()).is_file()
+    assert stepper_library.library() is not None     # compiled into the new cache folder
+    assert (tmp_path / "cache" / "rendezvous-fmi" / stepper_library.library_name()).is_file()
     with Master(comps, CONNECTIONS, step=STEP) as m:
         native = m.run(2.0, record=RECORD)
     assert m.step_loop == "c"
+    assert m.step_loop_why == f"C, {tmp_path / 'cache' / 'rendezvous-fmi' / stepper_library.library_name()}"
     assert native.columns == fallback.columns and len(native.columns["time"]) == 17
 
 
@@ -227,22 +230,23 @@ def test_an_instance_the_c_loop_cannot_step_makes_the_run_use_the_python_loop(
     with Master(comps, CONNECTIONS, step=STEP) as m:
         res = m.run(1.0, record=RECORD)
     assert m.step_loop == "python" and res.error is None and len(res.columns["time"]) == 9
+    assert m.step_loop_why == "instance b's FMI functions are not those of a loaded library"
 
 
 def test_the_library_is_compiled_once_per_source_and_never_left_half_written(tmp_path,
                                                                             monkeypatch):
-    first = stepper.compile_library(tmp_path)
+    first = stepper_library.compile_library(tmp_path)
     stamp = first.stat().st_mtime_ns
-    assert stepper.compile_library(tmp_path) == first and first.stat().st_mtime_ns == stamp
+    assert stepper_library.compile_library(tmp_path) == first and first.stat().st_mtime_ns == stamp
     changed = tmp_path / "src" / "stepper.c"
     changed.parent.mkdir()
-    changed.write_text(stepper.SOURCE.read_text() + "\n/* changed */\n")
-    monkeypatch.setattr(stepper, "SOURCE", changed)
-    second = stepper.compile_library(tmp_path)
+    changed.write_text(stepper_library.SOURCE.read_text() + "\n/* changed */\n")
+    monkeypatch.setattr(stepper_library, "SOURCE", changed)
+    second = stepper_library.compile_library(tmp_path)
     assert second != first and second.is_file()
     changed.write_text("this is not C\n")
     with pytest.raises(RuntimeError, match="compiling the master's step loop failed"):
-        stepper.compile_library(tmp_path)
+        stepper_library.compile_library(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == \
         sorted([first.name, second.name, first.name + ".sha256",
                 second.name + ".sha256"])       # no partial file left
@@ -260,7 +264,7 @@ def test_the_project_fmus_give_the_same_columns_in_both_loops(fmus, tmp_path_fac
     order = None if coupling == "jacobi" else system.GAUSS_SEIDEL_ORDER
     runs = {}
     for loop in ("c", "python"):
-        monkeypatch.setenv(stepper.LOOP_ENV, loop)
+        monkeypatch.setenv(stepper_library.LOOP_ENV, loop)
         with system.build_master(case, fmu_dir, order=order) as m:
             runs[loop] = system.run(case, m)
             assert m.step_loop == loop
@@ -272,7 +276,7 @@ def test_the_project_fmus_give_the_same_columns_in_both_loops(fmus, tmp_path_fac
 
 
 def test_the_library_links_no_python_and_build_reports_it(tmp_path, monkeypatch):
-    lib = stepper.compile_library(tmp_path)
+    lib = stepper_library.compile_library(tmp_path)
     needed = subprocess.run(["readelf", "-d", str(lib)], capture_output=True,
                             text=True).stdout
     assert "NEEDED" in needed and "libpython" not in needed
@@ -280,10 +284,10 @@ def test_the_library_links_no_python_and_build_reports_it(tmp_path, monkeypatch)
                              text=True).stdout.split()
     assert {"rfmi_stepper_new", "rfmi_stepper_step"} <= set(symbols)
     assert not {"write_inputs", "read_outputs"} & set(symbols)    # only the API
-    said = stepper.prepare()
-    assert said.startswith("C, ") and said.endswith(stepper.library_name())
-    monkeypatch.setenv(stepper.LOOP_ENV, "python")
-    assert stepper.prepare() == \
+    said = stepper_library.prepare()
+    assert said.startswith("C, ") and said.endswith(stepper_library.library_name())
+    monkeypatch.setenv(stepper_library.LOOP_ENV, "python")
+    assert stepper_library.prepare() == \
         "Python (the C loop is not available: RENDEZVOUS_MASTER_LOOP=python)"
 
 
@@ -292,13 +296,13 @@ def test_concurrent_processes_compile_into_one_library(tmp_path):
     load a complete one, and only it is left in the folder."""
     import sys
 
-    code = ("import ctypes, sys; from pathlib import Path; from cosim import stepper; "
-            "p = stepper.compile_library(Path(sys.argv[1])); ctypes.CDLL(str(p)); print(p)")
+    code = ("import ctypes, sys; from pathlib import Path; from cosim import stepper_library; "
+            "p = stepper_library.compile_library(Path(sys.argv[1])); ctypes.CDLL(str(p)); print(p)")
     procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(3)]
     outs = [p.communicate(timeout=120) for p in procs]
     assert [p.returncode for p in procs] == [0, 0, 0], outs
-    assert {out.strip() for out, _ in outs} == {str(tmp_path / stepper.library_name())}
+    assert {out.strip() for out, _ in outs} == {str(tmp_path / stepper_library.library_name())}
     assert sorted(p.name for p in tmp_path.iterdir()) == \
-        [stepper.library_name(), stepper.library_name() + ".sha256"]
+        [stepper_library.library_name(), stepper_library.library_name() + ".sha256"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import stepper
+from cosim import stepper_library
 from fmus import binary, trusted
 
 #: the user the tests plant folders as
@@ -39,18 +39,18 @@ def _damage(path: Path, how: str) -> None:
 def _env(tmp_path: Path, **extra) -> dict:
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"),
                TMPDIR=str(tmp_path / "tmp"))
-    env.pop(stepper.LOOP_ENV, None)
+    env.pop(stepper_library.LOOP_ENV, None)
     env.pop("CC", None)
     env.update(extra)
     (tmp_path / "tmp").mkdir(exist_ok=True)
     return env
 
 
-_PREPARE = "from cosim import stepper; print(stepper.prepare())"
+_PREPARE = "from cosim import stepper_library; print(stepper_library.prepare())"
 
 
 def _prepare(env: dict) -> subprocess.CompletedProcess:
-    """``stepper.prepare()`` (the library loaded as a run loads it) in a new process."""
+    """``stepper_library.prepare()`` (the library loaded as a run loads it) in a new process."""
     return subprocess.run([sys.executable, "-c", _PREPARE], capture_output=True, text=True,
                           env=env, timeout=300)
 
@@ -59,7 +59,7 @@ def _prepare(env: dict) -> subprocess.CompletedProcess:
 def test_a_damaged_cached_step_loop_is_compiled_again_before_it_is_loaded(tmp_path, how):
     env = _env(tmp_path)
     first = _prepare(env)
-    lib = tmp_path / "cache" / "rendezvous-fmi" / stepper.library_name()
+    lib = tmp_path / "cache" / "rendezvous-fmi" / stepper_library.library_name()
     assert first.returncode == 0 and first.stdout == f"C, {lib}\n", first.stderr
     good = lib.read_bytes()
     _damage(lib, how)
@@ -78,7 +78,7 @@ def test_rendezvous_build_with_damaged_caches_ships_a_whole_binary_and_loads_the
     env = _env(tmp_path)
     build_cache = tmp_path / "tmp" / f"rendezvous_fmu_binary_{os.getuid()}"
     fmu_binary = binary.compile_fmi2(trusted.private_folder(build_cache))
-    loop = stepper.compile_library(tmp_path / "cache" / "rendezvous-fmi")
+    loop = stepper_library.compile_library(tmp_path / "cache" / "rendezvous-fmi")
     good = fmu_binary.read_bytes()
     _damage(fmu_binary, "zeroed")
     _damage(loop, "truncated")
@@ -126,12 +126,12 @@ def test_a_folder_in_a_parent_anyone_can_rename_it_in_is_refused(tmp_path):
 
 @pytest.mark.parametrize("who", ["library", "record"])
 def test_a_library_or_record_others_can_write_is_compiled_again(tmp_path, who):
-    lib = stepper.compile_library(tmp_path)
+    lib = stepper_library.compile_library(tmp_path)
     good = lib.read_bytes()
     target = lib if who == "library" else trusted.record_path(lib)
     target.chmod(0o666)
     assert not trusted.verified(lib)
-    assert stepper.compile_library(tmp_path).read_bytes() == good and trusted.verified(lib)
+    assert stepper_library.compile_library(tmp_path).read_bytes() == good and trusted.verified(lib)
 
 
 # ------------------------------------------------------- folders planted by another user
@@ -209,17 +209,17 @@ def test_the_step_loop_never_loads_a_library_planted_by_another_user(tmp_path, s
     cache = shared / "cache"
     fallback = shared / f"rendezvous-fmi-{os.getuid()}"
     if planted_in in ("cache", "both"):
-        _plant(cache / "rendezvous-fmi", planted, stepper.library_name())
+        _plant(cache / "rendezvous-fmi", planted, stepper_library.library_name())
     else:
         cache.write_text("")        # a file: the cache folder cannot be made
     if planted_in in ("temp", "both"):
-        _plant(fallback, planted, stepper.library_name())
+        _plant(fallback, planted, stepper_library.library_name())
     env = _env(tmp_path, TMPDIR=str(shared), XDG_CACHE_HOME=str(cache))
     proc = _prepare(env)
     assert proc.returncode == 0, proc.stderr
     refused = f"belongs to user id {OTHER_UID}"
     if planted_in == "cache":
-        assert proc.stdout == f"C, {fallback / stepper.library_name()}\n"
+        assert proc.stdout == f"C, {fallback / stepper_library.library_name()}\n"
         assert stat.S_IMODE(fallback.stat().st_mode) == 0o700
     else:
         said = proc.stdout
