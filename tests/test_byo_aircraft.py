@@ -17,6 +17,7 @@ from click.testing import CliRunner
 import cosim
 from cosim import cli, system
 from cosim.aircraft_fmu import INPUT_PORTS, OUTPUT_PORTS, PARAMETER_PORTS, PORTS
+from cli_support import one_error_line, refused
 
 HERE = Path(__file__).resolve().parent
 FIG2 = (Path(cosim.__file__).parent / "scenarios" / "fig2.toml").read_text()
@@ -194,14 +195,6 @@ def test_the_command_line_flies_an_own_fmu_given_relative_to_the_scenario(
     assert header[:3] == ["time_s", "receiver_north_ft", "receiver_east_ft"]
 
 
-def one_error_line(output: str) -> str:
-    lines = [ln for ln in output.splitlines() if ln.strip()]
-    assert "Traceback" not in output, output
-    errors = [ln for ln in lines if ln.startswith("error: ")]
-    assert len(errors) == 1 and len(lines) == 1, output
-    return errors[0]
-
-
 BAD_MAPS = [
     # (what, [receiver.fmu] body, extra [receiver] keys, words the message must hold)
     ("missing variable, closest suggested",
@@ -257,10 +250,7 @@ def test_a_bad_port_map_exits_2_with_one_line(uav, fmu_dir, tmp_path, what, tabl
                                              words):
     path = _scenario_file(tmp_path, uav, table, extra)
     code, out = invoke("run", path, "--out", tmp_path / "out", "--fmus", fmu_dir, "--quiet")
-    assert code == 2, out
-    line = one_error_line(out)
-    for w in words:
-        assert w in line, line
+    refused(code, out, words)
     assert not (tmp_path / "out" / "results.csv").exists()
 
 
@@ -283,7 +273,7 @@ def test_the_reference_engine_cannot_fly_an_own_fmu(uav, fmu_dir, tmp_path):
     code, out = invoke("run", path, "--engine", "reference", "--out", tmp_path / "o",
                        "--quiet")
     assert code == 2, out
-    assert "engine 'reference'" in one_error_line(out) and "'receiver.fmu'" in out
+    assert "engine 'reference'" in one_error_line(out, alone=True) and "'receiver.fmu'" in out
 
 
 def test_every_port_is_documented():
@@ -457,5 +447,5 @@ def test_run_compare_with_both_aircraft_own_fmus_exits_2(uav, fmu_dir, tmp_path)
     code, out = invoke("run", path, "--compare", "--quiet", "--fmus", fmu_dir,
                        "--out", tmp_path / "out")
     assert code == 2, out
-    assert "both runs would be the same; leave --compare out" in one_error_line(out)
+    assert "both runs would be the same; leave --compare out" in one_error_line(out, alone=True)
     assert not (tmp_path / "out" / "summary.json").exists()

@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from cosim import cli, scenario as scenario_mod
+from cli_support import one_error_line
 
 FIG2 = (scenario_mod.SCENARIO_DIR / "fig2.toml").read_text()
 MANEUVER = ("[[tanker.maneuver]]\nstart_s = 30.0\nduration_s = 90.0\nturn_rate_dps = 1.0      # + = clockwise (right)\naccel_fps2 = 0.0\n")
@@ -31,13 +32,6 @@ def edited(tmp_path, *edits, name="bad.toml"):
     path = tmp_path / name
     path.write_text(text)
     return path
-
-
-def one_error_line(output: str) -> str:
-    lines = [ln for ln in output.splitlines() if ln.startswith("error: ")]
-    assert len(lines) == 1, output
-    assert "Traceback" not in output, output
-    return lines[0]
 
 
 # --- item 3: validation gaps ------------------------------------------------------------

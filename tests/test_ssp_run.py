@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from cosim import cli, scenario, system
 from cosim.interop import ssp, ssp_run
 from cosim.master import Component, Connection, Master
+from cli_support import one_error_line, refused
 
 NS = ssp.NS
 TIMING = ("wall_time_s", "real_time_factor")
@@ -38,13 +39,6 @@ def invoke(*args):
     if res.exception is not None and not isinstance(res.exception, SystemExit):
         raise res.exception
     return res.exit_code, res.output
-
-
-def one_error_line(output: str) -> str:
-    assert "Traceback" not in output, output
-    lines = [ln for ln in output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), output
-    return lines[0]
 
 
 def roundtrip(tmp_path, fmu_dir, scenario_arg, run=None):
@@ -334,10 +328,7 @@ def test_a_bad_or_unsupported_ssp_exits_2_with_one_line(exported, tmp_path, what
                                                         words):
     path = edited(exported, tmp_path / "bad.ssp", **how)
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
-    assert code == 2, out
-    line = one_error_line(out)
-    for w in words:
-        assert w in line, line
+    refused(code, out, words)
     assert not (tmp_path / "o" / "results.csv").exists()
 
 
@@ -348,7 +339,7 @@ def test_a_rendezvous_system_without_the_outputs_of_the_rule_exits_2(exported, t
     path = edited(exported, tmp_path / "r.ssp", edit)
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert code == 2, out
-    line = one_error_line(out)
+    line = one_error_line(out, alone=True)
     assert "component 'receiver' has no output" in line and "rendezvous rule" in line
 
 
@@ -357,9 +348,9 @@ def test_a_rendezvous_system_without_the_outputs_of_the_rule_exits_2(exported, t
 def test_a_file_that_is_not_an_ssp_exits_2(tmp_path, content, words):
     (tmp_path / "x.ssp").write_bytes(content)
     code, out = invoke("run-ssp", tmp_path / "x.ssp", "--quiet")
-    assert code == 2 and words in one_error_line(out)
+    assert code == 2 and words in one_error_line(out, alone=True)
     code, out = invoke("run-ssp", tmp_path / "missing.ssp", "--quiet")
-    assert code == 2 and "no such SSP file" in one_error_line(out)
+    assert code == 2 and "no such SSP file" in one_error_line(out, alone=True)
 
 
 def test_step_and_stop_time_options_override_the_ssp(exported, tmp_path):
@@ -369,7 +360,7 @@ def test_step_and_stop_time_options_override_the_ssp(exported, tmp_path):
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["steps"] == 80 and summary["sim_time_s"] == 2.0
     code, out = invoke("run-ssp", exported, "--quiet", "--step", "-1")
-    assert code == 2 and "--step = -1.0 s must be a positive number" in one_error_line(out)
+    refused(code, out, ["--step = -1.0 s must be a positive number"])
 
 
 def test_the_export_validates_against_the_ssp_schema(exported):
@@ -468,9 +459,7 @@ def test_a_malformed_ssd_or_one_with_a_dtd_exits_2_with_one_line(exported, tmp_p
     files = {k: v(exported) if callable(v) else v for k, v in files.items()}
     path = edited(exported, tmp_path / "fig2.ssp", files=files)
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
-    assert code == 2, out
-    line = one_error_line(out)
-    assert all(w in line for w in words), line
+    refused(code, out, words)
     assert not (tmp_path / "o").exists()
 
 
@@ -491,7 +480,7 @@ def test_a_component_whose_model_description_has_a_dtd_exits_2(exported, tmp_pat
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert code == 2, out
     assert "fig2.ssp:resources/WindField.fmu:modelDescription.xml: has a document type " \
-        "declaration" in one_error_line(out)
+        "declaration" in one_error_line(out, alone=True)
 
 
 def raw_zip(path: Path, members) -> Path:
@@ -553,9 +542,7 @@ def refused_quickly(path, tmp_path, words):
     t0 = time.perf_counter()
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert time.perf_counter() - t0 < 5.0
-    assert code == 2, out
-    line = one_error_line(out)
-    assert all(w in line for w in words), line
+    line = refused(code, out, words)
     work = tmp_path / "work"
     work.mkdir(exist_ok=True)
     with pytest.raises(ssp_run.SspError):
@@ -624,7 +611,7 @@ def test_a_bad_number_in_the_experiment_annotation_exits_2(exported, tmp_path, a
     path = edited(exported, tmp_path / "a.ssp", edit)
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert code == 2, out
-    assert words in one_error_line(out)
+    assert words in one_error_line(out, alone=True)
 
 
 def test_a_unit_with_factor_0_exits_2(exported, tmp_path):
@@ -633,7 +620,7 @@ def test_a_unit_with_factor_0_exits_2(exported, tmp_path):
         units={"ft": {"m": "1", "factor": "0"}, "m": {"m": "1", "factor": "0"}}))
     code, out = invoke("run-ssp", path, "--out", tmp_path / "o", "--quiet")
     assert code == 2, out
-    assert "unit 'ft' has factor = 0.0" in one_error_line(out)
+    assert "unit 'ft' has factor = 0.0" in one_error_line(out, alone=True)
 
 
 def test_a_full_disk_while_unpacking_exits_3_with_one_line(exported, tmp_path, monkeypatch):
@@ -646,6 +633,6 @@ def test_a_full_disk_while_unpacking_exits_3_with_one_line(exported, tmp_path, m
     monkeypatch.setattr(archive, "open", full, raising=False)
     code, out = invoke("run-ssp", exported, "--out", tmp_path / "o", "--quiet")
     assert code == 3, out
-    line = one_error_line(out)
+    line = one_error_line(out, alone=True)
     assert "could not unpack fig2.ssp's FMUs into the temporary folder" in line
     assert "No space left on device; free some space or set TMPDIR" in line

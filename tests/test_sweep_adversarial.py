@@ -27,6 +27,7 @@ from cosim.campaigns.campaign import CampaignError
 from cosim.campaigns.runner import SCRATCH_PREFIX
 from fmus import scratch
 from fmu_support import wait_for_a_case_row
+from cli_support import one_error_line
 
 # cases of 1 s simulated time: a worker's start (extracting the FMUs) costs more
 QUICK = """name = "quick"
@@ -64,13 +65,6 @@ def run(*args):
     if res.exception is not None and not isinstance(res.exception, SystemExit):
         raise res.exception
     return res.exit_code, res.output
-
-
-def one_error_line(output: str) -> str:
-    lines = [ln for ln in output.splitlines() if ln.startswith("error: ")]
-    assert len(lines) == 1, output
-    assert "Traceback" not in output, output
-    return lines[0]
 
 
 def command(camp_file: Path, out_dir: Path, fmu_dir: Path, *extra) -> list[str]:
