@@ -1025,11 +1025,6 @@ def batches(fmus):
     return get
 
 
-def _cases(cls):
-    return [pytest.param(fmu, name, id=f"{fmu}-{name}")
-            for name, c in CHECKS[cls].items() for fmu in FMU_NAMES if c.applies(fmu)]
-
-
 def _judge(batches, fmu, cls, name):
     results, _ = batches(fmu, cls)
     r = results[name]
@@ -1044,39 +1039,29 @@ def _judge(batches, fmu, cls, name):
                     f"{calls}\nlast log messages:\n    {msgs}", pytrace=False)
 
 
-@pytest.mark.parametrize("fmu, name", _cases("lifecycle"))
-def test_lifecycle_misuse_is_an_error_and_reset_recovers(batches, fmu, name):
-    _judge(batches, fmu, "lifecycle", name)
+#: What each class of checks asserts of every FMU it applies to.
+CLASSES = {
+    "lifecycle": "misuse of the life cycle is an error, and a reset recovers",
+    "state": "FMU state handles: freed, null or foreign ones are errors; round trips exact",
+    "garbage": "garbage states are rejected and change nothing",
+    "identity": "an instance is refused a wrong, empty or another FMU's GUID",
+    "time": "a time inconsistent with the instance's clock is rejected",
+    "limits": "values beyond the declared ranges are rejected; a huge step returns quickly",
+    "many": "many instances, and every FMU interleaved, in one process",
+}
 
 
-@pytest.mark.parametrize("fmu, name", _cases("state"))
-def test_state_handles(batches, fmu, name):
-    _judge(batches, fmu, "state", name)
+@pytest.mark.parametrize("cls, fmu, name", [
+    pytest.param(cls, fmu, name, id=f"{cls}-{fmu}-{name}")
+    for cls in CLASSES for name, c in CHECKS[cls].items() for fmu in FMU_NAMES
+    if c.applies(fmu)])
+def test_adversarial_check(batches, cls, fmu, name):
+    """One check of a class (:data:`CLASSES` says what the class asserts) on one FMU."""
+    _judge(batches, fmu, cls, name)
 
 
-@pytest.mark.parametrize("fmu, name", _cases("garbage"))
-def test_garbage_states_are_rejected_and_change_nothing(batches, fmu, name):
-    _judge(batches, fmu, "garbage", name)
-
-
-@pytest.mark.parametrize("fmu, name", _cases("identity"))
-def test_identity(batches, fmu, name):
-    _judge(batches, fmu, "identity", name)
-
-
-@pytest.mark.parametrize("fmu, name", _cases("time"))
-def test_time_inconsistent_with_the_clock_is_rejected(batches, fmu, name):
-    _judge(batches, fmu, "time", name)
-
-
-@pytest.mark.parametrize("fmu, name", _cases("limits"))
-def test_limits(batches, fmu, name):
-    _judge(batches, fmu, "limits", name)
-
-
-@pytest.mark.parametrize("fmu, name", _cases("many"))
-def test_many_instances(batches, fmu, name):
-    _judge(batches, fmu, "many", name)
+def test_every_class_of_checks_is_run():
+    assert set(CLASSES) == set(CHECKS)
 
 
 @pytest.mark.parametrize("fmu, cls", [

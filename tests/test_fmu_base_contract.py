@@ -430,26 +430,25 @@ def test_a_state_the_model_rejects_in_a_fresh_model_changes_nothing(make):
     assert snapshot(other) == before
 
 
-@pytest.mark.parametrize("data", [b"", b"garbage", b"\xff\xfe", b"[1, 2]", b"null",
-                                  b'{"format": "rendezvous-fmu-state-1"}',
-                                  b'{"format": "rendezvous-fmu-state-1", "model_name": "Toy"}'])
-def test_garbage_bytes_fail_deserialization(make, data):
+GARBAGE_BYTES = [b"", b"garbage", b"\xff\xfe", b"[1, 2]", b"null",
+                 b'{"format": "rendezvous-fmu-state-1"}',
+                 b'{"format": "rendezvous-fmu-state-1", "model_name": "Toy"}']
+NON_STATES = [None, 3, "x", [], {"format": "invalid"},
+              {"format": STATE_FORMAT, "model_name": "Toy"}]
+
+
+@pytest.mark.parametrize("load, value",
+                         [("_fmu_state_from_bytes", data) for data in GARBAGE_BYTES]
+                         + [("_set_fmu_state", state) for state in NON_STATES])
+def test_garbage_bytes_and_non_state_objects_are_rejected_and_change_nothing(make, load,
+                                                                             value):
+    """Deserializing garbage bytes, or setting an object that is no saved state, is an
+    FmuError and leaves the instance as it was."""
     s = make()
     run(s, 1)
     before = snapshot(s)
     with pytest.raises(FmuError):
-        s._fmu_state_from_bytes(data)
-    assert snapshot(s) == before
-
-
-@pytest.mark.parametrize("state", [None, 3, "x", [], {"format": "invalid"},
-                                   {"format": STATE_FORMAT, "model_name": "Toy"}])
-def test_a_non_state_object_is_rejected(make, state):
-    s = make()
-    run(s, 1)
-    before = snapshot(s)
-    with pytest.raises(FmuError):
-        s._set_fmu_state(state)
+        getattr(s, load)(value)
     assert snapshot(s) == before
 
 
