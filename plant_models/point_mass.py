@@ -172,18 +172,9 @@ class PointMassAircraft:
         self.set_state(self._initial)
 
     def get_state(self) -> dict:
-        """Full internal state as a plain dict of floats."""
-        return {
-            "north": self._north,
-            "east": self._east,
-            "heading": self._heading,
-            "airspeed": self._airspeed,
-            "turn_rate": self._turn_rate,
-            "accel_lag": self._accel_lag,
-            "accel": self._accel,
-            "wind_north": self._wind_north,
-            "wind_east": self._wind_east,
-        }
+        """Full internal state as a plain dict of floats (:data:`_STATE_KEYS`, each
+        held as the attribute of its name with a leading underscore)."""
+        return {k: getattr(self, "_" + k) for k in _STATE_KEYS}
 
     def set_state(self, state: dict) -> None:
         """Restore a state produced by :meth:`get_state` (exact round trip)."""
@@ -191,15 +182,8 @@ class PointMassAircraft:
         if missing:
             raise ValueError(f"state is missing keys {missing}; expected {list(_STATE_KEYS)}")
         values = {k: finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS}
-        self._north = values["north"]
-        self._east = values["east"]
-        self._heading = values["heading"]
-        self._airspeed = values["airspeed"]
-        self._turn_rate = values["turn_rate"]
-        self._accel_lag = values["accel_lag"]
-        self._accel = values["accel"]
-        self._wind_north = values["wind_north"]
-        self._wind_east = values["wind_east"]
+        for k in _STATE_KEYS:
+            setattr(self, "_" + k, values[k])
 
     def snapshot(self) -> tuple:
         """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
