@@ -109,16 +109,16 @@ class PythonLoop(StepLoop):
         self._rows = rows
 
     def advance(self, t: float, h: float) -> None:
-        flat = self._flat
+        steps, flat = self._steps, self._flat
         if self._jacobi:        # every input from the outputs of the same instant
-            for step in self._steps:
+            for step in steps:
                 step[0](flat)
-            for step in self._steps:
+            for step in steps:
                 step[1](t, h)
-            for step in self._steps:
+            for step in steps:
                 step[2](flat)
         else:                   # each instance sees the outputs of those stepped before
-            for write, do_step, read in self._steps:
+            for write, do_step, read in steps:
                 write(flat)
                 do_step(t, h)
                 read(flat)
@@ -228,6 +228,7 @@ def choose(instances: Sequence[tuple], flat: list, gauss_seidel: bool,
                f"library")
         return PythonLoop(instances, *args, why)
     try:
-        return CLoop(lib, [inst for inst, _, _ in instances], specs, *args, f"C, {lib._name}")
+        return CLoop(lib, [inst for inst, _, _ in instances], specs, *args,
+                     stepper_library.prepare())
     except RuntimeError as exc:
         return PythonLoop(instances, *args, f"the C loop refused the run: {exc}")
