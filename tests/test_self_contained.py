@@ -322,7 +322,7 @@ def fmpy_env(python) -> Path:
     cached environment whose check fails (an import error, another package found) is
     made again."""
     import fmpy
-    from cosim.stepper import cache_dir
+    from cosim.stepper_library import cache_dir
 
     version = subprocess.run([python, "-I", "-c", "import sys; print(sys.version.split()[0])"],
                              capture_output=True, text=True, check=True).stdout.strip()
