@@ -48,7 +48,7 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
 from fmus import binary as fmu_binary, scratch, source_listing, trusted
 
-__all__ = ["FmuSpec", "FMU_SPECS", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
+__all__ = ["FmuSpec", "FMU_SPECS", "versioned_name", "FMI3_SUFFIX", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
            "write_fingerprint",
            "complete_model_description", "check_model_description"]
@@ -70,6 +70,18 @@ def _units() -> Dict[str, Dict[str, int]]:
 
 #: SI base-unit exponents of the units the FMUs may use (``scripts/rendezvous_units.py``).
 UNIT_EXPONENTS: Dict[str, Dict[str, int]] = _units()
+
+
+#: What the FMI 3.0 build of an FMU adds to its name (file stem and model identifier).
+FMI3_SUFFIX = "Fmi3"
+
+
+def versioned_name(name: str, fmi: int) -> str:
+    """The model identifier (and ``.fmu`` file stem) of FMU ``name`` built as FMI ``fmi``:
+    ``name`` itself for FMI 2.0, ``name + FMI3_SUFFIX`` for FMI 3.0."""
+    if fmi not in (2, 3):
+        raise ValueError(f"FMI version must be 2 or 3, not {fmi!r}")
+    return name if fmi == 2 else name + FMI3_SUFFIX
 
 
 class BuildError(RuntimeError):
