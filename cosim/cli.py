@@ -95,8 +95,9 @@ def main() -> None:
                    "without Python")
 @click.argument("names", nargs=-1)
 def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained: bool) -> None:
-    """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
-    project's own binary, compiled with the machine's C compiler."""
+    """Build the FMUs (all, each as FMI 2.0 and as FMI 3.0 NAMEFmi3, or the NAMES given):
+    pythonfmu slaves with the project's own binary, compiled with the machine's C
+    compiler."""
     from fmus import build as build_mod
     out_dir = old_out_dir or fmu_dir
     t0 = time.perf_counter()

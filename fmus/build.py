@@ -1,28 +1,29 @@
-"""Build the project's FMUs: FMI 2.0 with pythonfmu, FMI 3.0 with pythonfmu3.
+"""Build the project's FMUs, each as FMI 2.0 and as FMI 3.0 from one declaration.
 
-Every FMU is one script in ``fmus/scripts/`` and one line in :data:`FMU_SPECS`
-(its name, the project packages it bundles, the third-party modules it needs
-from the host's Python, its FMI version).  ``build_fmus(out_dir, names)`` builds
-each the same way:
+Every FMU is one script in ``fmus/scripts/`` (a slave of the FMU base,
+``rendezvous_fmu_base``, on pythonfmu) and one line in :data:`FMU_SPECS` (its
+name, the project packages it bundles, the third-party modules it needs from the
+host's Python).  Its FMI 3.0 build is named :func:`versioned_name` ``(name, 3)``.
+``build_fmus(out_dir, names)`` builds each the same way:
 
 1. **stage** the script, the modules that sit beside every script
    (:data:`SHARED_MODULES`: the FMI 2.0 base ``rendezvous_fmu_base`` and the unit
    table ``rendezvous_units``) and its packages, whole, into a temporary folder; a
    package module that needs a third-party module the FMU does not declare is
    bundled but must not be imported by anything the FMU runs;
-2. run the framework's builder on it in a **fresh Python subprocess** (the
+2. run pythonfmu's builder on it in a **fresh Python subprocess** (the
    calling process never imports the script, and no package imported for one FMU
-   is in ``sys.modules`` for the next);
-3. **check** the model description: FMI 2.0 descriptions are completed
-   (``UnitDefinitions``, ``ModelStructure``; :func:`complete_model_description`),
-   FMI 3.0 ones only checked (pythonfmu3 writes units itself;
-   :func:`check_model_description`); every variable has a description and every
-   real a defined unit; the bundled code imports nothing beyond the standard
-   library, the framework and what the FMU bundles or declares;
-4. put in the project's **own binary** (compiled once per build by
+   is in ``sys.modules`` for the next), once for both FMI versions;
+3. **complete** the FMI 2.0 model description (``UnitDefinitions``,
+   ``ModelStructure``; :func:`complete_model_description`: every variable has a
+   description and every real a defined unit) and derive the FMI 3.0 one from it
+   (:func:`fmus.fmi3_description.fmi3_model_description`); the bundled code imports
+   nothing beyond the standard library, the framework and what the FMU bundles or
+   declares;
+4. put in the project's **own binary** of each version (compiled once per build by
    :mod:`fmus.binary`), its Python bridge, the run-time configuration and the C
    sources, in place of the framework's binaries;
-5. **write** the ``.fmu`` atomically (a ``.partial`` file of this build's own, then
+5. **write** each ``.fmu`` atomically (a ``.partial`` file of this build's own, then
    rename: two builds into one folder never share a temporary name).
 
 The staging folder is ``rendezvous_fmu_build_<pid>-*`` in the temporary folder; one
@@ -47,18 +48,21 @@ from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
 from fmus import binary as fmu_binary, scratch, source_listing, trusted
+from fmus.fmi3_description import fmi3_model_description
 
 __all__ = ["FmuSpec", "FMU_SPECS", "versioned_name", "FMI3_SUFFIX", "SCRIPTS", "BASE_MODULE_NAME", "UNIT_EXPONENTS",
            "FINGERPRINT_FILE", "BuildError", "build_fmus", "source_fingerprint",
            "write_fingerprint",
-           "complete_model_description", "check_model_description"]
+           "complete_model_description", "FMI_VERSIONS"]
 
 #: The FMU scripts and the modules every script finds beside it.
 SCRIPTS = Path(__file__).resolve().parent / "scripts"
-#: Module name of the FMI 2.0 base class inside every FMU (and in ``SCRIPTS``).
+#: Module name of the FMU base class inside every FMU (and in ``SCRIPTS``).
 BASE_MODULE_NAME = "rendezvous_fmu_base"
-#: Modules of ``SCRIPTS`` bundled beside every script of an FMI version.
-SHARED_MODULES = {2: (BASE_MODULE_NAME, "rendezvous_units"), 3: ("rendezvous_units",)}
+#: Modules of ``SCRIPTS`` bundled beside every script.
+SHARED_MODULES = (BASE_MODULE_NAME, "rendezvous_units")
+#: The FMI versions every FMU is built as.
+FMI_VERSIONS = (2, 3)
 
 
 def _units() -> Dict[str, Dict[str, int]]:
@@ -90,10 +94,11 @@ class BuildError(RuntimeError):
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """How to build one FMU.
+    """How to build one FMU (as FMI 2.0 and as FMI 3.0).
 
-    name:      model identifier, i.e. the ``.fmu`` file stem; must equal the
-               slave class's model name.
+    name:      model identifier of the FMI 2.0 build, i.e. the ``.fmu`` file stem;
+               must equal the slave class's model name (the FMI 3.0 build's is
+               :func:`versioned_name` ``(name, 3)``).
     script:    file name of the FMU script in :data:`SCRIPTS` (its stem is the
                module name inside the host process, so it must be unique).
     packages:  importable project packages to bundle into ``resources/``.
@@ -101,15 +106,12 @@ class FmuSpec:
                bundle (the host's Python must provide them).  Only
                JSBSimAircraft has one: ``jsbsim``, a compiled flight-dynamics
                library with its aircraft data.
-    fmi:       FMI version: 2 (pythonfmu, over ``rendezvous_fmu_base``) or 3
-               (pythonfmu3).
     """
 
     name: str
     script: str
     packages: tuple = ("plant_models",)
     requires: tuple = ()
-    fmi: int = 2
 
     @property
     def path(self) -> Path:
@@ -127,49 +129,21 @@ FMU_SPECS: List[FmuSpec] = [
     FmuSpec("FlightPlan", "flight_plan_fmu.py"),
     FmuSpec("RendezvousGuidance", "rendezvous_guidance_fmu.py", packages=("guidance_fmu",)),
     FmuSpec("JSBSimAircraft", "jsbsim_aircraft_fmu.py", requires=("jsbsim",)),
-    FmuSpec("RendezvousGuidanceFmi3", "rendezvous_guidance_fmu3.py",
-            packages=("guidance_fmu",), fmi=3),
     FmuSpec("Datalink", "datalink_fmu.py"),
 ]
 
 
 @dataclass(frozen=True)
 class _Flavour:
-    """What differs between an FMI 2.0 and an FMI 3.0 build."""
+    """What differs between the FMI 2.0 and the FMI 3.0 build of an FMU."""
 
-    framework: str                 # the Python package the slaves subclass
-    builder_options: str           # keyword arguments of its FmuBuilder.build_FMU
     token: str                     # model-description attribute the binary checks
     platform: str                  # binaries/<platform>/
     compile: Callable[[Path], Path]
     bridge: tuple                  # (source, module name in resources/) of its bridge
     sources: tuple                 # C sources copied into sources/
-    finish_description: Callable[[bytes], bytes]
-
-
-def check_model_description(xml: bytes) -> bytes:
-    """An FMI 3.0 model description, unchanged, or :class:`BuildError` listing every
-    problem: wrong version, a variable without description, a Float64 without unit
-    or with a unit that UnitDefinitions lacks."""
-    root = ET.fromstring(xml)
-    problems = []
-    if root.get("fmiVersion") != "3.0":
-        problems.append(f"fmiVersion is {root.get('fmiVersion')!r}, not '3.0'")
-    defined = {u.get("name") for u in root.iterfind("UnitDefinitions/Unit")}
-    variables = root.find("ModelVariables")
-    for var in (variables if variables is not None else []):
-        name = var.get("name")
-        if not var.get("description"):
-            problems.append(f"{name}: no description")
-        if var.tag in ("Float64", "Float32"):
-            unit = var.get("unit")
-            if not unit:
-                problems.append(f"{name}: {var.tag} without unit")
-            elif unit not in defined:
-                problems.append(f"{name}: unit {unit!r} is not in UnitDefinitions")
-    if problems:
-        raise BuildError("incomplete model description:\n  " + "\n  ".join(problems))
-    return xml
+    # the version's model description from the completed FMI 2.0 one and its name
+    description: Callable[[bytes, str], bytes]
 
 
 def complete_model_description(xml: bytes) -> bytes:
@@ -255,15 +229,12 @@ def complete_model_description(xml: bytes) -> bytes:
 
 
 _FLAVOURS = {
-    2: _Flavour("pythonfmu", "canGetAndSetFMUstate=True, canSerializeFMUstate=True", "guid",
-                fmu_binary.PLATFORM, fmu_binary.compile_fmi2,
+    2: _Flavour("guid", fmu_binary.PLATFORM, fmu_binary.compile_fmi2,
                 (fmu_binary.BRIDGE_SOURCE, fmu_binary.BRIDGE_MODULE), fmu_binary.FMI2_SOURCES,
-                complete_model_description),
-    3: _Flavour("pythonfmu3", "canHandleVariableCommunicationStepSize=True, "
-                "canGetAndSetFMUState=True, canSerializeFMUState=True", "instantiationToken",
-                fmu_binary.FMI3_PLATFORM, fmu_binary.compile_fmi3,
+                lambda xml, name: source_listing.with_fmi2_listing(xml, fmu_binary.FMI2_SOURCES)),
+    3: _Flavour("instantiationToken", fmu_binary.FMI3_PLATFORM, fmu_binary.compile_fmi3,
                 (fmu_binary.FMI3_BRIDGE_SOURCE, fmu_binary.FMI3_BRIDGE_MODULE),
-                fmu_binary.FMI3_SOURCES, check_model_description),
+                fmu_binary.FMI3_SOURCES, fmi3_model_description),
 }
 
 # The builder, run in a fresh interpreter per FMU; the stage folder is on sys.path
@@ -272,9 +243,9 @@ _DRIVER = r"""
 import json, sys
 job = json.loads(sys.argv[1])
 sys.path.insert(0, job["stage"])
-from {framework}.builder import FmuBuilder
+from pythonfmu.builder import FmuBuilder
 FmuBuilder.build_FMU(job["script"], dest=job["dest"], project_files=job["project_files"],
-                     {options})
+                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 """
 
 
@@ -307,26 +278,33 @@ def _package_dir(package: str) -> Path:
     return Path(list(spec.submodule_search_locations)[0])
 
 
-def _select(names: Optional[Iterable]) -> List[FmuSpec]:
+def _select(names: Optional[Iterable]) -> Dict[FmuSpec, List[int]]:
+    """FMU spec -> the FMI versions to build of it, in build order: every FMU in both
+    versions for None; a name of :data:`FMU_SPECS` as FMI 2.0, its
+    :func:`versioned_name` as FMI 3.0; an :class:`FmuSpec` (an FMU from a script
+    elsewhere) as FMI 2.0, or as FMI 3.0 given as ``(spec, 3)``."""
     if names is None:
-        return list(FMU_SPECS)
-    by_name = {s.name: s for s in FMU_SPECS}
-    selected = []
+        return {s: list(FMI_VERSIONS) for s in FMU_SPECS}
+    by_name = {versioned_name(s.name, v): (s, v) for s in FMU_SPECS for v in FMI_VERSIONS}
+    selected: Dict[FmuSpec, List[int]] = {}
     for n in names:
-        if isinstance(n, FmuSpec):    # an FMU from a script elsewhere (absolute path)
-            selected.append(n)
-            continue
-        if n not in by_name:
+        if isinstance(n, FmuSpec):
+            n = (n, 2)
+        if isinstance(n, tuple):
+            spec, version = n
+        elif n in by_name:
+            spec, version = by_name[n]
+        else:
             raise BuildError(f"unknown FMU {n!r}; known: {sorted(by_name)}")
-        selected.append(by_name[n])
+        if version not in selected.setdefault(spec, []):
+            selected[spec].append(version)
     return selected
 
 
 def _check_unique_modules(specs: Sequence[FmuSpec]) -> None:
     seen: Dict[str, str] = {}
     for s in specs:
-        reserved = {*SHARED_MODULES[2], *SHARED_MODULES[3], "pythonfmu", "pythonfmu3",
-                    *s.packages}
+        reserved = {*SHARED_MODULES, "pythonfmu", *s.packages}
         if s.module in reserved:
             raise BuildError(f"FMU {s.name}: script module name {s.module!r} clashes with a "
                              f"bundled module")
@@ -364,8 +342,8 @@ def _imported_modules(source: str, filename: str, package: str) -> set:
 
 def _allowed_imports(spec: FmuSpec) -> set:
     """Top-level modules the bundled code of ``spec`` may import."""
-    return {_FLAVOURS[spec.fmi].framework, *SHARED_MODULES[spec.fmi], spec.module,
-            *spec.packages, *spec.requires, *sys.stdlib_module_names}
+    return {"pythonfmu", *SHARED_MODULES, spec.module, *spec.packages, *spec.requires,
+            *sys.stdlib_module_names}
 
 
 def _needs_unbundled(path: Path, spec: FmuSpec) -> bool:
@@ -411,7 +389,7 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
     script = stage / Path(spec.script).name
     shutil.copy2(spec.path, script)
     project_files = []
-    for module in SHARED_MODULES[spec.fmi]:
+    for module in SHARED_MODULES:
         shutil.copy2(SCRIPTS / f"{module}.py", stage / f"{module}.py")
         project_files.append(str(stage / f"{module}.py"))
     for pkg in spec.packages:
@@ -423,25 +401,26 @@ def _stage(spec: FmuSpec, root: Path) -> dict:
 
 
 # ----------------------------------------------------------------------------- build
-def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
-    """Build the FMUs ``names`` (default: all of :data:`FMU_SPECS`) into ``out_dir``.
-    A name may also be an :class:`FmuSpec` whose ``script`` is an absolute path: an
-    FMU from a script outside :data:`SCRIPTS`, built the same way (the tests' own).
+def build_fmus(out_dir, names: Optional[Iterable] = None) -> List[Path]:
+    """Build the FMUs ``names`` (default: all of :data:`FMU_SPECS`, each as FMI 2.0
+    and FMI 3.0; see :func:`_select` for the names) into ``out_dir``.  A name may
+    also be an :class:`FmuSpec` whose ``script`` is an absolute path: an FMU from a
+    script outside :data:`SCRIPTS`, built the same way (the tests' own).
 
     Returns the paths of the written ``.fmu`` files, in build order.  Raises
     :class:`BuildError` on any failure (nothing is written for a failed FMU).
     The temporary staging folder is always removed.  A build of all FMUs records
     :func:`source_fingerprint` in ``out_dir``/:data:`FINGERPRINT_FILE`.
     """
-    specs = _select(names)
-    if not specs:
+    jobs = _select(names)
+    if not jobs:
         return []
-    _check_unique_modules(specs)
+    _check_unique_modules(list(jobs))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     binaries: Dict[int, Path] = {}
     try:
-        for version in sorted({s.fmi for s in specs}):
+        for version in sorted({v for versions in jobs.values() for v in versions}):
             binaries[version] = _FLAVOURS[version].compile(fmu_binary.cache_dir())
     except (fmu_binary.CompilerMissing, RuntimeError, trusted.UnsafeFolder) as exc:
         raise BuildError(str(exc)) from None
@@ -451,31 +430,31 @@ def build_fmus(out_dir, names: Optional[Iterable[str]] = None) -> List[Path]:
     with scratch.Folder("rendezvous_fmu_build_") as tmp:   # removed, also after a kill
         root = Path(tmp)
         (root / "out").mkdir()
-        for spec in specs:
-            flavour = _FLAVOURS[spec.fmi]
+        for spec, versions in jobs.items():
             job = _stage(spec, root)
-            driver = _DRIVER.format(framework=flavour.framework, options=flavour.builder_options)
-            proc = subprocess.run([sys.executable, "-c", driver, json.dumps(job)], cwd=root,
+            proc = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps(job)], cwd=root,
                                   env=env, capture_output=True, text=True)
             if proc.returncode != 0:
-                raise BuildError(f"{flavour.framework} build of {spec.name} failed (exit "
+                raise BuildError(f"pythonfmu build of {spec.name} failed (exit "
                                  f"{proc.returncode}):\n{proc.stderr[-4000:]}")
             built = root / "out" / f"{spec.name}.fmu"
             if not built.is_file():
                 produced = sorted(p.name for p in (root / "out").iterdir())
-                raise BuildError(f"FMU {spec.name}: {flavour.framework} produced {produced}, "
+                raise BuildError(f"FMU {spec.name}: pythonfmu produced {produced}, "
                                  f"not {built.name}; the slave class's model name must be "
                                  f"{spec.name!r}")
-            final = out_dir / f"{spec.name}.fmu"
-            partial = scratch.partial_file(final)   # never shared by two builds
-            try:
-                _finish(built, partial, spec, binaries[spec.fmi], set(job["inert"]))
-                os.chmod(partial, file_mode())   # a file like any other, not the partial's 0600
-            except BaseException:
-                partial.unlink(missing_ok=True)
-                raise
-            os.replace(partial, final)
-            results.append(final)
+            for version in versions:
+                final = out_dir / f"{versioned_name(spec.name, version)}.fmu"
+                partial = scratch.partial_file(final)   # never shared by two builds
+                try:
+                    _finish(built, partial, spec, version, binaries[version],
+                            set(job["inert"]))
+                    os.chmod(partial, file_mode())   # a file like any other, not 0600
+                except BaseException:
+                    partial.unlink(missing_ok=True)
+                    raise
+                os.replace(partial, final)
+                results.append(final)
     if names is None:
         write_fingerprint(out_dir)
     return results
@@ -506,14 +485,13 @@ def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec, inert: set) -> No
     standard library or from the FMU's own resources (or be one of the spec's
     declared run-time requirements); ``inert`` modules (resources-relative paths,
     see :func:`_inert_modules`) are never imported by the FMU."""
-    framework = _FLAVOURS[spec.fmi].framework
     allowed = _allowed_imports(spec)
     offenders = []
     for info in zf.infolist():
         name = info.filename
         if not (name.startswith("resources/") and name.endswith(".py")):
             continue
-        if name.startswith(f"resources/{framework}/") or name[len("resources/"):] in inert:
+        if name.startswith("resources/pythonfmu/") or name[len("resources/"):] in inert:
             continue  # the framework's own copy (standard library only), or never imported
         imported = _top_level_imports(zf.read(info).decode("utf-8"), name)
         missing = sorted(imported - allowed)
@@ -524,22 +502,24 @@ def _check_runtime_imports(zf: zipfile.ZipFile, spec: FmuSpec, inert: set) -> No
                          + "\n  ".join(offenders))
 
 
-def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path, inert: set) -> None:
-    """Write the finished FMU: the checked (FMI 2.0: completed) model description,
-    the framework's Python files, and the project's own binary with its bridge,
-    run-time configuration and sources in place of the framework's binaries."""
-    flavour = _FLAVOURS[spec.fmi]
+def _finish(src: Path, dst: Path, spec: FmuSpec, version: int, binary: Path,
+            inert: set) -> None:
+    """Write the finished FMU of FMI ``version``: its model description (the FMI 2.0
+    one completed, the FMI 3.0 one derived from that), the framework's Python files,
+    and the project's own binary with its bridge, run-time configuration and sources
+    in place of the framework's binaries."""
+    flavour = _FLAVOURS[version]
+    name = versioned_name(spec.name, version)
     with zipfile.ZipFile(src) as zin:
         _check_runtime_imports(zin, spec, inert)
         try:
-            xml = flavour.finish_description(zin.read("modelDescription.xml"))
-            if spec.fmi == 2:
-                xml = source_listing.with_fmi2_listing(xml, flavour.sources)
-        except BuildError as exc:
-            raise BuildError(f"FMU {spec.name}: {exc}") from None
+            xml = flavour.description(complete_model_description(zin.read("modelDescription.xml")),
+                                      name)
+        except (BuildError, ValueError) as exc:
+            raise BuildError(f"FMU {name}: {exc}") from None
         token = ET.fromstring(xml).get(flavour.token)
         if not token:
-            raise BuildError(f"FMU {spec.name}: the model description has no {flavour.token}")
+            raise BuildError(f"FMU {name}: the model description has no {flavour.token}")
         module = zin.read("resources/slavemodule.txt").decode("utf-8").strip()
         with zipfile.ZipFile(dst, "w", compression=zipfile.ZIP_DEFLATED) as zout:
             zout.writestr("modelDescription.xml", xml)
@@ -548,15 +528,15 @@ def _finish(src: Path, dst: Path, spec: FmuSpec, binary: Path, inert: set) -> No
                         or info.filename.startswith(("binaries/", "sources/"))):
                     continue
                 zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
-            zout.write(binary, f"binaries/{flavour.platform}/{spec.name}.so")
+            zout.write(binary, f"binaries/{flavour.platform}/{name}.so")
             bridge_source, bridge_module = flavour.bridge
             zout.write(bridge_source, f"resources/{bridge_module}.py")
             zout.write(fmu_binary.BRIDGE_COMMON_SOURCE,
                        f"resources/{fmu_binary.BRIDGE_COMMON_MODULE}.py")
             zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
                           fmu_binary.runtime_config(token, module))
-            for name in (*flavour.sources, *fmu_binary.HEADERS):
-                zout.write(fmu_binary.NATIVE / name, f"sources/{name}")
-            if spec.fmi == 3:
+            for source in (*flavour.sources, *fmu_binary.HEADERS):
+                zout.write(fmu_binary.NATIVE / source, f"sources/{source}")
+            if version == 3:
                 zout.writestr("sources/buildDescription.xml",
-                              source_listing.build_description(spec.name, flavour.sources))
+                              source_listing.build_description(name, flavour.sources))

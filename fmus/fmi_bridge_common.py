@@ -39,6 +39,7 @@ import importlib.machinery
 import importlib.util
 import inspect
 import math
+import operator
 import os
 import sys
 import traceback
@@ -222,39 +223,77 @@ def finite(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def getter(function, name):
-    """A bridge getter ``name(vrs)``: the slave's ``name`` through :meth:`InstanceBase.get`."""
+_ALL = frozenset(STATES)
+
+#: The co-simulation life cycle of both FMI versions, one table: each call (named
+#: without its version's prefix) -> the states it may be made in.  Any other call is
+#: an error with a log line and changes nothing.  Deviations from the standard's
+#: tables, each on the permissive side: getters also in the instantiated state (they
+#: return start values), Terminate also in initialization mode, and after a discard
+#: from DoStep the instance stays in step mode (the FMU base keeps state and outputs
+#: at their last good values, so the master may retry).  FMU states may be got, set
+#: and serialized in every state.
+ALLOWED = {
+    "SetupExperiment": frozenset({INSTANTIATED}),
+    "EnterInitializationMode": frozenset({INSTANTIATED}),
+    "ExitInitializationMode": frozenset({INITIALIZATION}),
+    "Terminate": frozenset({INITIALIZATION, STEP}),
+    "Reset": _ALL,
+    "Get": _ALL,
+    "Set": frozenset({INSTANTIATED, INITIALIZATION, STEP}),
+    "DoStep": frozenset({STEP}),
+}
+
+
+def new_instance(instance_class, module_name, instance_name, resources, logging_on, visible,
+                 site_dirs, own_interpreter):
+    """(instance_class(...), None), or (None, what went wrong with its traceback): the
+    C side's instantiation.  The slave class is the FMU script's ``pythonfmu.Fmi2Slave``
+    subclass (the FMU base's), for both FMI versions."""
+    try:
+        prepare_runtime(resources, site_dirs, own_interpreter)
+        from pythonfmu import Fmi2Slave
+
+        cls = find_slave_class(module_name, Fmi2Slave, "pythonfmu.Fmi2Slave")
+        return instance_class(cls, instance_name, resources, logging_on, visible), None
+    except BaseException as exc:
+        return None, describe_failure(module_name, exc)
+
+
+def getter(kind, name):
+    """A bridge getter ``get_<name>(vrs)``: the slave's getter of ``kind`` (``real``,
+    ``integer``, ``boolean``, ``string``) through :meth:`InstanceBase.get`, the FMI
+    function ``Get<name>`` in messages."""
     def get(self, vrs):
-        return self.get(function, getattr(self.slave, name), vrs)
-    get.__name__ = get.__qualname__ = name
+        return self.get(f"{self.PREFIX}Get{name}", getattr(self.slave, f"get_{kind}"), vrs)
+    get.__name__ = get.__qualname__ = f"get_{name.lower()}"
     return get
 
 
-def setter(function, name):
-    """A bridge setter ``name(vrs, values)``: the slave's ``name`` through
-    :meth:`InstanceBase.set`."""
+def setter(kind, name):
+    """A bridge setter ``set_<name>(vrs, values)``: the slave's setter of ``kind``
+    through :meth:`InstanceBase.set`."""
     def set_(self, vrs, values):
-        return self.set(function, getattr(self.slave, name), vrs, values)
-    set_.__name__ = set_.__qualname__ = name
+        return self.set(f"{self.PREFIX}Set{name}", getattr(self.slave, f"set_{kind}"), vrs,
+                        values)
+    set_.__name__ = set_.__qualname__ = f"set_{name.lower()}"
     return set_
 
 
 class InstanceBase:
-    """One FMU instance: the slave object, its log and its life cycle.
+    """One FMU instance: the slave object (an FMU base slave), its log and its life
+    cycle, for either FMI version.
 
-    A subclass sets :attr:`STATES` (the life-cycle states, the first one the state
-    after instantiation and reset), :attr:`ALLOWED` (function key -> states),
-    :attr:`SET_KEY` (the key of the setters in it), :attr:`UNKNOWN` (exceptions of
-    a getter or setter that mean an unknown value reference or a wrong value, logged
-    as such; none by default) and :attr:`STATE_FUNCTIONS` (the names of
-    get/set/serialize/deserialize FMU state for messages), and creates the slave
-    with :meth:`create`.
+    A version's bridge derives its ``Instance`` from this class, sets :attr:`PREFIX`
+    (``fmi2``/``fmi3``: the FMI functions' names in messages) and
+    :attr:`STATE_FUNCTIONS` (the names of get/set/serialize/deserialize FMU state),
+    and adds the FMI calls whose arguments differ between the versions and its
+    getters and setters by its type names.
     """
 
-    STATES: tuple = ()
-    ALLOWED: dict = {}
-    SET_KEY = "Set"
-    UNKNOWN: tuple = ()
+    PREFIX = ""
+    STATES = STATES
+    ALLOWED = ALLOWED
     STATE_FUNCTIONS = ("GetFMUState", "SetFMUState", "SerializeFMUState",
                        "DeserializeFMUState")
 
@@ -269,6 +308,10 @@ class InstanceBase:
         self.state = self.STATES[0]
         self.time = None
         self.slave = None
+        self._layout = None     # the Real variables the C side buffers (buffer_layout)
+        self._store = None
+        self._outputs = self._all = None
+        self.create()
 
     # ---------------------------------------------------------------- helpers
     def create(self, **kwargs):
@@ -278,6 +321,8 @@ class InstanceBase:
         self.pending.extend(slave.log_queue)
         slave.log_queue = self.pending
         self.slave = slave
+        if self._layout is not None:    # a reset: the same class, the same layout
+            self._store = slave.value_buffer()[5]
         return slave
 
     def log(self, status, msg):
@@ -286,9 +331,6 @@ class InstanceBase:
     def refuse(self, function):
         self.log(ERROR, f"{function} is not allowed in state '{self.state}'; call ignored")
         return ERROR
-
-    def allowed(self, key):
-        return self.state in self.ALLOWED[key]
 
     def failed(self, function, exc):
         """Status for an exception escaping the slave in ``function``."""
@@ -309,45 +351,177 @@ class InstanceBase:
         self.log(ERROR, f"{function}: internal error {type(exc).__name__}: {exc}\n{tb}")
         return ERROR
 
-    def call(self, function, key, method, *args):
-        """``method(*args)`` if ``function`` is allowed now: its status."""
+    def call(self, key, method, *args, new_state=None):
+        """``method(*args)`` if the call ``key`` (of :data:`ALLOWED`) is allowed now:
+        its status; on success the instance goes to ``new_state`` (if given)."""
+        function = self.PREFIX + key
         if self.state not in self.ALLOWED[key]:
             return self.refuse(function)
         try:
             method(*args)
         except BaseException as exc:
             return self.failed(function, exc)
+        if new_state is not None:
+            self.state = new_state
         return OK
 
-    # ------------------------------------------------------------ variables
-    def unknown(self, function, exc):
-        """Log an exception of :attr:`UNKNOWN` escaping a getter or setter."""
-        if isinstance(exc, KeyError):
-            self.log(ERROR, f"{function}: valueReference {exc.args[0]!r} is not a variable of "
-                            f"this FMU")
+    # ----------------------------------------------------------- life cycle
+    def set_debug_logging(self, on):
+        self.logging_on = bool(on)
+        return OK
+
+    def _start(self, key, start, stop, tolerance):
+        """The slave's experiment (start time; stop time and tolerance unused), set by
+        the call ``key``."""
+        status = self.call(key, self.slave.setup_experiment, start, stop, tolerance)
+        if status == OK:
+            self.time = start
+        return status
+
+    def exit_initialization_mode(self):
+        return self.call("ExitInitializationMode", self.slave.exit_initialization_mode,
+                         new_state=STEP)
+
+    def terminate(self):
+        return self.call("Terminate", self.slave.terminate, new_state=TERMINATED)
+
+    def reset(self):
+        try:
+            self.create()
+        except BaseException as exc:
+            return self.failed(self.PREFIX + "Reset", exc)
+        self.state = INSTANTIATED
+        self.time = None
+        return OK
+
+    def do_step(self, t, h):
+        if self.state != STEP:
+            return self.refuse(self.PREFIX + "DoStep")
+        try:
+            ok = self.slave.do_step(t, h)
+        except BaseException as exc:
+            return self.failed(self.PREFIX + "DoStep", exc)
+        if not ok:
+            return DISCARD
+        self.time = t + h
+        return OK
+
+    # ------------------------------------------------ the values kept in C
+    # The C side keeps the Real variables and the Integer outputs of the slave (its
+    # ``value_buffer()``) in a buffer of its own, once the instance has stepped: the
+    # getters of the Real variables and Integer outputs and the setter of the Real
+    # inputs are then served in C, and one call per step receives the inputs set
+    # since the last step and returns the outputs.  When the C side has made doStep's
+    # checks itself (the slave's buffered_step), the call is step_checked, straight
+    # to the slave's step.  See docs/fmu-binary.md, "The values in C".
+    def buffer_layout(self):
+        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs, checks)``
+        of the buffered variables (the outputs, Integer ones last, then the Real
+        inputs, then the Real parameters), or None if the slave offers no buffer.
+        ``checks`` is the slave's ``buffered_step()`` (the input bounds, the largest
+        step size, the time tolerance: the checks of doStep the C side makes itself
+        before it calls :meth:`step_checked`), or None if it offers none."""
+        layout = getattr(self.slave, "value_buffer", None)
+        if layout is None:
+            return None
+        vrs, names, n_out, n_int, n_in, store = layout()
+        self._layout = (tuple(names), n_out)
+        self._store = store
+        self._outputs = _tuple_getter(names[:n_out])
+        self._all = _tuple_getter(names)
+        plan = getattr(self.slave, "buffered_step", None)
+        checks = plan() if plan is not None else None
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int, checks
+
+    def _clock(self):
+        """The time the next doStep must continue for the C side's checks to stand
+        for the slave's (:meth:`step_checked`), or None."""
+        if self.state != STEP:
+            return None
+        clock = getattr(self.slave, "step_clock", None)
+        return clock() if clock is not None else None
+
+    def do_step_buffered(self, t, h, inputs, full):
+        """doStep with the buffer: store ``inputs`` (a dict of Real input name ->
+        value set in C since the last step, or None), step, and return
+        ``(status, values, clock)``: after an OK step the outputs (all the Real values
+        if ``full``), after a step that leaves the instance in step mode (discard) all
+        of them, otherwise None (the C side then stops serving from its buffer);
+        ``clock`` is :meth:`_clock` after the step (None: the next step comes here
+        again)."""
+        if inputs is not None:          # the C side buffers only in step mode
+            self._store.update(inputs)
+        if self.state != STEP:
+            return self.refuse(self.PREFIX + "DoStep"), None, None
+        try:
+            ok = self.slave.do_step(t, h)
+        except BaseException as exc:
+            return self.failed(self.PREFIX + "DoStep", exc), None, None
+        if ok:
+            self.time = t + h
+            if not full:
+                return OK, self._outputs(self._store), self._clock()
+            status = OK
         else:
-            self.log(ERROR, f"{function}: {exc}")
+            status = DISCARD
+        if self.state != STEP or self._store is None:
+            return status, None, None
+        return status, self._all(self._store), self._clock()
+
+    def step_checked(self, t, h, inputs):  # hot: called every step
+        """doStep whose checks the C side has made on the values it holds (the
+        instance in step mode, the slave's ``step_clock()`` not None, the time, the
+        step size and every input as the slave's ``buffered_step()`` says): store
+        ``inputs`` (every Real input by name) and advance the slave.  The outputs'
+        tuple after an OK step, else the status (discard: the step was rejected,
+        logged, values as they were)."""
+        self._store.update(inputs)
+        slave = self.slave
+        try:
+            out = slave.advance_checked(t, h, inputs)
+        except Exception as exc:        # as the slave's do_step says it
+            slave.step_failed(t, exc)
+            return DISCARD
+        except BaseException as exc:
+            return self.failed(self.PREFIX + "DoStep", exc)
+        if out is None:
+            return DISCARD
+        self.time = t + h
+        return out
+
+    # ------------------------------------------------------------ variables
+    def get_real(self, vrs):            # hot: called every step
+        try:
+            return self.slave.get_real(vrs)
+        except BaseException as exc:
+            self.failed(self.PREFIX + self.REAL_GET, exc)
+            return None
+
+    def set_real(self, vrs, values):    # hot: called every step
+        if self.state == TERMINATED:
+            return self.refuse(self.PREFIX + self.REAL_SET)
+        try:
+            self.slave.set_real(vrs, values)
+        except BaseException as exc:
+            return self.failed(self.PREFIX + self.REAL_SET, exc)
+        return OK
+
+    REAL_GET, REAL_SET = "GetReal", "SetReal"
 
     def get(self, function, method, vrs):
         """``method(vrs)``, or None (logged) if it raised."""
         try:
             return method(vrs)
-        except self.UNKNOWN as exc:
-            self.unknown(function, exc)
-            return None
         except BaseException as exc:
             self.failed(function, exc)
             return None
 
     def set(self, function, method, vrs, values):
         """``method(vrs, values)`` if setting is allowed now: its status."""
-        if self.state not in self.ALLOWED[self.SET_KEY]:
+        if self.state not in self.ALLOWED["Set"]:
             return self.refuse(function)
         try:
             method(vrs, values)
-        except self.UNKNOWN as exc:
-            self.unknown(function, exc)
-            return ERROR
         except BaseException as exc:
             return self.failed(function, exc)
         return OK
@@ -421,3 +595,14 @@ class InstanceBase:
         except BaseException as exc:
             self.failed(function, exc)
             return None
+
+
+def _tuple_getter(names):
+    """A function of a dict giving the tuple of its values at ``names`` (in C:
+    ``operator.itemgetter``, which returns a bare value for one name)."""
+    if len(names) >= 2:
+        return operator.itemgetter(*names)
+    if names:
+        one = operator.itemgetter(names[0])
+        return lambda store: (one(store),)
+    return lambda store: ()

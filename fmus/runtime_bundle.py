@@ -65,7 +65,7 @@ SYSTEM_LIBRARIES = ("libc.so", "libm.so", "libpthread.so", "libdl.so", "libutil.
                     "librt.so", "ld-linux", "libz.so.1")
 #: Shared libraries bundled with the extension modules that need them (in
 #: ``lib/``; the binary loads them before the interpreter, so that the modules find
-#: them by name): libffi, for ctypes (pythonfmu3 imports it).
+#: them by name): libffi, for ctypes.
 BUNDLED_LIBRARIES = ("libffi.so",)
 #: Standard-library parts never bundled (imported only by code paths an FMU does not
 #: take: interactive use, tests, GUIs, the package installer).

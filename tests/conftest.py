@@ -12,18 +12,19 @@ import pytest
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """All project FMUs, built once per session: name -> BuiltFmu."""
+    """All project FMUs in both FMI versions, built once per session: name (the FMI 3.0
+    build's: ``fmus.build.versioned_name(name, 3)``) -> BuiltFmu."""
     from fmpy import extract
 
     from fmus.build import build_fmus
-    from fmu_support import FMU_NAMES, BuiltFmu
+    from fmu_support import ALL_FMU_NAMES, BuiltFmu
 
     out = tmp_path_factory.mktemp("fmus")
     t0 = time.perf_counter()
-    paths = build_fmus(out, FMU_NAMES)
+    paths = build_fmus(out, ALL_FMU_NAMES)
     elapsed = time.perf_counter() - t0
     print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s")
-    assert [p.name for p in paths] == [f"{n}.fmu" for n in FMU_NAMES]
+    assert sorted(p.name for p in paths) == sorted(f"{n}.fmu" for n in ALL_FMU_NAMES)
     built = {}
     for p in paths:
         d = str(extract(str(p), unzipdir=str(out / (p.stem + "_unzipped"))))

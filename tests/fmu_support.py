@@ -23,6 +23,8 @@ import venv
 from pathlib import Path
 
 from fmpy import read_model_description
+
+from fmus.build import versioned_name
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -35,6 +37,10 @@ from fmpy.fmi2 import (
 #: Every FMU the project builds (fmus.build.FMU_SPECS names).
 FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
              "JSBSimAircraft", "Datalink")
+#: Their FMI 3.0 builds (fmus.build.versioned_name(name, 3)), by FMI 2.0 name.
+FMI3_NAMES = {n: versioned_name(n, 3) for n in FMU_NAMES}
+#: Both builds of every FMU: what the session's ``fmus`` fixture holds.
+ALL_FMU_NAMES = FMU_NAMES + tuple(FMI3_NAMES.values())
 FMI_DISCARD = 2
 FMI_ERROR = 3
 #: The aircraft ports both aircraft FMUs declare: name -> (causality, unit).
@@ -185,7 +191,8 @@ class PythonCalls:
     ``calls.names``, in call order) whose file name ends with one of ``files``, and, if
     ``names`` is given, whose name is one of those."""
 
-    def __init__(self, files=("rendezvous_fmi2_bridge.py", "rendezvous_fmu_base.py"),
+    def __init__(self, files=("rendezvous_fmi2_bridge.py", "rendezvous_fmi3_bridge.py",
+                              "rendezvous_fmi_bridge_common.py", "rendezvous_fmu_base.py"),
                  names=None):
         self.files = tuple(files)
         self.only = None if names is None else frozenset(names)

@@ -134,7 +134,7 @@ def test_ctrl_c_writes_partial_results(fmu_dir, tmp_path, monkeypatch):
 
 def test_missing_or_stale_fmus_are_built(tmp_path):
     from fmus import build
-    every = len(build.FMU_SPECS)          # a stale folder gets every FMU rebuilt
+    every = len(build.FMU_SPECS) * len(build.FMI_VERSIONS)   # a stale folder: all rebuilt
     d = tmp_path / "f"
     assert len(system.ensure_fmus(d)) == every >= 4
     assert system.ensure_fmus(d) == []

@@ -1014,7 +1014,7 @@ def batches(fmus):
                         "model_identifier": f.md.coSimulation.modelIdentifier,
                         "vars": {v.name: [v.valueReference, v.type, v.causality]
                                  for v in f.md.modelVariables}}
-                 for name, f in fmus.items()}
+                 for name, f in fmus.items() if name in FMU_NAMES}
     cache = {}
 
     def get(fmu, cls):

@@ -1,8 +1,8 @@
-/* FMI 3.0 co-simulation binary of the project's Python FMUs (pythonfmu3 slaves).
+/* FMI 3.0 co-simulation binary of the project's Python FMUs (FMU base slaves).
  *
  * Exports every FMI 3.0 function and forwards the co-simulation ones to the FMU's
  * Python bridge (resources/rendezvous_fmi3_bridge.py, an Instance object per FMU
- * instance), which runs the pythonfmu3 slave and keeps the life cycle.  The Python
+ * instance), which runs the slave and keeps the life cycle.  The Python
  * runtime comes from python_runtime.c, and the instances, FMU state handles (each
  * checked against a registry before use, so a freed, foreign or garbage pointer is
  * an fmi3Error and never a crash) and the calls into the bridge from
@@ -11,8 +11,8 @@
  * arrays, and the host's logMessage callback.
  *
  * What the FMU is: co-simulation without event mode, clocks or intermediate
- * update; variables of the types pythonfmu3 has (Float64, Int32, Int64, UInt64,
- * Boolean, String).  Model exchange and scheduled execution instantiate to NULL;
+ * update; variables of the types the FMU base has (Float64, Int32, Boolean,
+ * String).  Model exchange and scheduled execution instantiate to NULL;
  * every other function of another interface type returns fmi3Error with a log
  * message saying so.
  *
@@ -274,11 +274,7 @@ SIMPLE_CALL(fmi3Reset, "reset")
         LEAVE(s);                                                                         \
     }
 
-#define AS_INT64(o) ((fmi3Int64)py.PyLong_AsLongLong(o))
-#define AS_UINT64(o) ((fmi3UInt64)py.PyLong_AsUnsignedLongLong(o))
 GETTER(fmi3GetFloat64, fmi3Float64, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
-GETTER(fmi3GetInt64, fmi3Int64, NULL, "get_int64", AS_INT64, "an Int64")
-GETTER(fmi3GetUInt64, fmi3UInt64, NULL, "get_uint64", AS_UINT64, "a UInt64")
 
 GETTER_HEAD(fmi3GetInt32, fmi3Int32, NULL, "get_int32");
     fmi3Status s = fmi3OK;
@@ -343,8 +339,6 @@ GETTER_HEAD(fmi3GetString, fmi3String, NULL, "get_string");
 #define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
 SETTER(fmi3SetFloat64, fmi3Float64, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
 SETTER(fmi3SetInt32, fmi3Int32, NULL, "set_int32", py.PyLong_FromLong, "an Int32")
-SETTER(fmi3SetInt64, fmi3Int64, NULL, "set_int64", py.PyLong_FromLongLong, "an Int64")
-SETTER(fmi3SetUInt64, fmi3UInt64, NULL, "set_uint64", py.PyLong_FromUnsignedLongLong, "a UInt64")
 SETTER(fmi3SetBoolean, fmi3Boolean, NULL, "set_boolean", py.PyBool_FromLong, "a Boolean")
 SETTER(fmi3SetString, fmi3String, NULL, "set_string", FROM_STRING, "UTF-8 text")
 
@@ -376,12 +370,16 @@ NO_SUCH_TYPE(fmi3GetUInt8, "UInt8", fmi3UInt8, NOTHING)
 NO_SUCH_TYPE(fmi3GetInt16, "Int16", fmi3Int16, NOTHING)
 NO_SUCH_TYPE(fmi3GetUInt16, "UInt16", fmi3UInt16, NOTHING)
 NO_SUCH_TYPE(fmi3GetUInt32, "UInt32", fmi3UInt32, NOTHING)
+NO_SUCH_TYPE(fmi3GetInt64, "Int64", fmi3Int64, NOTHING)
+NO_SUCH_TYPE(fmi3GetUInt64, "UInt64", fmi3UInt64, NOTHING)
 NO_SUCH_TYPE(fmi3SetFloat32, "Float32", fmi3Float32, const)
 NO_SUCH_TYPE(fmi3SetInt8, "Int8", fmi3Int8, const)
 NO_SUCH_TYPE(fmi3SetUInt8, "UInt8", fmi3UInt8, const)
 NO_SUCH_TYPE(fmi3SetInt16, "Int16", fmi3Int16, const)
 NO_SUCH_TYPE(fmi3SetUInt16, "UInt16", fmi3UInt16, const)
 NO_SUCH_TYPE(fmi3SetUInt32, "UInt32", fmi3UInt32, const)
+NO_SUCH_TYPE(fmi3SetInt64, "Int64", fmi3Int64, const)
+NO_SUCH_TYPE(fmi3SetUInt64, "UInt64", fmi3UInt64, const)
 
 EXPORT fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, size_t valueSizes[],

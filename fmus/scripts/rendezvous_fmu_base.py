@@ -590,9 +590,13 @@ class FmuSlaveBase(Fmi2Slave):
                             depends_on)
 
     def add_integer_output(self, name: str, description: str, start: int = 0,
-                           depends_on: Optional[Iterable[str]] = None) -> str:
+                           depends_on: Optional[Iterable[str]] = None, *,
+                           min: Optional[int] = None, max: Optional[int] = None) -> str:
+        """Integer discrete output, within the inclusive range ``min``/``max`` if given
+        (written into the model description; a restored FMU state outside it is
+        refused)."""
         return self._output(self._register(name, "integer", "output", None, description,
-                                           start), depends_on)
+                                           start, min, max), depends_on)
 
     def _output(self, name: str, depends_on) -> str:
         if depends_on is not None:
@@ -659,6 +663,15 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _error(self, msg: str) -> None:
         self.log(f"[{self.instance_name}] {msg}", Fmi2Status.error)
+
+    #: The FMI version's function prefix in messages (the FMI 3.0 bridge sets "fmi3").
+    fmi_prefix = "fmi2"
+
+    def _fmi(self, call: str) -> str:
+        """The name of the FMI function ``call`` (FMI 2.0's spelling) of this instance's
+        FMI version, for messages."""
+        return self.fmi_prefix + (call if self.fmi_prefix == "fmi2"
+                                  else call.replace("FMUstate", "FMUState"))
 
     # life cycle -----------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -838,12 +851,13 @@ class FmuSlaveBase(Fmi2Slave):
                     self._error(msg)
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
                             f"initialized with invalid parameters or initial inputs (see above; "
-                            f"fmi2Reset to start again)")
+                            f"{self._fmi('Reset')} to start again)")
             elif mode == _BROKEN:
                 for msg in self._config_errors:
                     self._error(msg)
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance's model "
-                            f"state is lost (see above; fmi2SetFMUstate or fmi2Reset to go on)")
+                            f"state is lost (see above; {self._fmi('SetFMUstate')} or "
+                            f"{self._fmi('Reset')} to go on)")
             else:
                 self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
                             f"{mode!r} (call exitInitializationMode first)")
@@ -1082,7 +1096,8 @@ class FmuSlaveBase(Fmi2Slave):
             if meta.causality == "parameter" and self._mode not in (_INSTANTIATED, _INITIALIZATION):
                 raise FmuError(f"{action}: parameter {meta.name} is fixed and cannot be changed "
                                f"after initialization (mode {self._mode!r}); value "
-                               f"{format_value(value)} not set (nothing set; use fmi2Reset)")
+                               f"{format_value(value)} not set (nothing set; use "
+                               f"{self._fmi('Reset')})")
             try:
                 updates.append((meta.name, convert(value)))
             except (TypeError, ValueError, OverflowError):
@@ -1150,7 +1165,8 @@ class FmuSlaveBase(Fmi2Slave):
     def _get_fmu_state(self):
         if self._mode == _BROKEN:
             raise FmuError(f"getFMUstate: the instance's model state is lost "
-                           f"({'; '.join(self._config_errors)}); set a state or fmi2Reset first")
+                           f"({'; '.join(self._config_errors)}); set a state or "
+                           f"{self._fmi('Reset')} first")
         self._settle()
         if self._stale:
             self._refresh()
@@ -1331,6 +1347,9 @@ class FmuSlaveBase(Fmi2Slave):
         if kind == "integer":
             if isinstance(v, bool) or not isinstance(v, int):
                 raise bad(f"{meta.name} = {v!r} is not an Integer")
+            reason = meta.check(v)
+            if reason is not None:
+                raise bad(f"{meta.causality} {meta.name} = {v!r} {reason}")
             return v
         if not isinstance(v, bool):
             raise bad(f"{meta.name} = {v!r} is not a Boolean")

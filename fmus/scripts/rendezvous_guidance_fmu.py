@@ -29,8 +29,8 @@ from guidance_fmu.interface import AIRSPEED_INPUTS, AIRSPEED_START, MODE_DESCRIP
 from guidance_fmu.interface import LINK_INPUTS
 from guidance_fmu.interface import STATE_INPUTS as _STATE_INPUTS
 from guidance_fmu.interface import inputs as input_variables
-from guidance_fmu.law import PARAMETERS, AircraftState, GuidanceParams
-from guidance_fmu.link import TRACKING_PARAMETERS, LinkGuidance, TrackingParams
+from guidance_fmu.law import MODE_REORIENT, PARAMETERS, AircraftState, GuidanceParams
+from guidance_fmu.link import MODE_HOLD, TRACKING_PARAMETERS, LinkGuidance, TrackingParams
 
 _LAW_PARAMETERS = frozenset(spec.name for spec in PARAMETERS)
 
@@ -53,7 +53,7 @@ class RendezvousGuidanceSlave(FmuSlaveBase):
                 self.add_input(name, 0.0, unit, text)
         for name, unit, start, text in LINK_INPUTS:
             self.add_input(name, start, unit, text)
-        self.add_integer_output("mode", MODE_DESCRIPTION)
+        self.add_integer_output("mode", MODE_DESCRIPTION, min=MODE_REORIENT, max=MODE_HOLD)
         for name, unit, text in OUTPUTS:
             self.add_output(name, unit, text)
 
