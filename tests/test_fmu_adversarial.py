@@ -1,10 +1,12 @@
-"""Adversarial FMI 2.0 call sequences on every FMU (issue 10): lifecycle misuse, state
-handles, garbage states, identity, time, limits and many instances.
+"""Adversarial FMI call sequences on every FMU, in both FMI versions: lifecycle misuse,
+state handles, garbage states, identity, time, limits and many instances.
 
 Every sequence is a *check*: a function below, run in a child process (this file run as
 ``python test_fmu_adversarial.py --child``), that makes raw FMI calls through fmpy's
-low-level ``FMU2Slave.fmi2*`` functions (their status codes, never fmpy's exceptions)
-and ctypes (state handles by reference, serialized buffers).  The checks of one class
+low-level ``FMU2Slave.fmi2*`` functions, or ``FMU3Slave.fmi3*`` for an FMU's FMI 3.0
+build (:class:`Inst3`; their status codes, never fmpy's exceptions) and ctypes (state
+handles by reference, serialized buffers).  A check is written once, in FMI 2.0's
+terms; :class:`Inst3` makes the same calls in FMI 3.0's.  The checks of one class
 and one FMU share a process; a crash (negative exit code, abort, segfault, a hang)
 fails the check that was running, with the stderr tail and its last FMI calls, and the
 checks after it run in a new process (``fmu_support.run_check_batch``).  Each batch's
@@ -34,7 +36,8 @@ import random
 import sys
 import time
 import traceback
-from ctypes import Array, byref, c_char, c_double, c_int, c_size_t, c_uint, c_void_p, create_string_buffer
+from ctypes import (Array, byref, c_char, c_double, c_int, c_size_t, c_ubyte, c_uint, c_void_p,
+                    create_string_buffer)
 from pathlib import Path
 
 H = 0.0125
@@ -46,6 +49,17 @@ IS_ERROR = (ERROR,)
 IS_REJECTED = (DISCARD, ERROR)
 FMU_NAMES = ("PointMassAircraft", "WindField", "FlightPlan", "RendezvousGuidance",
              "JSBSimAircraft", "Datalink")
+#: What the FMI 3.0 build of an FMU adds to its name (fmus.build.FMI3_SUFFIX).
+FMI3_SUFFIX = "Fmi3"
+
+
+def base_name(fmu):
+    """The FMU (its FMI 2.0 name) whose build ``fmu`` is."""
+    return fmu[:-len(FMI3_SUFFIX)] if fmu.endswith(FMI3_SUFFIX) else fmu
+
+
+def fmi_version(fmu):
+    return 3 if fmu.endswith(FMI3_SUFFIX) else 2
 
 #: Parameters and (constant) inputs of every FMU's reference run.
 SCENARIOS = {
@@ -96,21 +110,23 @@ class CheckFailed(Exception):
 
 
 class Check:
-    def __init__(self, func, cls, fmus, timeout):
+    def __init__(self, func, cls, fmus, timeout, versions):
         self.func, self.cls, self.fmus, self.timeout = func, cls, fmus, timeout
+        self.versions = versions
         self.name = func.__name__
 
     def applies(self, fmu):
-        return self.fmus is None or fmu in self.fmus
+        return (self.fmus is None or base_name(fmu) in self.fmus) \
+            and fmi_version(fmu) in self.versions
 
 
 #: class -> {check name: Check}
 CHECKS: dict = {}
 
 
-def check(cls, fmus=None, timeout=10.0):
+def check(cls, fmus=None, timeout=10.0, versions=(2, 3)):
     def register(func):
-        CHECKS.setdefault(cls, {})[func.__name__] = Check(func, cls, fmus, timeout)
+        CHECKS.setdefault(cls, {})[func.__name__] = Check(func, cls, fmus, timeout, versions)
         return func
     return register
 
@@ -133,17 +149,20 @@ class Inst:
     """One FMU instance driven by raw FMI calls; every call's status is returned."""
 
     def __init__(self, ctx, fmu, name, guid=None):
-        from fmpy.fmi2 import FMU2Slave
-
         self.ctx, self.fmu, self.name = ctx, fmu, name
         info = ctx.fmus[fmu]
         self.vars = info["vars"]          # name -> [vr, type, causality]
-        self.slave = FMU2Slave(guid=info["guid"], unzipDirectory=info["dir"],
-                               modelIdentifier=info["model_identifier"], instanceName=name)
+        self.slave = self.load(info)
         self.freed = False
         self.component = self.instantiate(info["guid"] if guid is None else guid)
         self.slave.component = self.component
         ctx.instances.append(self)
+
+    def load(self, info):
+        from fmpy.fmi2 import FMU2Slave
+
+        return FMU2Slave(guid=info["guid"], unzipDirectory=info["dir"],
+                         modelIdentifier=info["model_identifier"], instanceName=self.name)
 
     def instantiate(self, guid):
         from fmpy.fmi2 import fmi2CoSimulation, fmi2False, fmi2True
@@ -195,7 +214,7 @@ class Inst:
     def init(self, params=None, inputs=None):
         """setupExperiment, enterInitializationMode, the scenario's parameters and inputs
         (updated by ``params``/``inputs``), exitInitializationMode: the statuses."""
-        sc = SCENARIOS[self.fmu]
+        sc = SCENARIOS[base_name(self.fmu)]
         statuses = [self.setup(), self.enter(),
                     self.set(dict(sc["params"], **(params or {}))),
                     self.set(dict(sc["inputs"], **(inputs or {}))), self.exit_init()]
@@ -267,6 +286,127 @@ class Inst:
         return [m for inst, _, _, m in self.ctx.messages if inst == self.name]
 
 
+class Inst3(Inst):
+    """An instance of an FMU's FMI 3.0 build, driven by the same calls in FMI 3.0's
+    terms: setupExperiment's start time is passed by enterInitializationMode, the
+    getters and setters are Float64 and Int32 ones, doStep has its output arguments."""
+
+    #: FMI 2.0 functions called by name in a check -> the FMI 3.0 function with the
+    #: same arguments
+    SAME_ARGUMENTS = {"fmi2SerializedFMUstateSize": "fmi3SerializedFMUStateSize"}
+    TYPE_FUNCTION = {"Real": "Float64", "Integer": "Int32"}
+
+    def __init__(self, ctx, fmu, name, guid=None):
+        self.start = 0.0
+        super().__init__(ctx, fmu, name, guid)
+
+    def load(self, info):
+        from fmpy.fmi3 import FMU3Slave
+
+        return FMU3Slave(guid=info["guid"], unzipDirectory=info["dir"],
+                         modelIdentifier=info["model_identifier"], instanceName=self.name)
+
+    def instantiate(self, guid):
+        from fmpy.fmi3 import fmi3IntermediateUpdateCallback
+
+        info = self.ctx.fmus[self.fmu]
+        resources = str(Path(info["dir"], "resources")) + "/"
+        self.ctx.trace(f"{self.name}: fmi3InstantiateCoSimulation(token={guid!r})")
+        return self.slave.fmi3InstantiateCoSimulation(
+            self.name.encode(), guid.encode(), resources.encode(), False, True, False, False,
+            None, 0, self.ctx.environment(self.name), self.ctx.callback3,
+            fmi3IntermediateUpdateCallback())      # NULL: not used
+
+    def call(self, fname, *args):
+        return super().call(self.SAME_ARGUMENTS.get(fname, fname), *args)
+
+    def setup(self, start=0.0):      # FMI 3.0 has no setupExperiment: kept for enter
+        self.start = start
+        return OK
+
+    def enter(self):
+        return self.call("fmi3EnterInitializationMode", False, 0.0, self.start, False, 0.0)
+
+    def exit_init(self):
+        return self.call("fmi3ExitInitializationMode")
+
+    def step(self, t, h=H):
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+        flags = [fmi3Boolean() for _ in range(3)]
+        return self.call("fmi3DoStep", t, h, True, *(byref(f) for f in flags),
+                         byref(fmi3Float64()))
+
+    def terminate(self):
+        return self.call("fmi3Terminate")
+
+    def reset(self):
+        return self.call("fmi3Reset")
+
+    def free(self):
+        if not self.freed:
+            self.freed = True
+            self.ctx.trace(f"{self.name}: fmi3FreeInstance()")
+            self.slave.fmi3FreeInstance(self.component)
+            self.slave.freeLibrary()
+
+    def set(self, values):
+        worst = OK
+        reals = [(self.vars[n][0], float(v)) for n, v in values.items() if self.vars[n][1] == "Real"]
+        ints = [(self.vars[n][0], int(v)) for n, v in values.items() if self.vars[n][1] != "Real"]
+        for kind, pairs, ctype in (("Real", reals, c_double), ("Integer", ints, c_int)):
+            if pairs:
+                vrs = (c_uint * len(pairs))(*[p[0] for p in pairs])
+                vals = (ctype * len(pairs))(*[p[1] for p in pairs])
+                worst = max(worst, self.call(f"fmi3Set{self.TYPE_FUNCTION[kind]}", vrs,
+                                             len(pairs), vals, len(pairs)))
+        return worst
+
+    def _get(self, kind, vrs):
+        ctype = c_double if kind == "Real" else c_int
+        vals = (ctype * len(vrs))()
+        status = self.call(f"fmi3Get{self.TYPE_FUNCTION[kind]}", (c_uint * len(vrs))(*vrs),
+                           len(vrs), vals, len(vrs))
+        if status not in IS_OK:
+            raise CheckFailed(f"fmi3Get{self.TYPE_FUNCTION[kind]} of {vrs} returned "
+                              f"{STATUS_NAMES.get(status)}")
+        return list(vals)
+
+    def get(self, names):
+        return [self._get(self.vars[n][1], [self.vars[n][0]])[0] for n in names]
+
+    def outputs(self):
+        out = []
+        for kind in ("Real", "Integer"):
+            vrs = [vr for vr, k, causality in self.vars.values() if causality == "output" and k == kind]
+            if vrs:
+                out += self._get(kind, vrs)
+        return out
+
+    def get_state(self):
+        handle = c_void_p()
+        return self.call("fmi3GetFMUState", byref(handle)), handle
+
+    def set_state(self, handle):
+        return self.call("fmi3SetFMUState", handle)
+
+    def free_state(self, handle):
+        return self.call("fmi3FreeFMUState", byref(handle))
+
+    def serialize(self, handle):
+        size = c_size_t()
+        status = self.call("fmi3SerializedFMUStateSize", handle, byref(size))
+        if status not in IS_OK:
+            return status, b""
+        buf = (c_ubyte * size.value)()
+        return self.call("fmi3SerializeFMUState", handle, buf, size.value), bytes(buf)
+
+    def deserialize(self, data):
+        handle = c_void_p()
+        buf = (c_ubyte * len(data)).from_buffer_copy(bytes(data))
+        return self.call("fmi3DeserializeFMUState", buf, len(data), byref(handle)), handle
+
+
 class Ctx:
     """The child's view of one batch: the FMUs, the FMU under test, the logger, the
     reference run, and the current check's failures and FMI call trace."""
@@ -291,6 +431,17 @@ class Ctx:
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.callbacks = cb        # alive until the process exits
+        # FMI 3.0's logger is told the instance by its environment: an index of names
+        from fmpy.fmi3 import fmi3LogMessageCallback
+
+        self._environments = []
+
+        def logger3(env, status, category, message):
+            name = self._environments[env - 1] if env else ""
+            self.messages.append((name, status, (category or b"").decode("utf-8", "replace"),
+                                  (message or b"").decode("utf-8", "replace")))
+
+        self.callback3 = fmi3LogMessageCallback(logger3)
         self.instances = []
         self._reference = None
         self._serial = 0
@@ -319,10 +470,16 @@ class Ctx:
                       f"expected: {diff})")
         return got == want
 
+    def environment(self, name):
+        """FMI 3.0's instanceEnvironment for the instance ``name``."""
+        self._environments.append(name)
+        return c_void_p(len(self._environments))
+
     # instances
     def new(self, fmu=None, guid=None):
         self._serial += 1
-        return Inst(self, fmu or self.fmu, f"i{self._serial}", guid)
+        fmu = fmu or self.fmu
+        return (Inst3 if fmi_version(fmu) == 3 else Inst)(self, fmu, f"i{self._serial}", guid)
 
     def ready(self, steps=0, fmu=None):
         """A new instance, initialized with the scenario and stepped ``steps`` times."""
@@ -411,7 +568,7 @@ def enter_initialization_mode_after_initialization(ctx):
     ctx.expect_reset_runs(a, "enterInitializationMode after initialization")
 
 
-@check("lifecycle")
+@check("lifecycle", versions=(2,))       # FMI 3.0 has no setupExperiment
 def setup_experiment_after_initialization(ctx):
     a = ctx.ready(1)
     ctx.expect_status(a.setup(0.0), IS_ERROR, "setupExperiment in step mode")
@@ -792,7 +949,8 @@ def _refused(ctx, guid, what):
     else:
         inst.freed = True
         inst.slave.freeLibrary()
-        if not any("guid" in m.lower() for m in inst.messages()):
+        if not any(w in m.lower() for m in inst.messages()
+                   for w in ("guid", "instantiationtoken")):
             ctx.fail(f"fmi2Instantiate with {what} returned NULL but logged no message naming "
                      f"the GUID: {inst.messages()}")
     # the right GUID still works in the same process
@@ -915,7 +1073,7 @@ def _bad_input(ctx, name, value):
         ctx.fail(f"no message names {name}: {a.messages()[-3:]}")
     if rejected:
         ctx.expect_equal(a.outputs(), before, f"outputs after the rejected {name}")
-        a.set({name: SCENARIOS[ctx.fmu]["inputs"][name]})
+        a.set({name: SCENARIOS[base_name(ctx.fmu)]["inputs"][name]})
         ctx.expect_continues(a, 1, f"{name} = {value!r} and back")
 
 
@@ -1010,17 +1168,23 @@ from fmu_support import HEAP_DAMAGE_MARKERS, describe_crash, run_check_batch  # 
 @pytest.fixture(scope="session")
 def batches(fmus):
     """(fmu, class) -> (results, processes), each batch run once, on first use."""
+    # the FMI 3.0 types by their FMI 2.0 names (a check is written in FMI 2.0's terms)
+    kinds = {"Float64": "Real", "Int32": "Integer"}
     spec_fmus = {name: {"dir": f.dir, "guid": f.md.guid,
                         "model_identifier": f.md.coSimulation.modelIdentifier,
-                        "vars": {v.name: [v.valueReference, v.type, v.causality]
-                                 for v in f.md.modelVariables}}
-                 for name, f in fmus.items() if name in FMU_NAMES}
+                        "vars": {v.name: [v.valueReference, kinds.get(v.type, v.type),
+                                          v.causality]
+                                 for v in f.md.modelVariables if v.causality != "independent"}}
+                 for name, f in fmus.items() if base_name(name) in FMU_NAMES}
     cache = {}
 
     def get(fmu, cls):
         if (fmu, cls) not in cache:
             names = [n for n, c in CHECKS[cls].items() if c.applies(fmu)]
-            cache[fmu, cls] = run_check_batch(__file__, {"fmus": spec_fmus, "fmu": fmu}, names)
+            same_version = {n: f for n, f in spec_fmus.items()
+                            if fmi_version(n) == fmi_version(fmu)}
+            cache[fmu, cls] = run_check_batch(__file__, {"fmus": same_version, "fmu": fmu},
+                                              names)
         return cache[fmu, cls]
     return get
 
@@ -1051,9 +1215,20 @@ CLASSES = {
 }
 
 
+#: The FMI 3.0 builds checked here.  What the checks exercise of the FMI 3.0 build is
+#: its binary and bridge, the same for every FMU (each FMU's own behaviour is its
+#: slave's, checked above on its FMI 2.0 build, and test_fmu_fmi3.py steps every FMI
+#: 3.0 build bit for bit as its FMI 2.0 twin); two FMUs keep the suite's time: the
+#: guidance (Integer output, 61 variables) and the wind field (Integer parameter).
+#: The "many" class interleaves every FMI 3.0 FMU all the same.
+FMI3_CHECKED = ("RendezvousGuidance", "WindField")
+#: Every FMU's FMI 2.0 build and the FMI 3.0 builds of FMI3_CHECKED.
+ALL_FMUS = FMU_NAMES + tuple(n + FMI3_SUFFIX for n in FMI3_CHECKED)
+
+
 @pytest.mark.parametrize("cls, fmu, name", [
     pytest.param(cls, fmu, name, id=f"{cls}-{fmu}-{name}")
-    for cls in CLASSES for name, c in CHECKS[cls].items() for fmu in FMU_NAMES
+    for cls in CLASSES for name, c in CHECKS[cls].items() for fmu in ALL_FMUS
     if c.applies(fmu)])
 def test_adversarial_check(batches, cls, fmu, name):
     """One check of a class (:data:`CLASSES` says what the class asserts) on one FMU."""
@@ -1065,7 +1240,7 @@ def test_every_class_of_checks_is_run():
 
 
 @pytest.mark.parametrize("fmu, cls", [
-    pytest.param(fmu, cls, id=f"{fmu}-{cls}") for cls in CHECKS for fmu in FMU_NAMES
+    pytest.param(fmu, cls, id=f"{fmu}-{cls}") for cls in CHECKS for fmu in ALL_FMUS
     if any(c.applies(fmu) for c in CHECKS[cls].values())])
 def test_every_process_exits_cleanly(batches, fmu, cls):
     """The processes of the batch ended normally: exit 0 after the last check (the
