@@ -254,3 +254,32 @@ def test_fmi3_build_runs_in_the_native_fmi3_host_as_under_fmpy(fmus, host3, name
             if line.startswith("row")]
     assert rows == ref
     assert proc.stdout.rstrip().endswith("done")
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_both_builds_step_by_one_route(fmus, fmi):
+    """Once stepped, the getters of the outputs and the setter of the inputs run no
+    Python in either build, and each doStep, its checks made in C, is one call
+    straight to the base's step."""
+    from fmu_support import PythonCalls
+
+    name = "RendezvousGuidance" if fmi == 2 else FMI3_NAMES["RendezvousGuidance"]
+    scenario = SCENARIOS["RendezvousGuidance"]
+    twin = _Twin(fmus[name], fmi)
+    try:
+        twin.init(scenario["params"], scenario["inputs"])
+        twin.step(0.0)
+        vr = twin.fmu.vr
+        inputs = [vr[n] for n in scenario["inputs"]]
+        values = [v * 1.001 for v in scenario["inputs"].values()]
+        with PythonCalls() as calls:
+            twin.get()
+            (twin.s.setReal if fmi == 2 else twin.s.setFloat64)(inputs, values)
+        assert calls.names == []
+        with PythonCalls() as calls:
+            twin.step(H)
+        assert calls.names[:2] == ["step_checked", "advance_checked"]
+        assert not {"do_step_buffered", "do_step", "_do_step", "get_real", "set_real",
+                    "get_float64", "set_float64"} & set(calls.names)
+    finally:
+        twin.close()

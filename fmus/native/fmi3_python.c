@@ -98,6 +98,7 @@ static const BridgeFlavour FMI3 = {
     .bridge_file = "rendezvous_fmi3_bridge.py",
     .hot_get = "get_float64",
     .hot_set = "set_float64",
+    .hot_step_buffered = "do_step_buffered",
     .state_word = "FMUState",
     .debug_needs_logging = 1,
     .count_detail = 1,
@@ -118,6 +119,18 @@ static const BridgeFlavour FMI3 = {
         py.PyGILState_Release(gil);                                             \
         return leave_status_;                                                   \
     } while (0)
+
+/* The value buffer (bridge_instance.h, ValueBuffer) before a call through the bridge,
+ * as in the FMI 2.0 binary: READ hands it the inputs set in C first (a call that
+ * changes no value), CHANGE also stops serving from the buffer until the next doStep
+ * (a call that may change values or the life-cycle state). */
+#define ENTER_READ(function)                                                    \
+    ENTER(function);                                                            \
+    if (bi_buffer_flush(comp, "fmi3SetFloat64") > fmi3Warning) LEAVE(fmi3Error)
+
+#define ENTER_CHANGE(function)                                                  \
+    ENTER(function);                                                            \
+    if (bi_buffer_leave(comp, "fmi3SetFloat64") > fmi3Warning) LEAVE(fmi3Error)
 
 /* The resources folder from FMI 3.0's resourcePath (an absolute path, usually
  * with a trailing '/'); a file URI, which some importers still pass, is accepted. */
@@ -221,21 +234,21 @@ EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean logging
                                       size_t nCategories, const fmi3String categories[]) {
     (void)nCategories;
     (void)categories;
-    ENTER("fmi3SetDebugLogging");
+    ENTER_READ("fmi3SetDebugLogging");
     LEAVE(bi_set_logging(comp, loggingOn, "fmi3SetDebugLogging"));
 }
 
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
                                               fmi3Float64 tolerance, fmi3Float64 startTime,
                                               fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    ENTER("fmi3EnterInitializationMode");
+    ENTER_CHANGE("fmi3EnterInitializationMode");
     LEAVE(bi_call_experiment(comp, "enter_initialization_mode", "fmi3EnterInitializationMode",
                              toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
 }
 
 #define SIMPLE_CALL(fmi_name, method)                                           \
     EXPORT fmi3Status fmi_name(fmi3Instance instance) {                         \
-        ENTER(#fmi_name);                                                       \
+        ENTER_CHANGE(#fmi_name);                                                \
         LEAVE(bi_call_status(comp, method, #fmi_name, NULL, NULL, NULL));       \
     }
 
@@ -246,12 +259,16 @@ SIMPLE_CALL(fmi3Reset, "reset")
 /* ------------------------------------------------------------ variables */
 #define ARGS_OK() (!(nValueReferences && !valueReferences) && !(nValues && !values))
 
-/* The head of fmi3Get<Type>: the checked arguments and the bridge getter's list r. */
-#define GETTER_HEAD(fmi_name, T, hot, method)                                             \
+/* The head of fmi3Get<Type>: FAST(instance) if it served the call (the value buffer),
+ * else the checked arguments and the bridge getter's list r. */
+#define GETTER_HEAD(fmi_name, T, FAST, hot, method)                                       \
     EXPORT fmi3Status fmi_name(fmi3Instance instance,                                     \
                                const fmi3ValueReference valueReferences[],                \
                                size_t nValueReferences, T values[], size_t nValues) {     \
-        ENTER(#fmi_name);                                                                 \
+        BridgeInstance *fast_ = ARGS_OK() && nValues == nValueReferences                  \
+                                    ? bi_checked(instance) : NULL;                        \
+        if (fast_ && FAST(fast_)) return fmi3OK;                                          \
+        ENTER_READ(#fmi_name);                                                            \
         if (!ARGS_OK()) LEAVE(fmi3Error);                                                 \
         PyObj *r = bi_get_values(comp, hot, method, #fmi_name, valueReferences,           \
                                  nValueReferences, nValues);                              \
@@ -259,8 +276,8 @@ SIMPLE_CALL(fmi3Reset, "reset")
 
 /* fmi3Get<Type>: each item converted by CONVERT(item); a Python error raised by one
  * is fmi3Error with "the slave returned a value that is not WHAT". */
-#define GETTER(fmi_name, T, hot, method, CONVERT, what)                                   \
-    GETTER_HEAD(fmi_name, T, hot, method);                                                \
+#define GETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                             \
+    GETTER_HEAD(fmi_name, T, FAST, hot, method);                                          \
         fmi3Status s = fmi3OK;                                                            \
         for (size_t i = 0; i < nValues; ++i)                                              \
             values[i] = CONVERT(py.PyList_GetItem(r, (PySsize)i));                        \
@@ -274,9 +291,14 @@ SIMPLE_CALL(fmi3Reset, "reset")
         LEAVE(s);                                                                         \
     }
 
-GETTER(fmi3GetFloat64, fmi3Float64, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
+#define FLOAT64_FROM_BUFFER(b) bi_buffer_get(b, valueReferences, nValueReferences, values)
+#define INT32_FROM_BUFFER(b) \
+    bi_buffer_get_integer(b, valueReferences, nValueReferences, (int *)values)
+#define NOT_BUFFERED(b) 0
+GETTER(fmi3GetFloat64, fmi3Float64, FLOAT64_FROM_BUFFER, comp->m_get, NULL, py.PyFloat_AsDouble,
+       "a number")
 
-GETTER_HEAD(fmi3GetInt32, fmi3Int32, NULL, "get_int32");
+GETTER_HEAD(fmi3GetInt32, fmi3Int32, INT32_FROM_BUFFER, NULL, "get_int32");
     fmi3Status s = fmi3OK;
     for (size_t i = 0; i < nValues && s == fmi3OK; ++i) {
         long v = py.PyLong_AsLong(py.PyList_GetItem(r, (PySsize)i));
@@ -291,7 +313,7 @@ GETTER_HEAD(fmi3GetInt32, fmi3Int32, NULL, "get_int32");
     LEAVE(s);
 }
 
-GETTER_HEAD(fmi3GetBoolean, fmi3Boolean, NULL, "get_boolean");
+GETTER_HEAD(fmi3GetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "get_boolean");
     for (size_t i = 0; i < nValues; ++i)
         values[i] = py.PyObject_IsTrue(py.PyList_GetItem(r, (PySsize)i)) == 1;
     if (py.PyErr_Occurred()) py.PyErr_Clear();
@@ -299,7 +321,7 @@ GETTER_HEAD(fmi3GetBoolean, fmi3Boolean, NULL, "get_boolean");
     LEAVE(fmi3OK);
 }
 
-GETTER_HEAD(fmi3GetString, fmi3String, NULL, "get_string");
+GETTER_HEAD(fmi3GetString, fmi3String, NOT_BUFFERED, NULL, "get_string");
     fmi3Status s = fmi3OK;
     for (size_t i = 0; i < nValues; ++i) {
         const char *t = py.PyUnicode_AsUTF8(py.PyList_GetItem(r, (PySsize)i));
@@ -315,13 +337,17 @@ GETTER_HEAD(fmi3GetString, fmi3String, NULL, "get_string");
     LEAVE(s);
 }
 
-/* fmi3Set<Type>: the values converted by CONVERT(value) into a list for the bridge
- * setter; a value CONVERT fails on (a string that is not UTF-8) is fmi3Error. */
-#define SETTER(fmi_name, T, hot, method, CONVERT, what)                                   \
+/* fmi3Set<Type>: FAST(instance) if it served the call (the value buffer), else the
+ * values converted by CONVERT(value) into a list for the bridge setter; a value
+ * CONVERT fails on (a string that is not UTF-8) is fmi3Error. */
+#define SETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                             \
     EXPORT fmi3Status fmi_name(fmi3Instance instance,                                     \
                                const fmi3ValueReference valueReferences[],                \
                                size_t nValueReferences, const T values[], size_t nValues) { \
-        ENTER(#fmi_name);                                                                 \
+        BridgeInstance *fast_ = ARGS_OK() && nValues == nValueReferences                  \
+                                    ? bi_checked(instance) : NULL;                        \
+        if (fast_ && FAST(fast_)) return fmi3OK;                                          \
+        ENTER_CHANGE(#fmi_name);                                                          \
         if (!ARGS_OK()) LEAVE(fmi3Error);                                                 \
         PyObj *list = py.PyList_New((PySsize)nValues);                                    \
         for (size_t i = 0; list && i < nValues; ++i)                                      \
@@ -337,10 +363,13 @@ GETTER_HEAD(fmi3GetString, fmi3String, NULL, "get_string");
     }
 
 #define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
-SETTER(fmi3SetFloat64, fmi3Float64, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
-SETTER(fmi3SetInt32, fmi3Int32, NULL, "set_int32", py.PyLong_FromLong, "an Int32")
-SETTER(fmi3SetBoolean, fmi3Boolean, NULL, "set_boolean", py.PyBool_FromLong, "a Boolean")
-SETTER(fmi3SetString, fmi3String, NULL, "set_string", FROM_STRING, "UTF-8 text")
+#define FLOAT64_INTO_BUFFER(b) bi_buffer_set(b, valueReferences, nValueReferences, values)
+SETTER(fmi3SetFloat64, fmi3Float64, FLOAT64_INTO_BUFFER, comp->m_set, NULL, py.PyFloat_FromDouble,
+       "a number")
+SETTER(fmi3SetInt32, fmi3Int32, NOT_BUFFERED, NULL, "set_int32", py.PyLong_FromLong, "an Int32")
+SETTER(fmi3SetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "set_boolean", py.PyBool_FromLong,
+       "a Boolean")
+SETTER(fmi3SetString, fmi3String, NOT_BUFFERED, NULL, "set_string", FROM_STRING, "UTF-8 text")
 
 /* Variables of a type this FMU has none of: asking for none is fine, anything else is
  * an error naming the first value reference. */
@@ -410,8 +439,6 @@ EXPORT fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference v
 }
 
 /* ------------------------------------------------------------ stepping */
-#define TERMINATE_FLAG 8   /* fmi3_bridge.TERMINATE_FLAG */
-
 EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                              fmi3Float64 communicationStepSize,
                              fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -419,22 +446,15 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
                              fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi3DoStep");
-    PyObj *r = bi_do_step(comp, currentCommunicationPoint, communicationStepSize);
-    /* the bridge's status, plus TERMINATE_FLAG if the slave ends the simulation */
-    int terminate = 0;
-    if (r) {
-        long v = py.PyLong_AsLong(r);
-        if (!py.PyErr_Occurred() && v >= TERMINATE_FLAG && v <= TERMINATE_FLAG + fmi3Fatal) {
-            terminate = 1;
-            py.Py_DecRef(r);
-            r = py.PyLong_FromLong(v - TERMINATE_FLAG);
-        }
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-    }
-    fmi3Status s = bi_status_of(comp, r, "fmi3DoStep");
+    fmi3Status s = comp->m_step_buffered
+                       ? bi_do_step_buffered(comp, currentCommunicationPoint,
+                                             communicationStepSize, "fmi3DoStep")
+                       : bi_status_of(comp, bi_do_step(comp, currentCommunicationPoint,
+                                                       communicationStepSize), "fmi3DoStep");
+    /* the FMU never ends the simulation itself, never asks for events or returns early */
     if (eventHandlingNeeded) *eventHandlingNeeded = false;
     if (earlyReturn) *earlyReturn = false;
-    if (terminateSimulation) *terminateSimulation = terminate;
+    if (terminateSimulation) *terminateSimulation = false;
     if (lastSuccessfulTime) {
         /* the end of the step if it succeeded (the bridge's time is t + h too),
          * else where the instance still is */
@@ -447,36 +467,36 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
 
 /* ------------------------------------------------------------ FMU state */
 EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    ENTER("fmi3GetFMUState");
+    ENTER_READ("fmi3GetFMUState");
     LEAVE(bi_get_state(comp, FMUState, "fmi3GetFMUState"));
 }
 
 EXPORT fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
-    ENTER("fmi3SetFMUState");
+    ENTER_CHANGE("fmi3SetFMUState");
     LEAVE(bi_set_state(comp, FMUState, "fmi3SetFMUState"));
 }
 
 EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    ENTER("fmi3FreeFMUState");
+    ENTER_READ("fmi3FreeFMUState");
     LEAVE(bi_free_state(comp, FMUState, "fmi3FreeFMUState"));
 }
 
 EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
                                              size_t *size) {
-    ENTER("fmi3SerializedFMUStateSize");
+    ENTER_READ("fmi3SerializedFMUStateSize");
     LEAVE(bi_serialized_size(comp, FMUState, size, "fmi3SerializedFMUStateSize"));
 }
 
 EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                         fmi3Byte serializedState[], size_t size) {
-    ENTER("fmi3SerializeFMUState");
+    ENTER_READ("fmi3SerializeFMUState");
     LEAVE(bi_serialize_state(comp, FMUState, serializedState, size, "fmi3SerializeFMUState",
                              "fmi3SerializedFMUStateSize"));
 }
 
 EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                           size_t size, fmi3FMUState *FMUState) {
-    ENTER("fmi3DeserializeFMUState");
+    ENTER_READ("fmi3DeserializeFMUState");
     LEAVE(bi_deserialize_state(comp, (const char *)serializedState, size, FMUState,
                                "fmi3DeserializeFMUState"));
 }
