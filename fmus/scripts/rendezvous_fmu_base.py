@@ -289,8 +289,11 @@ class _StepPlan:
     then the Integer ones; :meth:`FmuSlaveBase.value_buffer`), or None with nothing
     stored; ``buffered_outputs(values)`` is that tuple read from ``values``.
     They are generated as straight-line code from the variable names, as
-    ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
-    ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
+    ``dataclasses`` generates ``__init__``, here and nowhere else: a dict display and
+    ``+`` cost a third of ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop, and
+    the same four functions written as loops (list comprehensions, ``sum``,
+    ``dict.update(zip(...))``) cost 18% more per Fig. 2 step through the six FMUs
+    (``tools/callgrind_fig2.py``: 292,098 -> 344,808 instructions per step)."""
 
     __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs", "store_outputs",
                  "buffered_outputs")
