@@ -1,8 +1,8 @@
 """The FMU side of the project: what is bundled into the FMUs and how their binary is made.
 
-* ``fmi2_bridge.py``: the Python half of the FMUs' FMI 2.0 binary (bundled into every
-  FMU as ``resources/rendezvous_fmi2_bridge.py``);
-* ``native/``: the C half (``fmi2_python.c``) and the Python runtime loader it shares;
+* ``fmi_bridge.py``: the Python half of the FMUs' binaries, FMI 2.0 and 3.0 (bundled into
+  every FMU as ``resources/rendezvous_fmi_bridge.py``);
+* ``native/``: the C half (``fmi2_python.c``, ``fmi3_python.c``) and what they share;
 * :mod:`fmus.binary`: compiles the C half with the machine's C compiler and writes the
   run-time configuration each FMU carries.
 

@@ -41,20 +41,14 @@ NATIVE = Path(__file__).resolve().parent / "native"
 #: Sources of the FMI 2.0 binary, in compile order (bridge_instance.c: what the FMI 2.0
 #: and 3.0 binaries share).
 FMI2_SOURCES = ("fmi2_python.c", "bridge_instance.c", "python_runtime.c")
-#: Sources of the FMI 3.0 binary (the FMI 3.0 guidance FMU), in compile order.
+#: Sources of the FMI 3.0 binary, in compile order.
 FMI3_SOURCES = ("fmi3_python.c", "bridge_instance.c", "python_runtime.c")
 #: Headers the sources include.
 HEADERS = ("bridge_instance.h", "python_runtime.h", "python_config_layout.h")
-#: Python half of the binary and its name inside an FMU's resources.
-BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi2_bridge.py"
-BRIDGE_MODULE = "rendezvous_fmi2_bridge"
+#: Python half of both binaries and its name inside an FMU's resources.
+BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi_bridge.py"
+BRIDGE_MODULE = "rendezvous_fmi_bridge"
 RUNTIME_CONFIG = "rendezvous_runtime.cfg"
-#: Python half of the FMI 3.0 binary, the module both bridges share, and their names
-#: inside an FMU's resources (the FMI 3.0 bridge loads the shared one from there).
-FMI3_BRIDGE_SOURCE = Path(__file__).resolve().parent / "fmi3_bridge.py"
-FMI3_BRIDGE_MODULE = "rendezvous_fmi3_bridge"
-BRIDGE_COMMON_SOURCE = Path(__file__).resolve().parent / "fmi_bridge_common.py"
-BRIDGE_COMMON_MODULE = "rendezvous_fmi_bridge_common"
 #: Platform folder of the binary inside an FMU (the only platform built here).
 PLATFORM = "linux64"
 #: The same platform in FMI 3.0's naming (binaries/<arch>-<os>/).

@@ -140,7 +140,6 @@ class _Flavour:
     token: str                     # model-description attribute the binary checks
     platform: str                  # binaries/<platform>/
     compile: Callable[[Path], Path]
-    bridge: tuple                  # (source, module name in resources/) of its bridge
     sources: tuple                 # C sources copied into sources/
     # the version's model description from the completed FMI 2.0 one and its name
     description: Callable[[bytes, str], bytes]
@@ -229,11 +228,9 @@ def complete_model_description(xml: bytes) -> bytes:
 
 
 _FLAVOURS = {
-    2: _Flavour("guid", fmu_binary.PLATFORM, fmu_binary.compile_fmi2,
-                (fmu_binary.BRIDGE_SOURCE, fmu_binary.BRIDGE_MODULE), fmu_binary.FMI2_SOURCES,
+    2: _Flavour("guid", fmu_binary.PLATFORM, fmu_binary.compile_fmi2, fmu_binary.FMI2_SOURCES,
                 lambda xml, name: source_listing.with_fmi2_listing(xml, fmu_binary.FMI2_SOURCES)),
     3: _Flavour("instantiationToken", fmu_binary.FMI3_PLATFORM, fmu_binary.compile_fmi3,
-                (fmu_binary.FMI3_BRIDGE_SOURCE, fmu_binary.FMI3_BRIDGE_MODULE),
                 fmu_binary.FMI3_SOURCES, fmi3_model_description),
 }
 
@@ -529,10 +526,7 @@ def _finish(src: Path, dst: Path, spec: FmuSpec, version: int, binary: Path,
                     continue
                 zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
             zout.write(binary, f"binaries/{flavour.platform}/{name}.so")
-            bridge_source, bridge_module = flavour.bridge
-            zout.write(bridge_source, f"resources/{bridge_module}.py")
-            zout.write(fmu_binary.BRIDGE_COMMON_SOURCE,
-                       f"resources/{fmu_binary.BRIDGE_COMMON_MODULE}.py")
+            zout.write(fmu_binary.BRIDGE_SOURCE, f"resources/{fmu_binary.BRIDGE_MODULE}.py")
             zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
                           fmu_binary.runtime_config(token, module))
             for source in (*flavour.sources, *fmu_binary.HEADERS):

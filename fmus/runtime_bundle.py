@@ -44,7 +44,7 @@ from typing import Iterable, List, Tuple
 
 from fmus import binary as fmu_binary, scratch, source_listing
 from fmus.build import FMU_SPECS, BuildError, file_mode
-from fmus.fmi_bridge_common import PLACEHOLDERS as PLACEHOLDER_FOLDER
+from fmus.fmi_bridge import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
 #: The runtime's home inside ``resources/``.
 HOME = "python"

@@ -191,8 +191,7 @@ class PythonCalls:
     ``calls.names``, in call order) whose file name ends with one of ``files``, and, if
     ``names`` is given, whose name is one of those."""
 
-    def __init__(self, files=("rendezvous_fmi2_bridge.py", "rendezvous_fmi3_bridge.py",
-                              "rendezvous_fmi_bridge_common.py", "rendezvous_fmu_base.py"),
+    def __init__(self, files=("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py"),
                  names=None):
         self.files = tuple(files)
         self.only = None if names is None else frozenset(names)

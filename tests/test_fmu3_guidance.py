@@ -254,7 +254,7 @@ def test_fmi3_binary_is_the_projects_own_and_exports_every_fmi3_function(fmu3):
         md = ET.fromstring(zf.read("modelDescription.xml"))
         cfg = zf.read("resources/rendezvous_runtime.cfg").decode()
     assert [f for f in files if f.startswith("binaries/")] == [f"binaries/x86_64-linux/{NAME}.so"]
-    assert {"resources/rendezvous_fmi3_bridge.py", "resources/rendezvous_fmi_bridge_common.py",
+    assert {"resources/rendezvous_fmi_bridge.py",
             "sources/fmi3_python.c", "sources/python_runtime.c",
             "sources/python_runtime.h"} <= files
     assert not any(f.endswith((".cpp", ".hpp", "CMakeLists.txt")) for f in files)

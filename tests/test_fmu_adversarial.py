@@ -815,7 +815,7 @@ def _json_part(blob):
     return None
 
 
-#: First word of the digest line of the FMUs' serialized states (fmi_bridge_common).
+#: First word of the digest line of the FMUs' serialized states (fmus/fmi_bridge.py).
 STATE_MAGIC = b"rendezvous-fmu-state "
 
 

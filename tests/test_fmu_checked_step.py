@@ -55,7 +55,7 @@ def slave_class():
 def bridge_entries():
     """The bridge function that each doStep inside the block entered first
     (``with bridge_entries() as calls``: ``calls.names``)."""
-    return PythonCalls(("rendezvous_fmi_bridge_common.py",), names=(FAST, SLOW))
+    return PythonCalls(("rendezvous_fmi_bridge.py",), names=(FAST, SLOW))
 
 
 class PythonSide:

@@ -186,13 +186,13 @@ static PyObj *load_bridge(const char *bridge_file, const char *resources, char *
     return ns;
 }
 
-/* bridge.new_instance(...): the Instance (a new reference), or NULL with err. */
-static PyObj *new_instance(PyObj *ns, const RuntimeConfig *cfg, const char *instance_name,
-                           const char *resources, int logging_on, int visible, int own,
-                           char *err, size_t errlen) {
-    PyObj *create = py.PyDict_GetItemString(ns, "new_instance");  /* borrowed */
+/* bridge.<factory>(...): the Instance (a new reference), or NULL with err. */
+static PyObj *new_instance(PyObj *ns, const char *factory, const RuntimeConfig *cfg,
+                           const char *instance_name, const char *resources, int logging_on,
+                           int visible, int own, char *err, size_t errlen) {
+    PyObj *create = py.PyDict_GetItemString(ns, factory);  /* borrowed */
     if (!create) {
-        snprintf(err, errlen, "the FMU's bridge has no new_instance");
+        snprintf(err, errlen, "the FMU's bridge has no %s", factory);
         return NULL;
     }
     PyObj *a_mod = py.PyUnicode_FromString(cfg->module);
@@ -579,8 +579,8 @@ static int open_instance(BridgeInstance *b, const char *resources, const Runtime
                          const char *instance_name, int logging_on, int visible, int own,
                          char *err, size_t errlen) {
     PyObj *ns = load_bridge(b->flavour->bridge_file, resources, err, errlen);
-    PyObj *inst = ns ? new_instance(ns, cfg, instance_name, resources, logging_on, visible,
-                                    own, err, errlen) : NULL;
+    PyObj *inst = ns ? new_instance(ns, b->flavour->factory, cfg, instance_name, resources,
+                                    logging_on, visible, own, err, errlen) : NULL;
     if (!inst) return -1;
     b->name = strdup(instance_name);
     b->logging_on = logging_on ? 1 : 0;

@@ -26,6 +26,7 @@ typedef void (*BridgeLogger)(void);   /* the host's logger, of the binary's FMI 
 /* What makes a binary's instances FMI 2.0 or FMI 3.0 ones. */
 typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
+    const char *factory;            /* its function that creates an instance */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
     /* its doStep that takes and returns the buffered values (see ValueBuffer), or
      * NULL: no buffer */

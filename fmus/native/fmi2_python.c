@@ -1,7 +1,7 @@
 /* FMI 2.0 co-simulation binary of the project's Python FMUs.
  *
  * Exports the FMI 2.0 functions and forwards each to the FMU's Python bridge
- * (resources/rendezvous_fmi2_bridge.py, an Instance object per FMU instance),
+ * (resources/rendezvous_fmi_bridge.py, an Instance object per FMU instance),
  * which runs the pythonfmu slave and keeps the life cycle.  This file owns what
  * is C and FMI 2.0: its types and functions, the GUID check, the conversion of
  * arrays, and the host's variadic logger.  Instances, FMU state handles (each
@@ -70,7 +70,8 @@ static const char *pending_category(int status) {
 }
 
 static const BridgeFlavour FMI2 = {
-    .bridge_file = "rendezvous_fmi2_bridge.py",
+    .bridge_file = "rendezvous_fmi_bridge.py",
+    .factory = "new_fmi2_instance",
     .hot_get = "get_real",
     .hot_set = "set_real",
     .hot_step_buffered = "do_step_buffered",

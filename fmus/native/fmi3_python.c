@@ -1,7 +1,7 @@
 /* FMI 3.0 co-simulation binary of the project's Python FMUs (FMU base slaves).
  *
  * Exports every FMI 3.0 function and forwards the co-simulation ones to the FMU's
- * Python bridge (resources/rendezvous_fmi3_bridge.py, an Instance object per FMU
+ * Python bridge (resources/rendezvous_fmi_bridge.py, an Instance object per FMU
  * instance), which runs the slave and keeps the life cycle.  The Python
  * runtime comes from python_runtime.c, and the instances, FMU state handles (each
  * checked against a registry before use, so a freed, foreign or garbage pointer is
@@ -95,7 +95,8 @@ static void host_log(BridgeInstance *b, int status, const char *category, const 
 /* A bridge message with status OK, or marked debug, is forwarded only when logging
  * is on. */
 static const BridgeFlavour FMI3 = {
-    .bridge_file = "rendezvous_fmi3_bridge.py",
+    .bridge_file = "rendezvous_fmi_bridge.py",
+    .factory = "new_fmi3_instance",
     .hot_get = "get_float64",
     .hot_set = "set_float64",
     .hot_step_buffered = "do_step_buffered",

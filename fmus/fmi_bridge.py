@@ -1,9 +1,13 @@
-"""What the Python halves of the FMUs' binaries share, written once.
+"""The Python half of the FMUs' binaries, for both FMI versions.
 
-Bundled into an FMU as ``resources/rendezvous_fmi_bridge_common.py`` next to its
-bridge (``fmi3_bridge.py`` loads it from its own folder by path, so two FMUs of
-different builds in one process never share one copy).  It holds what does not
-depend on the FMI version:
+Bundled into every FMU as ``resources/rendezvous_fmi_bridge.py``.  The C side
+(``fmus/native/fmi2_python.c`` or ``fmi3_python.c``, the FMU's binary) exports the FMI
+functions, finds or starts a Python runtime, owns every C pointer (instances, FMU
+state handles, strings), loads this module by path (so two FMUs of different builds
+in one process never share one copy) and calls its version's factory,
+:func:`new_fmi2_instance` or :func:`new_fmi3_instance`.  The slave is the FMU script's
+FMU base slave in both versions.  What does not depend on the FMI version is written
+once, in :class:`InstanceBase`:
 
 * the status codes (the same numbers in FMI 2.0 and 3.0) and the log message
   the C side drains (:class:`LogMessage`, :attr:`InstanceBase.pending`);
@@ -14,10 +18,10 @@ depend on the FMI version:
   ``fmi_status`` is that status with its message logged, ``KeyboardInterrupt`` is
   an error and the interrupt is raised again in the host's main thread, any other
   exception is an error with its traceback logged;
-* the co-simulation life-cycle states (:data:`STATES`) and the check against a
-  table of allowed states (:meth:`InstanceBase.allowed`);
-* the getters and setters other than the hot ones (:meth:`InstanceBase.get`,
-  :meth:`InstanceBase.set`, :func:`getter`, :func:`setter`);
+* the co-simulation life cycle (:data:`STATES`) and its one table of allowed
+  states (:data:`ALLOWED`);
+* the one step path: the values the C side keeps and the step it makes after its
+  checks (:meth:`InstanceBase.step_checked`), or the slave's own checked step;
 * the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
   and its serialisation: a first line ``rendezvous-fmu-state <SHA-256 of the
   rest>``, then ``<state>\\n<repr(time) or empty>\\n<slave bytes>``.  The digest
@@ -25,9 +29,11 @@ depend on the FMI version:
   parses as a valid, different state) an error instead of a silent change; every
   part is then checked before anything is applied.
 
-A version's bridge derives its ``Instance`` from :class:`InstanceBase` and adds
-its FMI functions, its table and its function names.  (Each bridge loads this
-module itself, with a copy of the few lines that find it next to the bridge.)
+Each version's ``Instance`` (:class:`Fmi2Instance`, :class:`Fmi3Instance`) adds its
+functions' names, the calls whose arguments differ and its type names.  Every method
+the C side calls returns an ``int`` status, or, for the ones that return a value
+(getters, states, bytes), the value or None on failure (then an error, with the
+reason logged).
 """
 
 from __future__ import annotations
@@ -245,8 +251,8 @@ ALLOWED = {
 }
 
 
-def new_instance(instance_class, module_name, instance_name, resources, logging_on, visible,
-                 site_dirs, own_interpreter):
+def _new_instance(instance_class, module_name, instance_name, resources, logging_on, visible,
+                  site_dirs, own_interpreter):
     """(instance_class(...), None), or (None, what went wrong with its traceback): the
     C side's instantiation.  The slave class is the FMU script's ``pythonfmu.Fmi2Slave``
     subclass (the FMU base's), for both FMI versions."""
@@ -606,3 +612,92 @@ def _tuple_getter(names):
         one = operator.itemgetter(names[0])
         return lambda store: (one(store),)
     return lambda store: ()
+
+
+# ------------------------------------------------------------ the two FMI versions
+class Fmi2Instance(InstanceBase):
+    """One FMI 2.0 co-simulation instance."""
+
+    PREFIX = "fmi2"
+    STATE_FUNCTIONS = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2SerializeFMUstate",
+                       "fmi2DeSerializeFMUstate")
+
+    def setup_experiment(self, tolerance, start, stop):
+        return self._start("SetupExperiment", start, stop, tolerance)
+
+    def enter_initialization_mode(self):
+        return self.call("EnterInitializationMode", self.slave.enter_initialization_mode,
+                         new_state=INITIALIZATION)
+
+    get_integer = getter("integer", "Integer")
+    get_boolean = getter("boolean", "Boolean")
+    get_string = getter("string", "String")
+    set_integer = setter("integer", "Integer")
+    set_boolean = setter("boolean", "Boolean")
+    set_string = setter("string", "String")
+
+
+class Fmi3Instance(InstanceBase):
+    """One FMI 3.0 co-simulation instance (without event mode): the experiment comes
+    with fmi3EnterInitializationMode, the types are FMI 3.0's (``Float64``, ``Int32``,
+    ``Boolean``, ``String``: the FMU base's Real, Integer, Boolean and String), and
+    ``time`` is the independent variable FMI 3.0 asks for."""
+
+    PREFIX = "fmi3"
+    STATE_FUNCTIONS = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3SerializeFMUState",
+                       "fmi3DeserializeFMUState")
+    REAL_GET, REAL_SET = "GetFloat64", "SetFloat64"
+
+    def create(self, **kwargs):
+        slave = super().create(**kwargs)
+        slave.fmi_prefix = self.PREFIX
+        #: the independent variable's value reference (fmus/fmi3_description.py:
+        #: the one after the FMU's variables, which pythonfmu numbers from 0)
+        self.time_vr = len(slave.vars)
+        return slave
+
+    def enter_initialization_mode(self, tolerance, start, stop):
+        status = self._start("EnterInitializationMode", start, stop, tolerance)
+        if status != OK:
+            return status
+        return self.call("EnterInitializationMode", self.slave.enter_initialization_mode,
+                         new_state=INITIALIZATION)
+
+    def get_float64(self, vrs):         # hot until the values are kept in C
+        try:
+            return self.slave.get_real(vrs)
+        except BaseException as exc:
+            if self.time_vr not in vrs:
+                self.failed("fmi3GetFloat64", exc)
+                return None
+        # the independent variable among them: the instance's time
+        time = self.time if self.time is not None else 0.0
+        values = self.get_real([vr for vr in vrs if vr != self.time_vr])
+        if values is None:
+            return None
+        values = iter(values)
+        return [time if vr == self.time_vr else next(values) for vr in vrs]
+
+    def set_float64(self, vrs, values):
+        if self.time_vr in vrs and self.state != TERMINATED:
+            self.log(ERROR, "fmi3SetFloat64: time is the independent variable and cannot be "
+                            "set (it advances with fmi3DoStep); nothing set")
+            return ERROR
+        return self.set_real(vrs, values)
+
+    get_int32 = getter("integer", "Int32")
+    get_boolean = getter("boolean", "Boolean")
+    get_string = getter("string", "String")
+    set_int32 = setter("integer", "Int32")
+    set_boolean = setter("boolean", "Boolean")
+    set_string = setter("string", "String")
+
+
+def new_fmi2_instance(*args):
+    """(Fmi2Instance, None), or (None, what went wrong): the C side's fmi2Instantiate."""
+    return _new_instance(Fmi2Instance, *args)
+
+
+def new_fmi3_instance(*args):
+    """(Fmi3Instance, None), or (None, what went wrong): fmi3InstantiateCoSimulation."""
+    return _new_instance(Fmi3Instance, *args)
