@@ -97,6 +97,34 @@ struct BridgeInstance {
     BridgeState *states;
 };
 
+/* ------------------------------------------------------------ an FMI function */
+/* The start (ENTER) and the end (LEAVE) of a binary's FMI function: the instance
+ * BI_HANDLE (the function's argument, a name each binary defines) checked, an error
+ * without it, and the GIL taken and given back.  With the value buffer, ENTER_READ
+ * hands it the inputs set in C first (a call that changes no value), ENTER_CHANGE
+ * also stops serving from the buffer until the next doStep (a call that may change
+ * values or the life-cycle state); BI_REAL_SETTER names the Real setter in messages. */
+#define ENTER(function)                                                         \
+    BridgeInstance *comp = bi_checked(BI_HANDLE);                               \
+    if (!comp) return (int)BI_ERROR;                                            \
+    int gil = py.PyGILState_Ensure();                                           \
+    (void)function
+
+#define LEAVE(value)                                                            \
+    do {                                                                        \
+        int leave_status_ = (value); /* evaluated with the GIL held */          \
+        py.PyGILState_Release(gil);                                             \
+        return leave_status_;                                                   \
+    } while (0)
+
+#define ENTER_READ(function)                                                    \
+    ENTER(function);                                                            \
+    if (bi_buffer_flush(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
+
+#define ENTER_CHANGE(function)                                                  \
+    ENTER(function);                                                            \
+    if (bi_buffer_leave(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
+
 /* ------------------------------------------------------------ registry (no GIL) */
 /* The live instance `handle` points to, or NULL. */
 BridgeInstance *bi_checked(const void *handle);

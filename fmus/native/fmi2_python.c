@@ -83,30 +83,9 @@ static const BridgeFlavour FMI2 = {
     .emit = host_log,
 };
 
-#define ENTER(function)                                                         \
-    BridgeInstance *comp = bi_checked(c);                                       \
-    if (!comp) return fmi2Error;                                                \
-    int gil = py.PyGILState_Ensure();                                           \
-    (void)function
-
-#define LEAVE(value)                                                            \
-    do {                                                                        \
-        fmi2Status leave_status_ = (value); /* evaluated with the GIL held */   \
-        py.PyGILState_Release(gil);                                             \
-        return leave_status_;                                                   \
-    } while (0)
-
-/* The value buffer (bridge_instance.h, ValueBuffer) before a call through the bridge:
- * READ hands it the inputs set in C first (a call that changes no value), CHANGE
- * also stops serving from the buffer until the next doStep (a call that may change
- * values or the life-cycle state). */
-#define ENTER_READ(function)                                                    \
-    ENTER(function);                                                            \
-    if (bi_buffer_flush(comp, "fmi2SetReal") > fmi2Warning) LEAVE(fmi2Error)
-
-#define ENTER_CHANGE(function)                                                  \
-    ENTER(function);                                                            \
-    if (bi_buffer_leave(comp, "fmi2SetReal") > fmi2Warning) LEAVE(fmi2Error)
+/* ENTER, LEAVE, ENTER_READ, ENTER_CHANGE (bridge_instance.h) on this binary's handle */
+#define BI_HANDLE c
+#define BI_REAL_SETTER "fmi2SetReal"
 
 /* ------------------------------------------------------------ FMI functions */
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }

@@ -108,30 +108,9 @@ static const BridgeFlavour FMI3 = {
     .emit = host_log,
 };
 
-#define ENTER(function)                                                         \
-    BridgeInstance *comp = bi_checked(instance);                                \
-    if (!comp) return fmi3Error;                                                \
-    int gil = py.PyGILState_Ensure();                                           \
-    (void)function
-
-#define LEAVE(value)                                                            \
-    do {                                                                        \
-        fmi3Status leave_status_ = (value); /* evaluated with the GIL held */   \
-        py.PyGILState_Release(gil);                                             \
-        return leave_status_;                                                   \
-    } while (0)
-
-/* The value buffer (bridge_instance.h, ValueBuffer) before a call through the bridge,
- * as in the FMI 2.0 binary: READ hands it the inputs set in C first (a call that
- * changes no value), CHANGE also stops serving from the buffer until the next doStep
- * (a call that may change values or the life-cycle state). */
-#define ENTER_READ(function)                                                    \
-    ENTER(function);                                                            \
-    if (bi_buffer_flush(comp, "fmi3SetFloat64") > fmi3Warning) LEAVE(fmi3Error)
-
-#define ENTER_CHANGE(function)                                                  \
-    ENTER(function);                                                            \
-    if (bi_buffer_leave(comp, "fmi3SetFloat64") > fmi3Warning) LEAVE(fmi3Error)
+/* ENTER, LEAVE, ENTER_READ, ENTER_CHANGE (bridge_instance.h) on this binary's handle */
+#define BI_HANDLE instance
+#define BI_REAL_SETTER "fmi3SetFloat64"
 
 /* The resources folder from FMI 3.0's resourcePath (an absolute path, usually
  * with a trailing '/'); a file URI, which some importers still pass, is accepted. */
