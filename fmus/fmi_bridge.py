@@ -513,6 +513,11 @@ class InstanceBase:
         return OK
 
     REAL_GET, REAL_SET = "GetReal", "SetReal"
+    # the same names in both versions
+    get_boolean = getter("boolean", "Boolean")
+    get_string = getter("string", "String")
+    set_boolean = setter("boolean", "Boolean")
+    set_string = setter("string", "String")
 
     def get(self, function, method, vrs):
         """``method(vrs)``, or None (logged) if it raised."""
@@ -630,11 +635,7 @@ class Fmi2Instance(InstanceBase):
                          new_state=INITIALIZATION)
 
     get_integer = getter("integer", "Integer")
-    get_boolean = getter("boolean", "Boolean")
-    get_string = getter("string", "String")
     set_integer = setter("integer", "Integer")
-    set_boolean = setter("boolean", "Boolean")
-    set_string = setter("string", "String")
 
 
 class Fmi3Instance(InstanceBase):
@@ -686,11 +687,7 @@ class Fmi3Instance(InstanceBase):
         return self.set_real(vrs, values)
 
     get_int32 = getter("integer", "Int32")
-    get_boolean = getter("boolean", "Boolean")
-    get_string = getter("string", "String")
     set_int32 = setter("integer", "Int32")
-    set_boolean = setter("boolean", "Boolean")
-    set_string = setter("string", "String")
 
 
 def new_fmi2_instance(*args):
