@@ -1,8 +1,11 @@
-"""Shared FMI 2.0 co-simulation boilerplate for the project's pythonfmu FMUs.
+"""Shared co-simulation boilerplate for the project's pythonfmu FMUs, FMI 2.0 and 3.0.
 
 Every FMU script of the project (aircraft, wind field, flight plan, guidance)
 subclasses :class:`FmuSlaveBase` and only describes its variables and how to
-build and advance its plain-Python model.  This module takes care of the rest:
+build and advance its plain-Python model: that one declaration is built as the
+FMU's FMI 2.0 and FMI 3.0 builds (``fmus.build``; the FMI 3.0 model description is
+derived from the FMI 2.0 one, ``fmus.fmi3_description``), and the same slave runs
+behind both binaries.  This module takes care of the rest:
 
 * variable registration with a description and an SI unit (and optional
   min/max) for every variable, written into the model description;

@@ -1,4 +1,5 @@
-"""RendezvousGuidance.fmu: thin FMI 2.0 co-simulation adapter over guidance_fmu.law.
+"""RendezvousGuidance.fmu (and RendezvousGuidanceFmi3.fmu, its FMI 3.0 build): thin
+co-simulation adapter over guidance_fmu.law.
 
 Inputs are the receiver's and the tanker's states (SI).  doStep(t, h) runs one
 guidance update on the inputs set for time t and advances the adaptive gain over h;
