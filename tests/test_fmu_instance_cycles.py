@@ -1,6 +1,7 @@
 """Instantiating and freeing an FMU over and over in one process keeps its memory
 bounded: 1,000 cycles (instantiate, set up, initialize, one step, terminate, free) of
-the guidance FMU and of the point-mass aircraft, in a fresh fmpy process each.
+the guidance FMU (both builds) and of the point-mass aircraft, in a fresh fmpy process
+each.
 
 The first cycles grow the process (about 10 KB per cycle of the guidance FMU over the
 first 200: the allocator's pages and the interpreter's free lists and caches filling);
@@ -29,9 +30,11 @@ MAX_RSS_PER_CYCLE = 1024        # bytes of resident memory (whole pages)
 SCRIPT = textwrap.dedent("""
     import gc, json, sys
     from fmpy.fmi2 import FMU2Slave
-    unzipped, guid, model, cycles, warm_up = sys.argv[1:4] + [int(a) for a in sys.argv[4:6]]
-    slave = FMU2Slave(guid=guid, unzipDirectory=unzipped, modelIdentifier=model,
-                      instanceName="x")
+    from fmpy.fmi3 import FMU3Slave
+    unzipped, guid, model = sys.argv[1:4]
+    cycles, warm_up, fmi = [int(a) for a in sys.argv[4:7]]
+    slave = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=guid, unzipDirectory=unzipped,
+                                                   modelIdentifier=model, instanceName="x")
 
     def rss():
         with open("/proc/self/statm") as f:
@@ -39,8 +42,11 @@ SCRIPT = textwrap.dedent("""
 
     def cycle():
         slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
+        if fmi == 2:
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+        else:
+            slave.enterInitializationMode(startTime=0.0)
         slave.exitInitializationMode()
         slave.doStep(0.0, 0.0125)
         slave.terminate()
@@ -56,13 +62,15 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("name", ["RendezvousGuidance", "PointMassAircraft"])
+@pytest.mark.parametrize("name", ["RendezvousGuidance", "PointMassAircraft",
+                                  "RendezvousGuidanceFmi3"])
 def test_instantiate_free_cycles_keep_memory_bounded(fmus, tmp_path, name):
     fmu = fmus[name]
     script = tmp_path / "cycles.py"
     script.write_text(SCRIPT)
     proc = subprocess.run([sys.executable, str(script), fmu.dir, fmu.md.guid,
-                           fmu.md.coSimulation.modelIdentifier, str(CYCLES), str(WARM_UP)],
+                           fmu.md.coSimulation.modelIdentifier, str(CYCLES), str(WARM_UP),
+                           fmu.md.fmiVersion[0]],
                           capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     marks = json.loads(proc.stdout.strip().splitlines()[-1])
