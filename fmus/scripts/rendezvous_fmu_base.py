@@ -63,6 +63,41 @@ finite.  (Under pythonfmu 0.7's own binary, which this replaces, any exception
 became ``fmi2Fatal`` and left dangling pointers behind; that is why the base
 used to log and ignore such calls.)
 
+One doStep, call by call
+------------------------
+``fmi2DoStep`` and ``fmi3DoStep`` (``fmus/native/fmi2_python.c``,
+``fmi3_python.c``) both hand the step to ``bi_do_step_buffered``
+(``fmus/native/bridge_instance.c``), which takes one of two routes:
+
+* the step route, taken by every step of a run after the first: the binary
+  holds the values (the last step left them valid) and its checks pass
+  (``checks_pass``: a finite step size > 0 at a finite time, the time continuing
+  the clock within :data:`TIME_TOLERANCE`, the step size within
+  :attr:`FmuSlaveBase.max_step_size`, every Real input finite and within its
+  bounds, all from :meth:`FmuSlaveBase.buffered_step`).  One crossing from C into
+  Python, three Python calls of the project: the bridge's ``step_checked`` ->
+  :meth:`FmuSlaveBase.advance_checked` -> the script's ``advance`` (beside them
+  the model's ``snapshot``/``get_state`` taken before the step, and the step
+  plan's ``store_outputs``); the outputs come back as one tuple that the binary
+  copies into its buffer.
+* the checked route, for the first step, the step after a set of anything but a
+  Real input, after a state was set, and every step whose checks fail in C: the
+  bridge's ``do_step_buffered`` -> :meth:`FmuSlaveBase.do_step` ->
+  ``_do_step``, which makes the same checks again in Python and logs what
+  failed, naming the variable, its value and the allowed range ->
+  :meth:`FmuSlaveBase.advance_checked` -> ``advance``.  Also one crossing, five
+  Python calls; the reply carries the status, the values and the clock with
+  which the next step may take the step route.
+
+A binary whose slave offers no :meth:`FmuSlaveBase.value_buffer` (a plain
+pythonfmu slave) calls the bridge's ``do_step`` -> the slave's ``do_step``.
+The checks are therefore written twice, as a pass/fail test in C and with their
+messages in Python; both sides read the same declaration (the bounds and the
+largest step size pass from this base to the binary when it opens its buffer): a
+step the C test rejects takes the checked route, which rejects it again and says
+why, so a C test looser than the Python one would let a bad step through
+unlogged, while a stricter one only costs a slower step.
+
 Writing an FMU script
 ---------------------
 ::
