@@ -81,7 +81,8 @@ One doStep, call by call
   plan's ``store_outputs``); the outputs come back as one tuple that the binary
   copies into its buffer.
 * the checked route, for the first step, the step after a set of anything but a
-  Real input, after a state was set, and every step whose checks fail in C: the
+  Real input, after a state was set or after a step the step route rejected, and
+  every step whose checks fail in C: the
   bridge's ``do_step_buffered`` -> :meth:`FmuSlaveBase.do_step` ->
   ``_do_step``, which makes the same checks again in Python and logs what
   failed, naming the variable, its value and the allowed range ->
@@ -96,7 +97,12 @@ messages in Python; both sides read the same declaration (the bounds and the
 largest step size pass from this base to the binary when it opens its buffer): a
 step the C test rejects takes the checked route, which rejects it again and says
 why, so a C test looser than the Python one would let a bad step through
-unlogged, while a stricter one only costs a slower step.
+unlogged, while a stricter one only costs a slower step
+(``tests/test_fmu_checked_step.py`` flies every kind of bound through both).
+They stay in C for a measured reason: with every check made in Python on the step
+route (the C test removed, the bridge's ``step_checked`` calling the checked
+step), a Fig. 2 step through the six FMUs cost 346,317 instructions instead of
+290,729 (``tools/callgrind_fig2.py``, +19%).
 
 Writing an FMU script
 ---------------------
