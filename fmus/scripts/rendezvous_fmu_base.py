@@ -102,7 +102,7 @@ unlogged, while a stricter one only costs a slower step
 They stay in C for a measured reason: with every check made in Python on the step
 route (the C test removed, the bridge's ``step_checked`` calling the checked
 step), a Fig. 2 step through the six FMUs cost 346,317 instructions instead of
-290,729 (``tools/callgrind_fig2.py``, +19%).
+297,813 (``tools/callgrind_fig2.py``, +16%).
 
 Writing an FMU script
 ---------------------
