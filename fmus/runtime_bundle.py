@@ -44,7 +44,7 @@ from typing import Iterable, List, Tuple
 
 from fmus import binary as fmu_binary, scratch, source_listing
 from fmus.build import FMU_SPECS, BuildError, file_mode
-from fmus.fmi_bridge_common import PLACEHOLDERS as PLACEHOLDER_FOLDER
+from fmus.fmi_bridge import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
 #: The runtime's home inside ``resources/``.
 HOME = "python"
@@ -65,7 +65,7 @@ SYSTEM_LIBRARIES = ("libc.so", "libm.so", "libpthread.so", "libdl.so", "libutil.
                     "librt.so", "ld-linux", "libz.so.1")
 #: Shared libraries bundled with the extension modules that need them (in
 #: ``lib/``; the binary loads them before the interpreter, so that the modules find
-#: them by name): libffi, for ctypes (pythonfmu3 imports it).
+#: them by name): libffi, for ctypes.
 BUNDLED_LIBRARIES = ("libffi.so",)
 #: Standard-library parts never bundled (imported only by code paths an FMU does not
 #: take: interactive use, tests, GUIs, the package installer).

@@ -1,8 +1,11 @@
-"""Shared FMI 2.0 co-simulation boilerplate for the project's pythonfmu FMUs.
+"""Shared co-simulation boilerplate for the project's pythonfmu FMUs, FMI 2.0 and 3.0.
 
 Every FMU script of the project (aircraft, wind field, flight plan, guidance)
 subclasses :class:`FmuSlaveBase` and only describes its variables and how to
-build and advance its plain-Python model.  This module takes care of the rest:
+build and advance its plain-Python model: that one declaration is built as the
+FMU's FMI 2.0 and FMI 3.0 builds (``fmus.build``; the FMI 3.0 model description is
+derived from the FMI 2.0 one, ``fmus.fmi3_description``), and the same slave runs
+behind both binaries.  This module takes care of the rest:
 
 * variable registration with a description and an SI unit (and optional
   min/max) for every variable, written into the model description;
@@ -59,6 +62,47 @@ Outputs are never NaN: they only change when all newly computed values are
 finite.  (Under pythonfmu 0.7's own binary, which this replaces, any exception
 became ``fmi2Fatal`` and left dangling pointers behind; that is why the base
 used to log and ignore such calls.)
+
+One doStep, call by call
+------------------------
+``fmi2DoStep`` and ``fmi3DoStep`` (``fmus/native/fmi2_python.c``,
+``fmi3_python.c``) both hand the step to ``bi_do_step_buffered``
+(``fmus/native/bridge_instance.c``), which takes one of two routes:
+
+* the step route, taken by every step of a run after the first: the binary
+  holds the values (the last step left them valid) and its checks pass
+  (``checks_pass``: a finite step size > 0 at a finite time, the time continuing
+  the clock within :data:`TIME_TOLERANCE`, the step size within
+  :attr:`FmuSlaveBase.max_step_size`, every Real input finite and within its
+  bounds, all from :meth:`FmuSlaveBase.buffered_step`).  One crossing from C into
+  Python, three Python calls of the project: the bridge's ``step_checked`` ->
+  :meth:`FmuSlaveBase.advance_checked` -> the script's ``advance`` (beside them
+  the model's ``snapshot``/``get_state`` taken before the step, and the step
+  plan's ``store_outputs``); the outputs come back as one tuple that the binary
+  copies into its buffer.
+* the checked route, for the first step, the step after a set of anything but a
+  Real input, after a state was set or after a step the step route rejected, and
+  every step whose checks fail in C: the
+  bridge's ``do_step_buffered`` -> :meth:`FmuSlaveBase.do_step` ->
+  ``_do_step``, which makes the same checks again in Python and logs what
+  failed, naming the variable, its value and the allowed range ->
+  :meth:`FmuSlaveBase.advance_checked` -> ``advance``.  Also one crossing, five
+  Python calls; the reply carries the status, the values and the clock with
+  which the next step may take the step route.
+
+A binary whose slave offers no :meth:`FmuSlaveBase.value_buffer` (a plain
+pythonfmu slave) calls the bridge's ``do_step`` -> the slave's ``do_step``.
+The checks are therefore written twice, as a pass/fail test in C and with their
+messages in Python; both sides read the same declaration (the bounds and the
+largest step size pass from this base to the binary when it opens its buffer): a
+step the C test rejects takes the checked route, which rejects it again and says
+why, so a C test looser than the Python one would let a bad step through
+unlogged, while a stricter one only costs a slower step
+(``tests/test_fmu_checked_step.py`` flies every kind of bound through both).
+They stay in C for a measured reason: with every check made in Python on the step
+route (the C test removed, the bridge's ``step_checked`` calling the checked
+step), a Fig. 2 step through the six FMUs cost 346,317 instructions instead of
+297,813 (``tools/callgrind_fig2.py``, +16%).
 
 Writing an FMU script
 ---------------------
@@ -289,8 +333,11 @@ class _StepPlan:
     then the Integer ones; :meth:`FmuSlaveBase.value_buffer`), or None with nothing
     stored; ``buffered_outputs(values)`` is that tuple read from ``values``.
     They are generated as straight-line code from the variable names, as
-    ``dataclasses`` generates ``__init__``: a dict display and ``+`` cost a third of
-    ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop."""
+    ``dataclasses`` generates ``__init__``, here and nowhere else: a dict display and
+    ``+`` cost a third of ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop, and
+    the same four functions written as loops (list comprehensions, ``sum``,
+    ``dict.update(zip(...))``) cost 18% more per Fig. 2 step through the six FMUs
+    (``tools/callgrind_fig2.py``: 292,098 -> 344,808 instructions per step)."""
 
     __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs", "store_outputs",
                  "buffered_outputs")
@@ -590,9 +637,13 @@ class FmuSlaveBase(Fmi2Slave):
                             depends_on)
 
     def add_integer_output(self, name: str, description: str, start: int = 0,
-                           depends_on: Optional[Iterable[str]] = None) -> str:
+                           depends_on: Optional[Iterable[str]] = None, *,
+                           min: Optional[int] = None, max: Optional[int] = None) -> str:
+        """Integer discrete output, within the inclusive range ``min``/``max`` if given
+        (written into the model description; a restored FMU state outside it is
+        refused)."""
         return self._output(self._register(name, "integer", "output", None, description,
-                                           start), depends_on)
+                                           start, min, max), depends_on)
 
     def _output(self, name: str, depends_on) -> str:
         if depends_on is not None:
@@ -659,6 +710,15 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _error(self, msg: str) -> None:
         self.log(f"[{self.instance_name}] {msg}", Fmi2Status.error)
+
+    #: The FMI version's function prefix in messages (the FMI 3.0 bridge sets "fmi3").
+    fmi_prefix = "fmi2"
+
+    def _fmi(self, call: str) -> str:
+        """The name of the FMI function ``call`` (FMI 2.0's spelling) of this instance's
+        FMI version, for messages."""
+        return self.fmi_prefix + (call if self.fmi_prefix == "fmi2"
+                                  else call.replace("FMUstate", "FMUState"))
 
     # life cycle -----------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -838,12 +898,13 @@ class FmuSlaveBase(Fmi2Slave):
                     self._error(msg)
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
                             f"initialized with invalid parameters or initial inputs (see above; "
-                            f"fmi2Reset to start again)")
+                            f"{self._fmi('Reset')} to start again)")
             elif mode == _BROKEN:
                 for msg in self._config_errors:
                     self._error(msg)
                 self._error(f"doStep at t = {format_value(t)} s rejected: the instance's model "
-                            f"state is lost (see above; fmi2SetFMUstate or fmi2Reset to go on)")
+                            f"state is lost (see above; {self._fmi('SetFMUstate')} or "
+                            f"{self._fmi('Reset')} to go on)")
             else:
                 self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
                             f"{mode!r} (call exitInitializationMode first)")
@@ -1082,7 +1143,8 @@ class FmuSlaveBase(Fmi2Slave):
             if meta.causality == "parameter" and self._mode not in (_INSTANTIATED, _INITIALIZATION):
                 raise FmuError(f"{action}: parameter {meta.name} is fixed and cannot be changed "
                                f"after initialization (mode {self._mode!r}); value "
-                               f"{format_value(value)} not set (nothing set; use fmi2Reset)")
+                               f"{format_value(value)} not set (nothing set; use "
+                               f"{self._fmi('Reset')})")
             try:
                 updates.append((meta.name, convert(value)))
             except (TypeError, ValueError, OverflowError):
@@ -1150,7 +1212,8 @@ class FmuSlaveBase(Fmi2Slave):
     def _get_fmu_state(self):
         if self._mode == _BROKEN:
             raise FmuError(f"getFMUstate: the instance's model state is lost "
-                           f"({'; '.join(self._config_errors)}); set a state or fmi2Reset first")
+                           f"({'; '.join(self._config_errors)}); set a state or "
+                           f"{self._fmi('Reset')} first")
         self._settle()
         if self._stale:
             self._refresh()
@@ -1331,6 +1394,9 @@ class FmuSlaveBase(Fmi2Slave):
         if kind == "integer":
             if isinstance(v, bool) or not isinstance(v, int):
                 raise bad(f"{meta.name} = {v!r} is not an Integer")
+            reason = meta.check(v)
+            if reason is not None:
+                raise bad(f"{meta.causality} {meta.name} = {v!r} {reason}")
             return v
         if not isinstance(v, bool):
             raise bad(f"{meta.name} = {v!r} is not a Boolean")
