@@ -30,32 +30,26 @@ order: same results, bit for bit, and the same :class:`FMUFailure` when a call f
 
 from __future__ import annotations
 
-import atexit
 import collections
 import ctypes
 import difflib
 import math
 import os
-import shutil
-import threading
 import time
 import zipfile
-from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy import calloc, free
 
 from fmus import scratch
 
-from . import initialization, interrupts, stepper
+from . import initialization, interrupts, slave as slave_mod, stepper
 
-_STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+_STATUS = slave_mod.STATUS
 
 
 # --- Ctrl-C ----------------------------------------------------------------------------
@@ -74,58 +68,6 @@ def _interrupted_in_fmu(log: Sequence[str]) -> bool:
                 "keyboardinterrupt" in text:
             return True
     return False
-
-
-# --- one logger per instance -----------------------------------------------------------
-# fmpy's native proxy (fmpy/logging/logging.c) formats the FMU's printf-style message and
-# its variadic arguments with vsnprintf into a 2048-byte buffer, then calls ONE logger held
-# in a C static: the last one registered wins, so with several instances every message
-# went to the last-created instance.  Each instance here gets a private copy of that
-# library (its own static, hence its own logger): the same formatting, no shared logger.
-# Copies are reused once their instance is freed.
-_PROXY_FREE: list = []
-_PROXY_LOCK = threading.Lock()
-
-
-def _load_private_proxy():
-    """A fresh copy of fmpy's logger proxy library, or None if it cannot be had."""
-    try:
-        import fmpy.logging as fl
-        source = fl.logging._name
-        scratch_dir = scratch.Folder("rendezvous-logproxy-")
-        folder = scratch_dir.path
-        try:
-            copy = os.path.join(folder, os.path.basename(source))
-            shutil.copyfile(source, copy)
-            lib = ctypes.CDLL(copy)
-        finally:   # the mapping outlives the file on POSIX; elsewhere, at exit
-            scratch_dir.remove()
-            if os.path.exists(folder):
-                atexit.register(shutil.rmtree, folder, True)
-        fn = lib.addLoggerProxy
-        fn.argtypes = [ctypes.c_void_p]
-        fn.restype = None
-        return fn
-    except Exception:
-        return None
-
-
-def _acquire_proxy():
-    with _PROXY_LOCK:
-        if _PROXY_FREE:
-            return _PROXY_FREE.pop()
-    return _load_private_proxy()
-
-
-def _release_proxy(proxy) -> None:
-    if proxy is not None:
-        with _PROXY_LOCK:
-            _PROXY_FREE.append(proxy)
-
-
-def _unescape(message: str) -> str:
-    """A printf format without arguments, as text (used when no proxy is available)."""
-    return message.replace("%%", "%")
 
 
 class MasterError(ValueError):
@@ -156,7 +98,7 @@ def _first_error(log: Sequence[str]) -> str:
     for entry in reversed(list(log)):
         if entry.startswith(("[ERROR]", "[FATAL]")):
             return _one_line(entry.split("] ", 1)[1].splitlines()[0])
-    return "fmi2Instantiate returned no instance (nothing logged)"
+    return "the FMU returned no instance from its instantiate call (nothing logged)"
 
 
 def _read_description(comp: "Component"):
@@ -299,7 +241,8 @@ def _split(ref: str, what: str) -> tuple[str, str]:
 
 
 class _Instance:
-    """A live FMU instance with a log kept for error reports."""
+    """A live FMU instance (FMI 2.0 or 3.0, :mod:`cosim.slave`) with a log kept for
+    error reports."""
 
     def __init__(self, comp: Component, md, unzip_dir: str):
         self.name = comp.name
@@ -307,33 +250,11 @@ class _Instance:
         self.parameters = dict(comp.parameters)
         self.vars = {v.name: v for v in md.modelVariables}
         self.log: collections.deque = collections.deque(maxlen=200)
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir,
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=comp.name)
-        # this instance's own callbacks and logger (see _load_private_proxy)
-        self._callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._callbacks.logger = self._logger
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._proxy = _acquire_proxy()
-        if self._proxy is not None:
-            self._proxy(byref(self._callbacks))
-        self._formatted = self._proxy is not None
+        self.slave = slave_mod.open_slave(md, unzip_dir, comp.name, self.log.append)
+        self.fmu = self.slave.fmu       # fmpy's slave object
+        #: the FMI functions of a step, by the names of this FMU's version
+        self.functions = self.slave.FUNCTIONS
         self.alive = False
-
-    def _on_log(self, env, instance_name, status, category, message) -> None:
-        try:
-            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-            text = (message or b"").decode("utf-8", "replace")
-            if not self._formatted:
-                text = _unescape(text)
-            who = (instance_name or b"").decode("utf-8", "replace")
-            if who and who != self.name:
-                text = f"({who}) {text}"
-            self.log.append(f"[{label}] {text}")
-        except BaseException:   # never let an exception unwind into the FMU's C code
-            pass
 
     def call(self, what: str, fn, *args):
         try:
@@ -346,46 +267,43 @@ class _Instance:
     def start(self, start_time: float) -> None:
         """Instantiate, and enter Initialization Mode with the parameters set (the
         master then passes the connected values on and calls :meth:`exit`)."""
-        s = self.slave
-        self.call("instantiate", s.instantiate, False, self._callbacks, True)
+        self.call("instantiate", self.slave.instantiate)
         self.alive = True
-        self.call("setupExperiment", s.setupExperiment, None, start_time)
-        self.call("enterInitializationMode", s.enterInitializationMode)
+        self._enter(start_time)
+
+    def _enter(self, start_time: float) -> None:
+        for what, fn, args in self.slave.initialization_calls(start_time):
+            self.call(what, fn, *args)
         self.set_parameters()
 
     def exit(self) -> None:
-        self.call("exitInitializationMode", self.slave.exitInitializationMode)
+        self.call("exitInitializationMode", self.fmu.exitInitializationMode)
 
     def get_real(self, name: str) -> float:
-        """One Real variable, by name (Initialization Mode: computed on demand)."""
+        """One Float variable, by name (Initialization Mode: computed on demand)."""
         vr = self.vars[name].valueReference
-        return self.call(f"fmi2GetReal of {name}", self.slave.getReal, [vr])[0]
+        return self.call(f"{self.functions[2]} of {name}", self.slave.getter(slave_mod.FLOAT),
+                         [vr])[0]
 
     def set_real(self, name: str, value: float) -> None:
         vr = self.vars[name].valueReference
-        self.call(f"fmi2SetReal of {name}", self.slave.setReal, [vr], [value])
+        self.call(f"{self.functions[0]} of {name}", self.slave.setter(slave_mod.FLOAT),
+                  [vr], [value])
 
     def set_parameters(self) -> None:
+        convert = {slave_mod.FLOAT: float, slave_mod.INT: int, slave_mod.BOOL: bool,
+                   slave_mod.STRING: lambda x: x}
         for name, value in self.parameters.items():
             v = self.vars[name]
-            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
-                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[v.type]
-            if v.type == "Real":
-                value = float(value)
-            elif v.type == "Integer":
-                value = int(value)
-            elif v.type == "Boolean":
-                value = bool(value)
-            self.call(f"set {name}", setter, [v.valueReference], [value])
+            kind = slave_mod.kind_of(v)     # one the master handles (Master.check)
+            self.call(f"set {name}", self.slave.setter(kind), [v.valueReference],
+                      [convert[kind](value)])
 
     def restart(self, start_time: float) -> None:
-        """fmi2Reset, then enter Initialization Mode again with the same parameters
-        (the master then passes the connected values on and calls :meth:`exit`)."""
-        s = self.slave
-        self.call("reset", s.reset)
-        self.call("setupExperiment", s.setupExperiment, None, start_time)
-        self.call("enterInitializationMode", s.enterInitializationMode)
-        self.set_parameters()
+        """Reset, then enter Initialization Mode again with the same parameters (the
+        master then passes the connected values on and calls :meth:`exit`)."""
+        self.call("reset", self.fmu.reset)
+        self._enter(start_time)
 
     # --- the per-step calls, on preallocated ctypes arrays ----------------------
     def prepare(self, vr_real, vr_int, vr_bool, vr_write) -> None:
@@ -395,79 +313,70 @@ class _Instance:
         self._vr = ((c_uint * len(vr_real))(*vr_real), (c_uint * len(vr_int))(*vr_int),
                     (c_uint * len(vr_bool))(*vr_bool), (c_uint * len(vr_write))(*vr_write))
         self._buf = ((c_double * len(vr_real))(), (c_int * len(vr_int))(),
-                     (c_int * len(vr_bool))(), (c_double * len(vr_write))())
-        raw = getattr(self.slave, "_functions", None) or {}
-        pick = lambda name: raw.get(name) or getattr(self.slave, name)   # noqa: E731
-        # getters and setReal: fresh function objects without argtypes, called with
+                     (self.slave.BOOL_CTYPE * len(vr_bool))(), (c_double * len(vr_write))())
+        # getters and setters: fresh function objects without argtypes, called with
         # ctypes objects only (c_void_p, the arrays, c_size_t): fmpy's argtypes
         # convert each array through POINTER.from_param, about 4,500 instructions of
         # a getReal's 19,500 here
-        dll = getattr(self.slave, "dll", None)
-
-        def bare(name):
-            if dll is None:
-                return None
-            fn = dll[name]
-            fn.restype = c_int
-            fn.argtypes = None
-            return fn
-
-        self._bare = dll is not None
+        set_f, _, get_f, get_i, get_b = self.functions
+        s = self.slave
+        self._bare = getattr(self.fmu, "dll", None) is not None
         if self._bare:
-            self._get = (bare("fmi2GetReal"), bare("fmi2GetInteger"), bare("fmi2GetBoolean"))
-            self._set_real = bare("fmi2SetReal")
+            self._get = (s.float_call(get_f), s.float_call(get_i), s.float_call(get_b))
+            self._set_real = s.float_call(set_f)
             self._counts = tuple(c_size_t(k) for k in self._n)
         else:
-            self._get = (pick("fmi2GetReal"), pick("fmi2GetInteger"), pick("fmi2GetBoolean"))
-            self._set_real = pick("fmi2SetReal")
+            self._get = (s.getter(slave_mod.FLOAT), s.getter(slave_mod.INT),
+                         s.getter(slave_mod.BOOL))
+            self._set_real = s.setter(slave_mod.FLOAT)
             self._counts = self._n
         self._component = self._handle = None
-        self._do_step = pick("fmi2DoStep")
+        self._do_step = s.step_call()
 
     def _component_arg(self):
         """The instance handle as the bare functions take it (made again if it changed)."""
-        c = self.slave.component
+        c = self.fmu.component
         if c is not self._component:
             self._component = c
             self._handle = c_void_p(c) if self._bare else c
         return self._handle
 
     def check_status(self, what: str, status) -> None:
-        """Raise FMUFailure naming ``what`` for a status above fmi2Warning."""
+        """Raise FMUFailure naming ``what`` for a status above Warning."""
         if status is not None and status > 1:
             label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
             raise FMUFailure(self.name, what, f"status {status} ({label})", self.log)
 
     def read(self) -> list:
-        c = self.slave.component
+        c = self.fmu.component
         c = self._handle if c is self._component else self._component_arg()
         n_r, n_i, n_b, _ = self._counts
         out: list = []
         if n_r:
             status = self._get[0](c, self._vr[0], n_r, self._buf[0])
             if status > 1:
-                self.check_status("fmi2GetReal", status)
+                self.check_status(self.functions[2], status)
             out = self._buf[0][:]
         if n_i:
             status = self._get[1](c, self._vr[1], n_i, self._buf[1])
             if status > 1:
-                self.check_status("fmi2GetInteger", status)
+                self.check_status(self.functions[3], status)
             out += [float(x) for x in self._buf[1]]
         if n_b:
             status = self._get[2](c, self._vr[2], n_b, self._buf[2])
             if status > 1:
-                self.check_status("fmi2GetBoolean", status)
+                self.check_status(self.functions[4], status)
             out += [float(bool(x)) for x in self._buf[2]]
         return out
 
     def write(self, values) -> None:
         buf = self._buf[3]
         buf[:] = values
-        c = self.slave.component
+        c = self.fmu.component
         c = self._handle if c is self._component else self._component_arg()
         status = self._set_real(c, self._vr[3], self._counts[3], buf)
         if status > 1:
-            self.check_status("fmi2SetReal", status)
+            self.check_status(self.functions[0], status)
 
     def writer(self, pick: Callable[[list], tuple]) -> Callable[[list], None]:
         """``write(flat)``: set the connected inputs to ``pick(flat)``, as :meth:`write`
@@ -478,12 +387,13 @@ class _Instance:
         buf, vrs, count, set_real = self._buf[3], self._vr[3], self._counts[3], self._set_real
         c = self._component_arg()
         check = self.check_status
+        name = self.functions[0]
 
         def write(flat):
             buf[:] = pick(flat)
             status = set_real(c, vrs, count, buf)
             if status > 1:
-                check("fmi2SetReal", status)
+                check(name, status)
         return write
 
     def reader(self, offset: int) -> Callable[[list], None]:
@@ -500,48 +410,43 @@ class _Instance:
         buf, vrs, count, get_real = self._buf[0], self._vr[0], self._counts[0], self._get[0]
         c = self._component_arg()
         check = self.check_status
+        name = self.functions[2]
 
         def read(flat):
             status = get_real(c, vrs, count, buf)
             if status > 1:
-                check("fmi2GetReal", status)
+                check(name, status)
             flat[offset:end] = buf
         return read
 
     def native_spec(self, offset: int, sources: Sequence[int]) -> tuple | None:
-        """This instance as :class:`cosim.stepper.CLoop` takes it (the handle, the
-        addresses of its FMI functions, its value references; ``sources``: the flat
-        index feeding each written input), or None if its functions are not the bare
-        ones of a loaded library."""
+        """This instance as :class:`cosim.stepper.CLoop` takes it (its FMI version, the
+        handle, the addresses of its FMI functions, its value references;
+        ``sources``: the flat index feeding each written input), or None if its
+        functions are not the bare ones of a loaded library."""
         if not self._bare:
             return None
-        fns = (self._set_real, self._do_step) + tuple(self._get)
-        return (self._component_arg(), [ctypes.cast(f, c_void_p).value for f in fns],
+        fns = [self.slave.bare(name) for name in self.functions]
+        return (self.slave.version, self._component_arg(),
+                [ctypes.cast(f, c_void_p).value for f in fns],
                 offset, list(self._vr[3]), list(sources), list(self._vr[0]),
                 list(self._vr[1]), list(self._vr[2]))
 
     def do_step(self, t: float, h: float) -> None:
-        status = self._do_step(self.slave.component, t, h, 1)
+        status = self._do_step(self.fmu.component, t, h, 1)
         if status > 1:
-            self.check_status(stepper.call_name("fmi2DoStep", t), status)
+            self.check_status(stepper.call_name(self.functions[1], t), status)
 
     def stop(self) -> None:
         """Terminate and free the instance (once); Ctrl-C waits until it is done."""
         with deferred_interrupt():
             self.alive = False
-            if getattr(self.slave, "component", None) is not None:
-                for fn in (self.slave.terminate, self.slave.freeInstance):
-                    try:
-                        fn()
-                    except Exception:
-                        pass
-            self.slave.component = None
-            proxy, self._proxy = self._proxy, None
-            _release_proxy(proxy)
+            self.slave.free()
 
 
 class Master:
-    """Fixed-step master over fmpy's FMU2Slave.
+    """Fixed-step master over fmpy's FMU2Slave and FMU3Slave (:mod:`cosim.slave`;
+    each FMU's version read from its model description, so one system may mix both).
 
     ``order`` None means Jacobi coupling; a sequence of instance names means
     Gauss-Seidel in that order (instances not named come after, in definition order).
@@ -611,6 +516,10 @@ class Master:
                 if v.causality not in ("parameter", "input") or v.variability == "constant":
                     raise MasterError(f"'{c.name}.{p}' has causality {v.causality} and "
                                       f"variability {v.variability}: it cannot be set")
+                if slave_mod.kind_of(v) is None:
+                    raise MasterError(f"'{c.name}.{p}' has type {v.type}: only Real, "
+                                      f"Integer, Boolean and String (FMI 3.0: Float64, "
+                                      f"Int32, Boolean, String) parameters can be set")
         targets = {}
         for con in self.connections:
             _, src = self._variable(con.source, "connection source")
@@ -621,12 +530,15 @@ class Master:
             if dst.causality != "input":
                 raise MasterError(f"connection target '{con.target}' has causality "
                                   f"{dst.causality}; it must be an input")
-            if src.type != dst.type:
+            # FMI 2.0 Real and FMI 3.0 Float64 are one kind: a mixed system connects them
+            if slave_mod.kind_of(src) != slave_mod.kind_of(dst) or \
+                    slave_mod.kind_of(src) is None:
                 raise MasterError(f"connection '{con.source}' -> '{con.target}': type "
                                   f"{src.type} does not match {dst.type}")
-            if src.type != "Real":
+            if slave_mod.kind_of(src) != slave_mod.FLOAT:
                 raise MasterError(f"connection '{con.source}' -> '{con.target}': only Real "
-                                  f"connections are supported, not {src.type}")
+                                  f"(FMI 3.0: Float64) connections are supported, not "
+                                  f"{src.type}")
             us, ud = _unit(src), _unit(dst)
             if us != ud:
                 raise MasterError(f"connection '{con.source}' -> '{con.target}': unit "
@@ -761,18 +673,24 @@ class Master:
                 continue
             seen.add(ref)
             inst, v = self._variable(ref, "variable")
-            (reals if v.type == "Real" else others).setdefault(inst, []).append((ref, v))
+            kind = slave_mod.kind_of(v)
+            if kind not in (slave_mod.FLOAT, slave_mod.INT, slave_mod.BOOL):
+                raise MasterError(f"variable '{ref}' has type {v.type}: only Real, Integer "
+                                  f"and Boolean (FMI 3.0: Float64, Int32, Boolean) outputs "
+                                  f"can be read")
+            (reals if kind == slave_mod.FLOAT else others).setdefault(inst, []).append(
+                (ref, kind, v))
         self._reads = {}
         self._read_index = {}
         for inst in set(reals) | set(others):
             r = reals.get(inst, [])
             o = others.get(inst, [])
-            self._reads[inst] = ([v.valueReference for _, v in r],
-                                 [v.valueReference for _, v in o if v.type == "Integer"],
-                                 [v.valueReference for _, v in o if v.type == "Boolean"])
-            ordered = r + [x for x in o if x[1].type == "Integer"] + \
-                [x for x in o if x[1].type == "Boolean"]
-            for i, (ref, _) in enumerate(ordered):
+            ints = [x for x in o if x[1] == slave_mod.INT]
+            bools = [x for x in o if x[1] == slave_mod.BOOL]
+            self._reads[inst] = ([v.valueReference for _, _, v in r],
+                                 [v.valueReference for _, _, v in ints],
+                                 [v.valueReference for _, _, v in bools])
+            for i, (ref, _, _) in enumerate(r + ints + bools):
                 self._read_index[ref] = i
         #: instance -> (input value references, the source "instance.variable" per input)
         self._writes: dict[str, tuple[list[int], list[str]]] = {}

@@ -8,8 +8,8 @@ instance's connected inputs set, its step done, its outputs read), then
 
 - :class:`CLoop`: one ctypes call a step into the project's C library
   (:mod:`cosim.stepper_library`, ``native/stepper.c``), which makes every fmi2SetReal,
-  fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step through the
-  FMUs' own function pointers.
+  fmi2DoStep, fmi2GetReal, fmi2GetInteger and fmi2GetBoolean of the step (their FMI 3.0
+  counterparts for an FMI 3.0 instance) through the FMUs' own function pointers.
 - :class:`PythonLoop`: the same FMI calls with the same values in the same order, one
   by one from Python (same results, bit for bit; the same failure when a call fails).
 
@@ -17,10 +17,11 @@ instance's connected inputs set, its step done, its outputs read), then
 with the reason (``RENDEZVOUS_MASTER_LOOP=python``, no compiler, an instance whose FMI
 functions are not those of a loaded library) in :attr:`StepLoop.why`.
 
-The instances are the master's: each gives ``name``, ``native_spec(offset, sources)``
+The instances are the master's: each gives ``name``, ``functions`` (the names of its
+per-step FMI functions), ``native_spec(offset, sources)``
 (its handle, FMI function addresses and value references for the C loop, or None),
 ``writer(pick)``, ``do_step(t, h)``, ``reader(offset)`` and ``check_status(call,
-status)`` (raises the master's failure for a status above fmi2Warning).
+status)`` (raises the master's failure for a status above Warning).
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ from . import stepper_library
 
 
 def call_name(function: str, t: float) -> str:
-    """A step's FMI call as a failure names it: fmi2DoStep with the step's start."""
-    return f"fmi2DoStep at t = {t:.6g} s" if function == "fmi2DoStep" else function
+    """A step's FMI call as a failure names it: fmi2DoStep (fmi3DoStep) with the
+    step's start."""
+    return f"{function} at t = {t:.6g} s" if function.endswith("DoStep") else function
 
 
 def picker(indices: Sequence[int]) -> Callable[[list], tuple]:
@@ -139,9 +141,10 @@ class CLoop(StepLoop):
     """One ctypes call a communication step into the C library (``lib``).
 
     ``specs`` holds, per instance in stepping order, what its ``native_spec`` gives:
-    ``(component, functions, offset, vr_write, sources, vr_real, vr_int, vr_bool)``,
-    the fmi2Component handle, the addresses of the
-    :data:`cosim.stepper_library.FUNCTIONS`, the flat index of its first output, the
+    ``(fmi, component, functions, offset, vr_write, sources, vr_real, vr_int,
+    vr_bool)``, its FMI version (2 or 3), the instance handle, the addresses of its
+    ``functions`` (:attr:`cosim.slave.Slave.FUNCTIONS`: set the Float inputs, do the
+    step, get the Float, Integer and Boolean outputs), the flat index of its first output, the
     value references of its written inputs with the flat index feeding each, and
     those of its Real, Integer and Boolean outputs.  The library gathers the recorded
     and the watched values after every step.  Raises RuntimeError if the library
@@ -161,10 +164,10 @@ class CLoop(StepLoop):
             raise RuntimeError("rfmi_stepper_new refused the run's plan")
         self._handle = c_void_p(handle)
         try:
-            for k, (comp, fns, offset, vr_write, sources, vr_real, vr_int, vr_bool) in \
+            for k, (fmi, comp, fns, offset, vr_write, sources, vr_real, vr_int, vr_bool) in \
                     enumerate(specs):
                 rc = lib.rfmi_stepper_instance(
-                    self._handle, k, comp, _array(c_void_p, fns), offset,
+                    self._handle, k, fmi, comp, _array(c_void_p, fns), offset,
                     len(vr_write), _array(c_uint, vr_write), _array(c_size_t, sources),
                     len(vr_real), _array(c_uint, vr_real), len(vr_int), _array(c_uint, vr_int),
                     len(vr_bool), _array(c_uint, vr_bool))
@@ -194,8 +197,9 @@ class CLoop(StepLoop):
         if status:
             lib = self._lib
             k = lib.rfmi_stepper_failed_instance(self._handle)
-            function = stepper_library.FUNCTIONS[lib.rfmi_stepper_failed_call(self._handle) - 1]
-            self._instances[k].check_status(call_name(function, t), status)
+            inst = self._instances[k]
+            function = inst.functions[lib.rfmi_stepper_failed_call(self._handle) - 1]
+            inst.check_status(call_name(function, t), status)
 
     def watched(self) -> dict:
         return dict(zip(self._watch_names, self._picked[self._n_rec:self._n_pick]))

@@ -1,8 +1,9 @@
 """The C step loop's library: compile, cache and load ``native/stepper.c``.
 
 The library makes every fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetInteger and
-fmi2GetBoolean of a communication step from C, through the FMUs' own function
-pointers, in one ctypes call (:class:`cosim.stepper.CLoop` drives it).  Where it is
+fmi2GetBoolean of a communication step (for an FMI 3.0 instance fmi3SetFloat64,
+fmi3DoStep, fmi3GetFloat64, fmi3GetInt32 and fmi3GetBoolean) from C, through the FMUs'
+own function pointers, in one ctypes call (:class:`cosim.stepper.CLoop` drives it).  Where it is
 not available the master steps with :class:`cosim.stepper.PythonLoop`, which makes the
 same FMI calls with the same values in the same order (same results, bit for bit).
 
@@ -38,10 +39,6 @@ SOURCE = Path(__file__).resolve().parent / "native" / "stepper.c"
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra")
 #: Environment variable: ``python`` makes the master use its Python loop.
 LOOP_ENV = "RENDEZVOUS_MASTER_LOOP"
-#: The FMI functions the C loop calls, in the order rfmi_stepper_instance takes them;
-#: rfmi_stepper_failed_call gives the position of the one that failed, from 1.
-FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
-             "fmi2GetBoolean")
 
 
 def cache_dir() -> Path:
@@ -73,9 +70,9 @@ def compile_library(folder: Path | None = None, cc: str | None = None) -> Path:
 def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:
     sig = {
         "rfmi_stepper_new": (c_void_p, [c_size_t, c_size_t, c_int, c_size_t, c_void_p]),
-        "rfmi_stepper_instance": (c_int, [c_void_p, c_size_t, c_void_p, c_void_p, c_size_t,
-                                          c_size_t, c_void_p, c_void_p, c_size_t, c_void_p,
-                                          c_size_t, c_void_p, c_size_t, c_void_p]),
+        "rfmi_stepper_instance": (c_int, [c_void_p, c_size_t, c_int, c_void_p, c_void_p,
+                                          c_size_t, c_size_t, c_void_p, c_void_p, c_size_t,
+                                          c_void_p, c_size_t, c_void_p, c_size_t, c_void_p]),
         "rfmi_stepper_flat": (POINTER(c_double), [c_void_p]),
         "rfmi_stepper_picked": (POINTER(c_double), [c_void_p]),
         "rfmi_stepper_gather": (None, [c_void_p]),

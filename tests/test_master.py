@@ -170,7 +170,7 @@ def test_logger_proxies_are_per_instance_and_format_like_fmpy():
     is formatted (``%%`` -> ``%``) and reaches only the logger it was sent to."""
     from ctypes import byref
     from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-    from cosim import master as master_mod
+    from cosim import slave as slave_mod
     got = {"a": [], "b": []}
     keep = []
     proxies = []
@@ -179,7 +179,7 @@ def test_logger_proxies_are_per_instance_and_format_like_fmpy():
         fn = fmi2CallbackLoggerTYPE(
             lambda env, inst, status, cat, msg, _n=name: got[_n].append((inst, msg)))
         cb.logger = fn
-        proxy = master_mod._acquire_proxy()
+        proxy = slave_mod.acquire_proxy()
         assert proxy is not None
         proxy(byref(cb))
         keep.append((cb, fn))
@@ -191,5 +191,5 @@ def test_logger_proxies_are_per_instance_and_format_like_fmpy():
         keep[0][0].logger(None, b"a", 0, b"logStatusError", b"again a")
     finally:
         for p in proxies:
-            master_mod._release_proxy(p)
+            slave_mod.release_proxy(p)
     assert got == {"a": [(b"a", b"100% of 2"), (b"a", b"again a")], "b": [(b"b", b"from b")]}

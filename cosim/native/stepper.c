@@ -2,7 +2,9 @@
  *
  * The master's Python loop makes, per instance and step, one fmi2SetReal (its
  * connected inputs), one fmi2DoStep and one fmi2GetReal (plus fmi2GetInteger and
- * fmi2GetBoolean for instances with such outputs), each a ctypes call.  This file does
+ * fmi2GetBoolean for instances with such outputs), or their FMI 3.0 counterparts
+ * (fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64, fmi3GetInt32, fmi3GetBoolean), each a
+ * ctypes call.  This file does
  * the same calls, with the same values, in the same order, from C: the master loads it
  * with ctypes.CDLL (no libpython), describes the run once (rfmi_stepper_new, then
  * rfmi_stepper_instance per instance in stepping order; the arrays are copied here)
@@ -18,13 +20,25 @@
  * steps every instance, then reads every instance; Gauss-Seidel writes, steps and
  * reads one instance after the other in the stepping order.
  *
- * A status > 1 (worse than fmi2Warning) stops the step at that call: no further FMI
- * call is made, rfmi_stepper_step returns the status and the instance (its position
- * in the stepping order) and the call are kept for the master's error message.
- * Warnings pass.  Types follow fmi2TypesPlatform.h: fmi2Component void *,
- * fmi2ValueReference unsigned int, fmi2Real double, fmi2Integer and fmi2Boolean int,
- * fmi2Status an int-sized enum.
+ * A status > 1 (worse than Warning) stops the step at that call: no further FMI call
+ * is made, rfmi_stepper_step returns the status and the instance (its position in the
+ * stepping order) and the call are kept for the master's error message.  Warnings
+ * pass.
+ *
+ * Each instance is FMI 2.0 or FMI 3.0 (a system may mix them); the version decides the
+ * signatures its functions are called with.  FMI 2.0 (fmi2TypesPlatform.h):
+ * fmi2Component void *, fmi2ValueReference unsigned int, fmi2Real double, fmi2Integer
+ * and fmi2Boolean int, fmi2Status an int-sized enum; the getters and setters take
+ * (instance, vr[], nvr, values[]), fmi2DoStep (instance, t, h, noSetFMUStatePrior).
+ * FMI 3.0 (fmi3PlatformTypes.h): fmi3Instance void *, fmi3ValueReference uint32_t,
+ * fmi3Float64 double, fmi3Int32 int32_t, fmi3Boolean bool; the getters and setters take
+ * (instance, vr[], nvr, values[], nValues), fmi3DoStep (instance, t, h,
+ * noSetFMUStatePrior, &eventHandlingNeeded, &terminateSimulation, &earlyReturn,
+ * &lastSuccessfulTime).  An fmi3DoStep that sets terminateSimulation fails the step
+ * with fmi3Discard (the run cannot go on), as the master's Python loop does.
  */
+#include <stdbool.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -38,23 +52,30 @@ typedef int (*SetRealFn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*GetRealFn)(void *, const unsigned int *, size_t, double *);
 typedef int (*GetIntFn)(void *, const unsigned int *, size_t, int *);
 typedef int (*DoStepFn)(void *, double, double, int);
+typedef int (*SetFloat64Fn)(void *, const uint32_t *, size_t, const double *, size_t);
+typedef int (*GetFloat64Fn)(void *, const uint32_t *, size_t, double *, size_t);
+typedef int (*GetInt32Fn)(void *, const uint32_t *, size_t, int32_t *, size_t);
+typedef int (*GetBoolFn)(void *, const uint32_t *, size_t, bool *, size_t);
+typedef int (*DoStep3Fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+enum { FMI2 = 2, FMI3 = 3 };
+enum { FMI_DISCARD = 2 };
 
 /* Which call failed (rfmi_stepper_failed_call). */
 enum { CALL_NONE = 0, CALL_SET_REAL, CALL_DO_STEP, CALL_GET_REAL, CALL_GET_INTEGER,
        CALL_GET_BOOLEAN };
 
 typedef struct {
+    int fmi;                        /* FMI2 or FMI3: the functions' signatures */
     void *component;
-    SetRealFn set_real;
-    DoStepFn do_step;
-    GetRealFn get_real;
-    GetIntFn get_integer, get_boolean;
+    void *set_real, *do_step, *get_real, *get_integer, *get_boolean;
     size_t offset;                  /* first flat index of this instance's outputs */
     size_t n_write, n_real, n_int, n_bool;
     unsigned int *vr_write, *vr_real, *vr_int, *vr_bool;
     size_t *source;                 /* flat index feeding each written input */
     double *inputs;                 /* n_write values, set from the flat vector */
     int *ints;                      /* max(n_int, n_bool) values read */
+    bool *bools;                    /* n_bool FMI 3.0 Boolean values read */
 } Instance;
 
 typedef struct {
@@ -79,7 +100,7 @@ RFMI_EXPORT void rfmi_stepper_free(Stepper *s) {
         for (size_t k = 0; k < s->n_instances; ++k) {
             Instance *in = &s->instances[k];
             free(in->vr_write); free(in->vr_real); free(in->vr_int); free(in->vr_bool);
-            free(in->source); free(in->inputs); free(in->ints);
+            free(in->source); free(in->inputs); free(in->ints); free(in->bools);
         }
     }
     free(s->instances); free(s->flat); free(s->picked); free(s->pick);
@@ -110,31 +131,34 @@ RFMI_EXPORT Stepper *rfmi_stepper_new(size_t n_instances, size_t n_flat, int gau
     return s;
 }
 
-/* Instance k (in stepping order): its handle, its FMI functions (fns: fmi2SetReal,
- * fmi2DoStep, fmi2GetReal, fmi2GetInteger, fmi2GetBoolean), where its outputs start
+/* Instance k (in stepping order): its FMI version (2 or 3), its handle, its FMI
+ * functions (fns: fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetInteger,
+ * fmi2GetBoolean, or fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64, fmi3GetInt32,
+ * fmi3GetBoolean), where its outputs start
  * in the flat vector, its written inputs with the flat index feeding each, and the
  * value references of its Real, Integer and Boolean outputs.  0 on success, -1 on a
  * bad argument or no memory. */
-RFMI_EXPORT int rfmi_stepper_instance(Stepper *s, size_t k, void *component,
+RFMI_EXPORT int rfmi_stepper_instance(Stepper *s, size_t k, int fmi, void *component,
                                       void *const *fns, size_t offset,
                                       size_t n_write, const unsigned int *vr_write,
                                       const size_t *source,
                                       size_t n_real, const unsigned int *vr_real,
                                       size_t n_int, const unsigned int *vr_int,
                                       size_t n_bool, const unsigned int *vr_bool) {
-    if (!s || k >= s->n_instances) return -1;
+    if (!s || k >= s->n_instances || (fmi != FMI2 && fmi != FMI3)) return -1;
     if (offset + n_real + n_int + n_bool > s->n_flat) return -1;
     for (size_t i = 0; i < n_write; ++i)
         if (source[i] >= s->n_flat) return -1;
     for (int f = 0; f < 5; ++f)
         if (!fns[f]) return -1;
     Instance *in = &s->instances[k];
+    in->fmi = fmi;
     in->component = component;
-    in->set_real = (SetRealFn)fns[0];
-    in->do_step = (DoStepFn)fns[1];
-    in->get_real = (GetRealFn)fns[2];
-    in->get_integer = (GetIntFn)fns[3];
-    in->get_boolean = (GetIntFn)fns[4];
+    in->set_real = fns[0];
+    in->do_step = fns[1];
+    in->get_real = fns[2];
+    in->get_integer = fns[3];
+    in->get_boolean = fns[4];
     in->offset = offset;
     in->n_write = n_write;
     in->n_real = n_real;
@@ -147,8 +171,9 @@ RFMI_EXPORT int rfmi_stepper_instance(Stepper *s, size_t k, void *component,
     in->vr_int = copy_of(vr_int, n_int, sizeof *vr_int);
     in->vr_bool = copy_of(vr_bool, n_bool, sizeof *vr_bool);
     in->ints = calloc((n_int > n_bool ? n_int : n_bool) + 1, sizeof *in->ints);
+    in->bools = calloc(n_bool + 1, sizeof *in->bools);
     if (!in->vr_write || !in->source || !in->inputs || !in->vr_real || !in->vr_int ||
-        !in->vr_bool || !in->ints)
+        !in->vr_bool || !in->ints || !in->bools)
         return -1;
     return 0;
 }
@@ -176,13 +201,25 @@ static int write_inputs(Stepper *s, Instance *in) {
     if (!in->n_write) return 0;
     const double *flat = s->flat;
     for (size_t i = 0; i < in->n_write; ++i) in->inputs[i] = flat[in->source[i]];
-    int status = in->set_real(in->component, in->vr_write, in->n_write, in->inputs);
+    int status = in->fmi == FMI2
+        ? ((SetRealFn)in->set_real)(in->component, in->vr_write, in->n_write, in->inputs)
+        : ((SetFloat64Fn)in->set_real)(in->component, in->vr_write, in->n_write, in->inputs,
+                                       in->n_write);
     if (status > 1) FAIL(CALL_SET_REAL);
     return 0;
 }
 
 static int do_step(Stepper *s, Instance *in, double t, double h) {
-    int status = in->do_step(in->component, t, h, 1);
+    int status;
+    if (in->fmi == FMI2) {
+        status = ((DoStepFn)in->do_step)(in->component, t, h, 1);
+    } else {
+        bool event = false, terminate = false, early = false;
+        double last = t;
+        status = ((DoStep3Fn)in->do_step)(in->component, t, h, true, &event, &terminate,
+                                          &early, &last);
+        if (terminate && status < FMI_DISCARD) status = FMI_DISCARD;
+    }
     if (status > 1) FAIL(CALL_DO_STEP);
     return 0;
 }
@@ -190,21 +227,36 @@ static int do_step(Stepper *s, Instance *in, double t, double h) {
 static int read_outputs(Stepper *s, Instance *in) {
     double *out = s->flat + in->offset;
     int status;
+    const int fmi2 = in->fmi == FMI2;
     if (in->n_real) {
-        status = in->get_real(in->component, in->vr_real, in->n_real, out);
+        status = fmi2
+            ? ((GetRealFn)in->get_real)(in->component, in->vr_real, in->n_real, out)
+            : ((GetFloat64Fn)in->get_real)(in->component, in->vr_real, in->n_real, out,
+                                           in->n_real);
         if (status > 1) FAIL(CALL_GET_REAL);
         out += in->n_real;
     }
     if (in->n_int) {
-        status = in->get_integer(in->component, in->vr_int, in->n_int, in->ints);
+        status = fmi2
+            ? ((GetIntFn)in->get_integer)(in->component, in->vr_int, in->n_int, in->ints)
+            : ((GetInt32Fn)in->get_integer)(in->component, in->vr_int, in->n_int,
+                                            (int32_t *)in->ints, in->n_int);
         if (status > 1) FAIL(CALL_GET_INTEGER);
         for (size_t i = 0; i < in->n_int; ++i) out[i] = (double)in->ints[i];
         out += in->n_int;
     }
     if (in->n_bool) {
-        status = in->get_boolean(in->component, in->vr_bool, in->n_bool, in->ints);
-        if (status > 1) FAIL(CALL_GET_BOOLEAN);
-        for (size_t i = 0; i < in->n_bool; ++i) out[i] = in->ints[i] ? 1.0 : 0.0;
+        if (fmi2) {
+            status = ((GetIntFn)in->get_boolean)(in->component, in->vr_bool, in->n_bool,
+                                                 in->ints);
+            if (status > 1) FAIL(CALL_GET_BOOLEAN);
+            for (size_t i = 0; i < in->n_bool; ++i) out[i] = in->ints[i] ? 1.0 : 0.0;
+        } else {
+            status = ((GetBoolFn)in->get_boolean)(in->component, in->vr_bool, in->n_bool,
+                                                  in->bools, in->n_bool);
+            if (status > 1) FAIL(CALL_GET_BOOLEAN);
+            for (size_t i = 0; i < in->n_bool; ++i) out[i] = in->bools[i] ? 1.0 : 0.0;
+        }
     }
     return 0;
 }
