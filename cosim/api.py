@@ -84,6 +84,18 @@ def _check_record_every(record_every) -> None:
                          f"integer >= 1 (keep every n-th communication point; 1 keeps all)")
 
 
+def _check_fmi_version(fmi_version) -> None:
+    """``fmi_version`` must be one the master runs: TypeError or ValueError naming it."""
+    from .slave import VERSIONS
+    allowed = " or ".join(map(str, VERSIONS))
+    if isinstance(fmi_version, bool) or not isinstance(fmi_version, numbers.Integral):
+        raise TypeError(f"fmi_version = {fmi_version!r} must be an integer: {allowed} (the "
+                        f"FMI version of the FMUs the fmi engine flies)")
+    if fmi_version not in VERSIONS:
+        raise ValueError(f"fmi_version = {fmi_version!r} is out of range: must be {allowed} "
+                         f"(the FMI version of the FMUs the fmi engine flies)")
+
+
 def own_fmus(case: Case) -> list[str]:
     """The scenario keys of ``case``'s own aircraft FMUs (``"receiver.fmu"``,
     ``"tanker.fmu"``; :mod:`cosim.aircraft_fmu`): the aircraft only the ``fmi`` engine
@@ -93,7 +105,7 @@ def own_fmus(case: Case) -> list[str]:
 
 def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
              fmu_dir: str | Path = "fmus", build: bool = True, progress=None,
-             on_master=None, record_every: int = 1) -> Result:
+             on_master=None, record_every: int = 1, fmi_version: int = 2) -> Result:
     """Fly ``case`` (SI, its plant as given) on ``engine``; the raw
     :class:`~cosim.case.Result` with SI columns (what :func:`run` wraps).
 
@@ -101,8 +113,11 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
     ``build``: build the FMUs into ``fmu_dir`` first if any is missing or stale;
     ``progress(t, range_m)`` about once per simulated second; ``on_master(master)``
     as soon as the fmi engine's master exists; ``record_every``: keep every n-th
-    communication point (a positive integer; the last one is always kept)."""
+    communication point (a positive integer; the last one is always kept);
+    ``fmi_version``: 2 or 3, the FMI version of the FMUs the fmi engine flies (the
+    FMI 3.0 builds run under fmpy's FMI 3.0 API, with the same results)."""
     _check_record_every(record_every)
+    _check_fmi_version(fmi_version)
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(map(repr, COUPLINGS))}")
     if engine not in engines.ENGINES:
@@ -116,12 +131,12 @@ def simulate(case: Case, engine: str = "fmi", coupling: str = "jacobi",
         from .system import GAUSS_SEIDEL_ORDER as order
     return engines.simulate_with(case, engine, Path(fmu_dir), order=order, progress=progress,
                                  on_master=on_master, build=build,
-                                 record_every=int(record_every))
+                                 record_every=int(record_every), fmi=int(fmi_version))
 
 
 def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str = "jacobi",
         fmu_dir: str | Path = "fmus", build: bool = True, progress=None,
-        record_every: int = 1) -> "Run":
+        record_every: int = 1, fmi_version: int = 2) -> "Run":
     """Load ``scenario`` (see :func:`load`) and fly it to rendezvous or its stop time.
 
     ``engine``: ``fmi`` (the FMUs under the fmpy master) or ``reference`` (the same
@@ -130,12 +145,13 @@ def run(scenario, engine: str = "fmi", plant: str | None = None, coupling: str =
     failure does not raise: the :class:`Run` holds what was recorded and its
     ``error``."""
     _check_record_every(record_every)
+    _check_fmi_version(fmi_version)
     sc = load(scenario)
     if plant is not None and plant not in scenario_mod.PLANTS:
         raise ValueError(f"plant = {plant!r}; allowed: {', '.join(map(repr, scenario_mod.PLANTS))}")
     case = dataclasses.replace(sc.case, plant=plant or sc.plant)
     result = simulate(case, engine, coupling, fmu_dir, build, progress,
-                      record_every=record_every)
+                      record_every=record_every, fmi_version=fmi_version)
     return Run(sc, case, engine, result)
 
 

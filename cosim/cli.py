@@ -25,7 +25,8 @@ from .units import DEG, FPS2  # noqa: E402
 from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED,  # noqa: E402
                          EXIT_INVALID, EXIT_NOT_MET as EXIT_NO_RENDEZVOUS,
                          EXIT_OK as EXIT_RENDEZVOUS, ensure_fmus, fail as _fail,
-                         default_out_dir, fmus_option, load_scenario, lock_out_dir,
+                         default_out_dir, fmi_version_option, fmus_option, load_scenario,
+                         lock_out_dir,
                          prepare_out_dir, unlock_out_dirs)
 
 
@@ -128,12 +129,13 @@ def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained:
 @click.option("--coupling", type=click.Choice(["jacobi", "gauss-seidel"]), default="jacobi",
               show_default=True, help="master coupling (fmi engine)")
 @fmus_option()
+@fmi_version_option()
 @click.option("--quiet", is_flag=True, help="no progress bar")
 @click.option("--compare", is_flag=True,
               help="also fly the other plant (point mass or 6-DOF) and write "
                    "pointmass_vs_6dof.png overlaying both runs' tracks")
 def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, coupling: str,
-        fmu_dir: Path, quiet: bool, compare: bool) -> None:
+        fmu_dir: Path, fmi_version: int, quiet: bool, compare: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped name; default fig2) to rendezvous.
 
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
@@ -142,14 +144,15 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     # master's steps: never inside an FMU or a file being written (cosim.interrupts)
     try:
         with interrupts.held():
-            _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare)
+            _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare,
+                 fmi_version)
     finally:
         unlock_out_dirs()
         interrupts.finish()     # an error exit too: its ending is decided
 
 
 def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
-         coupling: str, fmu_dir: Path, quiet: bool, compare: bool) -> None:
+         coupling: str, fmu_dir: Path, quiet: bool, compare: bool, fmi: int = 2) -> None:
     from . import api
     sc = load_scenario(scenario)
     plant = plant or sc.plant
@@ -162,14 +165,15 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     figures = plot_worker.start()   # imports matplotlib on the other core meanwhile
     try:
         _run_scenario(scenario, sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet,
-                      compare, figures)
+                      compare, figures, fmi)
     finally:
         if figures is not None:
             figures.close()
 
 
 def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine: str,
-                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
+                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures,
+                  fmi: int = 2) -> None:
     from . import api, plot_worker
     given = out_dir is not None
     out_dir = out_dir or default_out_dir(typed, "scenario")
@@ -184,7 +188,7 @@ def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine
         interrupts.check()
         try:
             progress = None if quiet else _Progress(sc.case.stop_time)
-            result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder)
+            result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder, fmi)
         finally:
             if progress is not None:
                 progress.close()
@@ -209,7 +213,7 @@ def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine
             from . import compare as compare_mod
             other = "point-mass" if plant == "jsbsim" else "jsbsim"
             results = {plant: result}
-            results[other] = _run_plant(case, other, engine, coupling, fmu_dir)
+            results[other] = _run_plant(case, other, engine, coupling, fmu_dir, fmi)
             if results[other].error and results[other].error.startswith("interrupted"):
                 raise KeyboardInterrupt
             with interrupts.allowed():
@@ -263,7 +267,7 @@ def _save_summary(out_dir: Path, sc, plant: str, result) -> None:
 
 
 def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
-              holder: dict):
+              holder: dict, fmi: int = 2):
     """One run of ``case``; the master goes into ``holder`` as soon as it exists.  An
     FMU in ``fmu_dir`` that cannot be opened raises FMUFileError."""
     from . import api, system
@@ -274,9 +278,10 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
                 return api.simulate(case, engine, coupling, fmu_dir, build=False,
                                     progress=progress)
         with interrupts.allowed():  # the build runs in subprocesses: Ctrl-C stops it at once
-            ensure_fmus(fmu_dir, system.fmu_names(case))
+            ensure_fmus(fmu_dir, system.fmu_names(case), fmi)
         return api.simulate(case, engine, coupling, fmu_dir, build=False, progress=progress,
-                            on_master=lambda m: holder.__setitem__("master", m))
+                            on_master=lambda m: holder.__setitem__("master", m),
+                            fmi_version=fmi)
     except FMUFileError:
         raise
     except scenario_mod.ScenarioError as exc:   # e.g. an aircraft FMU on --engine reference
@@ -302,11 +307,12 @@ def _interrupted_result(master, wall_time: float, result=None):
     return Result(columns, False, None, t, steps, wall_time, {}, error)
 
 
-def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
+def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path, fmi: int = 2):
     """``case`` flown with ``plant`` (no progress bar), for --compare: through the API,
     so an aircraft with its own FMU flies it in this run too."""
     from . import api
-    return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir)
+    return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir,
+                        fmi_version=fmi)
 
 
 @main.command(short_help="Time a scenario: in-process, through the FMUs, 6-DOF, whole run.")

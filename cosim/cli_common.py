@@ -1,5 +1,6 @@
 """What every ``rendezvous`` command shares: exit statuses, the error exit, folder
-names from titles, the common options (``--fmus``) and scenario loading."""
+names from titles, the common options (``--fmus``, ``--fmi-version``) and scenario
+loading."""
 
 from __future__ import annotations
 
@@ -89,6 +90,17 @@ def fmus_option(help: str = "where the FMUs are (built there if missing or stale
                         default=Path("fmus"), show_default=True, help=help)
 
 
+def fmi_version_option():
+    """The ``--fmi-version {2,3}`` option (default 2), passed as ``fmi_version`` (an int):
+    which FMI version of the FMUs the master flies."""
+    from .slave import VERSIONS
+    return click.option("--fmi-version", "fmi_version",
+                        type=click.Choice([str(v) for v in VERSIONS]), default="2",
+                        show_default=True, callback=lambda ctx, param, value: int(value),
+                        help="FMI version of the FMUs flown: 2 (X.fmu) or 3 (XFmi3.fmu, "
+                             "under fmpy's FMI 3.0 API; the same results)")
+
+
 def load_scenario(name: str):
     """The scenario file or shipped scenario ``name``; an invalid one exits 2."""
     from . import scenario
@@ -99,12 +111,13 @@ def load_scenario(name: str):
         fail(str(exc))
 
 
-def ensure_fmus(fmu_dir: Path, names=None) -> None:
-    """Build the FMUs into ``fmu_dir`` if needed; a build failure exits 3."""
+def ensure_fmus(fmu_dir: Path, names=None, fmi: int = 2) -> None:
+    """Build the FMUs (their FMI ``fmi`` builds) into ``fmu_dir`` if needed; a build
+    failure exits 3."""
     from . import system
 
     try:
         system.ensure_fmus(fmu_dir, system.FMU_NAMES if names is None else names,
-                           announce=lambda text: click.echo(text, err=True))
+                           announce=lambda text: click.echo(text, err=True), fmi=fmi)
     except Exception as exc:   # a build failure is a broken installation
         fail(f"could not build the FMUs into {fmu_dir}: {exc}", EXIT_FAILED)

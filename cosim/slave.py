@@ -53,12 +53,16 @@ def kind_of(variable) -> str | None:
     return _KINDS.get(variable.type)
 
 
+#: The FMI versions this master runs.
+VERSIONS = (2, 3)
+
+
 def version_of(model_description) -> int:
     """2 or 3, from the description's ``fmiVersion`` ("2.0", "3.0"); ValueError
     otherwise."""
     text = str(getattr(model_description, "fmiVersion", ""))
     major = text.split(".", 1)[0]
-    if major in ("2", "3"):
+    if major.isdigit() and int(major) in VERSIONS:
         return int(major)
     raise ValueError(f"fmiVersion {text!r}: this master runs FMI 2.0 and FMI 3.0 "
                      f"co-simulation FMUs")

@@ -14,7 +14,7 @@ import math
 import operator
 from pathlib import Path
 
-from .master import Component, Connection, Master, MasterResult
+from .master import Component, Connection, Master, MasterError, MasterResult
 from .case import (AIRCRAFT_RECORDED, GUIDANCE_RECORDED, RELATIVE_RECEIVER, RELATIVE_TANKER,
                    Case, RendezvousMonitor, Result, aircraft_recorded, end_state, jsbsim_kwargs)
 
@@ -91,12 +91,39 @@ def own_fmu_parameters(case: Case, who: str) -> dict:
         kw, getattr(case, f"{who}_altitude"), case.wind.at(kw["north"], kw["east"]))
 
 
-def components(case: Case, fmu_dir: Path) -> list[Component]:
-    """The system's FMU instances; the aircraft FMU follows ``case.plant``
-    (PointMassAircraft, or JSBSimAircraft for "jsbsim"), but an aircraft with its own
-    FMU (``case.receiver_fmu``, ``case.tanker_fmu``: :mod:`cosim.aircraft_fmu`) flies
+def fmu_file(fmu_dir: Path, name: str, fmi: int = 2) -> Path:
+    """The file of FMU ``name``'s FMI ``fmi`` build in ``fmu_dir``
+    (:func:`fmus.build.versioned_name`: ``X.fmu`` for FMI 2.0, ``XFmi3.fmu`` for 3.0)."""
+    from fmus.build import versioned_name
+    return Path(fmu_dir) / f"{versioned_name(name, fmi)}.fmu"
+
+
+class MissingFmu(MasterError):
+    """An FMU build the run needs is not in the FMU folder (an FMI 3.0 build the
+    build did not write)."""
+
+
+def check_fmus(fmu_dir: Path, names, fmi: int = 2) -> None:
+    """:class:`MissingFmu` naming the first of the FMUs ``names`` whose FMI ``fmi``
+    build is not in ``fmu_dir``, and what to do."""
+    for name in names:
+        path = fmu_file(fmu_dir, name, fmi)
+        if not path.is_file():
+            raise MissingFmu(f"FMI version {fmi}: {path}, the FMI {fmi}.0 build of {name}, is "
+                             f"not there; build the FMUs with 'rendezvous build --fmus "
+                             f"{fmu_dir}' (it writes both FMI versions) or fly FMI 2.0 "
+                             f"(--fmi-version 2)" if fmi != 2 else
+                             f"{path} is not there; build the FMUs with 'rendezvous build "
+                             f"--fmus {fmu_dir}'")
+
+
+def components(case: Case, fmu_dir: Path, fmi: int = 2) -> list[Component]:
+    """The system's FMU instances, each the FMI ``fmi`` build of its FMU
+    (:func:`fmu_file`); the aircraft FMU follows ``case.plant`` (PointMassAircraft,
+    or JSBSimAircraft for "jsbsim"), but an aircraft with its own FMU
+    (``case.receiver_fmu``, ``case.tanker_fmu``: :mod:`cosim.aircraft_fmu`) flies
     that one."""
-    fmu = lambda name: Path(fmu_dir) / f"{name}.fmu"   # noqa: E731
+    fmu = lambda name: fmu_file(fmu_dir, name, fmi)   # noqa: E731
     if case.plant == "jsbsim":
         aircraft_fmu, parameters = "JSBSimAircraft", jsbsim_parameters
     else:
@@ -213,8 +240,13 @@ def _aircraft(watched: dict, who: str) -> dict:
     return {v: watched[key] for v, key in _WATCHED_KEYS[who]}
 
 
-def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None) -> Master:
-    return Master(components(case, fmu_dir), connections(case), step=case.step, order=order)
+def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None,
+                 fmi: int = 2) -> Master:
+    """The master of ``case``'s system on the FMI ``fmi`` builds of the FMUs in
+    ``fmu_dir`` (:class:`MissingFmu` if one is not there)."""
+    check_fmus(fmu_dir, fmu_names(case), fmi)
+    return Master(components(case, fmu_dir, fmi=fmi), connections(case), step=case.step,
+                  order=order)
 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,
@@ -267,31 +299,41 @@ def run(case: Case, master: Master, record_every: int = 1, progress=None,
 
 
 def simulate_fmus(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None, record_every: int = 1,
-             progress=None) -> Result:
-    """Build the system for ``case`` from the FMUs in ``fmu_dir`` and run it once."""
-    with build_master(case, fmu_dir, order=order) as master:
+             progress=None, fmi: int = 2) -> Result:
+    """Build the system for ``case`` from the FMI ``fmi`` FMUs in ``fmu_dir`` and run
+    it once."""
+    with build_master(case, fmu_dir, order=order, fmi=fmi) as master:
         return run(case, master, record_every=record_every, progress=progress)
 
 
-def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES, announce=None) -> list[Path]:
-    """Build the FMUs into ``fmu_dir`` if any is missing or was built from other
-    sources than the installed ones; returns the paths of the FMUs built.
-    ``announce(text)``, if given, is told where and why before a build starts."""
+def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES, announce=None,
+                fmi: int = 2) -> list[Path]:
+    """Build the FMUs ``names`` into ``fmu_dir`` if the FMI ``fmi`` build of any is
+    missing or was built from other sources than the installed ones; returns the
+    paths of the FMUs built.  ``announce(text)``, if given, is told where and why
+    before a build starts."""
     from fmus import build
 
     fmu_dir = Path(fmu_dir)
     stamp = fmu_dir / build.FINGERPRINT_FILE
     fingerprint = build.source_fingerprint()
-    missing = [n for n in names if not (fmu_dir / f"{n}.fmu").is_file()]
+    missing = [n for n in names if not fmu_file(fmu_dir, n, fmi).is_file()]
     stale = not stamp.is_file() or stamp.read_text().strip() != fingerprint
     if not missing and not stale:
         return []
     if announce is not None:
-        why = (f"missing: {', '.join(missing)}" if missing and len(missing) < len(names)
+        why = (f"missing: {', '.join(build.versioned_name(n, fmi) for n in missing)}"
+               if missing and len(missing) < len(names)
                else "none there yet" if missing else "built from other sources")
         announce(f"building the FMUs into {fmu_dir.resolve()}/ ({why}; --fmus DIR "
                  f"builds them elsewhere)")
-    built = build.build_fmus(fmu_dir, None if stale else missing)
+    # the build's name of each missing FMU: its versioned name where that is an FMU
+    # of its own in the build, else its name (the build writes every version of it)
+    specs = {spec.name for spec in build.FMU_SPECS}
+    to_build = list(dict.fromkeys(build.versioned_name(n, fmi)
+                                  if build.versioned_name(n, fmi) in specs else n
+                                  for n in missing))
+    built = build.build_fmus(fmu_dir, None if stale else to_build)
     build.write_fingerprint(fmu_dir)
     return built
 

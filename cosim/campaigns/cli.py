@@ -10,7 +10,8 @@ import click
 
 from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
                           EXIT_NOT_MET as EXIT_SOME_FAILED, EXIT_OK as EXIT_ALL_RENDEZVOUS,
-                          default_out_dir, fail as _fail, fmus_option, prepare_out_dir)
+                          default_out_dir, fail as _fail, fmi_version_option, fmus_option,
+                          prepare_out_dir)
 
 
 @click.command(short_help="Run a campaign of many cases, locally or on Dask.")
@@ -25,14 +26,15 @@ from ..cli_common import (EXIT_FAILED as EXIT_INFRASTRUCTURE, EXIT_INTERRUPTED,
                    "file's name without .toml); a folder that holds some of the "
                    "campaign's cases is resumed")
 @fmus_option()
+@fmi_version_option()
 @click.option("--worst", "n_worst", type=click.IntRange(min=0), default=10, show_default=True,
               help="how many worst cases to list and write as scenario files")
 @click.option("--max-cases", type=click.IntRange(min=0),
               help="run at most this many of the missing cases now (the rest on a later run)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
 def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
-          out_dir: Path | None, fmu_dir: Path, n_worst: int, max_cases: int | None,
-          quiet: bool) -> None:
+          out_dir: Path | None, fmu_dir: Path, fmi_version: int, n_worst: int,
+          max_cases: int | None, quiet: bool) -> None:
     """Run every case of CAMPAIGN (a campaign TOML file or a shipped name, such as
     envelope) and write cases.csv, map.png, histograms.png, summary.json and the worst
     cases as scenario files.  Run it again on the same --out to resume.
@@ -41,6 +43,7 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     did not, 2 invalid campaign or arguments, 3 the FMUs could not be built, the
     scheduler could not be reached or the results could not be written (disk full),
     130 interrupted (finished cases are kept)."""
+    from .. import system
     from . import campaign as campaign_mod, report as sweep_report, sweep as sweep_mod
     try:
         camp = campaign_mod.load(campaign_file)
@@ -59,8 +62,9 @@ def sweep(campaign_file: str, workers: int | None, scheduler: str | None,
     try:
         outcome = sweep_mod.sweep(camp, out_dir, workers=workers, scheduler=scheduler,
                                   fmu_dir=fmu_dir, progress=not quiet, max_cases=max_cases,
-                                  on_note=lambda note: click.echo(f"warning: {note}", err=True))
-    except campaign_mod.CampaignError as exc:
+                                  on_note=lambda note: click.echo(f"warning: {note}", err=True),
+                                  fmi_version=fmi_version)
+    except (campaign_mod.CampaignError, system.MissingFmu) as exc:
         _fail(str(exc))
     except sweep_mod.OutputError as exc:
         _fail(str(exc), EXIT_INFRASTRUCTURE)

@@ -26,6 +26,8 @@ MAX_ERROR_CHARS = 4000
 #: Bundle key of an own aircraft FMU: this prefix and the file's absolute path, as the
 #: cases' ``fmu.file`` names it (see :func:`cosim.campaigns.campaign.Campaign.case`).
 OWN_FMU_PREFIX = "file:"
+#: Bundle key of the FMI version of the bundle's FMUs (b"2" or b"3"; absent: 2).
+FMI_VERSION_KEY = "fmi-version"
 #: Name prefix of a sweep's temporary folders (the FMUs extracted for its workers)
 SCRATCH_PREFIX = "rendezvous-sweep-"
 
@@ -43,12 +45,16 @@ def own_fmu_files(scenario: dict) -> list[str]:
     return out
 
 
-def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR, own=()) -> dict[str, bytes]:
-    """The FMUs a case needs, as bytes (built first if missing or stale); ``own``: the
-    files of own aircraft FMUs (:func:`own_fmu_files`) to ship as well."""
+def fmu_bundle(fmu_dir: Path = system.DEFAULT_FMU_DIR, own=(), fmi: int = 2) -> dict[str, bytes]:
+    """The FMI ``fmi`` builds of the FMUs a case needs, as bytes, by FMU name (built
+    first if missing or stale; :class:`cosim.system.MissingFmu` if one still is not
+    there); ``own``: the files of own aircraft FMUs (:func:`own_fmu_files`) to ship as
+    well."""
     names = system.FMU_NAMES + (system.LINK_FMU,)      # cases with a link need Datalink
-    system.ensure_fmus(fmu_dir, names)
-    bundle = {name: (Path(fmu_dir) / f"{name}.fmu").read_bytes() for name in names}
+    system.ensure_fmus(fmu_dir, names, fmi=fmi)
+    system.check_fmus(fmu_dir, names, fmi)
+    bundle = {name: system.fmu_file(fmu_dir, name, fmi).read_bytes() for name in names}
+    bundle[FMI_VERSION_KEY] = str(fmi).encode()
     bundle.update({OWN_FMU_PREFIX + str(f): Path(f).read_bytes() for f in own})
     return bundle
 
@@ -78,7 +84,11 @@ class CaseRunner:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.extracted = {}
         self.own = {}      # an own FMU's path in the cases -> this worker's copy
+        #: the FMI version of the bundle's FMUs
+        self.fmi = int(bundle.get(FMI_VERSION_KEY, b"2"))
         for k, (name, data) in enumerate(bundle.items()):
+            if name == FMI_VERSION_KEY:
+                continue
             if name.startswith(OWN_FMU_PREFIX):
                 path = name.removeprefix(OWN_FMU_PREFIX)
                 # its own name kept: the port map's errors name the file
@@ -87,7 +97,7 @@ class CaseRunner:
                 self.own[path] = str(f.resolve())
                 name = f"own_{k}"
             else:
-                f = self.dir / f"{name}.fmu"
+                f = system.fmu_file(self.dir, name, self.fmi)
             f.write_bytes(data)
             self.extracted[str(f.resolve())] = extract(str(f), unzipdir=str(self.dir / name))
         self.master = None
@@ -97,7 +107,7 @@ class CaseRunner:
 
     def _master_for(self, case):
         from ..master import Master
-        comps = system.components(case, self.dir)
+        comps = system.components(case, self.dir, fmi=self.fmi)
         same_fmus = self.master is not None and \
             [(c.name, str(c.fmu)) for c in self.master.components] == \
             [(c.name, str(c.fmu)) for c in comps]

@@ -54,7 +54,7 @@ def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
           scheduler: str | None = None, fmu_dir: Path = system.DEFAULT_FMU_DIR,
           progress: bool = True, max_cases: int | None = None, client=None,
           on_note: Callable[[str], None] | None = None,
-          executor: ExecutorFactory | None = None) -> SweepOutcome:
+          executor: ExecutorFactory | None = None, fmi_version: int = 2) -> SweepOutcome:
     """Run the cases of ``campaign`` that ``out_dir/cases.csv`` lacks.
 
     ``scheduler`` (a Dask address) or ``client`` runs them on a Dask cluster; else a
@@ -62,14 +62,16 @@ def sweep(campaign: Campaign, out_dir: Path, workers: int | None = None,
     factory of another :class:`~.executor.Executor`, given the FMUs as bytes) replaces
     both.  ``max_cases`` runs at most that many of the missing cases.  ``on_note``
     gets each warning about the folder's files (what was repaired or left out) before
-    any case runs."""
+    any case runs.  ``fmi_version`` (2 or 3): the FMI builds of the FMUs the cases fly
+    (the same results)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     header = columns(campaign)
     lock = _lock(out_dir)
     try:
         return _sweep(campaign, out_dir, header, executor or choose(workers, scheduler, client),
-                      fmu_dir, progress, max_cases, on_note or (lambda note: None))
+                      fmu_dir, progress, max_cases, on_note or (lambda note: None),
+                      fmi_version)
     finally:
         lock.close()
 
@@ -142,7 +144,7 @@ def _open_folder(campaign, out_dir: Path, header: list, on_note):
 
 
 def _sweep(campaign, out_dir, header, executor: ExecutorFactory, fmu_dir, progress,
-           max_cases, on_note) -> SweepOutcome:
+           max_cases, on_note, fmi: int = 2) -> SweepOutcome:
     store, rows, notes = _open_folder(campaign, out_dir, header, on_note)
     skipped = len(rows)
     todo = campaign.n_cases - skipped
@@ -199,7 +201,7 @@ def _sweep(campaign, out_dir, header, executor: ExecutorFactory, fmu_dir, progre
                 bar.update(1)
 
         if todo:
-            bundle = fmu_bundle(fmu_dir, own_fmu_files(campaign.case(0).scenario))
+            bundle = fmu_bundle(fmu_dir, own_fmu_files(campaign.case(0).scenario), fmi)
             executor(bundle).run(handed_out(), on_row)
     except KeyboardInterrupt:
         interrupted = True

@@ -9,8 +9,8 @@ from pathlib import Path
 import click
 
 from ..cli_common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NOT_MET, EXIT_OK, ensure_fmus,
-                          default_out_dir, fail, fmus_option, load_scenario,
-                          prepare_out_dir)
+                          default_out_dir, fail, fmi_version_option, fmus_option,
+                          load_scenario, prepare_out_dir)
 
 
 def _check_out_file(out_file: Path, suffix: str) -> None:
@@ -37,7 +37,7 @@ def _check_out_file(out_file: Path, suffix: str) -> None:
              f"give another --out")
 
 
-def _export_setup(scenario: str, fmu_dir: Path, out_file: Path, suffix: str):
+def _export_setup(scenario: str, fmu_dir: Path, out_file: Path, suffix: str, fmi: int = 2):
     """The scenario's case, a writable ``--out`` and up-to-date FMUs that instantiate
     and initialise with the scenario's parameters, as ``rendezvous run`` starts them (a
     broken one in ``--fmus``, say a syntax error in its script, exits 3 in one line)
@@ -47,10 +47,10 @@ def _export_setup(scenario: str, fmu_dir: Path, out_file: Path, suffix: str):
 
     case = load_scenario(scenario).case
     _check_out_file(out_file, suffix)
-    ensure_fmus(fmu_dir)
+    ensure_fmus(fmu_dir, system.fmu_names(case), fmi)
     try:
         # Ctrl-C only noted while the FMUs' own code runs, acted on between instances
-        with interrupts.held(), system.build_master(case, fmu_dir) as master:
+        with interrupts.held(), system.build_master(case, fmu_dir, fmi=fmi) as master:
             master.start()      # reads every model description, instantiates, initialises
     except FMUFileError as exc:
         fail(str(exc), EXIT_FAILED)
@@ -82,13 +82,15 @@ def _export_command(name: str, short_help: str, suffix: str):
 
 
 @_export_command("export-ssp", "Write a scenario's system as an SSP 1.0 archive.", ".ssp")
-def export_ssp(scenario: str, out_file: Path, fmu_dir: Path) -> None:
-    """Write SCENARIO's system as an SSP 1.0 archive: the FMUs, components,
-    connectors with units, connections and the scenario's parameter values (SSV
-    parameter set 'scenario')."""
+@fmi_version_option()
+def export_ssp(scenario: str, out_file: Path, fmu_dir: Path, fmi_version: int) -> None:
+    """Write SCENARIO's system as an SSP 1.0 archive: the FMUs (their FMI 2.0 or, with
+    --fmi-version 3, FMI 3.0 builds), components, connectors with units, connections
+    and the scenario's parameter values (SSV parameter set 'scenario')."""
     from . import ssp
-    case = _export_setup(scenario, fmu_dir, out_file, ".ssp")
-    path = _export("SSP archive", out_file, lambda: ssp.export_ssp(case, fmu_dir, out_file))
+    case = _export_setup(scenario, fmu_dir, out_file, ".ssp", fmi_version)
+    path = _export("SSP archive", out_file,
+                   lambda: ssp.export_ssp(case, fmu_dir, out_file, fmi=fmi_version))
     click.echo(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): parameter set "
                f"'{ssp.PARAMETER_SET}', step {case.step:g} s, stop time {case.stop_time:g} s")
 

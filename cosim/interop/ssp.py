@@ -51,6 +51,9 @@ PARAMETER_SET = "scenario"
 SYSTEM_NAME = "rendezvous"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
 _FMI_TYPES = ("Real", "Integer", "Boolean", "String")
+#: The SSP 1.0 type of an FMI 3.0 variable element (SSP 1.0 names FMI 2.0's types).
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean",
+               "String": "String"}
 
 
 class SspError(ValueError):
@@ -78,13 +81,16 @@ class _FmuInterface:
             self.units[unit.get("name")] = dict(base.attrib) if base is not None else {}
         self.variables: dict[str, tuple[str, str, str | None]] = {}   # name -> (causality, type, unit)
         self.order: list[str] = []
-        for sv in root.iterfind("ModelVariables/ScalarVariable"):
-            type_elem = next((c for c in sv if c.tag in _FMI_TYPES), None)
-            if type_elem is None:
-                continue
-            self.variables[sv.get("name")] = (sv.get("causality", "local"), type_elem.tag,
-                                              type_elem.get("unit"))
-            self.order.append(sv.get("name"))
+        if self.fmi_version == "3.0":    # <Float64 name=... unit=...> and the like
+            typed = [(v, _FMI3_TYPES[v.tag], v) for v in root.iterfind("ModelVariables/*")
+                     if v.tag in _FMI3_TYPES]
+        else:                           # <ScalarVariable name=...><Real unit=.../>
+            typed = [(sv, t.tag, t) for sv in root.iterfind("ModelVariables/ScalarVariable")
+                     for t in sv if t.tag in _FMI_TYPES]
+        for var, fmi_type, type_elem in typed:
+            self.variables[var.get("name")] = (var.get("causality", "local"), fmi_type,
+                                               type_elem.get("unit"))
+            self.order.append(var.get("name"))
 
     def variable(self, instance: str, name: str):
         if name not in self.variables:
@@ -139,15 +145,18 @@ def parameter_set_xml(parameters: dict, interface: _FmuInterface, instance: str)
 
 def system_structure(case: Case, fmu_dir: Path, *, name: str | None = None,
                      sources: dict[str, str] | None = None,
-                     components=None, connections=None) -> tuple[bytes, dict[str, bytes | Path]]:
-    """(SystemStructure.ssd, {archive path: bytes or FMU file}) for ``case``.
+                     components=None, connections=None,
+                     fmi: int = 2) -> tuple[bytes, dict[str, bytes | Path]]:
+    """(SystemStructure.ssd, {archive path: bytes or FMU file}) for ``case``, on the
+    FMI ``fmi`` (2 or 3) builds of the FMUs in ``fmu_dir``.
 
     ``sources`` maps instance names to a component ``source`` other than the
     bundled ``resources/<Model>.fmu`` (e.g. Ecos's ``proxyfmu://localhost?file=...``
     to run that instance in a separate process)."""
     from .. import system
 
-    comps = list(components if components is not None else system.components(case, fmu_dir))
+    comps = list(components if components is not None
+                 else system.components(case, fmu_dir, fmi=fmi))
     conns: list[Connection] = list(connections if connections is not None
                                    else system.connections(case))
     interfaces: dict[Path, _FmuInterface] = {}

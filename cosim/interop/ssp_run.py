@@ -42,6 +42,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import slave
 from ..master import MAX_DESCRIPTION_BYTES, Component, Connection
 from . import archive
 from .ssp import EXPERIMENT_ANNOTATION, NS
@@ -70,6 +71,14 @@ def _prefixed(tag: str) -> str:
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 _FMI_TYPES = ("Real", "Integer", "Boolean", "String")
+#: The SSP 1.0 type (FMI 2.0's name) of each kind of variable the master handles
+#: (an FMI 3.0 Float64 is an ssv:Real, an Int32 an ssv:Integer).
+_SSP_TYPES = {slave.FLOAT: "Real", slave.INT: "Integer", slave.BOOL: "Boolean",
+              slave.STRING: "String"}
+
+
+def _ssp_type(variable) -> str | None:
+    return _SSP_TYPES.get(slave.kind_of(variable))
 
 
 @dataclass
@@ -274,7 +283,7 @@ def _convert(value: float, unit: str | None, target: str | None, tables: list,
 
 
 def _value(kind: str, text: str | None, variable, what: str):
-    if variable.type != kind:
+    if _ssp_type(variable) != kind:
         raise SspError(f"{what}: an ssv:{kind} value for a variable of type {variable.type}")
     try:
         if kind == "Real":
@@ -359,10 +368,10 @@ def read_ssp(path: str | Path, workdir: str | Path) -> SspSystem:
             except Exception as exc:
                 raise SspError(f"{c_where}: {member} is not a valid FMU "
                                f"({' '.join(str(exc).split())})") from None
-            if md.fmiVersion != "2.0" or md.coSimulation is None:
+            if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
                 raise _unsupported(elem, where, f"{member} is FMI {md.fmiVersion}"
                                    f"{'' if md.coSimulation else ' model exchange'}; only "
-                                   f"FMI 2.0 co-simulation FMUs run on this master")
+                                   f"FMI 2.0 and 3.0 co-simulation FMUs run on this master")
             descriptions[name] = md
             unit_tables[name] = _md_units(md)
             components.append((name, elem, member))
@@ -524,7 +533,7 @@ def outputs_of(ssp: SspSystem) -> list[str]:
     """Every output of every component, ``instance.variable``, in declaration order."""
     return [f"{c.name}.{v.name}" for c in ssp.components
             for v in ssp.descriptions[c.name].modelVariables
-            if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+            if v.causality == "output" and _ssp_type(v) in ("Real", "Integer", "Boolean")]
 
 
 def step_and_stop(ssp: SspSystem, step: float | None, stop_time: float | None) -> tuple:
