@@ -327,13 +327,7 @@ def ensure_fmus(fmu_dir: Path = DEFAULT_FMU_DIR, names=FMU_NAMES, announce=None,
                else "none there yet" if missing else "built from other sources")
         announce(f"building the FMUs into {fmu_dir.resolve()}/ ({why}; --fmus DIR "
                  f"builds them elsewhere)")
-    # the build's name of each missing FMU: its versioned name where that is an FMU
-    # of its own in the build, else its name (the build writes every version of it)
-    specs = {spec.name for spec in build.FMU_SPECS}
-    to_build = list(dict.fromkeys(build.versioned_name(n, fmi)
-                                  if build.versioned_name(n, fmi) in specs else n
-                                  for n in missing))
-    built = build.build_fmus(fmu_dir, None if stale else to_build)
+    built = build.build_fmus(fmu_dir, None if stale else missing)   # both FMI versions
     build.write_fingerprint(fmu_dir)
     return built
 
