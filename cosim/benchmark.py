@@ -70,15 +70,16 @@ def in_process_note(case: Case) -> str | None:
             f"(the in-process engine flies the project's own models)")
 
 
-def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3):
+def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3, fmi_version: int = 2):
     """(in-process Timing, FMU Timing, results identical) of ``case``, the two engines
     interleaved ``repeats`` times; with an own aircraft FMU (:func:`in_process_note`)
     only the FMU path: (None, FMU Timing, None).  Raises RuntimeError if a run fails.
-    The FMUs in ``fmu_dir`` must be built."""
+    The FMUs in ``fmu_dir`` (their FMI ``fmi_version`` builds) must be built."""
     fmi = Timing()
     ref = Timing() if in_process_note(case) is None else None
     identical = True if ref is not None else None
-    engines = [(fmi, lambda: api.simulate(case, "fmi", fmu_dir=fmu_dir, build=False))]
+    engines = [(fmi, lambda: api.simulate(case, "fmi", fmu_dir=fmu_dir, build=False,
+                                          fmi_version=fmi_version))]
     if ref is not None:
         engines.insert(0, (ref, lambda: api.simulate(case, "reference")))
     for _ in range(repeats):
@@ -96,11 +97,12 @@ def measure_engines(case: Case, fmu_dir: Path, repeats: int = 3):
     return ref, fmi, identical if ref is not None else None
 
 
-def measure_sixdof(case: Case, fmu_dir: Path):
+def measure_sixdof(case: Case, fmu_dir: Path, fmi_version: int = 2):
     """(through the FMUs, in-process) Timings of ``case`` with the 6-DOF plant, once each."""
     six = dataclasses.replace(case, plant="jsbsim")
     out = []
-    for run in (lambda: api.simulate(six, "fmi", fmu_dir=fmu_dir, build=False),
+    for run in (lambda: api.simulate(six, "fmi", fmu_dir=fmu_dir, build=False,
+                                     fmi_version=fmi_version),
                 lambda: api.simulate(six, "reference")):
         result, cpu = _timed(run)
         if result.error:
@@ -109,7 +111,8 @@ def measure_sixdof(case: Case, fmu_dir: Path):
     return tuple(out)
 
 
-def measure_command(scenario: str, fmu_dir: Path, repeats: int = 1) -> tuple[list, list]:
+def measure_command(scenario: str, fmu_dir: Path, repeats: int = 1,
+                    fmi_version: int = 2) -> tuple[list, list]:
     """(wall s, CPU s) of each of ``repeats`` runs of the whole ``rendezvous run SCENARIO
     --quiet`` command in a fresh interpreter (start, build check, run, results.csv,
     summary.json, both plots), with the FMUs in ``fmu_dir`` already built."""
@@ -120,7 +123,8 @@ def measure_command(scenario: str, fmu_dir: Path, repeats: int = 1) -> tuple[lis
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             proc = subprocess.run([sys.executable, "-c", code, "run", scenario, "--out",
-                                   str(Path(tmp) / "out"), "--fmus", str(fmu_dir), "--quiet"],
+                                   str(Path(tmp) / "out"), "--fmus", str(fmu_dir), "--quiet",
+                                   "--fmi-version", str(fmi_version)],
                                   capture_output=True, text=True)
             walls.append(time.perf_counter() - t0)
             after = resource.getrusage(resource.RUSAGE_CHILDREN)

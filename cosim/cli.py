@@ -324,7 +324,9 @@ def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path, fmi:
 @click.option("--no-sixdof", is_flag=True, help="skip the 6-DOF runs (about 10 s)")
 @click.option("--no-command", is_flag=True,
               help="skip timing the whole rendezvous run command")
-def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command: bool) -> None:
+@fmi_version_option()
+def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command: bool,
+          fmi_version: int) -> None:
     """Time SCENARIO (default fig2) in-process and through the FMUs and the fmpy master
     (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
     command, with the machine's load average beside them.  Figures are CPU time of the
@@ -339,14 +341,15 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     sc = load_scenario(scenario)
     case = sc.case
     note = benchmark.in_process_note(case)
-    ensure_fmus(fmu_dir)
+    ensure_fmus(fmu_dir, fmi=fmi_version)
     if not no_sixdof and note is None:
-        ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF)
+        ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF, fmi_version)
     instances = len(system.components(case, fmu_dir))
-    click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved")
+    click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved"
+               + (f", FMI {fmi_version}.0 FMUs" if fmi_version != 2 else ""))
     click.echo(f"  {benchmark.load_text()} (before)")
     try:
-        ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeat)
+        ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeat, fmi_version)
     except (FMUFileError, RuntimeError) as exc:   # a broken FMU in --fmus, a failed run
         _fail(str(exc), EXIT_FMU_FAILED)
     except MasterError as exc:
@@ -362,7 +365,7 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
                    f"an own aircraft FMU")
     elif not no_sixdof:
         try:
-            six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir)
+            six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir, fmi_version)
         except (FMUFileError, RuntimeError) as exc:
             _fail(str(exc), EXIT_FMU_FAILED)
         except MasterError as exc:
@@ -372,7 +375,7 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
         click.echo(f"  {benchmark.load_text()}")
     if not no_command:
         try:
-            walls, cpus = benchmark.measure_command(scenario, fmu_dir, repeat)
+            walls, cpus = benchmark.measure_command(scenario, fmu_dir, repeat, fmi_version)
         except RuntimeError as exc:
             _fail(str(exc), EXIT_FMU_FAILED)
         for line in benchmark.command_lines(scenario, walls, cpus):

@@ -82,12 +82,12 @@ def test_an_fmi3_guidance_among_fmi2_fmus_flies_the_fmi2_rows_in_both_loops(fmu_
 
 
 # --- the option and its errors ------------------------------------------------------------
-@pytest.mark.parametrize("command", ["run", "export-ssp", "sweep"])
+@pytest.mark.parametrize("command", ["run", "export-ssp", "sweep", "bench"])
 def test_each_command_that_flies_the_fmus_takes_fmi_version(command):
     code, out = invoke(command, "--help")
     assert code == 0
     assert "--fmi-version [2|3]" in out and "[default: 2]" in out
-    code, out = invoke(command, "fig2", "--fmi-version", "4", "--out", "x.ssp")
+    code, out = invoke(command, "fig2", "--fmi-version", "4")
     assert code == 2 and "--fmi-version" in out and "'4' is not one of '2', '3'" in out
 
 
