@@ -244,9 +244,12 @@ def build_master(case: Case, fmu_dir: Path = DEFAULT_FMU_DIR, order=None,
                  fmi: int = 2) -> Master:
     """The master of ``case``'s system on the FMI ``fmi`` builds of the FMUs in
     ``fmu_dir`` (:class:`MissingFmu` if one is not there)."""
-    check_fmus(fmu_dir, fmu_names(case), fmi)
-    return Master(components(case, fmu_dir, fmi=fmi), connections(case), step=case.step,
-                  order=order)
+    comps = components(case, fmu_dir, fmi=fmi)
+    if fmi != 2:    # the project's FMUs the system flies (not an own aircraft FMU)
+        used = {Path(c.fmu) for c in comps}
+        check_fmus(fmu_dir, [n for n in fmu_names(case) if fmu_file(fmu_dir, n, fmi) in used],
+                   fmi)
+    return Master(comps, connections(case), step=case.step, order=order)
 
 
 def run(case: Case, master: Master, record_every: int = 1, progress=None,
