@@ -26,6 +26,7 @@ typedef void (*BridgeLogger)(void);   /* the host's logger, of the binary's FMI 
 /* What makes a binary's instances FMI 2.0 or FMI 3.0 ones. */
 typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
+    const char *factory;            /* its function that creates an instance */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
     /* its doStep that takes and returns the buffered values (see ValueBuffer), or
      * NULL: no buffer */
@@ -95,6 +96,34 @@ struct BridgeInstance {
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
 };
+
+/* ------------------------------------------------------------ an FMI function */
+/* The start (ENTER) and the end (LEAVE) of a binary's FMI function: the instance
+ * BI_HANDLE (the function's argument, a name each binary defines) checked, an error
+ * without it, and the GIL taken and given back.  With the value buffer, ENTER_READ
+ * hands it the inputs set in C first (a call that changes no value), ENTER_CHANGE
+ * also stops serving from the buffer until the next doStep (a call that may change
+ * values or the life-cycle state); BI_REAL_SETTER names the Real setter in messages. */
+#define ENTER(function)                                                         \
+    BridgeInstance *comp = bi_checked(BI_HANDLE);                               \
+    if (!comp) return (int)BI_ERROR;                                            \
+    int gil = py.PyGILState_Ensure();                                           \
+    (void)function
+
+#define LEAVE(value)                                                            \
+    do {                                                                        \
+        int leave_status_ = (value); /* evaluated with the GIL held */          \
+        py.PyGILState_Release(gil);                                             \
+        return leave_status_;                                                   \
+    } while (0)
+
+#define ENTER_READ(function)                                                    \
+    ENTER(function);                                                            \
+    if (bi_buffer_flush(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
+
+#define ENTER_CHANGE(function)                                                  \
+    ENTER(function);                                                            \
+    if (bi_buffer_leave(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
 
 /* ------------------------------------------------------------ registry (no GIL) */
 /* The live instance `handle` points to, or NULL. */
