@@ -25,7 +25,8 @@ from .units import DEG, FPS2  # noqa: E402
 from .cli_common import (EXIT_FAILED as EXIT_FMU_FAILED, EXIT_INTERRUPTED,  # noqa: E402
                          EXIT_INVALID, EXIT_NOT_MET as EXIT_NO_RENDEZVOUS,
                          EXIT_OK as EXIT_RENDEZVOUS, ensure_fmus, fail as _fail,
-                         default_out_dir, fmus_option, load_scenario, lock_out_dir,
+                         default_out_dir, fmi_version_option, fmus_option, load_scenario,
+                         lock_out_dir,
                          prepare_out_dir, unlock_out_dirs)
 
 
@@ -129,12 +130,13 @@ def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained:
 @click.option("--coupling", type=click.Choice(["jacobi", "gauss-seidel"]), default="jacobi",
               show_default=True, help="master coupling (fmi engine)")
 @fmus_option()
+@fmi_version_option()
 @click.option("--quiet", is_flag=True, help="no progress bar")
 @click.option("--compare", is_flag=True,
               help="also fly the other plant (point mass or 6-DOF) and write "
                    "pointmass_vs_6dof.png overlaying both runs' tracks")
 def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, coupling: str,
-        fmu_dir: Path, quiet: bool, compare: bool) -> None:
+        fmu_dir: Path, fmi_version: int, quiet: bool, compare: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped name; default fig2) to rendezvous.
 
     Exit status: 0 rendezvous declared, 1 stop time reached without it, 2 invalid
@@ -143,14 +145,15 @@ def run(scenario: str, out_dir: Path | None, plant: str | None, engine: str, cou
     # master's steps: never inside an FMU or a file being written (cosim.interrupts)
     try:
         with interrupts.held():
-            _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare)
+            _run(scenario, out_dir, plant, engine, coupling, fmu_dir, quiet, compare,
+                 fmi_version)
     finally:
         unlock_out_dirs()
         interrupts.finish()     # an error exit too: its ending is decided
 
 
 def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
-         coupling: str, fmu_dir: Path, quiet: bool, compare: bool) -> None:
+         coupling: str, fmu_dir: Path, quiet: bool, compare: bool, fmi: int = 2) -> None:
     from . import api
     sc = load_scenario(scenario)
     plant = plant or sc.plant
@@ -163,14 +166,15 @@ def _run(scenario: str, out_dir: Path | None, plant: str | None, engine: str,
     figures = plot_worker.start()   # imports matplotlib on the other core meanwhile
     try:
         _run_scenario(scenario, sc, case, plant, out_dir, engine, coupling, fmu_dir, quiet,
-                      compare, figures)
+                      compare, figures, fmi)
     finally:
         if figures is not None:
             figures.close()
 
 
 def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine: str,
-                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures) -> None:
+                  coupling: str, fmu_dir: Path, quiet: bool, compare: bool, figures,
+                  fmi: int = 2) -> None:
     from . import api, plot_worker
     given = out_dir is not None
     out_dir = out_dir or default_out_dir(typed, "scenario")
@@ -185,7 +189,7 @@ def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine
         interrupts.check()
         try:
             progress = None if quiet else _Progress(sc.case.stop_time)
-            result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder)
+            result = _simulate(case, plant, engine, coupling, fmu_dir, progress, holder, fmi)
         finally:
             if progress is not None:
                 progress.close()
@@ -210,7 +214,7 @@ def _run_scenario(typed: str, sc, case, plant: str, out_dir: Path | None, engine
             from . import compare as compare_mod
             other = "point-mass" if plant == "jsbsim" else "jsbsim"
             results = {plant: result}
-            results[other] = _run_plant(case, other, engine, coupling, fmu_dir)
+            results[other] = _run_plant(case, other, engine, coupling, fmu_dir, fmi)
             if results[other].error and results[other].error.startswith("interrupted"):
                 raise KeyboardInterrupt
             with interrupts.allowed():
@@ -264,7 +268,7 @@ def _save_summary(out_dir: Path, sc, plant: str, result) -> None:
 
 
 def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progress,
-              holder: dict):
+              holder: dict, fmi: int = 2):
     """One run of ``case``; the master goes into ``holder`` as soon as it exists.  An
     FMU in ``fmu_dir`` that cannot be opened raises FMUFileError."""
     from . import api, system
@@ -275,9 +279,10 @@ def _simulate(case, plant: str, engine: str, coupling: str, fmu_dir: Path, progr
                 return api.simulate(case, engine, coupling, fmu_dir, build=False,
                                     progress=progress)
         with interrupts.allowed():  # the build runs in subprocesses: Ctrl-C stops it at once
-            ensure_fmus(fmu_dir, system.fmu_names(case))
+            ensure_fmus(fmu_dir, system.fmu_names(case), fmi)
         return api.simulate(case, engine, coupling, fmu_dir, build=False, progress=progress,
-                            on_master=lambda m: holder.__setitem__("master", m))
+                            on_master=lambda m: holder.__setitem__("master", m),
+                            fmi_version=fmi)
     except FMUFileError:
         raise
     except scenario_mod.ScenarioError as exc:   # e.g. an aircraft FMU on --engine reference
@@ -303,11 +308,12 @@ def _interrupted_result(master, wall_time: float, result=None):
     return Result(columns, False, None, t, steps, wall_time, {}, error)
 
 
-def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
+def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path, fmi: int = 2):
     """``case`` flown with ``plant`` (no progress bar), for --compare: through the API,
     so an aircraft with its own FMU flies it in this run too."""
     from . import api
-    return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir)
+    return api.simulate(dataclasses.replace(case, plant=plant), engine, coupling, fmu_dir,
+                        fmi_version=fmi)
 
 
 @main.command(short_help="Time a scenario: in-process, through the FMUs, 6-DOF, whole run.")
@@ -318,7 +324,9 @@ def _run_plant(case, plant: str, engine: str, coupling: str, fmu_dir: Path):
 @click.option("--no-sixdof", is_flag=True, help="skip the 6-DOF runs (about 10 s)")
 @click.option("--no-command", is_flag=True,
               help="skip timing the whole rendezvous run command")
-def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command: bool) -> None:
+@fmi_version_option()
+def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command: bool,
+          fmi_version: int) -> None:
     """Time SCENARIO (default fig2) in-process and through the FMUs and the fmpy master
     (interleaved), the 6-DOF plant through the FMUs, and the whole rendezvous run
     command, with the machine's load average beside them.  Figures are CPU time of the
@@ -333,14 +341,15 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
     sc = load_scenario(scenario)
     case = sc.case
     note = benchmark.in_process_note(case)
-    ensure_fmus(fmu_dir)
+    ensure_fmus(fmu_dir, fmi=fmi_version)
     if not no_sixdof and note is None:
-        ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF)
+        ensure_fmus(fmu_dir, system.FMU_NAMES_6DOF, fmi_version)
     instances = len(system.components(case, fmu_dir))
-    click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved")
+    click.echo(f"rendezvous bench: {case.name}, {repeat} run(s) of each engine, interleaved"
+               + (f", FMI {fmi_version}.0 FMUs" if fmi_version != 2 else ""))
     click.echo(f"  {benchmark.load_text()} (before)")
     try:
-        ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeat)
+        ref, fmi, same = benchmark.measure_engines(case, fmu_dir, repeat, fmi_version)
     except (FMUFileError, RuntimeError) as exc:   # a broken FMU in --fmus, a failed run
         _fail(str(exc), EXIT_FMU_FAILED)
     except MasterError as exc:
@@ -356,7 +365,7 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
                    f"an own aircraft FMU")
     elif not no_sixdof:
         try:
-            six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir)
+            six_fmu, six_ref = benchmark.measure_sixdof(case, fmu_dir, fmi_version)
         except (FMUFileError, RuntimeError) as exc:
             _fail(str(exc), EXIT_FMU_FAILED)
         except MasterError as exc:
@@ -366,7 +375,7 @@ def bench(scenario: str, fmu_dir: Path, repeat: int, no_sixdof: bool, no_command
         click.echo(f"  {benchmark.load_text()}")
     if not no_command:
         try:
-            walls, cpus = benchmark.measure_command(scenario, fmu_dir, repeat)
+            walls, cpus = benchmark.measure_command(scenario, fmu_dir, repeat, fmi_version)
         except RuntimeError as exc:
             _fail(str(exc), EXIT_FMU_FAILED)
         for line in benchmark.command_lines(scenario, walls, cpus):
