@@ -93,18 +93,26 @@ def main() -> None:
 @click.option("--self-contained", "self_contained", is_flag=True,
               help="bundle a Python runtime into every FMU: it then runs on machines "
                    "without Python")
+@click.option("--platforms", default="linux64", show_default=True, metavar="LIST",
+              help="with --self-contained: the platforms each FMU carries a binary and "
+                   "runtime for, comma-separated (linux64, win64)")
 @click.argument("names", nargs=-1)
-def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained: bool) -> None:
+def build(fmu_dir: Path, old_out_dir: Path | None, names: tuple, self_contained: bool,
+          platforms: str) -> None:
     """Build the FMUs (all, or the NAMES given): pythonfmu/pythonfmu3 slaves with the
     project's own binary, compiled with the machine's C compiler."""
     from fmus import build as build_mod
     out_dir = old_out_dir or fmu_dir
     t0 = time.perf_counter()
     try:
+        from fmus import runtime_bundle
+        wanted = runtime_bundle.check_platforms(platforms.split(","))
+        if wanted != runtime_bundle.PLATFORMS[:1] and not self_contained:
+            _fail(f"--platforms {platforms}: a win64 binary comes with the FMU's own Python "
+                  f"runtime only: add --self-contained")
         paths = build_mod.build_fmus(out_dir, list(names) or None)
         if self_contained:
-            from fmus import runtime_bundle
-            paths = runtime_bundle.make_self_contained_all([(p, p) for p in paths])
+            paths = runtime_bundle.make_self_contained_all([(p, p) for p in paths], wanted)
     except build_mod.BuildError as exc:      # runtime_bundle.BundleError among them
         _fail(str(exc))
     for p in paths:

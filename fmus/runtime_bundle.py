@@ -13,6 +13,9 @@ into one that runs on a machine without Python.  It adds, under
                              (only those that need nothing beyond the C library)
 ``site-packages/``           the third-party packages of the FMU's ``requires``
 
+(with ``platforms`` naming ``win64`` also the Windows binary and runtime: see
+:mod:`fmus.runtime_windows`)
+
 and rewrites ``resources/rendezvous_runtime.cfg`` with paths relative to
 ``resources/`` and ``self_contained=1``: the binary then loads that libpython and
 no other, with an isolated configuration (see ``native/python_runtime.c``).  The
@@ -42,7 +45,7 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, List, Tuple
 
-from fmus import binary as fmu_binary, scratch, source_listing
+from fmus import binary as fmu_binary, runtime_windows, scratch, source_listing
 from fmus.build import FMU_SPECS, BuildError, file_mode
 from fmus.fmi_bridge_common import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
@@ -75,6 +78,22 @@ EXCLUDED = ("test", "tkinter", "idlelib", "turtledemo", "ensurepip", "lib2to3", 
 
 class BundleError(BuildError):
     """A self-contained FMU cannot be made (message says why and what to do)."""
+
+
+#: The platforms a self-contained FMU can carry; the first is this machine's own and
+#: is always there.
+PLATFORMS = ("linux64", "win64")
+
+
+def check_platforms(platforms: Iterable[str]) -> tuple:
+    """``platforms`` as a tuple, checked: known names, this machine's among them."""
+    platforms = tuple(dict.fromkeys(p.strip() for p in platforms if p.strip()))
+    unknown = [p for p in platforms if p not in PLATFORMS]
+    if unknown or PLATFORMS[0] not in platforms:
+        raise BundleError(f"platforms: {', '.join(platforms) or 'none'} given; allowed: "
+                          f"{', '.join(PLATFORMS)}, with {PLATFORMS[0]} (the binary built "
+                          f"on this machine) always among them")
+    return platforms
 
 
 def _stdlib_dirs() -> Tuple[Path, Path]:
@@ -240,6 +259,22 @@ PACKAGE_DATA = {"jsbsim": (("aircraft", "engine", "systems", "scripts"), _jsbsim
 PLACEHOLDERS = {"jsbsim": {"numpy": Path(__file__).resolve().parent / "numpy_placeholder.py"}}
 
 
+def _keeps_data(package: str, rel: Path) -> bool:
+    """Whether the file ``rel`` (inside the package folder) of ``package`` is one a
+    self-contained FMU carries (:data:`PACKAGE_DATA`)."""
+    data, select = PACKAGE_DATA.get(package, ((), None))
+    if not rel.parts or rel.parts[0] not in data:
+        return True
+    return rel in _kept_data(package)
+
+
+@functools.lru_cache(maxsize=None)
+def _kept_data(package: str) -> frozenset:
+    data, select = PACKAGE_DATA.get(package, ((), None))
+    spec = importlib.util.find_spec(package)
+    return frozenset(select(Path(spec.origin).parent)) if select and spec else frozenset()
+
+
 def host_minors() -> Tuple[int, ...]:
     """The CPython 3 minor versions the FMU binary runs on (the table of
     ``native/python_config_layout.h``): a self-contained FMU carries its packages'
@@ -392,13 +427,21 @@ class Runtime:
     """What every self-contained FMU of one build carries, made once: the stripped
     libpython, the zipped standard-library subset, the extension modules."""
 
-    def __init__(self, folder: Path, resources_dirs: List[Path], packages: Iterable[str] = ()):
+    def __init__(self, folder: Path, resources_dirs: List[Path], packages: Iterable[str] = (),
+                 platforms: Iterable[str] = PLATFORMS[:1]):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.packages = {p: package_files(p) for p in packages}
         roots = {files[0][0].parents[len(files[0][1].parts) - 1] for files in
                  self.packages.values() if files}
         modules = needed_modules(resources_dirs, list(self.packages), sorted(roots))
+        self.windows = None
+        if "win64" in check_platforms(platforms):
+            try:
+                self.windows = runtime_windows.WindowsRuntime(
+                    [name for name, _ in modules], list(self.packages), _keeps_data)
+            except runtime_windows.WindowsPartError as exc:
+                raise BundleError(str(exc)) from None
         self.library = self.folder / "libpython"
         _copy_stripped(_libpython(), self.library)
         stdlib, dynload = _stdlib_dirs()
@@ -431,6 +474,9 @@ class Runtime:
                                   f'needsExecutionTool="true" (not an FMU of this build)')
             xml = xml.replace(b'needsExecutionTool="true"', b'needsExecutionTool="false"', 1)
             xml = source_listing.without_fmi2_listing(xml)   # no sources/ (see below)
+            sources = tuple((n[len("sources/"):], zin.read(n)) for n in sorted(zin.namelist())
+                            if n.startswith("sources/") and n.endswith((".c", ".h")))
+            model_id = ET.fromstring(xml).find("CoSimulation").get("modelIdentifier")
             partial = scratch.partial_file(dst)
             try:
                 with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zout:
@@ -443,9 +489,16 @@ class Runtime:
                         zout.writestr(info.filename, zin.read(info),
                                       compress_type=zipfile.ZIP_DEFLATED)
                     requires = _requires(cfg["module"])
-                    zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}",
-                                  _runtime_config(cfg["guid"], cfg["module"], bool(requires),
-                                                  sorted(self.libraries)))
+                    config = _runtime_config(cfg["guid"], cfg["module"], bool(requires),
+                                             sorted(self.libraries))
+                    if self.windows is not None:
+                        try:
+                            config += self.windows.write(
+                                zout, model_id, fmi, sources, requires, PLACEHOLDERS,
+                                PLACEHOLDER_FOLDER, _licence_folder(fmi))
+                        except runtime_windows.WindowsPartError as exc:
+                            raise BundleError(f"{src}: {exc}") from None
+                    zout.writestr(f"resources/{fmu_binary.RUNTIME_CONFIG}", config)
                     for package in requires:
                         for name, source in PLACEHOLDERS.get(package, {}).items():
                             zout.write(source, f"resources/{PLACEHOLDER_DIR}/{name}/__init__.py")
@@ -483,10 +536,12 @@ def _requires(module: str) -> tuple:
     return ()
 
 
-def make_self_contained_all(pairs) -> List[Path]:
+def make_self_contained_all(pairs, platforms: Iterable[str] = PLATFORMS[:1]) -> List[Path]:
     """Write each (src, dst) of ``pairs``: FMUs built by this project, made
     self-contained with one runtime for all (the standard-library modules any of
-    them needs).  Returns the written paths.  Raises :class:`BundleError`."""
+    them needs), carrying the binaries and runtimes of ``platforms`` (of
+    :data:`PLATFORMS`).  Returns the written paths.  Raises :class:`BundleError`."""
+    platforms = check_platforms(platforms)
     pairs = [(Path(a), Path(b)) for a, b in pairs]
     with tempfile.TemporaryDirectory() as tmp:
         dirs = []
@@ -504,11 +559,12 @@ def make_self_contained_all(pairs) -> List[Path]:
             with zipfile.ZipFile(src) as z:
                 cfg = _read_config(z.read(f"resources/{fmu_binary.RUNTIME_CONFIG}").decode())
             packages.update(_requires(cfg["module"]))
-        runtime = Runtime(Path(tmp) / "runtime", dirs, sorted(packages)) if pairs else None
+        runtime = Runtime(Path(tmp) / "runtime", dirs, sorted(packages),
+                          platforms) if pairs else None
         return [runtime.write(src, dst) for src, dst in pairs]
 
 
-def make_self_contained(src: Path, dst: Path) -> Path:
+def make_self_contained(src: Path, dst: Path, platforms: Iterable[str] = PLATFORMS[:1]) -> Path:
     """Write ``dst``: the FMU ``src`` (built by this project) with its own Python
-    runtime.  Raises :class:`BundleError`."""
-    return make_self_contained_all([(src, dst)])[0]
+    runtime (per platform of ``platforms``).  Raises :class:`BundleError`."""
+    return make_self_contained_all([(src, dst)], platforms)[0]

@@ -31,6 +31,37 @@ def fmus(tmp_path_factory):
     return built
 
 
+@pytest.fixture(scope="session")
+def sc_fmus(fmus, tmp_path_factory):
+    """The session's FMUs and the FMI 3.0 guidance FMU made self-contained (written
+    under umask 022), with their win64 part where this machine can make and run it
+    (``wine_support.missing``): name -> BuiltFmu.  tests/test_self_contained.py runs
+    their Linux side, tests/test_win64.py their Windows side."""
+    import os
+
+    from fmpy import extract
+
+    import wine_support
+    from fmu_support import FMU_NAMES, BuiltFmu
+    from fmus import runtime_bundle
+    from fmus.build import build_fmus
+
+    out = tmp_path_factory.mktemp("self_contained")
+    (fmi3,) = build_fmus(out / "ordinary", [wine_support.FMI3_NAME])
+    pairs = [(fmus[n].path, out / f"{n}.fmu") for n in FMU_NAMES] + [(fmi3, out / fmi3.name)]
+    platforms = ("linux64",) if wine_support.missing() else ("linux64", "win64")
+    old = os.umask(0o022)
+    try:
+        made = runtime_bundle.make_self_contained_all(pairs, platforms)
+    finally:
+        os.umask(old)
+    built = {p.stem: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / f"{p.stem}_unzipped"))))
+             for p in made}
+    built[wine_support.FMI3_NAME + ":ordinary"] = BuiltFmu(
+        fmi3, str(extract(str(fmi3), unzipdir=str(out / "ordinary_unzipped"))))
+    return built
+
+
 @pytest.fixture
 def open_instances():
     """Factory of fmu_support.Instance objects, all terminated and freed at the end."""

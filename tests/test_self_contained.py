@@ -25,7 +25,7 @@ from fmpy import extract, read_model_description
 
 import sandbox
 from fmu_support import FMU_NAMES, BuiltFmu
-from fmus import runtime_bundle
+from fmus import runtime_bundle, runtime_windows
 from test_native_host import H, INPUTS, STEPS, TYPES, _binary, _fmpy_run
 
 HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
@@ -37,21 +37,6 @@ MAX_JSBSIM_BYTES = 25 * 1024 * 1024
 JSBSIM_STEPS = 800
 
 pytestmark = pytest.mark.skipif(bool(sandbox.available()), reason=sandbox.available())
-
-
-@pytest.fixture(scope="module")
-def sc_fmus(fmus, tmp_path_factory):
-    """The session's FMUs made self-contained: name -> BuiltFmu (with the .fmu's
-    mode as written under umask 022)."""
-    out = tmp_path_factory.mktemp("self_contained")
-    old = os.umask(0o022)
-    try:
-        made = dict(zip(FMU_NAMES, runtime_bundle.make_self_contained_all(
-            [(fmus[n].path, out / f"{n}.fmu") for n in FMU_NAMES])))
-    finally:
-        os.umask(old)
-    return {n: BuiltFmu(p, str(extract(str(p), unzipdir=str(out / f"{n}_unzipped"))))
-            for n, p in made.items()}
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +145,10 @@ def test_what_a_self_contained_fmu_declares_and_carries(sc_fmus, name):
     fmu = sc_fmus[name]
     path = Path(fmu.path)
     budget = MAX_JSBSIM_BYTES if name == "JSBSimAircraft" else MAX_PURE_BYTES
-    assert path.stat().st_size <= budget, path.stat().st_size
+    with zipfile.ZipFile(path) as z:   # the win64 part (when the session made it: test_win64)
+        win = sum(i.compress_size for i in z.infolist() if i.filename.startswith(
+            ("binaries/win64/", f"resources/{runtime_windows.HOME}/")))
+    assert path.stat().st_size - win <= budget, path.stat().st_size
     assert stat.S_IMODE(path.stat().st_mode) == 0o644          # the umask's, not 0600
     md = read_model_description(str(path))
     assert md.coSimulation.needsExecutionTool is False

@@ -124,12 +124,7 @@ static const BridgeFlavour FMI3 = {
 static int resources_folder(const char *path, char *out, size_t len) {
     if (!path || !*path) return -1;
     if (!strncmp(path, "file:", 5)) return rt_resources_path(path, out, len);
-    if (path[0] != '/') return -1;
-    size_t n = strlen(path);
-    if (n + 1 > len) return -1;
-    memcpy(out, path, n + 1);
-    while (n > 1 && out[n - 1] == '/') out[--n] = 0;
-    return 0;
+    return rt_native_folder(path, out, len);
 }
 
 /* ------------------------------------------------------------ FMI functions */

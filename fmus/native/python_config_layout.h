@@ -2,7 +2,8 @@
  *
  * The binary is compiled without Python's headers (it must work with any CPython it
  * finds at run time), so the structures of the initialization API are declared here.
- * PyStatus and PyPreConfig have had one layout on Linux from 3.8 on; PyConfig grows
+ * PyStatus and PyPreConfig have had one layout on Linux from 3.8 on (Windows builds add
+ * one field to PyPreConfig); PyConfig grows
  * with every minor version, so the offsets of the two fields set here (home and
  * program_name, both wchar_t *) are listed per version.  tests/test_python_startup.py
  * checks this file against the headers of every CPython it finds on the machine.
@@ -29,6 +30,9 @@ typedef struct {
     int coerce_c_locale_warn;
     int utf8_mode;
     int dev_mode;
+#ifdef _WIN32
+    int legacy_windows_fs_encoding;   /* Windows builds of CPython only */
+#endif
     int allocator;
 } RtPyPreConfig;
 

@@ -14,18 +14,36 @@
  * Python symbols in the global scope.  Its interpreter is started with an isolated
  * configuration (start_isolated): the host's environment cannot change it, and a
  * start that fails is a message, never Py_FatalError.
+ *
+ * The Windows build (mingw-w64, win64) is the same code over the Windows loader
+ * (LoadLibraryExW with the library's own folder searched first for its
+ * dependencies, GetProcAddress; every path UTF-8 inside, wide characters at the
+ * system's calls).  There, the names of step 4 are python3X.dll, a Python host is
+ * one that has a python3X.dll loaded, the runtime keys of the configuration are
+ * the ones prefixed "win64." (the others are the Linux binary's), and a
+ * self-contained FMU's interpreter takes its module paths from the python3X._pth
+ * file beside its DLL (CPython's embeddable layout).
  */
 #define _GNU_SOURCE
 #include "python_runtime.h"
 #include "python_config_layout.h"
 
-#include <dlfcn.h>
+#include <ctype.h>
 #include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#ifdef _WIN32
+#include <windows.h>
+#define RT_PLATFORM_KEYS "win64."       /* this binary's keys in the configuration */
+#define RT_LIBRARY_NAME "python3%d.dll"
+#else
+#include <dlfcn.h>
 #include <unistd.h>
+#define RT_LIBRARY_NAME "libpython3.%d.so.1.0"
+#endif
 
 #define RT_STR_(x) #x
 #define RT_STR(x) RT_STR_(x)
@@ -39,6 +57,106 @@ static void copy_str(char *dst, size_t len, const char *src) {
     snprintf(dst, len, "%s", src);
 }
 
+/* ------------------------------------------------------------------ the loader */
+#ifdef _WIN32
+/* `path` (UTF-8) as a wide-character string with backslashes; 0, or -1 if too long. */
+static int to_wide(const char *path, wchar_t *out, int len) {
+    if (!MultiByteToWideChar(CP_UTF8, MB_ERR_INVALID_CHARS, path, -1, out, len)) return -1;
+    for (wchar_t *c = out; *c; ++c)
+        if (*c == L'/') *c = L'\\';
+    return 0;
+}
+
+static char last_error[512];
+
+static void strip_end(char *s) {
+    size_t n = strlen(s);
+    while (n && (s[n - 1] == '\n' || s[n - 1] == '\r' || s[n - 1] == ' ' || s[n - 1] == '\t' ||
+                 s[n - 1] == '.'))
+        s[--n] = 0;
+}
+
+static void remember_error(void) {
+    DWORD code = GetLastError();
+    int n = snprintf(last_error, sizeof last_error, "Windows error %lu: ", (unsigned long)code);
+    if (n < 0) n = 0;
+    if (!FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code,
+                        0, last_error + n, (DWORD)(sizeof last_error - (size_t)n), NULL))
+        last_error[n] = 0;
+    strip_end(last_error);
+}
+
+/* A library by path (its own folder searched first for what it needs) or by name
+ * (the system's search).  `global` has no meaning on Windows: every loaded DLL's
+ * exports are there for whoever asks for them. */
+static void *lib_open(const char *path, int global) {
+    (void)global;
+    wchar_t wide[1100];
+    if (to_wide(path, wide, sizeof wide / sizeof wide[0]) != 0) {
+        snprintf(last_error, sizeof last_error, "the path is not UTF-8 or is too long");
+        return NULL;
+    }
+    int has_folder = strchr(path, '/') || strchr(path, '\\');
+    HMODULE h = LoadLibraryExW(wide, NULL, has_folder ? LOAD_WITH_ALTERED_SEARCH_PATH : 0);
+    if (!h) remember_error();
+    return (void *)h;
+}
+
+static void *lib_symbol(void *handle, const char *name) {
+    return (void *)GetProcAddress((HMODULE)handle, name);
+}
+
+static void lib_close(void *handle) { FreeLibrary((HMODULE)handle); }
+
+static const char *lib_error(void) { return last_error; }
+
+static FILE *open_text(const char *path) {
+    wchar_t wide[4200];
+    return to_wide(path, wide, sizeof wide / sizeof wide[0]) == 0 ? _wfopen(wide, L"r") : NULL;
+}
+
+/* The Python of the host process: 1 with its handle in *handle when a python3X.dll
+ * is loaded already, else 0. */
+static int host_python(void **handle) {
+    for (int m = 13; m >= RT_MIN_MINOR; --m) {
+        wchar_t name[32];
+        swprintf(name, sizeof name / sizeof name[0], L"python3%d.dll", m);
+        HMODULE h = GetModuleHandleW(name);
+        if (h && GetProcAddress(h, "Py_IsInitialized")) {
+            *handle = (void *)h;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int is_absolute(const char *path) {
+    return path[0] == '/' || path[0] == '\\' || (isalpha((unsigned char)path[0]) && path[1] == ':');
+}
+#else
+static void *lib_open(const char *path, int global) {
+    return dlopen(path, RTLD_NOW | (global ? RTLD_GLOBAL : RTLD_LOCAL));
+}
+
+static void *lib_symbol(void *handle, const char *name) { return dlsym(handle, name); }
+
+static void lib_close(void *handle) { dlclose(handle); }
+
+static const char *lib_error(void) { return dlerror(); }
+
+static FILE *open_text(const char *path) { return fopen(path, "r"); }
+
+/* The Python of the host process (its C API in the global scope): 1 with the
+ * handle to take it from (RTLD_DEFAULT) in *handle, else 0. */
+static int host_python(void **handle) {
+    *handle = RTLD_DEFAULT;
+    return dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL &&
+           dlsym(RTLD_DEFAULT, "PyGILState_Ensure") != NULL;
+}
+
+static int is_absolute(const char *path) { return path[0] == '/'; }
+#endif
+
 static void strip(char *s) {
     size_t n = strlen(s);
     while (n && (s[n - 1] == '\n' || s[n - 1] == '\r' || s[n - 1] == ' ' || s[n - 1] == '\t'))
@@ -48,7 +166,7 @@ static void strip(char *s) {
 /* A path of the configuration: an absolute one as it is, a relative one inside the
  * FMU's resources folder. */
 static void in_resources(char *dst, size_t len, const char *resources, const char *path) {
-    if (path[0] == '/' || !path[0]) copy_str(dst, len, path);
+    if (is_absolute(path) || !path[0]) copy_str(dst, len, path);
     else snprintf(dst, len, "%s/%s", resources, path);
 }
 
@@ -57,7 +175,7 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
     char line[1400];
     memset(cfg, 0, sizeof *cfg);
     snprintf(path, sizeof path, "%s/rendezvous_runtime.cfg", resources);
-    FILE *f = fopen(path, "r");
+    FILE *f = open_text(path);
     if (!f) {
         snprintf(err, errlen, "cannot open %s: the FMU's resources folder is incomplete "
                  "(rebuild the FMU with 'rendezvous build')", path);
@@ -70,9 +188,15 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
         if (!eq) continue;
         *eq = 0;
         const char *key = line, *val = eq + 1;
+        int mine = 1;   /* a runtime key of this platform's binary */
+#ifdef RT_PLATFORM_KEYS
+        mine = !strncmp(key, RT_PLATFORM_KEYS, strlen(RT_PLATFORM_KEYS));
+        if (mine) key += strlen(RT_PLATFORM_KEYS);
+#endif
         if (!strcmp(key, "guid")) copy_str(cfg->guid, sizeof cfg->guid, val);
         else if (!strcmp(key, "self_contained")) cfg->self_contained = !strcmp(val, "1");
         else if (!strcmp(key, "module")) copy_str(cfg->module, sizeof cfg->module, val);
+        else if (!mine) continue;
         else if (!strcmp(key, "python_library"))
             in_resources(cfg->python_library, sizeof cfg->python_library, resources, val);
         else if (!strcmp(key, "python_executable"))
@@ -96,7 +220,7 @@ int rt_read_config(const char *resources, RuntimeConfig *cfg, char *err, size_t 
 static int resolve(void *handle, char *missing, size_t len) {
 #define NEED(name)                                                        \
     do {                                                                  \
-        *(void **)(&py.name) = dlsym(handle, #name);                      \
+        *(void **)(&py.name) = lib_symbol(handle, #name);                 \
         if (!py.name) { copy_str(missing, len, #name); return -1; }       \
     } while (0)
     NEED(Py_IsInitialized);
@@ -138,7 +262,7 @@ static int resolve(void *handle, char *missing, size_t len) {
     NEED(PyErr_Fetch);
     NEED(PyErr_Clear);
 #undef NEED
-    py.none = (PyObj *)dlsym(handle, "_Py_NoneStruct");
+    py.none = (PyObj *)lib_symbol(handle, "_Py_NoneStruct");
     if (!py.none) { copy_str(missing, len, "_Py_NoneStruct"); return -1; }
     return 0;
 }
@@ -147,7 +271,7 @@ static int resolve(void *handle, char *missing, size_t len) {
  * 0 with *major, *minor and the version's text, else -1 (not a libpython). */
 static int library_version(void *handle, int *major, int *minor, char *text, size_t len) {
     const char *(*get_version)(void);
-    *(void **)(&get_version) = dlsym(handle, "Py_GetVersion");
+    *(void **)(&get_version) = lib_symbol(handle, "Py_GetVersion");
     if (!get_version) return -1;
     const char *v = get_version();
     if (!v || sscanf(v, "%d.%d", major, minor) != 2) return -1;
@@ -172,8 +296,8 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
         /* the libraries its extension modules need, loaded first: they then find
          * them by name, wherever the FMU is unpacked (kept loaded for good) */
         for (int i = 0; i < cfg->n_preload; ++i)
-            if (!dlopen(cfg->preload[i], RTLD_NOW | RTLD_LOCAL)) {
-                const char *why = dlerror();
+            if (!lib_open(cfg->preload[i], 0)) {
+                const char *why = lib_error();
                 snprintf(err, errlen, "the FMU's own library %s cannot be loaded (%s): "
                          "unpack the FMU again", cfg->preload[i], why ? why : "not found");
                 return NULL;
@@ -184,9 +308,11 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
         if (cfg->python_library[0]) candidates[n++] = cfg->python_library;
         int k = 0;
         if (cfg->python_version[0])
-            snprintf(names[k++], sizeof names[0], "libpython%s.so.1.0", cfg->python_version);
+            snprintf(names[k++], sizeof names[0], RT_LIBRARY_NAME,
+                     atoi(strchr(cfg->python_version, '.') ? strchr(cfg->python_version, '.') + 1
+                                                          : cfg->python_version));
         for (int m = 13; m >= RT_MIN_MINOR; --m)
-            snprintf(names[k++], sizeof names[0], "libpython3.%d.so.1.0", m);
+            snprintf(names[k++], sizeof names[0], RT_LIBRARY_NAME, m);
         for (int i = 0; i < k; ++i) candidates[n++] = names[i];
     }
     const char *built = cfg->python_version[0] ? cfg->python_version : "3";
@@ -199,11 +325,11 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
     size_t used = 0;
     tried[0] = 0;
     for (int i = 0; i < n; ++i) {
-        void *probe = dlopen(candidates[i], RTLD_NOW | RTLD_LOCAL);
-        const char *why = probe ? NULL : dlerror();
+        void *probe = lib_open(candidates[i], 0);
+        const char *why = probe ? NULL : lib_error();
         int major = 0;
         if (probe && library_version(probe, &major, minor, version, vlen) != 0) {
-            dlclose(probe);
+            lib_close(probe);
             probe = NULL;
             why = "not a libpython: it has no Py_GetVersion";
         }
@@ -211,17 +337,17 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
             snprintf(err, errlen,
                      "%s is Python %s, and this FMU needs CPython 3.%d or newer (it was "
                      "built with %s). %s", candidates[i], version, RT_MIN_MINOR, built, how);
-            dlclose(probe);
+            lib_close(probe);
             return NULL;
         }
         if (probe) {
-            void *h = dlopen(candidates[i], RTLD_NOW | RTLD_GLOBAL);   /* now global */
-            dlclose(probe);
+            void *h = lib_open(candidates[i], 1);   /* now global */
+            lib_close(probe);
             if (h) {
                 *is_build_lib = (candidates[i] == cfg->python_library);
                 return h;
             }
-            why = dlerror();
+            why = lib_error();
         }
         int w = snprintf(tried + used, sizeof tried - used, "%s  %s (%s)", used ? "\n" : "",
                          candidates[i], why ? why : "not found");
@@ -230,9 +356,14 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
     if (cfg->self_contained)
         snprintf(err, errlen,
                  "this self-contained FMU's own Python runtime cannot be loaded:\n%s\n"
+#ifdef _WIN32
+                 "The machine must be 64-bit Windows 10 or newer (or Windows 7/8.1 with the "
+                 "Universal C Runtime update), and the FMU must be unpacked whole", tried);
+#else
                  "The machine must be x86-64 Linux with a GNU C library at least as new as "
                  "the one the FMU was built against (the loader's reason above names what "
                  "is missing), and the FMU must be unpacked whole", tried);
+#endif
     else
         snprintf(err, errlen,
                  "no usable Python runtime: this FMU runs Python %s code and the host "
@@ -240,6 +371,7 @@ static void *open_library(const RuntimeConfig *cfg, int *is_build_lib, int *mino
     return NULL;
 }
 
+#ifndef _WIN32
 /* The installation the library `handle` belongs to: the nearest folder above the
  * library's real path that holds lib/python3.<minor>/os.py (or the zipped
  * lib/python3<minor>.zip); 0 with it in home, else -1. */
@@ -266,6 +398,7 @@ static int library_home(void *handle, int minor, char *home, size_t len) {
     }
     return -1;
 }
+#endif
 
 /* The initialization API of the library `handle`. */
 typedef struct {
@@ -281,7 +414,7 @@ typedef struct {
 static int resolve_init(void *handle, InitApi *api, char *missing, size_t len) {
 #define NEED_INIT(field, name)                                            \
     do {                                                                  \
-        *(void **)(&api->field) = dlsym(handle, name);                    \
+        *(void **)(&api->field) = lib_symbol(handle, name);               \
         if (!api->field) { copy_str(missing, len, name); return -1; }     \
     } while (0)
     NEED_INIT(pre_init_isolated, "PyPreConfig_InitIsolatedConfig");
@@ -343,6 +476,12 @@ static int start_isolated(void *handle, int minor, const char *version, const ch
     _Alignas(16) unsigned char config[RT_CONFIG_ROOM];
     memset(config, 0, sizeof config);
     api.init_isolated(config);
+#ifdef _WIN32
+    /* the module paths: CPython's own search from its DLL's folder (the python3X._pth
+     * file there, in a self-contained FMU) */
+    (void)own_home;
+    (void)program;
+#else
     char home[PATH_MAX];
     if (own_home)
         st = api.set_bytes_string(config, config + layout->home, own_home);
@@ -350,6 +489,7 @@ static int start_isolated(void *handle, int minor, const char *version, const ch
         st = api.set_bytes_string(config, config + layout->program_name, program);
     else if (library_home(handle, minor, home, sizeof home) == 0)
         st = api.set_bytes_string(config, config + layout->home, home);
+#endif
     if (!api.is_exception(st)) st = api.initialize_from_config(config);
     api.clear(config);
     if (!api.is_exception(st)) return 0;
@@ -377,9 +517,8 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
         pthread_mutex_unlock(&start_lock);
         return -1;
     }
-    int from_host = dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL &&
-                    dlsym(RTLD_DEFAULT, "PyGILState_Ensure") != NULL;
-    void *handle = RTLD_DEFAULT;
+    void *handle = NULL;
+    int from_host = host_python(&handle);
     int is_build_lib = 0, minor = 0;
     char version[48] = "";
     if (!from_host) {
@@ -423,9 +562,16 @@ int rt_start_python(const RuntimeConfig *cfg, int *own, char *err, size_t errlen
 
 void rt_pin_library(const void *address) {
     static int pinned = 0;
+#ifdef _WIN32
+    HMODULE self;
+    if (!pinned && GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS |
+                                      GET_MODULE_HANDLE_EX_FLAG_PIN, (LPCWSTR)address, &self))
+        pinned = 1;
+#else
     Dl_info info;
     if (pinned || !dladdr(address, &info) || !info.dli_fname) return;
     if (dlopen(info.dli_fname, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE)) pinned = 1;
+#endif
 }
 
 void rt_exception_text(char *buf, size_t len) {
@@ -462,7 +608,9 @@ int rt_resources_path(const char *uri, char *out, size_t len) {
         p += 5;
         if (!strncmp(p, "///", 3)) p += 2;                 /* file:///x -> /x */
         else if (!strncmp(p, "//localhost/", 12)) p += 11; /* file://localhost/x */
+#ifndef _WIN32
         else if (!strncmp(p, "//", 2)) return -1;          /* another host */
+#endif                                  /* Windows: file://host/share -> //host/share */
     }
     size_t o = 0;
     for (; *p && o + 1 < len; ++p) {
@@ -476,5 +624,22 @@ int rt_resources_path(const char *uri, char *out, size_t len) {
     if (*p) return -1;
     while (o > 1 && out[o - 1] == '/') --o;
     out[o] = 0;
+#ifdef _WIN32
+    if (out[0] == '/' && isalpha((unsigned char)out[1]) && out[2] == ':')
+        memmove(out, out + 1, o);                          /* /C:/x -> C:/x */
+#endif
+    return 0;
+}
+
+int rt_native_folder(const char *path, char *out, size_t len) {
+    if (!path || !is_absolute(path)) return -1;
+    size_t n = strlen(path);
+    if (n + 1 > len) return -1;
+    memcpy(out, path, n + 1);
+#ifdef _WIN32
+    while (n > 3 && (out[n - 1] == '/' || out[n - 1] == '\\')) out[--n] = 0;
+#else
+    while (n > 1 && out[n - 1] == '/') out[--n] = 0;
+#endif
     return 0;
 }

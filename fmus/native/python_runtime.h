@@ -14,9 +14,10 @@
 #define RENDEZVOUS_PYTHON_RUNTIME_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 typedef struct PyObj PyObj;              /* PyObject, opaque */
-typedef long PySsize;                    /* Py_ssize_t on LP64 */
+typedef intptr_t PySsize;                /* Py_ssize_t (64 bits on Linux and Windows) */
 
 /* What the build recorded in resources/rendezvous_runtime.cfg. */
 #define RT_MAX_SITES 16
@@ -95,7 +96,13 @@ void rt_pin_library(const void *address);
 /* Describe the pending Python exception (type and message) into buf, clearing it. */
 void rt_exception_text(char *buf, size_t len);
 
-/* Resources folder from an FMI resource location URI ("file:///a%20b" -> "/a b"). */
+/* Resources folder from an FMI resource location URI ("file:///a%20b" -> "/a b"; on
+ * Windows "file:///C:/a%20b" -> "C:/a b" and "file://host/share" -> "//host/share"). */
 int rt_resources_path(const char *uri, char *out, size_t len);
+
+/* An absolute folder path of this platform ("/a/b/", on Windows also "C:\\a\\" or
+ * "\\\\host\\share\\") into out without its trailing separators; 0, or -1 if not absolute
+ * or too long. */
+int rt_native_folder(const char *path, char *out, size_t len);
 
 #endif

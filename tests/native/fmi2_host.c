@@ -1,6 +1,7 @@
 /* A minimal native FMI 2.0 co-simulation host for the tests: no Python, no
  * environment of its own.  It loads each FMU binary the way FMI Library does
- * (dlopen RTLD_NOW | RTLD_LOCAL) and runs a fixed-step Jacobi master described by a
+ * (dlopen RTLD_NOW | RTLD_LOCAL; LoadLibraryA in its Windows build: host_loader.h) and
+ * runs a fixed-step Jacobi master described by a
  * plan file (tab-separated lines):
  *
  *   instance <name> <binary .so> <guid> <resource URI>
@@ -20,7 +21,7 @@
  * messages, and "failed <function> <instance> <status>" when a call fails.
  * Exit status: 0 ran to the end, 2 an FMU failed, 1 bad plan.
  */
-#include <dlfcn.h>
+#include "host_loader.h"
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>

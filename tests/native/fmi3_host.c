@@ -12,7 +12,7 @@
  * "log\t<status>\t<message>" for the FMU's messages and "failed\t<function>\t<status>"
  * when a call fails.  Exit status: 0 ran to the end, 2 an FMU call failed, 1 usage.
  */
-#include <dlfcn.h>
+#include "host_loader.h"
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
