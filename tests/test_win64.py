@@ -64,7 +64,10 @@ def wine(tmp_path_factory):
     subprocess.run([wine_program(), "wineboot", "-i"], env=env, capture_output=True,
                    timeout=300, check=True)
     print(f"\nWine prefix set up in {time.perf_counter() - t0:.1f} s")
-    return env
+    yield env
+    # the prefix's server and its service processes end now, not some seconds later
+    subprocess.run([str(Path(wine_program()).parent / "wineserver"), "-k"], env=env,
+                   capture_output=True, timeout=60)
 
 
 @pytest.fixture(scope="module")
