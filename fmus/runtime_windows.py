@@ -290,8 +290,9 @@ class WindowsRuntime:
         lines for the Windows binary."""
         dll = compile_binary(sources)
         zout.write(dll, f"binaries/{PLATFORM[fmi]}/{model_id}.dll")
-        for name, data in sorted(self.files.items()):
-            zout.writestr(f"resources/{HOME}/{name}", data)
+        for name, data in sorted(self.files.items()):   # the zip stored: compressed inside
+            zout.writestr(f"resources/{HOME}/{name}", data, compress_type=zipfile.ZIP_STORED
+                          if name == STDLIB_ZIP else zipfile.ZIP_DEFLATED)
         requires = list(requires)
         for package in requires:
             for name, source in placeholders.get(package, {}).items():

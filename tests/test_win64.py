@@ -322,3 +322,17 @@ def test_platforms_are_checked():
     for bad in (["win64"], ["linux64", "win32"], []):
         with pytest.raises(runtime_bundle.BundleError, match="allowed: linux64, win64"):
             runtime_bundle.check_platforms(bad)
+
+
+def test_the_build_command_says_win64_needs_self_contained(tmp_path):
+    from click.testing import CliRunner
+
+    from cosim import cli
+
+    result = CliRunner().invoke(cli.main, ["build", "--fmus", str(tmp_path / "out"),
+                                           "--platforms", "linux64,win64", "WindField"])
+    assert result.exit_code != 0 and "add --self-contained" in result.output
+    assert not (tmp_path / "out").exists()
+    result = CliRunner().invoke(cli.main, ["build", "--fmus", str(tmp_path / "out"),
+                                           "--self-contained", "--platforms", "win32"])
+    assert result.exit_code != 0 and "allowed: linux64, win64" in result.output
