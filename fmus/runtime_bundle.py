@@ -477,6 +477,8 @@ class Runtime:
             sources = tuple((n[len("sources/"):], zin.read(n)) for n in sorted(zin.namelist())
                             if n.startswith("sources/") and n.endswith((".c", ".h")))
             model_id = ET.fromstring(xml).find("CoSimulation").get("modelIdentifier")
+            linux_binary = next((n for n in zin.namelist() if n.startswith("binaries/")
+                                 and n.endswith(f"/{model_id}.so")), None)
             partial = scratch.partial_file(dst)
             try:
                 with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zout:
@@ -493,8 +495,11 @@ class Runtime:
                                              sorted(self.libraries))
                     if self.windows is not None:
                         try:
+                            if linux_binary is None:
+                                raise runtime_windows.WindowsPartError("it has no Linux binary")
+                            exports = runtime_windows.exported_names(zin.read(linux_binary))
                             config += self.windows.write(
-                                zout, model_id, fmi, sources, requires, PLACEHOLDERS,
+                                zout, model_id, fmi, sources, exports, requires, PLACEHOLDERS,
                                 PLACEHOLDER_FOLDER, _licence_folder(fmi))
                         except runtime_windows.WindowsPartError as exc:
                             raise BundleError(f"{src}: {exc}") from None

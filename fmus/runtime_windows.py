@@ -219,14 +219,31 @@ def is_system_dll(name: str) -> bool:
     return low in SYSTEM_DLLS or low.startswith(SYSTEM_DLL_PREFIXES)
 
 
+def exported_names(linux_binary: bytes) -> Tuple[str, ...]:
+    """The functions the FMU's Linux binary exports (``nm -D``: the FMI functions,
+    the only ones of default visibility): the Windows binary exports the same."""
+    nm = _tool("nm", ("binutils",))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "binary.so"
+        path.write_bytes(linux_binary)
+        out = subprocess.run([nm, "-D", "--defined-only", str(path)], capture_output=True,
+                             text=True, check=True).stdout
+    names = tuple(sorted(parts[2] for parts in map(str.split, out.splitlines())
+                         if len(parts) == 3 and parts[1] == "T"))
+    if not names:
+        raise WindowsPartError("the FMU's Linux binary exports no function")
+    return names
+
+
 @functools.lru_cache(maxsize=None)
-def compile_binary(sources: Tuple[Tuple[str, bytes], ...]) -> Path:
+def compile_binary(sources: Tuple[Tuple[str, bytes], ...], exports: Tuple[str, ...]) -> Path:
     """The win64 FMU binary compiled from ``sources`` ((file name, content) of the
-    FMU's C sources and headers), kept in the cache folder under their digest."""
+    FMU's C sources and headers), exporting ``exports`` and nothing else, kept in the
+    cache folder under their digest."""
     h = hashlib.sha256()
     for name, data in sources:
         h.update(name.encode() + b"\0" + data)
-    h.update(" ".join((*CFLAGS, *LIBS)).encode())
+    h.update(" ".join((*CFLAGS, *LIBS, *exports)).encode())
     digest = h.hexdigest()[:16]
     folder = _cache() / f"src_{digest}"
     folder.mkdir(exist_ok=True)
@@ -234,8 +251,11 @@ def compile_binary(sources: Tuple[Tuple[str, bytes], ...]) -> Path:
         if not (folder / name).is_file() or (folder / name).read_bytes() != data:
             (folder / name).write_bytes(data)
     c_files = [folder / n for n, _ in sources if n.endswith(".c")]
+    definition = folder / "exports.def"   # a module-definition file: what the DLL exports
+    definition.write_text("EXPORTS\n" + "".join(f"    {name}\n" for name in exports))
     try:
-        return fmu_binary.compile_shared(_cache() / f"fmu_{digest}.dll", c_files, CFLAGS, LIBS,
+        return fmu_binary.compile_shared(_cache() / f"fmu_{digest}.dll", [*c_files, definition],
+                                         CFLAGS, LIBS,
                                          cross_compiler(), "the FMU's win64 binary")
     except RuntimeError as exc:
         raise WindowsPartError(str(exc)) from None
@@ -283,12 +303,13 @@ class WindowsRuntime:
         return all(is_system_dll(d) or d.lower() in (DLL, *RUNTIME_DLLS) for d in needed)
 
     def write(self, zout: zipfile.ZipFile, model_id: str, fmi: int,
-              sources: Tuple[Tuple[str, bytes], ...], requires: Iterable[str],
+              sources: Tuple[Tuple[str, bytes], ...], exports: Tuple[str, ...],
+              requires: Iterable[str],
               placeholders: Dict[str, Dict[str, Path]], placeholder_dir: str,
               licence_folder: str) -> str:
         """Write the FMU's Windows part into ``zout``; returns the configuration's
         lines for the Windows binary."""
-        dll = compile_binary(sources)
+        dll = compile_binary(sources, exports)
         zout.write(dll, f"binaries/{PLATFORM[fmi]}/{model_id}.dll")
         for name, data in sorted(self.files.items()):   # the zip stored: compressed inside
             zout.writestr(f"resources/{HOME}/{name}", data, compress_type=zipfile.ZIP_STORED

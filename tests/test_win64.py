@@ -266,6 +266,14 @@ def test_the_win64_binary_imports_only_system_dlls(win_fmus, name):
     dll = Path(fmu.dir) / "binaries" / runtime_windows.PLATFORM[fmi] / f"{name}.dll"
     imported = runtime_windows.imports(dll)
     assert imported and all(runtime_windows.is_system_dll(d) for d in imported), imported
+    # it exports what the Linux binary exports (the FMI functions), nothing of its own
+    linux = next((Path(fmu.dir) / "binaries").glob(f"*linux*/{name}.so"))
+    dump = subprocess.run([runtime_windows.CROSS_OBJDUMP, "-p", str(dll)], capture_output=True,
+                          text=True, check=True).stdout
+    table = dump.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
+    exported = sorted(line.split("]", 1)[1].strip() for line in table.splitlines() if "]" in line)
+    assert exported == list(runtime_windows.exported_names(linux.read_bytes()))
+    assert exported and all(e.startswith(f"fmi{fmi}") for e in exported)
     home = Path(fmu.dir) / "resources" / runtime_windows.HOME
     bundled = {p.name.lower() for p in home.iterdir()}
     for part in [*home.glob("*.dll"), *home.glob("*.pyd")]:
