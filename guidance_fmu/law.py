@@ -49,6 +49,29 @@ class ParameterSpec:
                 f"allowed {lo}{self.minimum:g}, {self.maximum:g}]")
 
 
+def spec_fields(specs):
+    """Class decorator: the class as a frozen dataclass with one float field per spec of
+    ``specs`` (its name, its default), in their order, ahead of any field the class
+    declares.  Construction checks each of those fields against its spec, then runs
+    the class's own ``__post_init__`` (checks across fields), if it has one."""
+    def make(cls):
+        declared = cls.__dict__.get("__annotations__", {})
+        cls.__annotations__ = {**{spec.name: float for spec in specs}, **declared}
+        for spec in specs:
+            setattr(cls, spec.name, spec.default)
+        own_checks = cls.__dict__.get("__post_init__")
+
+        def __post_init__(self) -> None:
+            for spec in specs:
+                spec.check(float(getattr(self, spec.name)))
+            if own_checks is not None:
+                own_checks(self)
+
+        cls.__post_init__ = __post_init__
+        return dataclass(frozen=True)(cls)
+    return make
+
+
 #: Every tunable parameter: unit, default, allowed range and meaning.
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("kappa", "1", 1.0, 0.0, 1e3, False,
@@ -79,37 +102,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "rho of the stopping-distance bound on the target speed"),
 ) + tuple(ParameterSpec(*spec) for spec in turnback.PARAMETER_SPECS)
 
-_SPECS = {p.name: p for p in PARAMETERS}
 
-
-@dataclass(frozen=True)
+@spec_fields(PARAMETERS)
 class GuidanceParams:
-    """Tunable parameters, SI units; see :data:`PARAMETERS` for ranges and meaning."""
-
-    kappa: float = _SPECS["kappa"].default
-    k: float = _SPECS["k"].default
-    turn_rate_max: float = _SPECS["turn_rate_max"].default
-    accel_max: float = _SPECS["accel_max"].default
-    airspeed_min: float = _SPECS["airspeed_min"].default
-    airspeed_max: float = _SPECS["airspeed_max"].default
-    standoff_behind: float = _SPECS["standoff_behind"].default
-    lookahead_distance: float = _SPECS["lookahead_distance"].default
-    gain_min: float = _SPECS["gain_min"].default
-    gain_max: float = _SPECS["gain_max"].default
-    speed_time_constant: float = _SPECS["speed_time_constant"].default
-    stopping_fraction: float = _SPECS["stopping_fraction"].default
-    turnback: float = _SPECS["turnback"].default
-    turnback_margin: float = _SPECS["turnback_margin"].default
-    turnback_gap: float = _SPECS["turnback_gap"].default
-    turnback_intercept_time: float = _SPECS["turnback_intercept_time"].default
-    turnback_brake_fraction: float = _SPECS["turnback_brake_fraction"].default
-    turnback_turn_margin: float = _SPECS["turnback_turn_margin"].default
-    turnback_far_range: float = _SPECS["turnback_far_range"].default
-    turnback_handback_range: float = _SPECS["turnback_handback_range"].default
+    """Tunable parameters, SI units: one float field per entry of :data:`PARAMETERS`
+    (its name, its default), checked against its range."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            _SPECS[f.name].check(float(getattr(self, f.name)))
         if self.airspeed_min >= self.airspeed_max:
             raise ValueError(
                 f"guidance parameter airspeed_min = {self.airspeed_min!r} m/s must be "

@@ -30,51 +30,45 @@ Standard library only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
 from .law import (AircraftState, GuidanceOutput, GuidanceParams, ParameterSpec,
-                  RendezvousGuidance)
+                  RendezvousGuidance, spec_fields)
 from .tracking import FilterTimes, StateTracker
 
 #: Mode reported while the course is held (no usable tanker or receiver state).
 MODE_HOLD = 4
 
-#: The tracking parameters of the link-aware guidance: unit, default, range, meaning.
+
+def _seconds(name: str, default: float, description: str) -> ParameterSpec:
+    """A tracking parameter: a time in s, from 0 to 10,000 s."""
+    return ParameterSpec(name, "s", default, 0.0, 1e4, True, description)
+
+
+#: The tracking parameters of the link-aware guidance: default, meaning (each a time
+#: in s, range [0, 1e4]).
 TRACKING_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("tanker_position_tau", "s", 20.0, 0.0, 1e4, True,
-                  "time constant of the tanker position filter (0 = none)"),
-    ParameterSpec("tanker_velocity_tau", "s", 0.0, 0.0, 1e4, True,
-                  "time constant of the tanker ground-velocity filter (0 = none)"),
-    ParameterSpec("tanker_heading_tau", "s", 5.0, 0.0, 1e4, True,
-                  "time constant of the tanker heading filter (0 = none)"),
-    ParameterSpec("tanker_airspeed_tau", "s", 2.0, 0.0, 1e4, True,
-                  "time constant of the tanker airspeed filter (0 = none)"),
-    ParameterSpec("tanker_wind_rate_tau", "s", 0.5, 0.0, 1e4, True,
-                  "time constant of the estimate of the rate of change of the wind at "
-                  "the tanker (0 = wind held constant)"),
-    ParameterSpec("receiver_position_tau", "s", 20.0, 0.0, 1e4, True,
-                  "time constant of the receiver's own position filter (0 = none)"),
-    ParameterSpec("coast_limit", "s", 30.0, 0.0, 1e4, True,
-                  "hold course once the newest tanker message is older than this"),
+    _seconds("tanker_position_tau", 20.0,
+             "time constant of the tanker position filter (0 = none)"),
+    _seconds("tanker_velocity_tau", 0.0,
+             "time constant of the tanker ground-velocity filter (0 = none)"),
+    _seconds("tanker_heading_tau", 5.0,
+             "time constant of the tanker heading filter (0 = none)"),
+    _seconds("tanker_airspeed_tau", 2.0,
+             "time constant of the tanker airspeed filter (0 = none)"),
+    _seconds("tanker_wind_rate_tau", 0.5,
+             "time constant of the estimate of the rate of change of the wind at "
+             "the tanker (0 = wind held constant)"),
+    _seconds("receiver_position_tau", 20.0,
+             "time constant of the receiver's own position filter (0 = none)"),
+    _seconds("coast_limit", 30.0,
+             "hold course once the newest tanker message is older than this"),
 )
-_SPECS = {p.name: p for p in TRACKING_PARAMETERS}
 
 
-@dataclass(frozen=True)
+@spec_fields(TRACKING_PARAMETERS)
 class TrackingParams:
-    """Tracking settings, SI; see :data:`TRACKING_PARAMETERS`."""
-
-    tanker_position_tau: float = _SPECS["tanker_position_tau"].default
-    tanker_velocity_tau: float = _SPECS["tanker_velocity_tau"].default
-    tanker_heading_tau: float = _SPECS["tanker_heading_tau"].default
-    tanker_airspeed_tau: float = _SPECS["tanker_airspeed_tau"].default
-    tanker_wind_rate_tau: float = _SPECS["tanker_wind_rate_tau"].default
-    receiver_position_tau: float = _SPECS["receiver_position_tau"].default
-    coast_limit: float = _SPECS["coast_limit"].default
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            _SPECS[f.name].check(float(getattr(self, f.name)))
+    """Tracking settings, SI: one float field per entry of :data:`TRACKING_PARAMETERS`,
+    checked against its range."""
 
 
 class LinkGuidance:

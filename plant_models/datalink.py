@@ -43,7 +43,7 @@ from __future__ import annotations
 import heapq
 import math
 import random
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 __all__ = ["LinkParams", "Datalink", "LINK_PARAMETERS", "NAVIGATION_DEFAULTS",
            "STATE_FIELDS", "AIRSPEED_FLOOR", "PLACEHOLDER", "ParameterSpec"]
@@ -105,7 +105,6 @@ LINK_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("correlation_time", "s", 0.0, 0.0, 1e5,
                   "correlation time of the noise (first-order Gauss-Markov; 0 = white)"),
 )
-_SPECS = {p.name: p for p in LINK_PARAMETERS}
 #: The navigation error's defaults: the receiver's own state at every step of an 80 Hz
 #: system, not late, never lost, with the datalink's 3 ft of position noise, and
 #: another seed than the datalink's default (the same seed would give both the same
@@ -115,43 +114,35 @@ NAVIGATION_DEFAULTS = {"rate": 80.0, "latency": 0.0, "jitter": 0.0, "loss": 0.0,
                        "airspeed_noise": 0.0, "seed": 2}
 
 
-@dataclass(frozen=True)
-class LinkParams:
-    """Link settings, SI; see :data:`LINK_PARAMETERS` for ranges and meaning."""
+def _spec_fields(cls):
+    """``cls`` as a frozen dataclass with one float field per entry of
+    :data:`LINK_PARAMETERS` (its name and default), ahead of the fields it declares."""
+    declared = cls.__dict__.get("__annotations__", {})
+    cls.__annotations__ = {**{spec.name: float for spec in LINK_PARAMETERS}, **declared}
+    for spec in LINK_PARAMETERS:
+        setattr(cls, spec.name, spec.default)
+    return dataclass(frozen=True)(cls)
 
-    rate: float = _SPECS["rate"].default
-    latency: float = _SPECS["latency"].default
-    jitter: float = _SPECS["jitter"].default
-    loss: float = _SPECS["loss"].default
-    outage_mean: float = _SPECS["outage_mean"].default
-    position_noise: float = _SPECS["position_noise"].default
-    velocity_noise: float = _SPECS["velocity_noise"].default
-    heading_noise: float = _SPECS["heading_noise"].default
-    airspeed_noise: float = _SPECS["airspeed_noise"].default
-    position_bias_north: float = 0.0
-    position_bias_east: float = 0.0
-    velocity_bias_north: float = 0.0
-    velocity_bias_east: float = 0.0
-    heading_bias: float = 0.0
-    airspeed_bias: float = 0.0
-    correlation_time: float = 0.0
+
+@_spec_fields
+class LinkParams:
+    """Link settings, SI: one float field per entry of :data:`LINK_PARAMETERS` (its
+    range and meaning there), and the seed of the link's random numbers."""
+
     seed: int = 1
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "seed":
-                if isinstance(value, bool) or not isinstance(value, int) \
-                        or not 0 <= value <= SEED_MAX:
-                    raise ValueError(f"link parameter seed = {value!r} is out of range: "
-                                     f"allowed an integer in [0, {SEED_MAX}]")
-                continue
-            spec = _SPECS[f.name]
+        for spec in LINK_PARAMETERS:
+            value = getattr(self, spec.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not (math.isfinite(value) and spec.minimum <= value <= spec.maximum):
                 raise ValueError(
-                    f"link parameter {f.name} = {value!r} {spec.unit} is out of range: "
+                    f"link parameter {spec.name} = {value!r} {spec.unit} is out of range: "
                     f"allowed [{spec.minimum:g}, {spec.maximum:g}]")
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+            raise ValueError(f"link parameter seed = {seed!r} is out of range: "
+                             f"allowed an integer in [0, {SEED_MAX}]")
 
     @classmethod
     def navigation(cls, **kw) -> "LinkParams":
