@@ -1,34 +1,67 @@
 """Session fixtures of the FMU tests: every FMU built once, the subprocess
-runner, and a clean virtual environment (see ``fmu_support``)."""
+runner, and a clean virtual environment (see ``fmu_support``).
+
+Under pytest-xdist (the README's test command runs two workers) the expensive ones
+are made once per test run, not once per worker: :func:`once_per_run` makes them in
+a folder the workers share, behind a file lock."""
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
 import subprocess
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
 
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    """All project FMUs, built once per session: name -> BuiltFmu."""
+def once_per_run(tmp_path_factory, name: str, make) -> Path:
+    """The folder ``name`` of this test run, made by ``make(folder)`` by the first
+    process that asks for it; the others wait for it on a file lock and use it as it is.
+    Without xdist it is a folder of the session's own; under xdist it lies in the run's
+    temporary root, which holds every worker's own folder."""
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    folder, done = root / name, root / f"{name}.done"
+    with FileLock(str(root / f"{name}.lock")):
+        if not done.exists():
+            shutil.rmtree(folder, ignore_errors=True)     # a make that failed half-way
+            folder.mkdir()
+            make(folder)
+            done.touch()
+    return folder
+
+
+def _build_fmus(out: Path) -> None:
     from fmpy import extract
 
-    from fmus.build import build_fmus
-    from fmu_support import FMU_NAMES, BuiltFmu
+    from fmus.build import build_fmus, write_fingerprint
+    from fmu_support import FMU_NAMES
 
-    out = tmp_path_factory.mktemp("fmus")
     t0 = time.perf_counter()
     paths = build_fmus(out, FMU_NAMES)
-    elapsed = time.perf_counter() - t0
-    print(f"\nbuilt {len(paths)} FMUs in {elapsed:.2f} s")
+    print(f"\nbuilt {len(paths)} FMUs in {time.perf_counter() - t0:.2f} s")
     assert [p.name for p in paths] == [f"{n}.fmu" for n in FMU_NAMES]
-    built = {}
+    # built from these sources: a command handed this folder uses the FMUs as they are
+    write_fingerprint(out)
     for p in paths:
-        d = str(extract(str(p), unzipdir=str(out / (p.stem + "_unzipped"))))
-        built[p.stem] = BuiltFmu(p, d)
-    return built
+        extract(str(p), unzipdir=str(out / (p.stem + "_unzipped")))
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    """All project FMUs, built once per test run: name -> BuiltFmu.  Shared by every
+    test (and both xdist workers): read them, copy them to change them."""
+    from fmu_support import FMU_NAMES, BuiltFmu
+
+    out = once_per_run(tmp_path_factory, "fmus", _build_fmus)
+    return {n: BuiltFmu(out / f"{n}.fmu", str(out / f"{n}_unzipped")) for n in FMU_NAMES}
 
 
 @pytest.fixture
@@ -59,12 +92,15 @@ def runner(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def clean_python(tmp_path_factory):
-    """(python, root) of a virtual environment with fmpy only, created once per session."""
-    from fmu_support import fmpy_only_env
+    """(python, root) of a virtual environment of this interpreter with fmpy only, kept
+    in the user's cache folder as those of the other interpreters are
+    (:func:`fmu_support.fmpy_env`)."""
+    import sys
 
-    root = tmp_path_factory.mktemp("clean_env")
-    py, how = fmpy_only_env(root)
-    print(f"\nclean environment: {how}")
+    from fmu_support import fmpy_env
+
+    py = fmpy_env(sys.executable)
+    root = py.parents[1]
     probe = subprocess.run([str(py), "-I", "-c", textwrap.dedent("""
         import importlib.util
         print([m for m in ("fmpy", "plant_models", "cosim", "guidance_fmu", "pythonfmu")
@@ -76,20 +112,24 @@ def clean_python(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def fig2_cli_run(fmus, tmp_path_factory):
-    """``rendezvous run fig2 --quiet`` on the session's FMUs, run once for the modules
-    that compare another path (the Python API, an exported SSP) with the command line:
-    (exit code, output, outputs folder).  The folder is shared: read it, do not write
-    into it."""
+    """``rendezvous run fig2 --quiet`` on the session's FMUs, run once per test run for
+    the modules that compare another path (the Python API, an exported SSP) with the
+    command line: (exit code, output, outputs folder).  The folder is shared: read it,
+    do not write into it."""
     from click.testing import CliRunner
 
     from cosim import cli
     from fmu_support import prebuilt_fmu_dir
 
-    root = tmp_path_factory.mktemp("fig2_cli_run")
-    fmu_dir = prebuilt_fmu_dir(fmus, root / "fmus")
-    res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(root / "run"), "--fmus",
-                                        str(fmu_dir), "--quiet"], catch_exceptions=False)
-    return res.exit_code, res.output, root / "run"
+    def run(root: Path) -> None:
+        fmu_dir = prebuilt_fmu_dir(fmus, root / "fmus")
+        res = CliRunner().invoke(cli.main, ["run", "fig2", "--out", str(root / "run"), "--fmus",
+                                            str(fmu_dir), "--quiet"], catch_exceptions=False)
+        (root / "invocation.json").write_text(json.dumps([res.exit_code, res.output]))
+
+    root = once_per_run(tmp_path_factory, "fig2_cli_run", run)
+    exit_code, output = json.loads((root / "invocation.json").read_text())
+    return exit_code, output, root / "run"
 
 
 @pytest.fixture(scope="session")

@@ -7,8 +7,8 @@ fixtures that use them live in ``conftest.py``).
 * :data:`RUNNER` and :func:`run_actions`: a script that replays a list of FMI
   calls in a separate Python process, for the cases that could crash a host
   and for the run in a clean environment;
-* :func:`fmpy_only_env`: a virtual environment with fmpy and nothing of the
-  project.
+* :func:`fmpy_env`: a virtual environment of a given interpreter with fmpy and
+  nothing of the project, kept in the user's cache folder.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import os
 import subprocess
 import sys
 import time
-import venv
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -213,72 +212,9 @@ def assert_close(a, b, tol=1e-12, what=""):
 
 
 # --------------------------------------------------------- FMI calls in a subprocess
-RUNNER = r'''
-import json, math, sys
-from fmpy import read_model_description, calloc, free
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
-
-spec = json.load(sys.stdin)  # the action list (too long for a command line)
-messages = []
-def logger(env, inst, status, category, message):
-    messages.append([status, message.decode("utf-8", "replace")])
-cb = fmi2CallbackFunctions()
-cb.logger = fmi2CallbackLoggerTYPE(logger)
-cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-slaves = {}
-mds = {}
-results = []
-for action in spec["actions"]:
-    op, key, args = action[0], action[1], action[2:]
-    status = "ok"
-    value = None
-    try:
-        if op == "load":
-            mds[key] = read_model_description(args[0])
-            md = mds[key]
-            s = FMU2Slave(guid=md.guid, unzipDirectory=args[1],
-                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=key)
-            s.instantiate(callbacks=cb, loggingOn=True)
-            slaves[key] = s
-        else:
-            s, md = slaves[key], mds[key]
-            vr = {v.name: v.valueReference for v in md.modelVariables}
-            types = {v.name: v.type for v in md.modelVariables}
-            if op == "init":
-                s.setupExperiment(startTime=0.0)
-                s.enterInitializationMode()
-            elif op == "set":
-                for name, v in args[0].items():
-                    if types[name] == "Integer":
-                        s.setInteger([vr[name]], [int(v)])
-                    else:
-                        s.setReal([vr[name]], [float(v)])
-            elif op == "exit":
-                s.exitInitializationMode()
-            elif op == "step":
-                s.doStep(args[0], args[1])
-            elif op == "get":
-                value = list(s.getReal([vr[n] for n in args[0]]))
-            elif op == "reset":
-                s.reset()
-            elif op == "terminate":
-                s.terminate()
-            elif op == "free":
-                s.freeInstance()
-            else:
-                raise ValueError(op)
-    except FMICallException as e:
-        status = e.status
-    results.append({"op": op, "status": status, "value": value})
-print(json.dumps({"results": results, "messages": messages,
-                  "plant_models": getattr(sys.modules.get("plant_models"), "__file__", None),
-                  "guidance_fmu": getattr(sys.modules.get("guidance_fmu"), "__file__", None),
-                  "pythonfmu": getattr(sys.modules.get("pythonfmu"), "__file__", None)}))
-print("SURVIVED")
-'''
+#: The source of ``tools/fmpy_action_host.py``: a script that replays a list of FMI
+#: calls in its own process (run it with :func:`run_actions`).
+RUNNER = (Path(__file__).resolve().parents[1] / "tools" / "fmpy_action_host.py").read_text()
 
 
 def run_actions(runner, actions, python=sys.executable, cwd=None, isolated=False):
@@ -307,35 +243,49 @@ def prebuilt_fmu_dir(fmus, dest: Path) -> Path:
 
 
 # ------------------------------------------------------- environment without the project
-def fmpy_only_env(root: Path) -> tuple[Path, str]:
-    """A virtual environment without system site packages in which only fmpy
-    (and its dependencies) is installed: pip install, or, when pip cannot reach
-    an index, links to the installed fmpy and its run-time dependencies.
+def fmpy_env(python) -> Path:
+    """The python of a virtual environment of the interpreter ``python`` (no system site
+    packages) with only this session's fmpy version (and what it needs) installed.
+    Made once per interpreter and fmpy version in the user's cache folder
+    (``test-hosts/``), by one process at a time (a file lock: the test run's workers
+    share it): installing fmpy takes 20-40 s per interpreter, checking the cached one
+    0.1 s.  A cached environment whose check fails (an import error, a package of the
+    project or jsbsim found) is made again."""
+    import shutil
 
-    The environment gets no pip of its own (ensurepip took 5-12 s of the fixture's
-    20 s): this interpreter's pip installs into it with ``--python``."""
-    env_dir = root / "venv"
-    venv.EnvBuilder(with_pip=False, system_site_packages=False).create(env_dir)
-    py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                           "fmpy"], capture_output=True, text=True, timeout=600)
-    if proc.returncode == 0:
-        return py, f"pip install fmpy took {time.perf_counter() - t0:.1f} s"
-    # offline fallback: expose only fmpy and what it imports, nothing else
-    site = Path(subprocess.check_output(
-        [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True).strip())
-    import importlib.util
-    for mod in ("fmpy", "numpy", "attr", "attrs", "lxml", "lark", "msgpack", "jinja2", "markupsafe"):
-        spec = importlib.util.find_spec(mod)
-        if spec is None or not spec.submodule_search_locations:
-            continue
-        src = Path(list(spec.submodule_search_locations)[0])
-        (site / mod).symlink_to(src, target_is_directory=True)
-        libs = src.parent / f"{mod}.libs"
-        if libs.is_dir():
-            (site / libs.name).symlink_to(libs, target_is_directory=True)
-    return py, f"pip install failed ({proc.stderr.strip()[-200:]}); linked the installed fmpy instead"
+    import fmpy
+    from filelock import FileLock
+
+    from cosim.stepper_library import cache_dir
+
+    version = subprocess.run([python, "-I", "-c", "import sys; print(sys.version.split()[0])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    folder = cache_dir() / "test-hosts" / f"python-{version}-fmpy-{fmpy.__version__}"
+    probe = ("import importlib.util, fmpy; print(fmpy.__version__, [m for m in "
+             "('jsbsim', 'plant_models', 'pythonfmu', 'cosim', 'guidance_fmu') "
+             "if importlib.util.find_spec(m)])")
+
+    def usable(env):
+        if not (env / "bin" / "python").is_file():
+            return False
+        proc = subprocess.run([str(env / "bin" / "python"), "-I", "-c", probe],
+                              capture_output=True, text=True, cwd=env)
+        return proc.returncode == 0 and proc.stdout.split() == [fmpy.__version__, "[]"]
+
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(folder.parent / f".{folder.name}.lock")):
+        if not usable(folder):
+            work = folder.with_name(f".{folder.name}.{os.getpid()}")
+            shutil.rmtree(work, ignore_errors=True)
+            subprocess.run([python, "-m", "venv", "--without-pip", str(work)], check=True)
+            subprocess.run([sys.executable, "-m", "pip", "--python",
+                            str(work / "bin" / "python"), "install", "-q",
+                            f"fmpy=={fmpy.__version__}"],
+                           check=True, capture_output=True, timeout=900)
+            assert usable(work)
+            shutil.rmtree(folder, ignore_errors=True)
+            os.replace(work, folder)
+    return folder / "bin" / "python"
 
 
 # ----------------------------------------------- batches of checks in a subprocess

@@ -24,7 +24,7 @@ import pytest
 from fmpy import extract, read_model_description
 
 import sandbox
-from fmu_support import FMU_NAMES, BuiltFmu
+from fmu_support import FMU_NAMES, BuiltFmu, fmpy_env
 from fmus import runtime_bundle
 from test_native_host import H, INPUTS, STEPS, TYPES, _binary, _fmpy_run
 
@@ -312,42 +312,6 @@ print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]])
 """
 #: 10 s of each FMU.
 HOST_STEPS = 800
-
-
-def fmpy_env(python) -> Path:
-    """The python of a virtual environment of the interpreter ``python`` with only
-    this session's fmpy version (and what it needs) installed.  Made once per
-    interpreter and fmpy version in the user's cache folder (``test-hosts/``):
-    installing fmpy takes 30-40 s per interpreter, checking the cached one 0.1 s.  A
-    cached environment whose check fails (an import error, another package found) is
-    made again."""
-    import fmpy
-    from cosim.stepper_library import cache_dir
-
-    version = subprocess.run([python, "-I", "-c", "import sys; print(sys.version.split()[0])"],
-                             capture_output=True, text=True, check=True).stdout.strip()
-    folder = cache_dir() / "test-hosts" / f"python-{version}-fmpy-{fmpy.__version__}"
-    probe = ("import importlib.util, fmpy; print(fmpy.__version__, [m for m in "
-             "('jsbsim', 'plant_models', 'pythonfmu', 'cosim') if importlib.util.find_spec(m)])")
-
-    def usable(env):
-        if not (env / "bin" / "python").is_file():
-            return False
-        proc = subprocess.run([str(env / "bin" / "python"), "-I", "-c", probe],
-                              capture_output=True, text=True, cwd=env)
-        return proc.returncode == 0 and proc.stdout.split() == [fmpy.__version__, "[]"]
-
-    if not usable(folder):
-        work = folder.with_name(f".{folder.name}.{os.getpid()}")
-        shutil.rmtree(work, ignore_errors=True)
-        subprocess.run([python, "-m", "venv", "--without-pip", str(work)], check=True)
-        subprocess.run([sys.executable, "-m", "pip", "--python", str(work / "bin" / "python"),
-                        "install", "-q", f"fmpy=={fmpy.__version__}"],
-                       check=True, capture_output=True, timeout=900)
-        assert usable(work)
-        shutil.rmtree(folder, ignore_errors=True)
-        os.replace(work, folder)
-    return folder / "bin" / "python"
 
 
 @pytest.fixture(scope="module", params=OTHER_HOSTS, ids=lambda p: Path(p).parents[1].name)

@@ -58,55 +58,22 @@ CASES = [
 HEAP_DAMAGE = ("corrupted", "double free", "free(): invalid", "malloc(): ", "Segmentation fault",
                "Fatal Python error", "munmap_chunk")
 
-CHILD = r'''
-import json, sys
-from fmpy import read_model_description, calloc, free
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
+#: The child process's script: fmpy replaying a list of FMI calls (nothing of this project).
+CHILD = Path(__file__).resolve().with_name("fmpy_action_host.py")
+#: Positions in the child's results of the calls whose non-OK status is the rejection.
+REJECTING_CALLS = (3, 4, 5)     # exitInitializationMode, the first and the second doStep
 
-job = json.loads(sys.argv[1])
-md = read_model_description(job["dir"])
-vr = {v.name: v.valueReference for v in md.modelVariables}
-types = {v.name: v.type for v in md.modelVariables}
-output = next(v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real")
-messages = []
-def logger(env, inst, status, category, message):
-    messages.append([status, message.decode("utf-8", "replace")])
-cb = fmi2CallbackFunctions()
-cb.logger = fmi2CallbackLoggerTYPE(logger)
-cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-s = FMU2Slave(guid=md.guid, unzipDirectory=job["dir"],
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="stress")
-s.instantiate(callbacks=cb, loggingOn=True)
-statuses = {}
-def call(name, f, *args):
-    try:
-        f(*args)
-        statuses[name] = 0
-    except FMICallException as e:
-        statuses[name] = e.status
-call("setup", s.setupExperiment, None, 0.0)
-call("enter", s.enterInitializationMode)
-for name, value in job["params"].items():
-    if types[name] == "Integer":
-        call("set " + name, s.setInteger, [vr[name]], [int(value)])
-    else:
-        call("set " + name, s.setReal, [vr[name]], [float(value)])
-call("exit", s.exitInitializationMode)
-call("step 1", s.doStep, 0.0, 0.0125)
-call("step 2", s.doStep, 0.0125, 0.0125)
-call("get", s.getReal, [vr[output]])
-call("terminate", s.terminate)
-s.freeInstance()
-print(json.dumps({"statuses": statuses, "errors": sum(1 for st, _ in messages if st >= 3)}))
-print("SURVIVED")
-'''
+
+def actions(fmu_dir: str, output: str, params: dict) -> list:
+    """The child's FMI calls: instantiate with a logger, set up, enter Initialization
+    Mode, set the bad parameters, exit it, two steps, read an output, terminate, free."""
+    return [["load", "s", fmu_dir, fmu_dir], ["init", "s"], ["set", "s", params], ["exit", "s"],
+            ["step", "s", 0.0, 0.0125], ["step", "s", 0.0125, 0.0125], ["get", "s", [output]],
+            ["terminate", "s"], ["free", "s"]]
 
 
 def fmu_table(fmu_dir: Path, unzip_root: Path) -> dict:
-    """name -> unzipped folder of every FMU in fmu_dir."""
+    """name -> (unzipped folder, its first Real output) of every FMU in fmu_dir."""
     dirs = {}
     for name in FMU_NAMES:
         path = fmu_dir / f"{name}.fmu"
@@ -115,16 +82,19 @@ def fmu_table(fmu_dir: Path, unzip_root: Path) -> dict:
         dest = unzip_root / name
         with zipfile.ZipFile(path) as zf:
             zf.extractall(dest)
-        ET.parse(dest / "modelDescription.xml")        # fail early on a broken FMU
-        dirs[name] = str(dest)
+        md = ET.parse(dest / "modelDescription.xml")   # fail early on a broken FMU
+        output = next(v.get("name") for v in md.iter("ScalarVariable")
+                      if v.get("causality") == "output" and v.find("Real") is not None)
+        dirs[name] = (str(dest), output)
     return dirs
 
 
-def run_one(python: str, child: Path, fmu_dir: str, params: dict, timeout: float) -> dict:
+def run_one(python: str, fmu: tuple, params: dict, timeout: float) -> dict:
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([python, str(child), json.dumps({"dir": fmu_dir, "params": params})],
-                              capture_output=True, text=True, timeout=timeout)
+        proc = subprocess.run([python, str(CHILD)], capture_output=True, text=True,
+                              input=json.dumps({"actions": actions(*fmu, params)}),
+                              timeout=timeout)
         rc, out, err = proc.returncode, proc.stdout, proc.stderr
     except subprocess.TimeoutExpired:
         rc, out, err = "timeout", "", ""
@@ -132,8 +102,9 @@ def run_one(python: str, child: Path, fmu_dir: str, params: dict, timeout: float
     rejected = None
     if survived:
         res = json.loads(out.strip().splitlines()[-2])
-        st = res["statuses"]
-        rejected = any(st.get(k, 0) > 1 for k in ("exit", "step 1", "step 2")) and res["errors"] > 0
+        statuses = [r["status"] for r in res["results"]]
+        errors = sum(1 for status, _ in res["messages"] if status >= 3)
+        rejected = errors > 0 and any(statuses[i] != "ok" for i in REJECTING_CALLS)
     damaged = [m for m in HEAP_DAMAGE if m in err]
     if rc == "timeout":
         kind = "timeout"
@@ -173,13 +144,11 @@ def main(argv=None) -> int:
             build_fmus(fmu_dir, FMU_NAMES)
             print(f"built the FMUs into a temporary folder in {time.perf_counter() - t0:.1f} s")
         dirs = fmu_table(fmu_dir, tmp / "unzipped")
-        child = tmp / "stress_child.py"
-        child.write_text(CHILD)
         jobs = [CASES[i % len(CASES)] for i in range(args.n)]
         results = [None] * len(jobs)
         t0 = time.perf_counter()
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
-            futures = {pool.submit(run_one, args.python, child, dirs[fmu], params, args.timeout): i
+            futures = {pool.submit(run_one, args.python, dirs[fmu], params, args.timeout): i
                        for i, (fmu, label, params) in enumerate(jobs)}
             done = as_completed(futures)
             bar = None
