@@ -474,29 +474,18 @@ def test_states_of_uninitialized_and_invalid_instances_round_trip(make, tmp_path
     assert s.do_step(0.0, 0.25) is False
 
 
-class _BoundedSlave(FmuSlaveBase):
-    model_name = "Bounded"
-    model_description = "Inputs with every kind of bound, for the step plan's check"
-
-    def define_variables(self):
-        self.add_input("free", 0.0, "1", "Unbounded")
-        self.add_input("pos", 1.0, "m/s", "> 0", min=0.0, min_open=True)
-        self.add_input("band", 0.5, "1", "[-1, 1]", min=-1.0, max=1.0)
-        self.add_input("open_band", 0.5, "1", "(0, 2)", min=0.0, max=2, min_open=True,
-                       max_open=True)
-        self.add_input("cap", 0.0, "m", "<= 3", max=3.0)
-        self.add_output("y", "1", "Output")
-
-
 def test_the_step_plans_input_check_is_the_registered_ranges():
     """read_inputs' generated check says True exactly when every bounded input passes
     _Meta.check and the unbounded ones are finite, for values on, inside and outside
-    every kind of bound, non-finite ones included."""
-    s = _BoundedSlave(instance_name="b", resources="", visible=False)
+    every kind of bound (those of the CheckedStep test FMU), non-finite ones included."""
+    from checked_step_fmu import CheckedStepSlave
+
+    s = CheckedStepSlave(instance_name="b", resources="", visible=False)
     plan = fmi_slave_base._StepPlan(s)
     specials = [math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 1.0, -1.0, 2.0,
                 3.0, 3.0000000000000004, 1.0000000000000002, -1.0000000000000002, 0.5, 1e308]
-    names = ("free", "pos", "band", "open_band", "cap")
+    names = tuple(s._input_names)
+    assert {"free", "pos", "band", "open_band", "cap"} <= set(names)
     count = 0
     for name in names:
         for v in specials:

@@ -10,7 +10,9 @@ import io
 import math
 import os
 import signal
+import sys
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 from click.testing import CliRunner
@@ -72,12 +74,21 @@ def _columns(n=50):
 def _one_thread():
     """:func:`plot_worker.start` forks only in a process of one thread (as
     ``rendezvous run`` is when it starts the worker).  A progress bar of an earlier test
-    in this process may have left tqdm's monitor thread running: stop it."""
+    in this process may have left tqdm's monitor thread running, a Dask client of an
+    earlier test (tests/test_sweep*.py: under xdist they may run first in this worker)
+    distributed's offload thread, which lives as long as its process: stop both."""
     import tqdm
     monitor = getattr(tqdm.tqdm, "monitor", None)
     if monitor is not None:
         monitor.exit()          # sets its event and joins it
         tqdm.tqdm.monitor = None
+    dask_utils = sys.modules.get("distributed.utils")
+    offload = getattr(dask_utils, "_offload_executor", None)
+    if offload is not None and offload._threads:
+        # in its place a pool like it, whose thread starts when a Dask client next needs it
+        offload.shutdown(wait=True)
+        dask_utils._offload_executor = ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="Dask-Offload")
     yield
 
 

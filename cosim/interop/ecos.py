@@ -31,6 +31,7 @@ machine with pip alone:
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import importlib.util
 import os
@@ -132,7 +133,7 @@ def host_environment(tmp: Path, bin_dir: Path | None = None) -> dict:
 
 
 # ------------------------------------------------------------- in-process runs
-class EcosMaster:
+class EcosMaster(contextlib.AbstractContextManager):
     """An SSP in Ecos behind the run interface of :class:`cosim.master.Master`, so
     that :func:`cosim.system.run` drives it with the same rendezvous monitor.
 
@@ -176,9 +177,6 @@ class EcosMaster:
             finally:
                 self._sim.free()
                 self._sim = None
-
-    def __enter__(self) -> "EcosMaster":
-        return self
 
     def __exit__(self, *exc) -> None:
         self.close()

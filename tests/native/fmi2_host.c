@@ -26,14 +26,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef void *Comp;
-typedef struct {
-    void (*logger)(void *, const char *, int, const char *, const char *, ...);
-    void *(*alloc)(size_t, size_t);
-    void (*release)(void *);
-    void *step_finished;
-    void *env;
-} Callbacks;
+#include "fmi2_callbacks.h"
 
 typedef struct {
     char name[64];

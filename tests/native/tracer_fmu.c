@@ -21,17 +21,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmi2_callbacks.h"
+
 #define EXPORT __attribute__((visibility("default")))
 
-typedef void *Comp;
 typedef unsigned int VR;
-typedef struct {
-    void (*logger)(void *, const char *, int, const char *, const char *, ...);
-    void *(*allocate)(size_t, size_t);
-    void (*release)(void *);
-    void *step_finished;
-    void *env;
-} Callbacks;
 
 enum { OK = 0, WARNING = 1, DISCARD = 2, ERROR = 3, FATAL = 4 };
 enum { N_VARS = 12 };
