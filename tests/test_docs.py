@@ -38,6 +38,16 @@ def test_the_quick_start_goes_from_a_clone_to_the_tests():
     assert at == sorted(at), "the quick start's steps are out of order"
 
 
+def test_ci_runs_the_readmes_test_command():
+    """.ci/run ends in the quick start's test line, as written there (its comment aside)."""
+    section = README.read_text(encoding="utf-8").split("\n## Quick start\n", 1)[1]
+    (block,) = _blocks(section.split("\n## ", 1)[0], "sh")
+    (readme_line,) = [line.split("#", 1)[0].strip() for line in block.splitlines()
+                      if "pytest" in line]
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8").rstrip().splitlines()
+    assert ci[-1].strip() == readme_line, (ci[-1], readme_line)
+
+
 def test_the_quick_starts_venv_is_ignored_by_git():
     ignored = (REPO / ".gitignore").read_text(encoding="utf-8").split("\n")
     assert ".venv/" in ignored, ".venv/ is not in .gitignore"
