@@ -237,7 +237,7 @@ print(json.dumps({"same": after is REAL_NUMPY, "numpy": after.__file__,
 
 
 def test_a_self_contained_jsbsim_fmu_runs_in_a_python_host_without_jsbsim(sc_fmus, clean_python,
-                                                                            tmp_path):
+                                                                            rows_here, tmp_path):
     """fmpy in a virtual environment with fmpy only (no jsbsim), numpy (fmpy's)
     imported before the FMU is loaded: the FMU imports its own jsbsim, its numpy
     placeholder never takes the host's numpy's place, and the rows of 10 s equal
@@ -256,7 +256,7 @@ def test_a_self_contained_jsbsim_fmu_runs_in_a_python_host_without_jsbsim(sc_fmu
     assert modules["same"] and modules["ndarray"], modules
     assert modules["numpy"].startswith(str(Path(root).resolve())), modules   # the venv's
     assert modules["jsbsim"].startswith(str(Path(fmu.dir).resolve())), modules  # the FMU's
-    _version, reference = _fmpy_rows(sys.executable, fmu, name, tmp_path)
+    _version, reference = rows_here(name)
     assert len(rows) == HOST_STEPS + 1 and rows == reference
 
 
@@ -329,14 +329,28 @@ def _fmpy_rows(python, fmu, name, cwd):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="module")
+def rows_here(sc_fmus, tmp_path_factory):
+    """name -> (version, rows) of fmpy under this Python on the self-contained FMU: the
+    reference of every other host, run once per FMU."""
+    made = {}
+
+    def rows(name):
+        if name not in made:
+            made[name] = _fmpy_rows(sys.executable, sc_fmus[name], name,
+                                    tmp_path_factory.mktemp(f"rows_here_{name}"))
+        return made[name]
+    return rows
+
+
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, other_host,
-                                                                      tmp_path, name):
+                                                                      rows_here, tmp_path, name):
     """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter (the
     6-DOF FMU with its own jsbsim, whose extension module it carries for each
     version), 10 s, every output bit-identical to fmpy under this Python (3.11)."""
     version, rows = _fmpy_rows(other_host, sc_fmus[name], name, tmp_path)
-    here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
+    here, reference = rows_here(name)
     assert version != here
     assert len(rows) == HOST_STEPS + 1 and rows == reference
 
