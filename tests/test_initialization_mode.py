@@ -267,11 +267,10 @@ def test_the_declared_dependencies_list_the_parameters_as_knowns(fmus):
 
 # -------------------------------------------------------------------- FMI 3.0
 @pytest.fixture(scope="module")
-def fmu3(tmp_path_factory):
-    from fmus.build import build_fmus
+def fmu3(fmus):
+    from fmus.build import versioned_name
 
-    (path,) = build_fmus(tmp_path_factory.mktemp("fmu3init"), ["RendezvousGuidanceFmi3"])
-    return path
+    return fmus[versioned_name("RendezvousGuidance", 3)].path
 
 
 def _fmu3_instance(path, name="g3"):

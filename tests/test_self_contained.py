@@ -24,7 +24,8 @@ import pytest
 from fmpy import extract, read_model_description
 
 import sandbox
-from fmu_support import FMU_NAMES, BuiltFmu
+import wine_support
+from fmu_support import FMU_NAMES, BuiltFmu, fmpy_env
 from fmus import runtime_bundle, runtime_windows
 from test_native_host import H, INPUTS, STEPS, TYPES, _binary, _fmpy_run
 
@@ -225,7 +226,7 @@ print(json.dumps({"same": after is REAL_NUMPY, "numpy": after.__file__,
 
 
 def test_a_self_contained_jsbsim_fmu_runs_in_a_python_host_without_jsbsim(sc_fmus, clean_python,
-                                                                            tmp_path):
+                                                                            rows_here, tmp_path):
     """fmpy in a virtual environment with fmpy only (no jsbsim), numpy (fmpy's)
     imported before the FMU is loaded: the FMU imports its own jsbsim, its numpy
     placeholder never takes the host's numpy's place, and the rows of 10 s equal
@@ -244,7 +245,7 @@ def test_a_self_contained_jsbsim_fmu_runs_in_a_python_host_without_jsbsim(sc_fmu
     assert modules["same"] and modules["ndarray"], modules
     assert modules["numpy"].startswith(str(Path(root).resolve())), modules   # the venv's
     assert modules["jsbsim"].startswith(str(Path(fmu.dir).resolve())), modules  # the FMU's
-    _version, reference = _fmpy_rows(sys.executable, fmu, name, tmp_path)
+    _version, reference = rows_here(name)
     assert len(rows) == HOST_STEPS + 1 and rows == reference
 
 
@@ -302,42 +303,6 @@ print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]])
 HOST_STEPS = 800
 
 
-def fmpy_env(python) -> Path:
-    """The python of a virtual environment of the interpreter ``python`` with only
-    this session's fmpy version (and what it needs) installed.  Made once per
-    interpreter and fmpy version in the user's cache folder (``test-hosts/``):
-    installing fmpy takes 30-40 s per interpreter, checking the cached one 0.1 s.  A
-    cached environment whose check fails (an import error, another package found) is
-    made again."""
-    import fmpy
-    from cosim.stepper_library import cache_dir
-
-    version = subprocess.run([python, "-I", "-c", "import sys; print(sys.version.split()[0])"],
-                             capture_output=True, text=True, check=True).stdout.strip()
-    folder = cache_dir() / "test-hosts" / f"python-{version}-fmpy-{fmpy.__version__}"
-    probe = ("import importlib.util, fmpy; print(fmpy.__version__, [m for m in "
-             "('jsbsim', 'plant_models', 'pythonfmu', 'cosim') if importlib.util.find_spec(m)])")
-
-    def usable(env):
-        if not (env / "bin" / "python").is_file():
-            return False
-        proc = subprocess.run([str(env / "bin" / "python"), "-I", "-c", probe],
-                              capture_output=True, text=True, cwd=env)
-        return proc.returncode == 0 and proc.stdout.split() == [fmpy.__version__, "[]"]
-
-    if not usable(folder):
-        work = folder.with_name(f".{folder.name}.{os.getpid()}")
-        shutil.rmtree(work, ignore_errors=True)
-        subprocess.run([python, "-m", "venv", "--without-pip", str(work)], check=True)
-        subprocess.run([sys.executable, "-m", "pip", "--python", str(work / "bin" / "python"),
-                        "install", "-q", f"fmpy=={fmpy.__version__}"],
-                       check=True, capture_output=True, timeout=900)
-        assert usable(work)
-        shutil.rmtree(folder, ignore_errors=True)
-        os.replace(work, folder)
-    return folder / "bin" / "python"
-
-
 @pytest.fixture(scope="module", params=OTHER_HOSTS, ids=lambda p: Path(p).parents[1].name)
 def other_host(request):
     """A virtual environment of another CPython version with fmpy only."""
@@ -353,29 +318,42 @@ def _fmpy_rows(python, fmu, name, cwd):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="module")
+def rows_here(sc_fmus, tmp_path_factory):
+    """name -> (version, rows) of fmpy under this Python on the self-contained FMU: the
+    reference of every other host, run once per FMU."""
+    made = {}
+
+    def rows(name):
+        if name not in made:
+            made[name] = _fmpy_rows(sys.executable, sc_fmus[name], name,
+                                    tmp_path_factory.mktemp(f"rows_here_{name}"))
+        return made[name]
+    return rows
+
+
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_self_contained_fmus_under_fmpy_of_another_python_equal_311(sc_fmus, other_host,
-                                                                      tmp_path, name):
+                                                                      rows_here, tmp_path, name):
     """fmpy under Python 3.12 and 3.13: the FMU runs on the host's interpreter (the
     6-DOF FMU with its own jsbsim, whose extension module it carries for each
     version), 10 s, every output bit-identical to fmpy under this Python (3.11)."""
     version, rows = _fmpy_rows(other_host, sc_fmus[name], name, tmp_path)
-    here, reference = _fmpy_rows(sys.executable, sc_fmus[name], name, tmp_path)
+    here, reference = rows_here(name)
     assert version != here
     assert len(rows) == HOST_STEPS + 1 and rows == reference
 
 
 # ------------------------------------------------------------------ FMI 3.0
 HOST3_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
-FMI3_NAME = "RendezvousGuidanceFmi3"
+FMI3_NAME = wine_support.FMI3_NAME
 
 
-def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(tmp_path):
+def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(sc_fmus, tmp_path):
     """The FMI 3.0 guidance FMU, self-contained, in the FMI 3.0 C host in the sandbox:
     the same rows as the ordinary FMU in the same host outside it."""
-    from fmus.build import build_fmus
-    (ordinary,) = build_fmus(tmp_path / "fmus", [FMI3_NAME])
-    sc = runtime_bundle.make_self_contained(ordinary, tmp_path / f"sc_{FMI3_NAME}.fmu")
+    ordinary = sc_fmus[FMI3_NAME + ":ordinary"].path
+    sc = sc_fmus[FMI3_NAME].path
     cc = shutil.which("cc") or shutil.which("gcc")
     exe = tmp_path / "fmi3_host"
     subprocess.run([cc, "-O1", "-o", str(exe), str(HOST3_SOURCE), "-ldl"], check=True)

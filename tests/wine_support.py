@@ -10,9 +10,10 @@ from pathlib import Path
 from urllib.parse import quote
 
 from fmus import runtime_windows
+from fmus.build import versioned_name
 
 #: The FMI 3.0 FMU the session makes self-contained beside FMU_NAMES.
-FMI3_NAME = "RendezvousGuidanceFmi3"
+FMI3_NAME = versioned_name("RendezvousGuidance", 3)
 #: Where Debian and others put the wine64 program (not on PATH on Debian).
 WINE_FOLDERS = ("/usr/lib/wine", "/usr/lib/x86_64-linux-gnu/wine", "/usr/lib64/wine")
 
