@@ -145,21 +145,10 @@ def _fmi3_description() -> str:
 @pytest.fixture(scope="module")
 def tracer3(tmp_path_factory) -> Path:
     """Tracer.fmu as FMI 3.0 (tracer_fmu.c compiled with -DTRACER_FMI3)."""
-    import subprocess
-    import zipfile
+    from test_master_loop import make_tracer
 
-    from fmus.binary import find_compiler
-    from test_master_loop import HERE
-
-    out = tmp_path_factory.mktemp("tracer3")
-    lib = out / "Tracer.so"
-    subprocess.run([find_compiler(), "-shared", "-fPIC", "-O2", "-DTRACER_FMI3", "-o",
-                    str(lib), str(HERE / "native" / "tracer_fmu.c")], check=True)
-    fmu = out / "Tracer.fmu"
-    with zipfile.ZipFile(fmu, "w") as z:
-        z.writestr("modelDescription.xml", _fmi3_description())
-        z.write(lib, "binaries/x86_64-linux/Tracer.so")
-    return fmu
+    return make_tracer(tmp_path_factory.mktemp("tracer3"), _fmi3_description(),
+                       "x86_64-linux", "-DTRACER_FMI3")
 
 
 @pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])

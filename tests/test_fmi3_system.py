@@ -19,35 +19,10 @@ from click.testing import CliRunner
 import cosim
 from cosim import api, cli, scenario, stepper_library
 from cosim.campaigns import campaign, runner as case_runner, store
+from test_fmi3_master import columns_of, fmu_dir, invoke, short  # noqa: F401 (fmu_dir: a fixture)
 
 #: summary.json / cases.csv fields that differ from one run of the same case to the next
 TIMING = ("wall_time_s", "real_time_factor", "cpu_time_s", "worker")
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(fmus, tmp_path_factory):
-    """The session's FMUs (both FMI versions) in one folder, stamped with the sources'
-    fingerprint: not built again."""
-    from fmu_support import prebuilt_fmu_dir
-
-    return prebuilt_fmu_dir(fmus, tmp_path_factory.mktemp("fmi3") / "fmus")
-
-
-def invoke(*args):
-    res = CliRunner().invoke(cli.main, [str(a) for a in args], catch_exceptions=False)
-    return res.exit_code, res.output
-
-
-def short(name: str, stop_time: float, **changes):
-    """Shipped scenario ``name``'s case, flown to ``stop_time``."""
-    return dataclasses.replace(scenario.load(name).case, stop_time=stop_time, **changes)
-
-
-def columns_of(case, fmu_dir, fmi: int, loop: str, monkeypatch) -> dict:
-    monkeypatch.setenv(stepper_library.LOOP_ENV, loop)
-    result = api.simulate(case, fmu_dir=fmu_dir, build=False, fmi_version=fmi)
-    assert result.error is None, result.error
-    return result.columns
 
 
 # --- the whole system in FMI 3.0 ----------------------------------------------------------

@@ -59,20 +59,25 @@ def _description() -> str:
             f'</fmiModelDescription>\n')
 
 
-@pytest.fixture(scope="module")
-def tracer(tmp_path_factory) -> Path:
-    """Tracer.fmu, compiled with the compiler the FMU build uses."""
+def make_tracer(out: Path, description: str, platform: str, *flags: str) -> Path:
+    """Tracer.fmu in ``out``: tracer_fmu.c compiled (with ``flags``) by the compiler the
+    FMU build uses, beside the model description given."""
     from fmus.binary import find_compiler
 
-    out = tmp_path_factory.mktemp("tracer")
     lib = out / "Tracer.so"
-    subprocess.run([find_compiler(), "-shared", "-fPIC", "-O2", "-o", str(lib),
+    subprocess.run([find_compiler(), "-shared", "-fPIC", "-O2", *flags, "-o", str(lib),
                     str(HERE / "native" / "tracer_fmu.c")], check=True)
     fmu = out / "Tracer.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
-        z.writestr("modelDescription.xml", _description())
-        z.write(lib, "binaries/linux64/Tracer.so")
+        z.writestr("modelDescription.xml", description)
+        z.write(lib, f"binaries/{platform}/Tracer.so")
     return fmu
+
+
+@pytest.fixture(scope="module")
+def tracer(tmp_path_factory) -> Path:
+    """Tracer.fmu as FMI 2.0."""
+    return make_tracer(tmp_path_factory.mktemp("tracer"), _description(), "linux64")
 
 
 #: a <-> b in both directions, and a third instance fed by a (a Gauss-Seidel order
