@@ -97,6 +97,22 @@ def sc_fmus(fmus, tmp_path_factory):
     return built
 
 
+@pytest.fixture(scope="session")
+def host(tmp_path_factory):
+    """The FMI 2.0 C host (tests/native/fmi2_host.c), no Python in it."""
+    from fmu_support import compile_host
+
+    return compile_host("fmi2_host", tmp_path_factory.mktemp("fmi2_host"))
+
+
+@pytest.fixture(scope="session")
+def host3(tmp_path_factory):
+    """The FMI 3.0 C host (tests/native/fmi3_host.c), no Python in it."""
+    from fmu_support import compile_host
+
+    return compile_host("fmi3_host", tmp_path_factory.mktemp("fmi3_host"))
+
+
 @pytest.fixture
 def open_instances():
     """Factory of fmu_support.Instance objects, all terminated and freed at the end."""

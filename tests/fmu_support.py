@@ -359,3 +359,23 @@ def describe_crash(result) -> str:
     return (f"host process died during check {result['check']!r} (exit "
             f"{result['returncode']}); last FMI calls:\n    {calls}\nstderr tail:\n"
             f"{result['stderr'][-2000:]}")
+
+
+#: The C test programs (hosts, test FMUs).
+NATIVE_TESTS = Path(__file__).parent / "native"
+
+
+def compile_host(name: str, out_dir: Path) -> Path:
+    """``tests/native/<name>.c`` compiled into ``out_dir/<name>`` with the machine's C
+    compiler: an FMI host with no Python in it (checked with ``ldd``)."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc, "a C compiler is needed to build FMUs; none found"
+    exe = Path(out_dir) / name
+    subprocess.run([cc, "-O1", "-o", str(exe), str(NATIVE_TESTS / f"{name}.c"), "-ldl"],
+                   check=True)
+    ldd = subprocess.run(["ldd", str(exe)], capture_output=True, text=True).stdout
+    assert "python" not in ldd.lower(), ldd
+    return exe

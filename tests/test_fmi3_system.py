@@ -7,17 +7,13 @@ results as on the FMI 2.0 builds, row for row, bit for bit, through ``rendezvous
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import textwrap
 import zipfile
 from pathlib import Path
 
-import pytest
-from click.testing import CliRunner
-
 import cosim
-from cosim import api, cli, scenario, stepper_library
+from cosim import scenario
 from cosim.campaigns import campaign, runner as case_runner, store
 from test_fmi3_master import columns_of, fmu_dir, invoke, short  # noqa: F401 (fmu_dir: a fixture)
 

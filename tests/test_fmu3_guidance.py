@@ -12,16 +12,13 @@ import dataclasses
 import math
 import zipfile
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 
 from cosim import reference, scenario
-from fmus.build import build_fmus
 from cosim.cli import main as cli_main
-from guidance_fmu import PARAMETERS, GuidanceOutput
-from guidance_fmu.interface import OUTPUTS, inputs
+from guidance_fmu import GuidanceOutput
 
 STATE_FIELDS = ("north", "east", "v_north", "v_east", "heading", "airspeed")
 REAL_OUTPUTS = [f.name for f in dataclasses.fields(GuidanceOutput) if f.name != "mode"]
@@ -470,21 +467,13 @@ def test_fmi3_wrong_instantiation_token_and_other_interfaces_instantiate_to_null
     dll.fmi3FreeInstance(c_void_p(0x1234))
 
 
-HOST_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
-
-
-def test_fmi3_fmu_runs_in_a_native_host_without_python_as_under_fmpy(fmu3, recorded, tmp_path):
+def test_fmi3_fmu_runs_in_a_native_host_without_python_as_under_fmpy(fmu3, recorded, host3,
+                                                                     tmp_path):
     """A C program that dlopens the binary with RTLD_NOW | RTLD_LOCAL, run with an
     empty environment: the same outputs as fmpy for the same inputs."""
-    import shutil
     import subprocess
 
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "a C compiler is needed to build FMUs; none found"
-    exe = tmp_path / "fmi3_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
-    assert "python" not in subprocess.run(["ldd", str(exe)], capture_output=True,
-                                          text=True).stdout.lower()
+    exe = host3
     g3 = _Fmu3(fmu3)     # extracts, and is the fmpy reference
     unzipped = fmu3.parent / f"{fmu3.stem}_unzipped"
     inputs = dict(recorded[3000])

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
@@ -212,18 +211,6 @@ def test_fmi3_build_steps_bit_identical_to_its_fmi2_twin(fmus, name):
 
 
 # ------------------------------------------------------------ the FMI 3.0 C host
-HOST_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
-
-
-@pytest.fixture(scope="module")
-def host3(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "a C compiler is needed to build FMUs; none found"
-    exe = tmp_path_factory.mktemp("native_host3") / "fmi3_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
-    assert "python" not in subprocess.run(["ldd", str(exe)], capture_output=True,
-                                          text=True).stdout.lower()
-    return exe
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)

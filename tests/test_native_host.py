@@ -6,7 +6,6 @@ compiler).  Its results must equal fmpy's for the same calls."""
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -16,19 +15,7 @@ from fmpy.fmi2 import FMU2Slave
 from cosim import scenario, system
 from fmu_support import FMU_NAMES
 
-HOST_SOURCE = Path(__file__).parent / "native" / "fmi2_host.c"
 TYPES = {"Real": "R", "Integer": "I", "Boolean": "B"}
-
-
-@pytest.fixture(scope="session")
-def host(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "a C compiler is needed to build FMUs; none found"
-    exe = tmp_path_factory.mktemp("native_host") / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
-    ldd = subprocess.run(["ldd", str(exe)], capture_output=True, text=True).stdout
-    assert "python" not in ldd.lower(), ldd
-    return exe
 
 
 def _binary(fmu) -> str:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import glob
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -23,7 +22,6 @@ import pytest
 from fmus import binary as fmu_binary
 
 NATIVE_TESTS = Path(__file__).parent / "native"
-HOST_SOURCE = NATIVE_TESTS / "fmi2_host.c"
 H, STEPS = 0.0125, 8
 #: Other CPython installations on this machine (pyenv's), by version folder.
 OTHER_PYTHONS = sorted(p for p in glob.glob("/root/.pyenv/versions/*")
@@ -34,13 +32,6 @@ def _cc():
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc, "a C compiler is needed to build FMUs; none found"
     return cc
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("startup_host") / "fmi2_host"
-    subprocess.run([_cc(), "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
-    return exe
 
 
 def _plan(fmu, name="WindField"):

@@ -40,14 +40,6 @@ JSBSIM_STEPS = 800
 pytestmark = pytest.mark.skipif(bool(sandbox.available()), reason=sandbox.available())
 
 
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    exe = tmp_path_factory.mktemp("sc_host") / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
-    return exe
-
-
 def _plan_one(fmu, name, steps=STEPS):
     plan = [["instance", "x", _binary(fmu), fmu.md.guid, (Path(fmu.dir) / "resources").as_uri()]]
     plan += [["set", "x", "R", fmu.vr[k], repr(v)] for k, v in INPUTS[name].items()]
@@ -349,14 +341,13 @@ HOST3_SOURCE = Path(__file__).parent / "native" / "fmi3_host.c"
 FMI3_NAME = wine_support.FMI3_NAME
 
 
-def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(sc_fmus, tmp_path):
+def test_the_fmi3_guidance_self_contained_runs_where_there_is_no_python(sc_fmus, host3,
+                                                                         tmp_path):
     """The FMI 3.0 guidance FMU, self-contained, in the FMI 3.0 C host in the sandbox:
     the same rows as the ordinary FMU in the same host outside it."""
     ordinary = sc_fmus[FMI3_NAME + ":ordinary"].path
     sc = sc_fmus[FMI3_NAME].path
-    cc = shutil.which("cc") or shutil.which("gcc")
-    exe = tmp_path / "fmi3_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST3_SOURCE), "-ldl"], check=True)
+    exe = host3
     md = read_model_description(str(sc))
     assert md.coSimulation.needsExecutionTool is False
     vr = {v.name: v.valueReference for v in md.modelVariables}
