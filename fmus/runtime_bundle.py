@@ -30,7 +30,6 @@ at its own start-up.
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib.util
 import modulefinder
 import os
@@ -45,7 +44,7 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, List, Tuple
 
-from fmus import binary as fmu_binary, runtime_windows, scratch, source_listing
+from fmus import binary as fmu_binary, downloads, runtime_windows, scratch, source_listing
 from fmus.build import FMU_SPECS, BuildError, file_mode
 from fmus.fmi_bridge import PLACEHOLDERS as PLACEHOLDER_FOLDER
 
@@ -313,10 +312,6 @@ WHEEL_SHA256 = {
 }
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def wheel_for(package: str, version: str, minor: int) -> Path:
     """The wheel of ``package`` ``version`` for CPython 3.<minor> on this platform (the
     platform tags of the installed wheel), from the build's cache folder
@@ -332,27 +327,21 @@ def wheel_for(package: str, version: str, minor: int) -> Path:
                 (metadata.distribution(package).read_text("WHEEL") or "").splitlines()
                 if line.startswith("Tag:")]
         platforms = sorted({t.split("-", 2)[2] for t in tags if t.count("-") == 2})
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            proc = subprocess.run(
-                [sys.executable, "-m", "pip", "download", "-q", "--no-deps",
-                 "--only-binary=:all:", "--python-version", f"3.{minor}",
-                 "--implementation", "cp", "--abi", f"cp3{minor}",
-                 *(a for p in platforms for a in ("--platform", p)),
-                 f"{package}=={version}", "-d", tmp],
-                capture_output=True, text=True, timeout=600)
-            got = sorted(Path(tmp).glob(pattern))
-            if proc.returncode != 0 or not got:
-                raise BundleError(
-                    f"a self-contained FMU carries {package} for every Python it can run "
-                    f"in (3.{min(host_minors())} to 3.{max(host_minors())}), and pip could "
-                    f"not download {package} {version} for Python 3.{minor} "
-                    f"({(proc.stderr.strip().splitlines() or ['no wheel'])[-1]}): the "
-                    f"build needs the package index (PyPI) once; the wheels are then kept "
-                    f"in {folder}")
-            os.replace(got[0], folder / got[0].name)
-            found = [folder / got[0].name]
+        got, last = downloads.pip_download(
+            ["--only-binary=:all:", "--python-version", f"3.{minor}",
+             "--implementation", "cp", "--abi", f"cp3{minor}",
+             *(a for p in platforms for a in ("--platform", p)), f"{package}=={version}"],
+            folder, pattern)
+        if got is None:
+            raise BundleError(
+                f"a self-contained FMU carries {package} for every Python it can run "
+                f"in (3.{min(host_minors())} to 3.{max(host_minors())}), and pip could "
+                f"not download {package} {version} for Python 3.{minor} "
+                f"({last or 'no wheel'}): the build needs the package index (PyPI) once; "
+                f"the wheels are then kept in {folder}")
+        found = [got]
     wheel = found[0]
-    digest = _sha256(wheel)
+    digest = downloads.sha256(wheel)
     pinned = WHEEL_SHA256.get((package, version, minor))
     record = wheel.with_name(wheel.name + ".sha256")
     if pinned is None:
