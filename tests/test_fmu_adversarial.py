@@ -31,13 +31,11 @@ import faulthandler
 import hashlib
 import json
 import math
-import os
 import random
 import sys
 import time
 import traceback
-from ctypes import (Array, byref, c_char, c_double, c_int, c_size_t, c_ubyte, c_uint, c_void_p,
-                    create_string_buffer)
+from ctypes import Array, byref, c_char, c_double, c_int, c_size_t, c_ubyte, c_uint, c_void_p
 from pathlib import Path
 
 H = 0.0125
@@ -258,29 +256,34 @@ class Inst:
             out += list(vals)
         return out
 
-    # FMU states
+    # FMU states: the functions by their version's names, the byte type of its buffers
+    STATE = {"get": "fmi2GetFMUstate", "set": "fmi2SetFMUstate", "free": "fmi2FreeFMUstate",
+             "size": "fmi2SerializedFMUstateSize", "serialize": "fmi2SerializeFMUstate",
+             "deserialize": "fmi2DeSerializeFMUstate"}
+    BYTE = c_char
+
     def get_state(self):
         handle = c_void_p()
-        return self.call("fmi2GetFMUstate", byref(handle)), handle
+        return self.call(self.STATE["get"], byref(handle)), handle
 
     def set_state(self, handle):
-        return self.call("fmi2SetFMUstate", handle)
+        return self.call(self.STATE["set"], handle)
 
     def free_state(self, handle):
-        return self.call("fmi2FreeFMUstate", byref(handle))
+        return self.call(self.STATE["free"], byref(handle))
 
     def serialize(self, handle):
         size = c_size_t()
-        status = self.call("fmi2SerializedFMUstateSize", handle, byref(size))
+        status = self.call(self.STATE["size"], handle, byref(size))
         if status not in IS_OK:
             return status, b""
-        buf = create_string_buffer(size.value)
-        return self.call("fmi2SerializeFMUstate", handle, buf, size.value), buf.raw
+        buf = (self.BYTE * size.value)()
+        return self.call(self.STATE["serialize"], handle, buf, size.value), bytes(buf)
 
     def deserialize(self, data):
         handle = c_void_p()
-        buf = create_string_buffer(bytes(data), len(data))
-        return self.call("fmi2DeSerializeFMUstate", buf, len(data), byref(handle)), handle
+        buf = (self.BYTE * len(data)).from_buffer_copy(bytes(data))
+        return self.call(self.STATE["deserialize"], buf, len(data), byref(handle)), handle
 
     def messages(self):
         return [m for inst, _, _, m in self.ctx.messages if inst == self.name]
@@ -295,6 +298,10 @@ class Inst3(Inst):
     #: same arguments
     SAME_ARGUMENTS = {"fmi2SerializedFMUstateSize": "fmi3SerializedFMUStateSize"}
     TYPE_FUNCTION = {"Real": "Float64", "Integer": "Int32"}
+    STATE = {"get": "fmi3GetFMUState", "set": "fmi3SetFMUState", "free": "fmi3FreeFMUState",
+             "size": "fmi3SerializedFMUStateSize", "serialize": "fmi3SerializeFMUState",
+             "deserialize": "fmi3DeserializeFMUState"}
+    BYTE = c_ubyte
 
     def __init__(self, ctx, fmu, name, guid=None):
         self.start = 0.0
@@ -382,29 +389,6 @@ class Inst3(Inst):
             if vrs:
                 out += self._get(kind, vrs)
         return out
-
-    def get_state(self):
-        handle = c_void_p()
-        return self.call("fmi3GetFMUState", byref(handle)), handle
-
-    def set_state(self, handle):
-        return self.call("fmi3SetFMUState", handle)
-
-    def free_state(self, handle):
-        return self.call("fmi3FreeFMUState", byref(handle))
-
-    def serialize(self, handle):
-        size = c_size_t()
-        status = self.call("fmi3SerializedFMUStateSize", handle, byref(size))
-        if status not in IS_OK:
-            return status, b""
-        buf = (c_ubyte * size.value)()
-        return self.call("fmi3SerializeFMUState", handle, buf, size.value), bytes(buf)
-
-    def deserialize(self, data):
-        handle = c_void_p()
-        buf = (c_ubyte * len(data)).from_buffer_copy(bytes(data))
-        return self.call("fmi3DeserializeFMUState", buf, len(data), byref(handle)), handle
 
 
 class Ctx:
