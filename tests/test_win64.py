@@ -38,10 +38,15 @@ MAX_WIN64_PURE_BYTES = 8 * 1024 * 1024
 MAX_WIN64_JSBSIM_BYTES = 12 * 1024 * 1024
 #: The FMUs whose Windows run is not bit-identical, and the bound on the difference
 #: (relative to each output's largest magnitude): the datalink's noise goes through
-#: the C library's log/cos (Windows' UCRT against glibc, one unit in the last place);
-#: the 6-DOF FMU steps jsbsim's own Windows build (MSVC), whose arithmetic differs
-#: in the last bits and grows over the 800 steps of the flight.
-BOUNDS = {"Datalink": 1e-12, "JSBSimAircraft": 1e-9}
+#: the C library's log/cos (Windows' UCRT against glibc, one unit in the last place).
+#: The 6-DOF FMU's floor is the C library's too: jsbsim alone (no FMU) gives the FMU's
+#: rows on each side, its trim ends a few units in the last place apart (the UCRT's
+#: sin/cos/atan2/pow round some results the other way from glibc's), the autopilot
+#: keeps the states that close (airspeed within 1.2e-15), and ``accel``, the airspeed's
+#: change over one 0.0125 s step, magnifies that ~2e4 times: 2.6e-11 measured under
+#: Wine 8.0 (``turn_rate`` 2.5e-12, the others <= 3.4e-13), the same runs each time.
+#: The bound is that times four.
+BOUNDS = {"Datalink": 1e-12, "JSBSimAircraft": 1e-10}
 #: The Fig. 2 system is flown 60 s at the scenario's step.
 SYSTEM_SECONDS = 60.0
 wine_program, windows_path, windows_uri = (wine_support.wine_program, wine_support.windows_path,
