@@ -26,10 +26,11 @@ from __future__ import annotations
 import abc
 import atexit
 import ctypes
+import importlib
 import os
 import shutil
 import threading
-from ctypes import byref, c_bool, c_double, c_int, c_void_p
+from ctypes import byref, c_bool, c_double, c_int
 from typing import Callable
 
 from fmus import scratch
@@ -136,6 +137,11 @@ class Slave(abc.ABC):
     FUNCTIONS: tuple
     #: the C type of an FMI Boolean
     BOOL_CTYPE: type
+    #: fmpy's slave class: (module, class name)
+    FMPY_SLAVE: tuple
+    #: fmpy's setter and getter method names, by kind
+    SETTERS: dict
+    GETTERS: dict
 
     def __init__(self, model_description, unzip_dir: str, instance_name: str,
                  log: Callable[[str], None]):
@@ -143,9 +149,12 @@ class Slave(abc.ABC):
         self._log = log
         self.fmu = self._open(model_description, unzip_dir, instance_name)
 
-    @abc.abstractmethod
     def _open(self, md, unzip_dir: str, instance_name: str):
         """The fmpy slave object (the FMU's library loaded, not instantiated)."""
+        module, name = self.FMPY_SLAVE
+        cls = getattr(importlib.import_module(module), name)
+        return cls(guid=md.guid, unzipDirectory=unzip_dir,
+                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
 
     @property
     def component(self):
@@ -161,13 +170,13 @@ class Slave(abc.ABC):
         """``(call name, function, arguments)`` that set up the experiment at
         ``start_time`` and enter Initialization Mode, in order."""
 
-    @abc.abstractmethod
     def setter(self, kind: str) -> Callable[[list, list], None]:
         """fmpy's ``set...(value references, values)`` of ``kind``."""
+        return getattr(self.fmu, self.SETTERS[kind])
 
-    @abc.abstractmethod
     def getter(self, kind: str) -> Callable[[list], list]:
         """fmpy's ``get...(value references)`` of ``kind``."""
+        return getattr(self.fmu, self.GETTERS[kind])
 
     def free(self) -> None:
         """Terminate and free the instance (once; errors ignored)."""
@@ -210,12 +219,9 @@ class Slave2(Slave):
     FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
                  "fmi2GetBoolean")
     BOOL_CTYPE = c_int
-
-    def _open(self, md, unzip_dir, instance_name):
-        from fmpy.fmi2 import FMU2Slave
-        return FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir,
-                         modelIdentifier=md.coSimulation.modelIdentifier,
-                         instanceName=instance_name)
+    FMPY_SLAVE = ("fmpy.fmi2", "FMU2Slave")
+    SETTERS = {FLOAT: "setReal", INT: "setInteger", BOOL: "setBoolean", STRING: "setString"}
+    GETTERS = {FLOAT: "getReal", INT: "getInteger", BOOL: "getBoolean", STRING: "getString"}
 
     def instantiate(self) -> None:
         from fmpy import calloc, free
@@ -250,16 +256,6 @@ class Slave2(Slave):
         return [("setupExperiment", self.fmu.setupExperiment, (None, start_time)),
                 ("enterInitializationMode", self.fmu.enterInitializationMode, ())]
 
-    def setter(self, kind):
-        f = self.fmu
-        return {FLOAT: f.setReal, INT: f.setInteger, BOOL: f.setBoolean,
-                STRING: f.setString}[kind]
-
-    def getter(self, kind):
-        f = self.fmu
-        return {FLOAT: f.getReal, INT: f.getInteger, BOOL: f.getBoolean,
-                STRING: f.getString}[kind]
-
     def free(self) -> None:
         super().free()
         proxy, self._proxy = getattr(self, "_proxy", None), None
@@ -280,12 +276,9 @@ class Slave3(Slave):
     FUNCTIONS = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3GetInt32",
                  "fmi3GetBoolean")
     BOOL_CTYPE = c_bool
-
-    def _open(self, md, unzip_dir, instance_name):
-        from fmpy.fmi3 import FMU3Slave
-        return FMU3Slave(guid=md.guid, unzipDirectory=unzip_dir,
-                         modelIdentifier=md.coSimulation.modelIdentifier,
-                         instanceName=instance_name)
+    FMPY_SLAVE = ("fmpy.fmi3", "FMU3Slave")
+    SETTERS = {FLOAT: "setFloat64", INT: "setInt32", BOOL: "setBoolean", STRING: "setString"}
+    GETTERS = {FLOAT: "getFloat64", INT: "getInt32", BOOL: "getBoolean", STRING: "getString"}
 
     def instantiate(self) -> None:
         self.fmu.instantiate(visible=False, loggingOn=True, logMessage=self._on_log)
@@ -300,16 +293,6 @@ class Slave3(Slave):
     def initialization_calls(self, start_time):
         return [("enterInitializationMode", self.fmu.enterInitializationMode,
                  (None, start_time))]
-
-    def setter(self, kind):
-        f = self.fmu
-        return {FLOAT: f.setFloat64, INT: f.setInt32, BOOL: f.setBoolean,
-                STRING: f.setString}[kind]
-
-    def getter(self, kind):
-        f = self.fmu
-        return {FLOAT: f.getFloat64, INT: f.getInt32, BOOL: f.getBoolean,
-                STRING: f.getString}[kind]
 
     def float_call(self, function):
         fn = self.bare(function)
