@@ -146,6 +146,9 @@ def _fmt(v):
 class Inst:
     """One FMU instance driven by raw FMI calls; every call's status is returned."""
 
+    #: what the version's FMI function names begin with
+    PREFIX = "fmi2"
+
     def __init__(self, ctx, fmu, name, guid=None):
         self.ctx, self.fmu, self.name = ctx, fmu, name
         info = ctx.fmus[fmu]
@@ -197,16 +200,16 @@ class Inst:
         return self.call("fmi2DoStep", t, h, 1)
 
     def terminate(self):
-        return self.call("fmi2Terminate")
+        return self.call(f"{self.PREFIX}Terminate")
 
     def reset(self):
-        return self.call("fmi2Reset")
+        return self.call(f"{self.PREFIX}Reset")
 
     def free(self):
         if not self.freed:
             self.freed = True
-            self.ctx.trace(f"{self.name}: fmi2FreeInstance()")
-            self.slave.fmi2FreeInstance(self.component)
+            self.ctx.trace(f"{self.name}: {self.PREFIX}FreeInstance()")
+            getattr(self.slave, f"{self.PREFIX}FreeInstance")(self.component)
             self.slave.freeLibrary()
 
     def init(self, params=None, inputs=None):
@@ -297,6 +300,7 @@ class Inst3(Inst):
     #: FMI 2.0 functions called by name in a check -> the FMI 3.0 function with the
     #: same arguments
     SAME_ARGUMENTS = {"fmi2SerializedFMUstateSize": "fmi3SerializedFMUStateSize"}
+    PREFIX = "fmi3"
     TYPE_FUNCTION = {"Real": "Float64", "Integer": "Int32"}
     STATE = {"get": "fmi3GetFMUState", "set": "fmi3SetFMUState", "free": "fmi3FreeFMUState",
              "size": "fmi3SerializedFMUStateSize", "serialize": "fmi3SerializeFMUState",
@@ -343,19 +347,6 @@ class Inst3(Inst):
         flags = [fmi3Boolean() for _ in range(3)]
         return self.call("fmi3DoStep", t, h, True, *(byref(f) for f in flags),
                          byref(fmi3Float64()))
-
-    def terminate(self):
-        return self.call("fmi3Terminate")
-
-    def reset(self):
-        return self.call("fmi3Reset")
-
-    def free(self):
-        if not self.freed:
-            self.freed = True
-            self.ctx.trace(f"{self.name}: fmi3FreeInstance()")
-            self.slave.fmi3FreeInstance(self.component)
-            self.slave.freeLibrary()
 
     def set(self, values):
         worst = OK
