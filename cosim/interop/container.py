@@ -26,6 +26,8 @@ import tempfile
 import uuid
 from pathlib import Path
 
+from fmus.fmi3_description import TYPES as FMI3_TYPES
+
 from ..case import Case
 
 
@@ -92,10 +94,8 @@ def configuration(case: Case, fmu_dir: Path, outputs=None):
     # fmpy 0.3.32 writes a connection's FMI 2.0 type name ("Real") into container.json,
     # which its Rust container rejects ("unknown variant `Real`"): hand it copies of
     # the variables carrying the FMI 3.0 name it expects.
-    fmi3_type = {"Real": "Float64", "Integer": "Int32"}
-
     def typed(v):
-        return attrs.evolve(v, type=fmi3_type.get(v.type, v.type))
+        return attrs.evolve(v, type=FMI3_TYPES.get(v.type, v.type))
 
     connections = []
     for con in system.connections(case):

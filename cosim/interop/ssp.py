@@ -28,6 +28,8 @@ import zipfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from fmus.fmi3_description import TYPES as FMI3_TYPES
+
 from ..master import Connection
 from ..case import Case
 
@@ -51,9 +53,9 @@ PARAMETER_SET = "scenario"
 SYSTEM_NAME = "rendezvous"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
 _FMI_TYPES = ("Real", "Integer", "Boolean", "String")
-#: The SSP 1.0 type of an FMI 3.0 variable element (SSP 1.0 names FMI 2.0's types).
-_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean",
-               "String": "String"}
+#: The SSP 1.0 type of an FMI 3.0 variable element (SSP 1.0 names FMI 2.0's types): the
+#: build's FMI 2.0 -> FMI 3.0 type table read backwards.
+_FMI3_TYPES = {**{fmi3: fmi2 for fmi2, fmi3 in FMI3_TYPES.items()}, "String": "String"}
 
 
 class SspError(ValueError):
