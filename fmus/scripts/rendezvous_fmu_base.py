@@ -143,6 +143,7 @@ beside the scripts in ``fmus/scripts/``.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -229,25 +230,22 @@ def _num(x: float) -> str:
     return f"{x:.12g}"
 
 
+@dataclasses.dataclass(slots=True, eq=False)
 class _Meta:
     """Registration data of one variable (beyond what pythonfmu keeps)."""
 
-    __slots__ = ("name", "kind", "causality", "unit", "min", "max", "min_open", "max_open",
-                 "description", "start", "vr", "depends")
-
-    def __init__(self, name, kind, causality, unit, lo, hi, lo_open, hi_open, description, start):
-        self.name = name
-        self.kind = kind  # "real" | "integer" | "boolean"
-        self.causality = causality  # "parameter" | "input" | "output"
-        self.unit = unit
-        self.min = lo
-        self.max = hi
-        self.min_open = lo_open
-        self.max_open = hi_open
-        self.description = description
-        self.start = start
-        self.vr = None
-        self.depends = None     # outputs: the inputs the start-time value depends on
+    name: str
+    kind: str                   # "real" | "integer" | "boolean"
+    causality: str              # "parameter" | "input" | "output"
+    unit: Optional[str]
+    min: Optional[float]
+    max: Optional[float]
+    min_open: bool
+    max_open: bool
+    description: str
+    start: Any
+    vr: Optional[int] = None
+    depends: Optional[tuple] = None     # outputs: the inputs the start-time value depends on
 
     def allowed_text(self) -> str:
         unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
@@ -274,8 +272,10 @@ class _Meta:
         return None
 
 
-class _RealVar(Real):
-    """pythonfmu Real that also writes unit, min and max, and exact start values."""
+class _Declared:
+    """A pythonfmu variable that also writes into its type element (``Real`` or
+    ``Integer``) what its :class:`_Meta` declares beyond pythonfmu: a Real's unit,
+    closed bounds and exact start value, an Integer's bounds."""
 
     def __init__(self, name, meta: _Meta, **kwargs):
         super().__init__(name, **kwargs)
@@ -283,39 +283,33 @@ class _RealVar(Real):
 
     def to_xml(self):
         node = super().to_xml()
-        real = node.find("Real")
-        meta = self._meta
-        if real is not None:
-            if meta.unit:
-                real.set("unit", meta.unit)
-            if meta.min is not None and not meta.min_open:
-                real.set("min", repr(float(meta.min)))
-            if meta.max is not None and not meta.max_open:
-                real.set("max", repr(float(meta.max)))
-            if "start" in real.attrib and self.start is not None:
+        elem = node.find(self._type_element)
+        if elem is not None:
+            meta = self._meta
+            if meta.kind == "real":
+                # closed bounds only: an open one cannot be said in the description
+                lo = None if meta.min is None or meta.min_open else repr(float(meta.min))
+                hi = None if meta.max is None or meta.max_open else repr(float(meta.max))
+            else:
+                # an open bound is the nearest integer inside it
+                lo = None if meta.min is None else str(int(meta.min) + (1 if meta.min_open else 0))
+                hi = None if meta.max is None else str(int(meta.max) - (1 if meta.max_open else 0))
+            for key, value in (("unit", meta.unit or None), ("min", lo), ("max", hi)):
+                if value is not None:
+                    elem.set(key, value)
+            if meta.kind == "real" and "start" in elem.attrib and self.start is not None:
                 # 16 significant digits (pythonfmu's default) do not always
                 # round-trip a double; repr does.
-                real.set("start", repr(float(self.start)))
+                elem.set("start", repr(float(self.start)))
         return node
 
 
-class _IntegerVar(Integer):
-    """pythonfmu Integer that also writes min and max."""
+class _RealVar(_Declared, Real):
+    _type_element = "Real"
 
-    def __init__(self, name, meta: _Meta, **kwargs):
-        super().__init__(name, **kwargs)
-        self._meta = meta
 
-    def to_xml(self):
-        node = super().to_xml()
-        elem = node.find("Integer")
-        meta = self._meta
-        if elem is not None:
-            if meta.min is not None:
-                elem.set("min", str(int(meta.min) + (1 if meta.min_open else 0)))
-            if meta.max is not None:
-                elem.set("max", str(int(meta.max) - (1 if meta.max_open else 0)))
-        return node
+class _IntegerVar(_Declared, Integer):
+    _type_element = "Integer"
 
 
 class _StepPlan:
@@ -835,21 +829,11 @@ class FmuSlaveBase(Fmi2Slave):
             return
         params = self._params()
         model, outputs, errors = self._start_values_cached(params, self._inputs())
-        self._stale = False
-        self._follow = False
-        self._initial = None
         if model is not None:
             self._values.update(outputs)
-            self._model = model
-            self._model_params = params
-            self._time = self._start_time
-            self._config_errors = []
-            self._mode = _STEP
+            self._enter(_STEP, model, params, [], self._start_time)
             return
-        self._config_errors = errors
-        self._model = None
-        self._model_params = None
-        self._mode = _INVALID
+        self._enter(_INVALID, None, None, errors, self._time)
         for name in self._output_names:
             self._values[name] = self._meta[name].start
         for msg in errors:
@@ -1284,17 +1268,24 @@ class FmuSlaveBase(Fmi2Slave):
                 if undo is not None:
                     self._pending_restore = undo
                 raise
-        # commit: nothing below can fail
+        # commit: nothing below can fail (the state's outputs are consistent with its
+        # inputs)
         self._values.update(values)
+        self._start_time = start_time
+        self._pending_restore = None
+        self._enter(mode, model, model_params, config_errors, time)
+
+    def _enter(self, mode: str, model, model_params, config_errors: List[str],
+               time: float) -> None:
+        """Put the instance in ``mode`` with ``model`` (None: none), the parameters it
+        was built with, the reasons the instance is invalid and its clock; the outputs
+        follow the parameters and inputs again before exitInitializationMode, and are
+        up to date.  Nothing here can fail."""
         self._model = model
         self._model_params = model_params
         self._mode = mode
-        self._start_time = start_time
         self._time = time
         self._config_errors = config_errors
-        self._pending_restore = None
-        # before exitInitializationMode the outputs follow the inputs again; the
-        # state's outputs are consistent with its inputs
         self._follow = mode in (_INSTANTIATED, _INITIALIZATION)
         self._stale = False
         self._initial = None
