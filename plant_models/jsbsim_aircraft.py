@@ -75,7 +75,7 @@ import jsbsim
 
 from .autopilot import Autopilot, AutopilotGains, Controls, Measurements, Trim
 from .finite import finite
-from .point_mass import wrap_heading
+from .point_mass import airspeed_envelope_problem, wrap_heading
 
 __all__ = ["JSBSimAircraft", "DEFAULT_GAINS", "MODEL_PATCHES", "MODEL_CODES", "OUTPUT_KEYS",
            "FT", "prepare_model", "frame_scales"]
@@ -306,13 +306,11 @@ class JSBSimAircraft:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is out of range; allowed "
                                  f"range is > 0 (finite)")
-        if not self.airspeed_min < self.airspeed_max:
-            raise ValueError(f"airspeed_max = {self.airspeed_max!r} is out of range; allowed "
-                             f"range is > airspeed_min = {self.airspeed_min!r}")
-        if not self.airspeed_min <= self._airspeed0 <= self.airspeed_max:
-            raise ValueError(f"airspeed = {self._airspeed0!r} is out of range; allowed range is "
-                             f"[{self.airspeed_min!r}, {self.airspeed_max!r}] "
-                             f"(airspeed_min..airspeed_max)")
+        problem = airspeed_envelope_problem(self.airspeed_min, self.airspeed_max,
+                                            self._airspeed0)
+        if problem is not None:
+            name, value, allowed = problem
+            raise ValueError(f"{name} = {value!r} is out of range; allowed range is {allowed}")
         if not -300.0 <= self._altitude0 <= 25000.0:
             raise ValueError(f"altitude = {self._altitude0!r} m is out of range; allowed range "
                              f"is [-300, 25000] m")

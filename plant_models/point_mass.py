@@ -17,7 +17,7 @@ import math
 
 from .finite import finite
 
-__all__ = ["PointMassAircraft", "wrap_heading", "sinc"]
+__all__ = ["PointMassAircraft", "airspeed_envelope_problem", "wrap_heading", "sinc"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -74,6 +74,21 @@ def sinc(x: float) -> float:
         x2 = x * x
         return 1.0 - x2 / 6.0 + x2 * x2 / 120.0
     return math.sin(x) / x
+
+
+def airspeed_envelope_problem(airspeed_min: float, airspeed_max: float, airspeed: float,
+                              airspeed_name: str = "airspeed", unit: str = ""):
+    """The airspeed envelope's rules, airspeed_min < airspeed_max and ``airspeed`` (the
+    initial airspeed, named ``airspeed_name``) within [airspeed_min, airspeed_max]:
+    None if they hold, else (the name of the first value that breaks one, that value,
+    its allowed range, with ``unit`` after each number).  Every aircraft model and
+    aircraft FMU checks its envelope with this."""
+    if not airspeed_min < airspeed_max:
+        return "airspeed_max", airspeed_max, f"> airspeed_min = {airspeed_min!r}{unit}"
+    if not airspeed_min <= airspeed <= airspeed_max:
+        return (airspeed_name, airspeed,
+                f"[{airspeed_min!r}, {airspeed_max!r}]{unit} (airspeed_min..airspeed_max)")
+    return None
 
 
 def _require_positive(name: str, value: float) -> float:
@@ -138,16 +153,10 @@ class PointMassAircraft:
         self.accel_max = _require_positive("accel_max", accel_max)
         self.airspeed_min = _require_positive("airspeed_min", airspeed_min)
         self.airspeed_max = _require_positive("airspeed_max", airspeed_max)
-        if not self.airspeed_min < self.airspeed_max:
-            raise ValueError(
-                f"airspeed_max = {self.airspeed_max!r} is out of range; allowed range is "
-                f"> airspeed_min = {self.airspeed_min!r}"
-            )
-        if not self.airspeed_min <= airspeed <= self.airspeed_max:
-            raise ValueError(
-                f"airspeed = {airspeed!r} is out of range; allowed range is "
-                f"[{self.airspeed_min!r}, {self.airspeed_max!r}] (airspeed_min..airspeed_max)"
-            )
+        problem = airspeed_envelope_problem(self.airspeed_min, self.airspeed_max, airspeed)
+        if problem is not None:
+            name, value, allowed = problem
+            raise ValueError(f"{name} = {value!r} is out of range; allowed range is {allowed}")
         self.turn_rate_tau = _require_non_negative("turn_rate_tau", turn_rate_tau)
         self.accel_tau = _require_non_negative("accel_tau", accel_tau)
         wind_north = finite("wind_north", wind_north)

@@ -31,6 +31,7 @@ import math
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
 from plant_models.autopilot import AutopilotGains
+from plant_models.point_mass import airspeed_envelope_problem
 
 #: Autopilot gains offered as FMU parameters: name -> (unit, description).  The
 #: airframe-dependent inner gains come from plant_models.jsbsim_aircraft.DEFAULT_GAINS.
@@ -148,15 +149,11 @@ class JSBSimAircraftSlave(FmuSlaveBase):
     def create_model(self, params, inputs):
         from plant_models import jsbsim_aircraft
 
-        vmin = params["airspeed_min"]
-        vmax = params["airspeed_max"]
-        if not vmin < vmax:
-            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
-        v0 = params["initial_airspeed"]
-        if not vmin <= v0 <= vmax:
-            raise ParameterError(
-                "initial_airspeed", v0,
-                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        problem = airspeed_envelope_problem(params["airspeed_min"], params["airspeed_max"],
+                                            params["initial_airspeed"], "initial_airspeed",
+                                            " m/s")
+        if problem is not None:
+            raise ParameterError(*problem, "m/s")
         model = jsbsim_aircraft.MODEL_CODES.get(params["aircraft"])
         if model is None:
             raise ParameterError("aircraft", params["aircraft"],
@@ -168,12 +165,12 @@ class JSBSimAircraftSlave(FmuSlaveBase):
             north=params["initial_north"],
             east=params["initial_east"],
             heading=params["initial_heading"],
-            airspeed=v0,
+            airspeed=params["initial_airspeed"],
             altitude=params["initial_altitude"],
             turn_rate_max=params["turn_rate_max"],
             accel_max=params["accel_max"],
-            airspeed_min=vmin,
-            airspeed_max=vmax,
+            airspeed_min=params["airspeed_min"],
+            airspeed_max=params["airspeed_max"],
             wind_north=inputs["wind_north"],
             wind_east=inputs["wind_east"],
             gains=gains,

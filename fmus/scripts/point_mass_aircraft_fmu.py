@@ -64,24 +64,20 @@ class PointMassAircraftSlave(FmuSlaveBase):
           depends_on=())
 
     def create_model(self, params, inputs):
-        vmin = params["airspeed_min"]
-        vmax = params["airspeed_max"]
-        if not vmin < vmax:
-            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
-        v0 = params["initial_airspeed"]
-        if not vmin <= v0 <= vmax:
-            raise ParameterError(
-                "initial_airspeed", v0,
-                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        problem = point_mass.airspeed_envelope_problem(
+            params["airspeed_min"], params["airspeed_max"], params["initial_airspeed"],
+            "initial_airspeed", " m/s")
+        if problem is not None:
+            raise ParameterError(*problem, "m/s")
         return point_mass.PointMassAircraft(
             north=params["initial_north"],
             east=params["initial_east"],
             heading=params["initial_heading"],
-            airspeed=v0,
+            airspeed=params["initial_airspeed"],
             turn_rate_max=params["turn_rate_max"],
             accel_max=params["accel_max"],
-            airspeed_min=vmin,
-            airspeed_max=vmax,
+            airspeed_min=params["airspeed_min"],
+            airspeed_max=params["airspeed_max"],
             turn_rate_tau=params["turn_rate_tau"],
             accel_tau=params["accel_tau"],
             wind_north=inputs["wind_north"],
