@@ -531,18 +531,17 @@ class Master:
                 raise MasterError(f"connection target '{con.target}' has causality "
                                   f"{dst.causality}; it must be an input")
             # FMI 2.0 Real and FMI 3.0 Float64 are one kind: a mixed system connects them
-            if slave_mod.kind_of(src) != slave_mod.kind_of(dst) or \
-                    slave_mod.kind_of(src) is None:
-                raise MasterError(f"connection '{con.source}' -> '{con.target}': type "
-                                  f"{src.type} does not match {dst.type}")
-            if slave_mod.kind_of(src) != slave_mod.FLOAT:
-                raise MasterError(f"connection '{con.source}' -> '{con.target}': only Real "
-                                  f"(FMI 3.0: Float64) connections are supported, not "
-                                  f"{src.type}")
-            us, ud = _unit(src), _unit(dst)
-            if us != ud:
-                raise MasterError(f"connection '{con.source}' -> '{con.target}': unit "
-                                  f"{us or 'none'} does not match {ud or 'none'}")
+            kind = slave_mod.kind_of(src)
+            if kind != slave_mod.kind_of(dst) or kind is None:
+                problem = f"type {src.type} does not match {dst.type}"
+            elif kind != slave_mod.FLOAT:
+                problem = f"only Real (FMI 3.0: Float64) connections are supported, not {src.type}"
+            elif _unit(src) != _unit(dst):
+                problem = f"unit {_unit(src) or 'none'} does not match {_unit(dst) or 'none'}"
+            else:
+                problem = None
+            if problem is not None:
+                raise MasterError(f"connection '{con.source}' -> '{con.target}': {problem}")
             if con.target in targets:
                 raise MasterError(f"input '{con.target}' is connected twice (from "
                                   f"'{targets[con.target]}' and '{con.source}')")
