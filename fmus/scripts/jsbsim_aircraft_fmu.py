@@ -31,6 +31,7 @@ import math
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
 from plant_models.autopilot import AutopilotGains
+from plant_models.interface import AIRCRAFT_INPUTS
 from plant_models.point_mass import airspeed_envelope_problem
 
 #: Autopilot gains offered as FMU parameters: name -> (unit, description).  The
@@ -113,11 +114,8 @@ class JSBSimAircraftSlave(FmuSlaveBase):
             bounds = dict(min=0.0, min_open=True) if name in _POSITIVE else dict(min=0.0)
             p(name, getattr(defaults, name), unit, description, **bounds)
 
-        i = self.add_input
-        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
-        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
-        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
-        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+        for name, unit, description in AIRCRAFT_INPUTS:
+            self.add_input(name, 0.0, unit, description)
 
         # At the start time the model is trimmed in the wind inputs: every output of the
         # trimmed flight may depend on them (a numerical trim: which ones change, in

@@ -13,6 +13,7 @@ import math
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
 from plant_models import point_mass
+from plant_models.interface import AIRCRAFT_INPUTS
 
 
 class PointMassAircraftSlave(FmuSlaveBase):
@@ -40,11 +41,8 @@ class PointMassAircraftSlave(FmuSlaveBase):
         p("accel_tau", 0.0, "s", "Time constant of the first-order acceleration lag (0 = none)",
           min=0.0)
 
-        i = self.add_input
-        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
-        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
-        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
-        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+        for name, unit, description in AIRCRAFT_INPUTS:
+            self.add_input(name, 0.0, unit, description)
 
         # at the start time the state is the initial_* parameters; the ground velocity
         # adds the wind inputs
