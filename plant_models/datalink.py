@@ -275,13 +275,13 @@ class Datalink:
         """Restore a dict from :meth:`get_state`; ValueError (nothing changed) if it
         is not one."""
         try:
-            rngs = []
+            generators = []
             for version, internal, gauss_next in state["rng"]:
-                r = random.Random()
-                r.setstate((int(version), tuple(int(x) for x in internal),
-                            None if gauss_next is None else float(gauss_next)))
-                rngs.append(r)
-            if len(rngs) != 3:
+                saved = (int(version), tuple(int(x) for x in internal),
+                         None if gauss_next is None else float(gauss_next))
+                random.Random().setstate(saved)     # raises if it is not a generator's
+                generators.append(saved)
+            if len(generators) != 3:
                 raise ValueError("three generators expected")
             pending = [(float(a), float(tov), tuple(float(x) for x in v))
                        for a, tov, v in state["pending"]]
@@ -306,16 +306,28 @@ class Datalink:
                 raise ValueError(f"next = {nxt!r}")
             last = state["last_sample"]
             last = None if last is None else float(last)
-            values = (float(state["time_of_validity"]), int(state["sent"]),
+            counts = (float(state["time_of_validity"]), int(state["sent"]),
                       int(state["lost"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"not a datalink state: {exc}") from None
-        self._rng_loss, self._rng_jitter, self._rng_noise = rngs
-        self._pending = pending
-        self.message = message
-        self._error = error
-        self._bad = bad
-        self.valid = valid
-        self._next = nxt
-        self._last_sample = last
-        self.time_of_validity, self.sent, self.lost = values
+        self.restore((*generators, pending, message, error, bad, valid, nxt, last, *counts))
+
+    def snapshot(self) -> tuple:
+        """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
+        holds, without its conversions to lists (the FMU takes one before every step,
+        to undo a rejected step)."""
+        return (self._rng_loss.getstate(), self._rng_jitter.getstate(),
+                self._rng_noise.getstate(), list(self._pending), self.message,
+                list(self._error), self._bad, self.valid, self._next, self._last_sample,
+                self.time_of_validity, self.sent, self.lost)
+
+    def restore(self, snapshot: tuple) -> None:
+        """Back to a :meth:`snapshot` of this object, or to a state :meth:`set_state`
+        checked, exactly (the snapshot stays usable)."""
+        (loss, jitter, noise, pending, self.message, error, self._bad, self.valid,
+         self._next, self._last_sample, self.time_of_validity, self.sent, self.lost) = snapshot
+        self._rng_loss.setstate(loss)
+        self._rng_jitter.setstate(jitter)
+        self._rng_noise.setstate(noise)
+        self._pending = list(pending)
+        self._error = list(error)
