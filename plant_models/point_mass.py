@@ -14,6 +14,7 @@ flies both the receiver and the tanker.
 from __future__ import annotations
 
 import math
+import operator
 
 from .finite import finite
 
@@ -33,6 +34,16 @@ _STATE_KEYS = (
     "wind_north",
     "wind_east",
 )
+
+#: The attributes that hold the state, in _STATE_KEYS order.
+_STATE_ATTRIBUTES = tuple("_" + k for k in _STATE_KEYS)
+_take_snapshot = operator.attrgetter(*_STATE_ATTRIBUTES)
+
+
+def _state_view(key: str, doc: str) -> property:
+    """A read-only property of the state's ``key``."""
+    return property(operator.attrgetter("_" + key), doc=doc)
+
 
 # Keys of outputs(), in a fixed order.
 OUTPUT_KEYS = (
@@ -89,6 +100,12 @@ def airspeed_envelope_problem(airspeed_min: float, airspeed_max: float, airspeed
         return (airspeed_name, airspeed,
                 f"[{airspeed_min!r}, {airspeed_max!r}]{unit} (airspeed_min..airspeed_max)")
     return None
+
+
+def _lagged(old: float, cmd: float, tau: float, dt: float) -> float:
+    """A first-order lag of time constant ``tau`` (0: none) from ``old`` towards ``cmd``
+    over ``dt``, discretised exactly for a held input."""
+    return old + (cmd - old) * -math.expm1(-dt / tau) if tau > 0.0 else cmd
 
 
 def _require_positive(name: str, value: float) -> float:
@@ -183,28 +200,25 @@ class PointMassAircraft:
     def get_state(self) -> dict:
         """Full internal state as a plain dict of floats (:data:`_STATE_KEYS`, each
         held as the attribute of its name with a leading underscore)."""
-        return {k: getattr(self, "_" + k) for k in _STATE_KEYS}
+        return dict(zip(_STATE_KEYS, _take_snapshot(self)))
 
     def set_state(self, state: dict) -> None:
         """Restore a state produced by :meth:`get_state` (exact round trip)."""
         missing = [k for k in _STATE_KEYS if k not in state]
         if missing:
             raise ValueError(f"state is missing keys {missing}; expected {list(_STATE_KEYS)}")
-        values = {k: finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS}
-        for k in _STATE_KEYS:
-            setattr(self, "_" + k, values[k])
+        self.restore([finite(f"state[{k!r}]", state[k]) for k in _STATE_KEYS])
 
     def snapshot(self) -> tuple:
         """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
-        holds, without building a dict (the FMU takes one before every step, to undo
-        a rejected step)."""
-        return (self._north, self._east, self._heading, self._airspeed, self._turn_rate,
-                self._accel_lag, self._accel, self._wind_north, self._wind_east)
+        holds, in :data:`_STATE_KEYS` order, without building a dict (the FMU takes one
+        before every step, to undo a rejected step)."""
+        return _take_snapshot(self)
 
     def restore(self, snapshot: tuple) -> None:
         """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
-        (self._north, self._east, self._heading, self._airspeed, self._turn_rate,
-         self._accel_lag, self._accel, self._wind_north, self._wind_east) = snapshot
+        for name, value in zip(_STATE_ATTRIBUTES, snapshot):
+            setattr(self, name, value)
 
     # ------------------------------------------------------------- dynamics
     def step(
@@ -257,19 +271,9 @@ class PointMassAircraft:
         a_cmd = -a_max if -a_max > acceleration_cmd else acceleration_cmd
         a_cmd = a_max if a_max < a_cmd else a_cmd
 
-        # 2. First-order lags, discretised exactly for a held input.
-        tau = self.turn_rate_tau
-        if tau > 0.0:
-            r_old = self._turn_rate
-            r = r_old + (r_cmd - r_old) * -math.expm1(-dt / tau)
-        else:
-            r = r_cmd
-        tau = self.accel_tau
-        if tau > 0.0:
-            a_old = self._accel_lag
-            a_lag = a_old + (a_cmd - a_old) * -math.expm1(-dt / tau)
-        else:
-            a_lag = a_cmd
+        # 2. First-order lags.
+        r = _lagged(self._turn_rate, r_cmd, self.turn_rate_tau, dt)
+        a_lag = _lagged(self._accel_lag, a_cmd, self.accel_tau, dt)
 
         # 3. Airspeed envelope: no acceleration pushing past a limit.
         v_old = self._airspeed
@@ -302,25 +306,12 @@ class PointMassAircraft:
         self._wind_east = wind_east
 
     # -------------------------------------------------------------- outputs
-    @property
-    def north(self) -> float:
-        """North position, m."""
-        return self._north
-
-    @property
-    def east(self) -> float:
-        """East position, m."""
-        return self._east
-
-    @property
-    def heading(self) -> float:
-        """Heading, rad, clockwise from north, in [-pi, pi)."""
-        return self._heading
-
-    @property
-    def airspeed(self) -> float:
-        """True airspeed, m/s."""
-        return self._airspeed
+    north = _state_view("north", "North position, m.")
+    east = _state_view("east", "East position, m.")
+    heading = _state_view("heading", "Heading, rad, clockwise from north, in [-pi, pi).")
+    airspeed = _state_view("airspeed", "True airspeed, m/s.")
+    turn_rate = _state_view("turn_rate", "Realized heading rate over the last step, rad/s.")
+    accel = _state_view("accel", "Realized longitudinal acceleration over the last step, m/s2.")
 
     @property
     def v_north(self) -> float:
@@ -336,16 +327,6 @@ class PointMassAircraft:
     def groundspeed(self) -> float:
         """Magnitude of the ground velocity, m/s."""
         return math.hypot(self.v_north, self.v_east)
-
-    @property
-    def turn_rate(self) -> float:
-        """Realized heading rate over the last step, rad/s."""
-        return self._turn_rate
-
-    @property
-    def accel(self) -> float:
-        """Realized longitudinal acceleration over the last step, m/s2."""
-        return self._accel
 
     def outputs(self) -> dict:
         """All outputs as a dict keyed by :data:`OUTPUT_KEYS`."""
