@@ -49,10 +49,17 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-__all__ = ["AutopilotGains", "Measurements", "Controls", "Trim", "Autopilot", "G0"]
+__all__ = ["AutopilotGains", "Measurements", "Controls", "Trim", "Autopilot", "G0",
+           "POSITIVE_GAINS", "NON_NEGATIVE_GAINS"]
 
 #: Standard gravity, m/s2.
 G0 = 9.80665
+
+#: The gains of :class:`AutopilotGains` that must be > 0 (limits and time constants),
+#: and those that must be >= 0 (the integral and climb gains).
+POSITIVE_GAINS = ("bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
+                  "climb_rate_max", "pitch_time_constant", "speed_time_constant")
+NON_NEGATIVE_GAINS = ("turn_ki", "altitude_ki", "climb_gain", "pitch_ki", "speed_ki")
 
 
 @dataclass(frozen=True)
@@ -95,19 +102,15 @@ class AutopilotGains:
     def validated(self) -> "AutopilotGains":
         """Self, if every gain is finite and the limits make sense; else ValueError
         naming the field, its value and what is allowed."""
-        positive = ("bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
-                    "climb_rate_max", "pitch_time_constant", "speed_time_constant")
-        non_negative = ("turn_ki", "altitude_ki", "climb_gain", "pitch_ki",
-                        "speed_ki")
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"autopilot gain {f.name} = {v!r} is not finite; expected a "
                                  f"finite real")
-            if f.name in positive and not v > 0.0:
+            if f.name in POSITIVE_GAINS and not v > 0.0:
                 raise ValueError(f"autopilot gain {f.name} = {v!r} is out of range; allowed "
                                  f"range is > 0")
-            if f.name in non_negative and not v >= 0.0:
+            if f.name in NON_NEGATIVE_GAINS and not v >= 0.0:
                 raise ValueError(f"autopilot gain {f.name} = {v!r} is out of range; allowed "
                                  f"range is >= 0")
         if not self.bank_max < math.radians(80.0):

@@ -30,7 +30,7 @@ import math
 # in fmus/scripts/); the bridge puts that folder on sys.path before it imports us.
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
-from plant_models.autopilot import AutopilotGains
+from plant_models.autopilot import POSITIVE_GAINS, AutopilotGains
 from plant_models.interface import AIRCRAFT_INPUTS
 from plant_models.point_mass import airspeed_envelope_problem
 
@@ -68,9 +68,6 @@ MAX_STEP_SIZE = 10.0
 #: 36 km from those, more than any aircraft flies in one MAX_STEP_SIZE step.
 NORTH_RANGE = 9.9e6
 EAST_RANGE = 2.0e7
-
-_POSITIVE = {"bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
-             "climb_rate_max", "pitch_time_constant", "speed_time_constant"}
 
 
 class JSBSimAircraftSlave(FmuSlaveBase):
@@ -111,7 +108,7 @@ class JSBSimAircraftSlave(FmuSlaveBase):
           "step must be a whole number of JSBSim steps)", min=10.0, max=10000.0)
         defaults = AutopilotGains()
         for name, (unit, description) in _GAIN_PARAMETERS.items():
-            bounds = dict(min=0.0, min_open=True) if name in _POSITIVE else dict(min=0.0)
+            bounds = dict(min=0.0, min_open=True) if name in POSITIVE_GAINS else dict(min=0.0)
             p(name, getattr(defaults, name), unit, description, **bounds)
 
         for name, unit, description in AIRCRAFT_INPUTS:
