@@ -30,7 +30,9 @@ import math
 # in fmus/scripts/); the bridge puts that folder on sys.path before it imports us.
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
-from plant_models.autopilot import AutopilotGains
+from plant_models.autopilot import POSITIVE_GAINS, AutopilotGains
+from plant_models.interface import AIRCRAFT_INPUTS
+from plant_models.point_mass import airspeed_envelope_problem
 
 #: Autopilot gains offered as FMU parameters: name -> (unit, description).  The
 #: airframe-dependent inner gains come from plant_models.jsbsim_aircraft.DEFAULT_GAINS.
@@ -66,9 +68,6 @@ MAX_STEP_SIZE = 10.0
 #: 36 km from those, more than any aircraft flies in one MAX_STEP_SIZE step.
 NORTH_RANGE = 9.9e6
 EAST_RANGE = 2.0e7
-
-_POSITIVE = {"bank_max", "bank_rate_max", "roll_time_constant", "altitude_time_constant",
-             "climb_rate_max", "pitch_time_constant", "speed_time_constant"}
 
 
 class JSBSimAircraftSlave(FmuSlaveBase):
@@ -109,14 +108,11 @@ class JSBSimAircraftSlave(FmuSlaveBase):
           "step must be a whole number of JSBSim steps)", min=10.0, max=10000.0)
         defaults = AutopilotGains()
         for name, (unit, description) in _GAIN_PARAMETERS.items():
-            bounds = dict(min=0.0, min_open=True) if name in _POSITIVE else dict(min=0.0)
+            bounds = dict(min=0.0, min_open=True) if name in POSITIVE_GAINS else dict(min=0.0)
             p(name, getattr(defaults, name), unit, description, **bounds)
 
-        i = self.add_input
-        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
-        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
-        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
-        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+        for name, unit, description in AIRCRAFT_INPUTS:
+            self.add_input(name, 0.0, unit, description)
 
         # At the start time the model is trimmed in the wind inputs: every output of the
         # trimmed flight may depend on them (a numerical trim: which ones change, in
@@ -148,15 +144,11 @@ class JSBSimAircraftSlave(FmuSlaveBase):
     def create_model(self, params, inputs):
         from plant_models import jsbsim_aircraft
 
-        vmin = params["airspeed_min"]
-        vmax = params["airspeed_max"]
-        if not vmin < vmax:
-            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
-        v0 = params["initial_airspeed"]
-        if not vmin <= v0 <= vmax:
-            raise ParameterError(
-                "initial_airspeed", v0,
-                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        problem = airspeed_envelope_problem(params["airspeed_min"], params["airspeed_max"],
+                                            params["initial_airspeed"], "initial_airspeed",
+                                            " m/s")
+        if problem is not None:
+            raise ParameterError(*problem, "m/s")
         model = jsbsim_aircraft.MODEL_CODES.get(params["aircraft"])
         if model is None:
             raise ParameterError("aircraft", params["aircraft"],
@@ -168,12 +160,12 @@ class JSBSimAircraftSlave(FmuSlaveBase):
             north=params["initial_north"],
             east=params["initial_east"],
             heading=params["initial_heading"],
-            airspeed=v0,
+            airspeed=params["initial_airspeed"],
             altitude=params["initial_altitude"],
             turn_rate_max=params["turn_rate_max"],
             accel_max=params["accel_max"],
-            airspeed_min=vmin,
-            airspeed_max=vmax,
+            airspeed_min=params["airspeed_min"],
+            airspeed_max=params["airspeed_max"],
             wind_north=inputs["wind_north"],
             wind_east=inputs["wind_east"],
             gains=gains,

@@ -13,6 +13,7 @@ import math
 from rendezvous_fmu_base import FmuSlaveBase, ParameterError
 
 from plant_models import point_mass
+from plant_models.interface import AIRCRAFT_INPUTS
 
 
 class PointMassAircraftSlave(FmuSlaveBase):
@@ -40,11 +41,8 @@ class PointMassAircraftSlave(FmuSlaveBase):
         p("accel_tau", 0.0, "s", "Time constant of the first-order acceleration lag (0 = none)",
           min=0.0)
 
-        i = self.add_input
-        i("heading_rate_cmd", 0.0, "rad/s", "Commanded heading rate (+ = clockwise, right turn)")
-        i("acceleration_cmd", 0.0, "m/s2", "Commanded longitudinal acceleration")
-        i("wind_north", 0.0, "m/s", "Wind north component at the aircraft")
-        i("wind_east", 0.0, "m/s", "Wind east component at the aircraft")
+        for name, unit, description in AIRCRAFT_INPUTS:
+            self.add_input(name, 0.0, unit, description)
 
         # at the start time the state is the initial_* parameters; the ground velocity
         # adds the wind inputs
@@ -64,24 +62,20 @@ class PointMassAircraftSlave(FmuSlaveBase):
           depends_on=())
 
     def create_model(self, params, inputs):
-        vmin = params["airspeed_min"]
-        vmax = params["airspeed_max"]
-        if not vmin < vmax:
-            raise ParameterError("airspeed_max", vmax, f"> airspeed_min = {vmin!r} m/s", "m/s")
-        v0 = params["initial_airspeed"]
-        if not vmin <= v0 <= vmax:
-            raise ParameterError(
-                "initial_airspeed", v0,
-                f"[{vmin!r}, {vmax!r}] m/s (airspeed_min..airspeed_max)", "m/s")
+        problem = point_mass.airspeed_envelope_problem(
+            params["airspeed_min"], params["airspeed_max"], params["initial_airspeed"],
+            "initial_airspeed", " m/s")
+        if problem is not None:
+            raise ParameterError(*problem, "m/s")
         return point_mass.PointMassAircraft(
             north=params["initial_north"],
             east=params["initial_east"],
             heading=params["initial_heading"],
-            airspeed=v0,
+            airspeed=params["initial_airspeed"],
             turn_rate_max=params["turn_rate_max"],
             accel_max=params["accel_max"],
-            airspeed_min=vmin,
-            airspeed_max=vmax,
+            airspeed_min=params["airspeed_min"],
+            airspeed_max=params["airspeed_max"],
             turn_rate_tau=params["turn_rate_tau"],
             accel_tau=params["accel_tau"],
             wind_north=inputs["wind_north"],
