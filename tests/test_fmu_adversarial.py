@@ -222,41 +222,48 @@ class Inst:
         return statuses
 
     # values
+    #: the getters' and setters' type names of the version, by FMI 2.0's (a check names
+    #: a variable's type in FMI 2.0's terms)
+    TYPE_FUNCTION = {"Real": "Real", "Integer": "Integer"}
+    #: whether the getters and setters also take the number of values (FMI 3.0)
+    N_VALUES = False
+
+    def values_call(self, direction, kind, vrs, vals):
+        """The version's ``Set`` or ``Get`` (``direction``) function of the type ``kind``
+        for the value references ``vrs`` and the buffer ``vals``: the status."""
+        n = len(vrs)
+        return self.call(f"{self.PREFIX}{direction}{self.TYPE_FUNCTION[kind]}",
+                         (c_uint * n)(*vrs), n, vals, *((n,) if self.N_VALUES else ()))
+
     def set(self, values):
         worst = OK
         reals = [(self.vars[n][0], float(v)) for n, v in values.items() if self.vars[n][1] == "Real"]
         ints = [(self.vars[n][0], int(v)) for n, v in values.items() if self.vars[n][1] != "Real"]
         for kind, pairs, ctype in (("Real", reals, c_double), ("Integer", ints, c_int)):
             if pairs:
-                vrs = (c_uint * len(pairs))(*[p[0] for p in pairs])
                 vals = (ctype * len(pairs))(*[p[1] for p in pairs])
-                worst = max(worst, self.call(f"fmi2Set{kind}", vrs, len(pairs), vals))
+                worst = max(worst, self.values_call("Set", kind, [p[0] for p in pairs], vals))
         return worst
 
+    def _get(self, kind, vrs, what):
+        vals = ((c_double if kind == "Real" else c_int) * len(vrs))()
+        status = self.values_call("Get", kind, vrs, vals)
+        if status not in IS_OK:
+            raise CheckFailed(f"{self.PREFIX}Get{self.TYPE_FUNCTION[kind]} of {what} returned "
+                              f"{STATUS_NAMES.get(status)}")
+        return list(vals)
+
     def get(self, names):
-        out = []
-        for n in names:
-            vr, kind = self.vars[n][0], self.vars[n][1]
-            ctype = c_double if kind == "Real" else c_int
-            vrs, vals = (c_uint * 1)(vr), (ctype * 1)()
-            status = self.call(f"fmi2Get{'Real' if kind == 'Real' else 'Integer'}", vrs, 1, vals)
-            if status not in IS_OK:
-                raise CheckFailed(f"fmi2Get{kind} of {n} returned {STATUS_NAMES.get(status)}")
-            out.append(vals[0])
-        return out
+        return [self._get("Real" if self.vars[n][1] == "Real" else "Integer", [self.vars[n][0]],
+                          n)[0] for n in names]
 
     def outputs(self):
-        """All Real outputs, then all Integer outputs (one fmi2Get call per type)."""
+        """All Real outputs, then all Integer outputs (one getter call per type)."""
         out = []
-        for kind, ctype in (("Real", c_double), ("Integer", c_int)):
+        for kind in ("Real", "Integer"):
             vrs = [vr for vr, k, causality in self.vars.values() if causality == "output" and k == kind]
-            if not vrs:
-                continue
-            vals = (ctype * len(vrs))()
-            status = self.call(f"fmi2Get{kind}", (c_uint * len(vrs))(*vrs), len(vrs), vals)
-            if status not in IS_OK:
-                raise CheckFailed(f"fmi2Get{kind} of the outputs returned {STATUS_NAMES.get(status)}")
-            out += list(vals)
+            if vrs:
+                out += self._get(kind, vrs, "the outputs")
         return out
 
     # FMU states: the functions by their version's names, the byte type of its buffers
@@ -302,6 +309,7 @@ class Inst3(Inst):
     SAME_ARGUMENTS = {"fmi2SerializedFMUstateSize": "fmi3SerializedFMUStateSize"}
     PREFIX = "fmi3"
     TYPE_FUNCTION = {"Real": "Float64", "Integer": "Int32"}
+    N_VALUES = True
     STATE = {"get": "fmi3GetFMUState", "set": "fmi3SetFMUState", "free": "fmi3FreeFMUState",
              "size": "fmi3SerializedFMUStateSize", "serialize": "fmi3SerializeFMUState",
              "deserialize": "fmi3DeserializeFMUState"}
@@ -347,39 +355,6 @@ class Inst3(Inst):
         flags = [fmi3Boolean() for _ in range(3)]
         return self.call("fmi3DoStep", t, h, True, *(byref(f) for f in flags),
                          byref(fmi3Float64()))
-
-    def set(self, values):
-        worst = OK
-        reals = [(self.vars[n][0], float(v)) for n, v in values.items() if self.vars[n][1] == "Real"]
-        ints = [(self.vars[n][0], int(v)) for n, v in values.items() if self.vars[n][1] != "Real"]
-        for kind, pairs, ctype in (("Real", reals, c_double), ("Integer", ints, c_int)):
-            if pairs:
-                vrs = (c_uint * len(pairs))(*[p[0] for p in pairs])
-                vals = (ctype * len(pairs))(*[p[1] for p in pairs])
-                worst = max(worst, self.call(f"fmi3Set{self.TYPE_FUNCTION[kind]}", vrs,
-                                             len(pairs), vals, len(pairs)))
-        return worst
-
-    def _get(self, kind, vrs):
-        ctype = c_double if kind == "Real" else c_int
-        vals = (ctype * len(vrs))()
-        status = self.call(f"fmi3Get{self.TYPE_FUNCTION[kind]}", (c_uint * len(vrs))(*vrs),
-                           len(vrs), vals, len(vrs))
-        if status not in IS_OK:
-            raise CheckFailed(f"fmi3Get{self.TYPE_FUNCTION[kind]} of {vrs} returned "
-                              f"{STATUS_NAMES.get(status)}")
-        return list(vals)
-
-    def get(self, names):
-        return [self._get(self.vars[n][1], [self.vars[n][0]])[0] for n in names]
-
-    def outputs(self):
-        out = []
-        for kind in ("Real", "Integer"):
-            vrs = [vr for vr, k, causality in self.vars.values() if causality == "output" and k == kind]
-            if vrs:
-                out += self._get(kind, vrs)
-        return out
 
 
 class Ctx:
@@ -513,64 +488,59 @@ class Ctx:
 
 
 # ---------------------------------------------------------------- lifecycle misuse
-@check("lifecycle")
-def do_step_before_initialization(ctx):
-    a = ctx.new()
-    ctx.expect_status(a.step(0.0), IS_ERROR, "doStep right after instantiation")
-    ctx.expect_reset_runs(a, "doStep before initialization")
-
-
-@check("lifecycle")
-def do_step_in_initialization_mode(ctx):
+def _in_initialization_mode(ctx):
     a = ctx.new()
     a.setup()
     a.enter()
-    ctx.expect_status(a.step(0.0), IS_ERROR, "doStep in initialization mode")
-    ctx.expect_reset_runs(a, "doStep in initialization mode")
+    return a
 
 
-@check("lifecycle")
-def exit_initialization_mode_twice(ctx):
-    a = ctx.ready()
-    ctx.expect_status(a.exit_init(), IS_ERROR, "second exitInitializationMode")
-    ctx.expect_reset_runs(a, "exitInitializationMode twice")
+def _terminated(what):
+    """An instance that terminated in step mode after 2 steps; ``what``: that call."""
+    def reach(ctx):
+        a = ctx.ready(2)
+        ctx.expect_status(a.terminate(), IS_OK, what)
+        return a
+    return reach
 
 
-@check("lifecycle")
-def enter_initialization_mode_after_initialization(ctx):
-    a = ctx.ready(1)
-    ctx.expect_status(a.enter(), IS_ERROR, "enterInitializationMode in step mode")
-    ctx.expect_reset_runs(a, "enterInitializationMode after initialization")
+#: Calls the state of the instance does not allow: each returns fmi2Error, and fmi2Reset
+#: then brings back the reference run.  A row: the check's name, how an instance gets
+#: to the state, the refused call and what it is, what the reset follows, and the FMI
+#: versions that have the call.
+REFUSED_CALLS = (
+    ("do_step_before_initialization", lambda ctx: ctx.new(), lambda a: a.step(0.0),
+     "doStep right after instantiation", "doStep before initialization", (2, 3)),
+    ("do_step_in_initialization_mode", _in_initialization_mode, lambda a: a.step(0.0),
+     "doStep in initialization mode", "doStep in initialization mode", (2, 3)),
+    ("exit_initialization_mode_twice", lambda ctx: ctx.ready(), lambda a: a.exit_init(),
+     "second exitInitializationMode", "exitInitializationMode twice", (2, 3)),
+    ("enter_initialization_mode_after_initialization", lambda ctx: ctx.ready(1),
+     lambda a: a.enter(), "enterInitializationMode in step mode",
+     "enterInitializationMode after initialization", (2, 3)),
+    ("setup_experiment_after_initialization", lambda ctx: ctx.ready(1),   # FMI 2.0 only
+     lambda a: a.setup(0.0), "setupExperiment in step mode",
+     "setupExperiment after initialization", (2,)),
+    ("terminate_before_initialization", lambda ctx: ctx.new(), lambda a: a.terminate(),
+     "terminate right after instantiation", "terminate before initialization", (2, 3)),
+    ("do_step_after_terminate", _terminated("terminate in step mode"),
+     lambda a: a.step(2 * H), "doStep after terminate", "doStep after terminate", (2, 3)),
+    ("terminate_twice", _terminated("first terminate"), lambda a: a.terminate(),
+     "second terminate", "terminate twice", (2, 3)),
+)
 
 
-@check("lifecycle", versions=(2,))       # FMI 3.0 has no setupExperiment
-def setup_experiment_after_initialization(ctx):
-    a = ctx.ready(1)
-    ctx.expect_status(a.setup(0.0), IS_ERROR, "setupExperiment in step mode")
-    ctx.expect_reset_runs(a, "setupExperiment after initialization")
+def _refused_call_check(name, reach, call, what, then, versions):
+    def refused(ctx):
+        a = reach(ctx)
+        ctx.expect_status(call(a), IS_ERROR, what)
+        ctx.expect_reset_runs(a, then)
+    refused.__name__ = name
+    return check("lifecycle", versions=versions)(refused)
 
 
-@check("lifecycle")
-def terminate_before_initialization(ctx):
-    a = ctx.new()
-    ctx.expect_status(a.terminate(), IS_ERROR, "terminate right after instantiation")
-    ctx.expect_reset_runs(a, "terminate before initialization")
-
-
-@check("lifecycle")
-def do_step_after_terminate(ctx):
-    a = ctx.ready(2)
-    ctx.expect_status(a.terminate(), IS_OK, "terminate in step mode")
-    ctx.expect_status(a.step(2 * H), IS_ERROR, "doStep after terminate")
-    ctx.expect_reset_runs(a, "doStep after terminate")
-
-
-@check("lifecycle")
-def terminate_twice(ctx):
-    a = ctx.ready(2)
-    ctx.expect_status(a.terminate(), IS_OK, "first terminate")
-    ctx.expect_status(a.terminate(), IS_ERROR, "second terminate")
-    ctx.expect_reset_runs(a, "terminate twice")
+for _row in REFUSED_CALLS:
+    _refused_call_check(*_row)
 
 
 @check("lifecycle")
@@ -610,45 +580,51 @@ def free_state_of_a_null_handle_is_ignored(ctx):
     ctx.expect_continues(a, 1, "freeFMUstate(NULL)")
 
 
-@check("state")
-def second_free_of_a_saved_copy_is_an_error(ctx):
-    a = ctx.ready(2)
-    before = a.outputs()
+def _freed_copy(ctx, a, what):
+    """A copy of a handle to a state of ``a``, that handle freed by freeFMUstate (``what``:
+    that call, which must succeed)."""
     _, h = a.get_state()
     copy = c_void_p(h.value)
-    ctx.expect_status(a.free_state(h), IS_OK, "first freeFMUstate")
-    ctx.expect_status(a.free_state(copy), IS_ERROR, "second freeFMUstate of the same handle")
-    ctx.expect_equal(a.outputs(), before, "outputs after the second free")
-
-
-@check("state")
-def set_state_with_a_freed_handle_is_an_error(ctx):
-    a = ctx.ready(2)
-    before = a.outputs()
-    _, h = a.get_state()
-    copy = c_void_p(h.value)
-    a.free_state(h)
-    ctx.expect_status(a.set_state(copy), IS_ERROR, "setFMUstate with a freed handle")
-    ctx.expect_equal(a.outputs(), before, "outputs after setFMUstate with a freed handle")
+    ctx.expect_status(a.free_state(h), IS_OK, what)
+    return copy
 
 
 @check("state")
 def serialize_a_freed_handle_is_an_error(ctx):
     a = ctx.ready(2)
-    _, h = a.get_state()
-    copy = c_void_p(h.value)
-    a.free_state(h)
+    copy = _freed_copy(ctx, a, "freeFMUstate")
     size = c_size_t()
     ctx.expect_status(a.call("fmi2SerializedFMUstateSize", copy, byref(size)), IS_ERROR,
                       "serializedFMUstateSize of a freed handle")
 
 
-@check("state")
-def set_state_with_a_null_handle_is_an_error(ctx):
-    a = ctx.ready(2)
-    before = a.outputs()
-    ctx.expect_status(a.set_state(c_void_p()), IS_ERROR, "setFMUstate(NULL)")
-    ctx.expect_equal(a.outputs(), before, "outputs after setFMUstate(NULL)")
+#: State handles an instance must refuse, its outputs left as they were.  A row: the
+#: check's name, the handle (of an instance stepped twice), the refused call and what
+#: it is, what the outputs are compared after.
+REFUSED_HANDLES = (
+    ("second_free_of_a_saved_copy_is_an_error",
+     lambda ctx, a: _freed_copy(ctx, a, "first freeFMUstate"), lambda a, h: a.free_state(h),
+     "second freeFMUstate of the same handle", "outputs after the second free"),
+    ("set_state_with_a_freed_handle_is_an_error",
+     lambda ctx, a: _freed_copy(ctx, a, "freeFMUstate"), lambda a, h: a.set_state(h),
+     "setFMUstate with a freed handle", "outputs after setFMUstate with a freed handle"),
+    ("set_state_with_a_null_handle_is_an_error", lambda ctx, a: c_void_p(),
+     lambda a, h: a.set_state(h), "setFMUstate(NULL)", "outputs after setFMUstate(NULL)"),
+)
+
+
+def _refused_handle_check(name, handle, call, what, after):
+    def refused(ctx):
+        a = ctx.ready(2)
+        before = a.outputs()
+        ctx.expect_status(call(a, handle(ctx, a)), IS_ERROR, what)
+        ctx.expect_equal(a.outputs(), before, after)
+    refused.__name__ = name
+    return check("state")(refused)
+
+
+for _row in REFUSED_HANDLES:
+    _refused_handle_check(*_row)
 
 
 def _foreign_handle(ctx, owner_fmu, what):
