@@ -44,8 +44,6 @@ DISCARD = 2
 
 #: The kinds of variable the master handles, whatever the FMI version calls them.
 FLOAT, INT, BOOL, STRING = "float", "int", "bool", "string"
-_KINDS = {"Real": FLOAT, "Float64": FLOAT, "Integer": INT, "Int32": INT,
-          "Boolean": BOOL, "String": STRING}
 
 
 def kind_of(variable) -> str | None:
@@ -132,16 +130,21 @@ class Slave(abc.ABC):
 
     #: the FMI version: 2 or 3
     version: int
-    #: the per-step FMI functions, in the order the C step loop takes them: set the
-    #: Float inputs, do the step, get the Float, Integer and Boolean outputs
-    FUNCTIONS: tuple
+    #: the version's type name of each kind (FMI 2.0 ``Real``, FMI 3.0 ``Float64``, ...):
+    #: the FMI functions and fmpy's methods that get and set a kind are named after it
+    TYPE_NAMES: dict
     #: the C type of an FMI Boolean
     BOOL_CTYPE: type
-    #: fmpy's slave class: (module, class name)
-    FMPY_SLAVE: tuple
-    #: fmpy's setter and getter method names, by kind
-    SETTERS: dict
-    GETTERS: dict
+    #: the per-step FMI functions, in the order the C step loop takes them: set the
+    #: Float inputs, do the step, get the Float, Integer and Boolean outputs (derived
+    #: from the version and its type names)
+    FUNCTIONS: tuple
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        fmi, names = f"fmi{cls.version}", cls.TYPE_NAMES
+        cls.FUNCTIONS = (f"{fmi}Set{names[FLOAT]}", f"{fmi}DoStep", f"{fmi}Get{names[FLOAT]}",
+                         f"{fmi}Get{names[INT]}", f"{fmi}Get{names[BOOL]}")
 
     def __init__(self, model_description, unzip_dir: str, instance_name: str,
                  log: Callable[[str], None]):
@@ -150,9 +153,10 @@ class Slave(abc.ABC):
         self.fmu = self._open(model_description, unzip_dir, instance_name)
 
     def _open(self, md, unzip_dir: str, instance_name: str):
-        """The fmpy slave object (the FMU's library loaded, not instantiated)."""
-        module, name = self.FMPY_SLAVE
-        cls = getattr(importlib.import_module(module), name)
+        """The fmpy slave object (the FMU's library loaded, not instantiated):
+        ``fmpy.fmi2.FMU2Slave`` or ``fmpy.fmi3.FMU3Slave``."""
+        cls = getattr(importlib.import_module(f"fmpy.fmi{self.version}"),
+                      f"FMU{self.version}Slave")
         return cls(guid=md.guid, unzipDirectory=unzip_dir,
                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
 
@@ -170,13 +174,28 @@ class Slave(abc.ABC):
         """``(call name, function, arguments)`` that set up the experiment at
         ``start_time`` and enter Initialization Mode, in order."""
 
+    def _on_log(self, *args) -> None:
+        """The FMU's log callback: ``log`` gets the message as ``[STATUS] text``.  It runs
+        inside the FMU's C code, so no exception may leave it."""
+        try:
+            status, text = self._message(*args)
+            label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+            self._log(f"[{label}] {text}")
+        except BaseException:   # never let an exception unwind into the FMU's C code
+            pass
+
+    @abc.abstractmethod
+    def _message(self, *args) -> tuple[int, str]:
+        """The status and the text of one logged message, from the arguments of the
+        version's log callback."""
+
     def setter(self, kind: str) -> Callable[[list, list], None]:
         """fmpy's ``set...(value references, values)`` of ``kind``."""
-        return getattr(self.fmu, self.SETTERS[kind])
+        return getattr(self.fmu, "set" + self.TYPE_NAMES[kind])
 
     def getter(self, kind: str) -> Callable[[list], list]:
         """fmpy's ``get...(value references)`` of ``kind``."""
-        return getattr(self.fmu, self.GETTERS[kind])
+        return getattr(self.fmu, "get" + self.TYPE_NAMES[kind])
 
     def free(self) -> None:
         """Terminate and free the instance (once; errors ignored)."""
@@ -216,12 +235,8 @@ class Slave2(Slave):
     """An FMI 2.0 instance (fmpy's FMU2Slave)."""
 
     version = 2
-    FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger",
-                 "fmi2GetBoolean")
+    TYPE_NAMES = {FLOAT: "Real", INT: "Integer", BOOL: "Boolean", STRING: "String"}
     BOOL_CTYPE = c_int
-    FMPY_SLAVE = ("fmpy.fmi2", "FMU2Slave")
-    SETTERS = {FLOAT: "setReal", INT: "setInteger", BOOL: "setBoolean", STRING: "setString"}
-    GETTERS = {FLOAT: "getReal", INT: "getInteger", BOOL: "getBoolean", STRING: "getString"}
 
     def instantiate(self) -> None:
         from fmpy import calloc, free
@@ -239,18 +254,14 @@ class Slave2(Slave):
         self._formatted = self._proxy is not None
         self.fmu.instantiate(False, self._callbacks, True)
 
-    def _on_log(self, env, instance_name, status, category, message) -> None:
-        try:
-            label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-            text = (message or b"").decode("utf-8", "replace")
-            if not self._formatted:
-                text = _unescape(text)
-            who = (instance_name or b"").decode("utf-8", "replace")
-            if who and who != self.name:
-                text = f"({who}) {text}"
-            self._log(f"[{label}] {text}")
-        except BaseException:   # never let an exception unwind into the FMU's C code
-            pass
+    def _message(self, env, instance_name, status, category, message):
+        text = (message or b"").decode("utf-8", "replace")
+        if not self._formatted:
+            text = _unescape(text)
+        who = (instance_name or b"").decode("utf-8", "replace")
+        if who and who != self.name:
+            text = f"({who}) {text}"
+        return status, text
 
     def initialization_calls(self, start_time):
         return [("setupExperiment", self.fmu.setupExperiment, (None, start_time)),
@@ -273,22 +284,14 @@ class Slave3(Slave):
     without early return."""
 
     version = 3
-    FUNCTIONS = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3GetInt32",
-                 "fmi3GetBoolean")
+    TYPE_NAMES = {FLOAT: "Float64", INT: "Int32", BOOL: "Boolean", STRING: "String"}
     BOOL_CTYPE = c_bool
-    FMPY_SLAVE = ("fmpy.fmi3", "FMU3Slave")
-    SETTERS = {FLOAT: "setFloat64", INT: "setInt32", BOOL: "setBoolean", STRING: "setString"}
-    GETTERS = {FLOAT: "getFloat64", INT: "getInt32", BOOL: "getBoolean", STRING: "getString"}
 
     def instantiate(self) -> None:
         self.fmu.instantiate(visible=False, loggingOn=True, logMessage=self._on_log)
 
-    def _on_log(self, env, status, category, message) -> None:
-        try:
-            label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-            self._log(f"[{label}] {(message or b'').decode('utf-8', 'replace')}")
-        except BaseException:   # never let an exception unwind into the FMU's C code
-            pass
+    def _message(self, env, status, category, message):
+        return status, (message or b"").decode("utf-8", "replace")
 
     def initialization_calls(self, start_time):
         return [("enterInitializationMode", self.fmu.enterInitializationMode,
@@ -313,6 +316,10 @@ class Slave3(Slave):
             # the FMU asks to end the simulation: the run cannot go on (as a discard)
             return DISCARD if terminate.value and status < DISCARD else status
         return step
+
+
+#: The kind of each version's type name (both versions' names).
+_KINDS = {name: kind for cls in (Slave2, Slave3) for kind, name in cls.TYPE_NAMES.items()}
 
 
 def open_slave(model_description, unzip_dir: str, instance_name: str,

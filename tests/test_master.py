@@ -193,3 +193,34 @@ def test_logger_proxies_are_per_instance_and_format_like_fmpy():
         for p in proxies:
             slave_mod.release_proxy(p)
     assert got == {"a": [(b"a", b"100% of 2"), (b"a", b"again a")], "b": [(b"b", b"from b")]}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_log_callback_labels_each_message_and_never_raises(version):
+    """Both versions' callbacks, with their own argument lists, give ``log`` the line
+    ``[STATUS] text``; an FMI 2.0 message names another instance it comes from and, with
+    no proxy to format it, is unescaped; an exception in ``log`` stays in the callback."""
+    from cosim import slave as slave_mod
+    cls = slave_mod.Slave2 if version == 2 else slave_mod.Slave3
+    s = object.__new__(cls)       # no FMU: the callback alone
+    lines = []
+    s.name, s._log, s._formatted = "receiver", lines.append, False
+
+    def log(status, message, instance=b"receiver"):
+        if version == 2:
+            s._on_log(None, instance, status, b"logStatusWarning", message)
+        else:
+            s._on_log(None, status, b"logStatusWarning", message)
+
+    log(1, b"100%% of it")
+    log(7, None)
+    if version == 2:
+        log(3, b"from elsewhere", instance=b"tanker")
+        assert lines == ["[WARNING] 100% of it", "[7] ", "[ERROR] (tanker) from elsewhere"]
+    else:
+        assert lines == ["[WARNING] 100%% of it", "[7] "]
+
+    def broken(line):
+        raise KeyboardInterrupt
+    s._log = broken
+    log(0, b"dropped")            # does not raise
