@@ -188,6 +188,28 @@ static int step(Tracer *s, double t, double h, int no_set_prior, const char *cal
     return OK;
 }
 
+static void start_at(Tracer *s, double start, const char *call) {
+    s->t = start;
+    trace(s, "%s %.17g", call, start);
+}
+
+/* The entry points FMI 2.0 and FMI 3.0 name and call alike, for the version's prefix. */
+#define ALIKE_IN_BOTH(fmi)                                                             \
+    EXPORT void fmi##FreeInstance(Comp c) { release(c, #fmi "FreeInstance"); }        \
+    EXPORT int fmi##ExitInitializationMode(Comp c) {                                   \
+        initialized(c, #fmi "ExitInitializationMode");                                 \
+        return OK;                                                                     \
+    }                                                                                  \
+    EXPORT int fmi##Terminate(Comp c) {                                                \
+        trace(c, #fmi "Terminate");                                                    \
+        return OK;                                                                     \
+    }                                                                                  \
+    EXPORT int fmi##Reset(Comp c) {                                                    \
+        trace(c, #fmi "Reset");                                                        \
+        defaults(c);                                                                   \
+        return OK;                                                                     \
+    }
+
 /* --- FMI 2.0 ----------------------------------------------------------------------- */
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
@@ -202,36 +224,18 @@ EXPORT Comp fmi2Instantiate(const char *name, int kind, const char *guid, const 
     return s;
 }
 
-EXPORT void fmi2FreeInstance(Comp c) { release(c, "fmi2FreeInstance"); }
+ALIKE_IN_BOTH(fmi2)
 
 EXPORT int fmi2SetDebugLogging(Comp c, int on, size_t n, const char *const cats[]) { return OK; }
 
 EXPORT int fmi2SetupExperiment(Comp c, int tol_defined, double tol, double start,
                                int stop_defined, double stop) {
-    Tracer *s = c;
-    s->t = start;
-    trace(s, "fmi2SetupExperiment %.17g", start);
+    start_at(c, start, "fmi2SetupExperiment");
     return OK;
 }
 
 EXPORT int fmi2EnterInitializationMode(Comp c) {
     trace(c, "fmi2EnterInitializationMode");
-    return OK;
-}
-
-EXPORT int fmi2ExitInitializationMode(Comp c) {
-    initialized(c, "fmi2ExitInitializationMode");
-    return OK;
-}
-
-EXPORT int fmi2Terminate(Comp c) {
-    trace(c, "fmi2Terminate");
-    return OK;
-}
-
-EXPORT int fmi2Reset(Comp c) {
-    trace(c, "fmi2Reset");
-    defaults(c);
     return OK;
 }
 
@@ -314,7 +318,7 @@ EXPORT Comp fmi3InstantiateCoSimulation(const char *name, const char *token,
     return s;
 }
 
-EXPORT void fmi3FreeInstance(Comp c) { release(c, "fmi3FreeInstance"); }
+ALIKE_IN_BOTH(fmi3)
 
 EXPORT int fmi3SetDebugLogging(Comp c, bool on, size_t n, const char *const cats[]) {
     return OK;
@@ -322,25 +326,7 @@ EXPORT int fmi3SetDebugLogging(Comp c, bool on, size_t n, const char *const cats
 
 EXPORT int fmi3EnterInitializationMode(Comp c, bool tol_defined, double tol, double start,
                                        bool stop_defined, double stop) {
-    Tracer *s = c;
-    s->t = start;
-    trace(s, "fmi3EnterInitializationMode %.17g", start);
-    return OK;
-}
-
-EXPORT int fmi3ExitInitializationMode(Comp c) {
-    initialized(c, "fmi3ExitInitializationMode");
-    return OK;
-}
-
-EXPORT int fmi3Terminate(Comp c) {
-    trace(c, "fmi3Terminate");
-    return OK;
-}
-
-EXPORT int fmi3Reset(Comp c) {
-    trace(c, "fmi3Reset");
-    defaults(c);
+    start_at(c, start, "fmi3EnterInitializationMode");
     return OK;
 }
 
