@@ -10,9 +10,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fmpy.fmi2 import FMU2Slave
 
 from cosim import scenario, system
+from fmpy_rows import output_rows
 from fmu_support import FMU_NAMES
 
 TYPES = {"Real": "R", "Integer": "I", "Boolean": "B"}
@@ -55,28 +55,8 @@ STEPS, H = 160, 0.0125
 
 
 def _fmpy_run(fmu, inputs, steps, h):
-    """The host's call sequence, through fmpy."""
-    outs = [v for v in fmu.md.modelVariables if v.causality == "output"]
-    s = FMU2Slave(guid=fmu.md.guid, unzipDirectory=fmu.dir,
-                  modelIdentifier=fmu.md.coSimulation.modelIdentifier, instanceName="x")
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    for name, value in inputs.items():
-        s.setReal([fmu.vr[name]], [value])
-    s.exitInitializationMode()
-
-    def row():
-        return [float(s.getReal([v.valueReference])[0]) if v.type == "Real"
-                else float(s.getInteger([v.valueReference])[0]) for v in outs]
-
-    rows = [row()]
-    for n in range(steps):
-        s.doStep(n * h, h)
-        rows.append(row())
-    s.terminate()
-    s.freeInstance()
-    return rows
+    """The host's call sequence, through fmpy (in this process)."""
+    return output_rows(fmu.md, fmu.dir, fmu.vr, inputs, steps, h)
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)

@@ -264,33 +264,8 @@ def test_the_build_command_makes_self_contained_fmus(tmp_path):
 #: Other CPython versions on this machine to host the FMUs under fmpy (pyenv's).
 OTHER_HOSTS = [p for p in (f"/root/.pyenv/versions/{v}/bin/python3" for v in ("3.12.1", "3.13.0"))
                if Path(p).is_file()]
-FMPY_RUN_SCRIPT = """
-import json, sys
-from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave
-path, unzipped, inputs, steps, h = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
-md = read_model_description(path)
-vr = {v.name: v.valueReference for v in md.modelVariables}
-outs = [v for v in md.modelVariables if v.causality == "output"]
-s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-s.instantiate()
-s.setupExperiment(startTime=0.0)
-s.enterInitializationMode()
-for name, value in inputs.items():
-    s.setReal([vr[name]], [value])
-s.exitInitializationMode()
-def row():
-    return [float(s.getReal([v.valueReference])[0]) if v.type == "Real"
-            else float(s.getInteger([v.valueReference])[0]) for v in outs]
-rows = [row()]
-for n in range(steps):
-    s.doStep(n * h, h)
-    rows.append(row())
-s.terminate()
-s.freeInstance()
-print(json.dumps([sys.version.split()[0], [[repr(x) for x in r] for r in rows]]))
-"""
+#: fmpy_rows.py's text: run by other Pythons (fmpy only) and, with more code, by this one.
+FMPY_RUN_SCRIPT = (Path(__file__).resolve().parent / "fmpy_rows.py").read_text()
 #: 10 s of each FMU.
 HOST_STEPS = 800
 
@@ -421,7 +396,7 @@ out = []
 for unzipped in (sys.argv[2], copy):
     sys.argv[2] = unzipped
     try:
-        exec(compile(CODE, "run", "exec"), {"__name__": "run"})
+        exec(compile(CODE, "run", "exec"), {"__name__": "__main__"})
         out.append("ran")
     except Exception as exc:
         out.append(type(exc).__name__)
