@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from cosim import cli, scenario as scenario_mod
+from campaign_support import heading_campaign
 from cli_support import one_error_line
 
 FIG2 = (scenario_mod.SCENARIO_DIR / "fig2.toml").read_text()
@@ -383,14 +384,7 @@ def test_an_export_to_an_unusable_out_exits_2_and_replaces_nothing(
 
 # --- sweep -------------------------------------------------------------------------------
 
-CAMPAIGN = """name = "two"
-base = "fig2"
-samples = 2
-[set]
-"simulation.stop_time_s" = 1.0
-[vary]
-"receiver.heading_deg" = { uniform = [80.0, 100.0] }
-"""
+CAMPAIGN = heading_campaign("two", samples=2, stop_time_s=1.0)
 
 
 def test_sweep_campaign_not_utf8_exits_2(tmp_path):

@@ -8,13 +8,13 @@ results as on the FMI 2.0 builds, row for row, bit for bit, through ``rendezvous
 from __future__ import annotations
 
 import json
-import textwrap
 import zipfile
 from pathlib import Path
 
 import cosim
 from cosim import scenario
 from cosim.campaigns import campaign, runner as case_runner, store
+from campaign_support import heading_campaign
 from test_fmi3_master import columns_of, fmu_dir, invoke, short  # noqa: F401 (fmu_dir: a fixture)
 
 #: summary.json / cases.csv fields that differ from one run of the same case to the next
@@ -84,21 +84,13 @@ def test_export_ssp_writes_the_fmi3_builds_and_run_ssp_flies_them(fmu_dir, tmp_p
     assert len(rows) == 801 + 1 and rows == full[:len(rows)]
 
 
-CAMPAIGN = """
-name = "fmi3"
-base = "fig2"
-seed = 5
-samples = 2
-[set]
-"simulation.stop_time_s" = 10.0
-[vary]
-"receiver.heading_deg" = { uniform = [0.0, 360.0] }
-"""
+CAMPAIGN = heading_campaign("fmi3", samples=2, stop_time_s=10.0, heading_deg=(0.0, 360.0),
+                            seed=5)
 
 
 def test_a_campaign_in_fmi3_gives_the_rows_of_fmi2(fmu_dir, tmp_path):
     camp_file = tmp_path / "camp.toml"
-    camp_file.write_text(textwrap.dedent(CAMPAIGN))
+    camp_file.write_text(CAMPAIGN)
     code, out = invoke("sweep", camp_file, "--fmi-version", "3", "--fmus", fmu_dir,
                        "--workers", "1", "--out", tmp_path / "out", "--quiet", "--worst", "0")
     assert code == 1, out       # no rendezvous within 10 s

@@ -27,21 +27,13 @@ from cosim.campaigns.campaign import CampaignError
 from cosim.campaigns.runner import SCRATCH_PREFIX
 from fmus import scratch
 from fmu_support import wait_for_a_case_row
+from campaign_support import heading_campaign
 from cli_support import one_error_line
 
 # cases of 1 s simulated time: a worker's start (extracting the FMUs) costs more
-QUICK = """name = "quick"
-base = "fig2"
-seed = 11
-samples = 4
-[set]
-"simulation.stop_time_s" = 1.0
-[vary]
-"receiver.heading_deg" = { uniform = [80.0, 100.0] }
-"""
+QUICK = heading_campaign("quick", samples=4, stop_time_s=1.0, seed=11)
 # cases of 150 s simulated time (about a second of wall time each)
-SLOW = QUICK.replace('"simulation.stop_time_s" = 1.0', '"simulation.stop_time_s" = 150.0') \
-            .replace("samples = 4", "samples = 6")
+SLOW = heading_campaign("quick", samples=6, stop_time_s=150.0, seed=11)
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from campaign_support import heading_campaign
+
 pytest.importorskip("fmpy")
 
 TOOLS = Path(__file__).resolve().parents[1] / "tools"
@@ -101,9 +103,8 @@ def test_bench_campaign_runs_the_first_cases_and_reports_the_rate(fmus, tmp_path
     projection is printed for the envelope only."""
     fmu_dir = next(iter(fmus.values())).path.parent
     camp = tmp_path / "tiny.toml"
-    camp.write_text('name = "tiny"\nbase = "fig2"\nseed = 3\nsamples = 2\n'
-                    '[set]\n"simulation.stop_time_s" = 5.0\n'
-                    '[vary]\n"receiver.heading_deg" = { uniform = [0.0, 360.0] }\n')
+    camp.write_text(heading_campaign("tiny", samples=2, stop_time_s=5.0,
+                                     heading_deg=(0.0, 360.0), seed=3))
     text = run_tool("bench_campaign.py", "--campaign", camp, "--cases", 2, "--workers", 1,
                     "--fmus", fmu_dir)
     assert "campaign tiny: first 2 of 2 cases on 1 worker(s)" in text, text
