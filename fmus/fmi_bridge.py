@@ -20,8 +20,8 @@ once, in :class:`InstanceBase`:
   exception is an error with its traceback logged;
 * the co-simulation life cycle (:data:`STATES`) and its one table of allowed
   states (:data:`ALLOWED`);
-* the one step path: the values the C side keeps and the step it makes after its
-  checks (:meth:`InstanceBase.step_checked`), or the slave's own checked step;
+* the one step path (:meth:`InstanceBase.step`): the inputs the C side kept since
+  the last step handed to the slave, the slave's step, its outputs handed back;
 * the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
   and its serialisation: a first line ``rendezvous-fmu-state <SHA-256 of the
   rest>``, then ``<state>\\n<repr(time) or empty>\\n<slave bytes>``.  The digest
@@ -45,7 +45,6 @@ import importlib.machinery
 import importlib.util
 import inspect
 import math
-import operator
 import os
 import sys
 import traceback
@@ -249,6 +248,7 @@ ALLOWED = {
     "Set": frozenset({INSTANTIATED, INITIALIZATION, STEP}),
     "DoStep": frozenset({STEP}),
 }
+_DO_STEP = ALLOWED["DoStep"]
 
 
 def _new_instance(instance_class, module_name, instance_name, resources, logging_on, visible,
@@ -314,9 +314,8 @@ class InstanceBase:
         self.state = self.STATES[0]
         self.time = None
         self.slave = None
-        self._layout = None     # the Real variables the C side buffers (buffer_layout)
-        self._store = None
-        self._outputs = self._all = None
+        self._store = None      # the slave's values (value_buffer), or {} (none buffered)
+        self._step = self._buffered = None  # the slave's step and buffered values
         self.create()
 
     # ---------------------------------------------------------------- helpers
@@ -327,8 +326,12 @@ class InstanceBase:
         self.pending.extend(slave.log_queue)
         slave.log_queue = self.pending
         self.slave = slave
-        if self._layout is not None:    # a reset: the same class, the same layout
+        if getattr(slave, "value_buffer", None) is not None:
             self._store = slave.value_buffer()[5]
+            self._step, self._buffered = slave.step, slave.buffered_values
+        else:                   # a plain pythonfmu slave: nothing buffered
+            self._store = {}
+            self._step, self._buffered = _plain_step(slave), tuple
         return slave
 
     def log(self, status, msg):
@@ -400,100 +403,49 @@ class InstanceBase:
         self.time = None
         return OK
 
-    def do_step(self, t, h):
-        if self.state != STEP:
-            return self.refuse(self.PREFIX + "DoStep")
-        try:
-            ok = self.slave.do_step(t, h)
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc)
-        if not ok:
-            return DISCARD
-        self.time = t + h
-        return OK
-
-    # ------------------------------------------------ the values kept in C
+    # ------------------------------------------------------------ the step
     # The C side keeps the Real variables and the Integer outputs of the slave (its
     # ``value_buffer()``) in a buffer of its own, once the instance has stepped: the
     # getters of the Real variables and Integer outputs and the setter of the Real
-    # inputs are then served in C, and one call per step receives the inputs set
-    # since the last step and returns the outputs.  When the C side has made doStep's
-    # checks itself (the slave's buffered_step), the call is step_checked, straight
-    # to the slave's step.  See docs/fmu-binary.md, "The values in C".
+    # inputs are then served in C, and every doStep is one call of step(), which
+    # receives the inputs set since the last step and returns the outputs.  See
+    # docs/fmu-binary.md, "One doStep".
     def buffer_layout(self):
-        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs, checks)``
-        of the buffered variables (the outputs, Integer ones last, then the Real
-        inputs, then the Real parameters), or None if the slave offers no buffer.
-        ``checks`` is the slave's ``buffered_step()`` (the input bounds, the largest
-        step size, the time tolerance: the checks of doStep the C side makes itself
-        before it calls :meth:`step_checked`), or None if it offers none."""
+        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs)`` of the
+        buffered variables (the outputs, Integer ones last, then the Real inputs, then
+        the Real parameters): the slave's ``value_buffer()``, or nothing buffered for a
+        slave that offers none."""
         layout = getattr(self.slave, "value_buffer", None)
         if layout is None:
-            return None
-        vrs, names, n_out, n_int, n_in, store = layout()
-        self._layout = (tuple(names), n_out)
-        self._store = store
-        self._outputs = _tuple_getter(names[:n_out])
-        self._all = _tuple_getter(names)
-        plan = getattr(self.slave, "buffered_step", None)
-        checks = plan() if plan is not None else None
-        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int, checks
+            return [], [], 0, 0, 0
+        vrs, names, n_out, n_int, n_in, _ = layout()
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int
 
-    def _clock(self):
-        """The time the next doStep must continue for the C side's checks to stand
-        for the slave's (:meth:`step_checked`), or None."""
-        if self.state != STEP:
-            return None
-        clock = getattr(self.slave, "step_clock", None)
-        return clock() if clock is not None else None
-
-    def do_step_buffered(self, t, h, inputs, full):
-        """doStep with the buffer: store ``inputs`` (a dict of Real input name ->
-        value set in C since the last step, or None), step, and return
-        ``(status, values, clock)``: after an OK step the outputs (all the Real values
-        if ``full``), after a step that leaves the instance in step mode (discard) all
-        of them, otherwise None (the C side then stops serving from its buffer);
-        ``clock`` is :meth:`_clock` after the step (None: the next step comes here
-        again)."""
+    def step(self, t, h, inputs, full):  # hot: every doStep
+        """fmi2DoStep / fmi3DoStep: ``inputs`` (while the C side's buffer is valid a
+        dict of every Real input name -> its value there, else None) stored as
+        fmi2SetReal stores them, the life cycle checked (:data:`ALLOWED`), then the
+        slave's step with them, which makes every other check of doStep and writes its
+        message.  Returns the outputs' tuple after a step taken (every buffered value
+        if ``full``), else the status (discard: rejected, logged, values as they
+        were)."""
         if inputs is not None:          # the C side buffers only in step mode
             self._store.update(inputs)
-        if self.state != STEP:
-            return self.refuse(self.PREFIX + "DoStep"), None, None
+        if self.state not in _DO_STEP:
+            return self.refuse(self.PREFIX + "DoStep")
         try:
-            ok = self.slave.do_step(t, h)
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc), None, None
-        if ok:
-            self.time = t + h
-            if not full:
-                return OK, self._outputs(self._store), self._clock()
-            status = OK
-        else:
-            status = DISCARD
-        if self.state != STEP or self._store is None:
-            return status, None, None
-        return status, self._all(self._store), self._clock()
-
-    def step_checked(self, t, h, inputs):  # hot: called every step
-        """doStep whose checks the C side has made on the values it holds (the
-        instance in step mode, the slave's ``step_clock()`` not None, the time, the
-        step size and every input as the slave's ``buffered_step()`` says): store
-        ``inputs`` (every Real input by name) and advance the slave.  The outputs'
-        tuple after an OK step, else the status (discard: the step was rejected,
-        logged, values as they were)."""
-        self._store.update(inputs)
-        slave = self.slave
-        try:
-            out = slave.advance_checked(t, h, inputs)
-        except Exception as exc:        # as the slave's do_step says it
-            slave.step_failed(t, exc)
-            return DISCARD
+            out = self._step(t, h, inputs)
         except BaseException as exc:
             return self.failed(self.PREFIX + "DoStep", exc)
         if out is None:
             return DISCARD
         self.time = t + h
-        return out
+        return self._buffered() if full else out
+
+    def buffered_values(self):
+        """Every buffered value (the C side's buffer refilled after a rejected step),
+        or None outside step mode."""
+        return self._buffered() if self.state == STEP else None
 
     # ------------------------------------------------------------ variables
     def get_real(self, vrs):            # hot: called every step
@@ -608,15 +560,12 @@ class InstanceBase:
             return None
 
 
-def _tuple_getter(names):
-    """A function of a dict giving the tuple of its values at ``names`` (in C:
-    ``operator.itemgetter``, which returns a bare value for one name)."""
-    if len(names) >= 2:
-        return operator.itemgetter(*names)
-    if names:
-        one = operator.itemgetter(names[0])
-        return lambda store: (one(store),)
-    return lambda store: ()
+def _plain_step(slave):
+    """The step of a slave that is not an FMU base slave (no buffered values):
+    pythonfmu's ``do_step``, the empty tuple of outputs if it was taken."""
+    def step(t, h, inputs):
+        return () if slave.do_step(t, h) else None
+    return step
 
 
 # ------------------------------------------------------------ the two FMI versions

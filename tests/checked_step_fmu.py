@@ -1,4 +1,4 @@
-"""CheckedStep.fmu: a test FMU for the FMI 2.0 binary's checks in C
+"""CheckedStep.fmu: a test FMU for the checks of doStep through the FMU binary
 (tests/test_fmu_checked_step.py builds it with the project's build).
 
 Its inputs have every kind of bound the FMU base declares (none, open and closed
@@ -12,7 +12,7 @@ from rendezvous_fmu_base import FmuSlaveBase
 
 
 class Counter:
-    """Counts its steps; ``step`` fails as ``fault`` says, after counting."""
+    """Counts its steps; ``tick`` fails as ``fault`` says, after counting."""
 
     def __init__(self):
         self.n = 0
@@ -29,7 +29,7 @@ class Counter:
     def restore(self, snapshot):
         self.n = snapshot
 
-    def step(self, fault):
+    def tick(self, fault):
         self.n += 1
         if fault == 2.0:
             raise ValueError("the counter refuses this step")
@@ -66,7 +66,7 @@ class CheckedStepSlave(FmuSlaveBase):
 
     def advance(self, model, t, h, inputs):
         fault = inputs["fault"]
-        model.step(fault)
+        model.tick(fault)
         out = {"y": model.n + inputs["band"], "count": model.n}
         if fault == 1.0:
             out["y"] = float("nan")

@@ -475,7 +475,7 @@ def test_states_of_uninitialized_and_invalid_instances_round_trip(make, tmp_path
 
 
 def test_the_step_plans_input_check_is_the_registered_ranges():
-    """read_inputs' generated check says True exactly when every bounded input passes
+    """first_failure's generated input check passes exactly when every bounded input passes
     _Meta.check and the unbounded ones are finite, for values on, inside and outside
     every kind of bound (those of the CheckedStep test FMU), non-finite ones included."""
     from checked_step_fmu import CheckedStepSlave
@@ -490,7 +490,8 @@ def test_the_step_plans_input_check_is_the_registered_ranges():
     for name in names:
         for v in specials:
             values = dict(s._values, **{name: v})
-            inputs, ok = plan.read_inputs(values)
+            inputs = plan.read_inputs(values)
+            ok = plan.first_failure(inputs, 0.0, 0.125, 0.0) == fmi_slave_base._PASSED
             meta = s._meta[name]
             want = math.isfinite(v) if meta.min is None and meta.max is None \
                 else meta.check(v) is None

@@ -1,15 +1,12 @@
-"""The FMI 2.0 binary's doStep checks in C (docs/fmu-binary.md, "The values in C"):
-once an instance has stepped, the binary checks the time, the step size and every
-input itself and, when all pass, calls the FMU base's step directly
-(``step_checked`` -> ``advance_checked``); when one fails it takes the bridge's
-``do_step_buffered`` and the base's ``do_step``, which write the message.  What the
-host sees must be what the Python path gives, check by check: the status, the
-messages and the values.
+"""doStep's checks through the FMU binary: each is made once, in the FMU base's
+``step``, on the one route every doStep takes (the bridge's ``step`` -> the base's
+``step`` -> the script's ``advance``; docs/fmu-binary.md, "One doStep").  What the host sees must be what the slave gives in Python, check by
+check: the status, the messages and the values.
 
 CheckedStep.fmu (tests/checked_step_fmu.py) has inputs with every kind of bound, a
 maximum step size and a model that fails on demand.  Each case below is flown through
-the FMU (fmpy, in this process, the profile hook naming the bridge's entry of each
-step) and through the slave class itself, in Python, without the binary."""
+the FMU (fmpy, in this process, the profile hook naming the route's functions each
+step runs) and through the slave class itself, in Python, without the binary."""
 
 from __future__ import annotations
 
@@ -28,7 +25,11 @@ from fmu_support import BuiltFmu, Instance, PythonCalls  # noqa: E402
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 H = 0.125
-FAST, SLOW = "step_checked", "do_step_buffered"
+#: the functions of the step route, and those of the routes there used to be
+ROUTE = ("step", "advance", "do_step", "_do_step", "do_step_buffered", "step_checked",
+         "advance_checked")
+#: the route of a doStep that a check rejects, and of one that reaches the model
+REJECTED, ADVANCED = ["step", "step"], ["step", "step", "advance"]
 OK, DISCARD, ERROR = 0, 2, 3
 
 
@@ -52,10 +53,11 @@ def slave_class():
     return checked_step_fmu.CheckedStepSlave
 
 
-def bridge_entries():
-    """The bridge function that each doStep inside the block entered first
-    (``with bridge_entries() as calls``: ``calls.names``)."""
-    return PythonCalls(("rendezvous_fmi_bridge.py",), names=(FAST, SLOW))
+def route():
+    """The route's functions each doStep inside the block ran, in call order (``with
+    route() as calls``: ``calls.names``): the bridge's, the base's and the script's."""
+    return PythonCalls(("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py",
+                        "checked_step_fmu.py"), names=ROUTE)
 
 
 class PythonSide:
@@ -105,45 +107,45 @@ class FmuSide:
                 self.inst.slave.getInteger([self.inst.fmu.vr["count"]])[0]]
 
 
-#: (inputs set before the step, t - the clock, h, status, entry the binary takes);
+#: (inputs set before the step, t - the clock, h, status, the route it takes);
 #: flown in this order, each from where the previous left the instance
 CASES = [
-    ("the first step", {}, 0.0, H, OK, SLOW),
-    ("a good step", {"band": 0.25}, 0.0, H, OK, FAST),
-    ("pos on its open bound", {"pos": 0.0}, 0.0, H, DISCARD, SLOW),
-    ("pos just above it", {"pos": 5e-324}, 0.0, H, OK, FAST),
-    ("pos -0.0", {"pos": -0.0}, 0.0, H, DISCARD, SLOW),
-    ("band NaN", {"pos": 1.0, "band": math.nan}, 0.0, H, DISCARD, SLOW),
-    ("band on its closed bound", {"band": 1.0}, 0.0, H, OK, FAST),
-    ("band just above it", {"band": 1.0000000000000002}, 0.0, H, DISCARD, SLOW),
-    ("band on its lower bound", {"band": -1.0}, 0.0, H, OK, FAST),
-    ("open_band on its int bound 2", {"open_band": 2.0}, 0.0, H, DISCARD, SLOW),
-    ("open_band just below", {"open_band": 1.9999999999999998}, 0.0, H, OK, FAST),
-    ("cap +inf", {"cap": math.inf}, 0.0, H, DISCARD, SLOW),
+    ("the first step", {}, 0.0, H, OK, ADVANCED),
+    ("a good step", {"band": 0.25}, 0.0, H, OK, ADVANCED),
+    ("pos on its open bound", {"pos": 0.0}, 0.0, H, DISCARD, REJECTED),
+    ("pos just above it", {"pos": 5e-324}, 0.0, H, OK, ADVANCED),
+    ("pos -0.0", {"pos": -0.0}, 0.0, H, DISCARD, REJECTED),
+    ("band NaN", {"pos": 1.0, "band": math.nan}, 0.0, H, DISCARD, REJECTED),
+    ("band on its closed bound", {"band": 1.0}, 0.0, H, OK, ADVANCED),
+    ("band just above it", {"band": 1.0000000000000002}, 0.0, H, DISCARD, REJECTED),
+    ("band on its lower bound", {"band": -1.0}, 0.0, H, OK, ADVANCED),
+    ("open_band on its int bound 2", {"open_band": 2.0}, 0.0, H, DISCARD, REJECTED),
+    ("open_band just below", {"open_band": 1.9999999999999998}, 0.0, H, OK, ADVANCED),
+    ("cap +inf", {"cap": math.inf}, 0.0, H, DISCARD, REJECTED),
     ("cap on its bound, two bad inputs",
-     {"cap": 3.0, "free": -math.inf, "pos": -1.0}, 0.0, H, DISCARD, SLOW),
+     {"cap": 3.0, "free": -math.inf, "pos": -1.0}, 0.0, H, DISCARD, REJECTED),
     ("finite inputs whose sum overflows", {"free": 1e308, "free2": 1e308, "pos": 1.0},
-     0.0, H, OK, FAST),
-    ("a time that does not continue the clock", {}, 1e-3, H, DISCARD, SLOW),
-    ("the clock again", {}, 0.0, H, OK, FAST),
-    ("a time within the tolerance", {}, 1e-12, H, OK, FAST),
-    ("h = 0", {}, 0.0, 0.0, DISCARD, SLOW),
-    ("h NaN", {}, 0.0, math.nan, DISCARD, SLOW),
-    ("h above max_step_size", {}, 0.0, 0.5000000000000001, DISCARD, SLOW),
-    ("h = max_step_size", {}, 0.0, 0.5, OK, FAST),
-    ("a NaN output", {"fault": 1.0}, 0.0, H, DISCARD, FAST),
-    ("after a discard in C: Python's path once", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("a ValueError of the model", {"fault": 2.0}, 0.0, H, DISCARD, FAST),
-    ("good again", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("another exception of the model", {"fault": 3.0}, 0.0, H, DISCARD, FAST),
-    ("good again", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("an output missing", {"fault": 4.0}, 0.0, H, DISCARD, FAST),
-    ("good again", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("an output that is not a number", {"fault": 5.0}, 0.0, H, DISCARD, FAST),
-    ("good again", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("a SystemExit of the model", {"fault": 6.0}, 0.0, H, ERROR, FAST),
-    ("the undo carried out: good again", {"fault": 0.0}, 0.0, H, OK, SLOW),
-    ("and on in C", {}, 0.0, H, OK, FAST),
+     0.0, H, OK, ADVANCED),
+    ("a time that does not continue the clock", {}, 1e-3, H, DISCARD, REJECTED),
+    ("the clock again", {}, 0.0, H, OK, ADVANCED),
+    ("a time within the tolerance", {}, 1e-12, H, OK, ADVANCED),
+    ("h = 0", {}, 0.0, 0.0, DISCARD, REJECTED),
+    ("h NaN", {}, 0.0, math.nan, DISCARD, REJECTED),
+    ("h above max_step_size", {}, 0.0, 0.5000000000000001, DISCARD, REJECTED),
+    ("h = max_step_size", {}, 0.0, 0.5, OK, ADVANCED),
+    ("a NaN output", {"fault": 1.0}, 0.0, H, DISCARD, ADVANCED),
+    ("good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("a ValueError of the model", {"fault": 2.0}, 0.0, H, DISCARD, ADVANCED),
+    ("good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("another exception of the model", {"fault": 3.0}, 0.0, H, DISCARD, ADVANCED),
+    ("good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("an output missing", {"fault": 4.0}, 0.0, H, DISCARD, ADVANCED),
+    ("good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("an output that is not a number", {"fault": 5.0}, 0.0, H, DISCARD, ADVANCED),
+    ("good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("a SystemExit of the model", {"fault": 6.0}, 0.0, H, ERROR, ADVANCED),
+    ("the undo carried out: good again", {"fault": 0.0}, 0.0, H, OK, ADVANCED),
+    ("and on", {}, 0.0, H, OK, ADVANCED),
 ]
 
 
@@ -152,14 +154,14 @@ def test_every_check_and_failure_gives_what_the_python_path_gives(checked_fmu, s
     fmu = FmuSide(Instance(checked_fmu, "inst"))
     clock = 0.0
     try:
-        for what, inputs, dt, h, status, entry in CASES:
+        for what, inputs, dt, h, status, path in CASES:
             py.set(**inputs)
             fmu.set(**inputs)
             t = clock + dt
             want = py.step(t, h)
-            with bridge_entries() as calls:
+            with route() as calls:
                 got = fmu.step(t, h)
-            assert calls.names == [entry], what
+            assert calls.names == path, what
             assert got[0] == want[0] == status, (what, got, want)
             if status == ERROR:     # the bridge's message, with a traceback of its path
                 assert want[1] == [] and len(got[1]) == 1, what
@@ -178,7 +180,7 @@ def test_every_check_and_failure_gives_what_the_python_path_gives(checked_fmu, s
 
 def test_a_restored_state_sets_the_clock_the_checks_in_c_use(checked_fmu, slave_class):
     """After fmi2SetFMUstate the time to continue is the state's: the old clock is
-    refused (in Python, with its message), the state's taken, in C."""
+    refused with its message, the state's taken, on the one route."""
     py = PythonSide(slave_class)
     fmu = FmuSide(Instance(checked_fmu, "inst"))
     try:
@@ -186,20 +188,18 @@ def test_a_restored_state_sets_the_clock_the_checks_in_c_use(checked_fmu, slave_
             assert py.step(k * H, H)[0] == fmu.step(k * H, H)[0] == OK
         saved_py, saved_fmu = py.slave._get_fmu_state(), fmu.inst.slave.getFMUState()
         for k in range(3, 6):
-            with bridge_entries() as calls:
+            with route() as calls:
                 assert fmu.step(k * H, H)[0] == OK
-            assert calls.names == [FAST]
+            assert calls.names == ADVANCED
             py.step(k * H, H)
         py.slave._set_fmu_state(saved_py)
         fmu.inst.slave.setFMUState(saved_fmu)
-        # the first doStep after the restore goes through Python (the values changed),
-        # which tells the binary the state's clock
-        for t, status, entry, count in [(6 * H, DISCARD, SLOW, 3), (3 * H, OK, FAST, 4),
-                                        (4 * H, OK, FAST, 5)]:
+        for t, status, path, count in [(6 * H, DISCARD, REJECTED, 3), (3 * H, OK, ADVANCED, 4),
+                                       (4 * H, OK, ADVANCED, 5)]:
             want = py.step(t, H)
-            with bridge_entries() as calls:
+            with route() as calls:
                 got = fmu.step(t, H)
-            assert calls.names == [entry]
+            assert calls.names == path
             assert got == want and got[0] == status
             assert (status == OK) == (got[1] == [])
             assert fmu.values() == py.values() == [count + 0.5, count]

@@ -246,9 +246,10 @@ def test_fmi3_build_runs_in_the_native_fmi3_host_as_under_fmpy(fmus, host3, name
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_both_builds_step_by_one_route(fmus, fmi):
     """Once stepped, the getters of the outputs and the setter of the inputs run no
-    Python in either build, and each doStep, its checks made in C, is one call
-    straight to the base's step."""
+    Python in either build, and each doStep takes the one route: the bridge's step,
+    the base's step (every check), the script's advance."""
     from fmu_support import PythonCalls
+    from test_fmu_real_buffer import HOT_STEP, ROUTE_FILES
 
     name = "RendezvousGuidance" if fmi == 2 else FMI3_NAMES["RendezvousGuidance"]
     scenario = SCENARIOS["RendezvousGuidance"]
@@ -263,10 +264,8 @@ def test_both_builds_step_by_one_route(fmus, fmi):
             twin.get()
             (twin.s.setReal if fmi == 2 else twin.s.setFloat64)(inputs, values)
         assert calls.names == []
-        with PythonCalls() as calls:
+        with PythonCalls(ROUTE_FILES) as calls:
             twin.step(H)
-        assert calls.names[:2] == ["step_checked", "advance_checked"]
-        assert not {"do_step_buffered", "do_step", "_do_step", "get_real", "set_real",
-                    "get_float64", "set_float64"} & set(calls.names)
+        assert calls.names == HOT_STEP
     finally:
         twin.close()

@@ -25,6 +25,12 @@ WIND = {"n_points": 2, "east_bp_1": 0.0, "east_bp_2": 1000.0, "wind_north_bp_1":
         "wind_north_bp_2": 6.0, "wind_east_bp_1": -1.0, "wind_east_bp_2": 3.0,
         "uniform_north": 0.5, "uniform_east": 0.25}
 H = 1.0 / 80.0
+#: the Python functions a doStep that passes its checks runs, call by call: the
+#: bridge's step, the base's step (every check, then the step around the FMU
+#: script's advance; the step plan's generated first_failure and store_outputs
+#: beside them are not in these files)
+ROUTE_FILES = ("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py", "_fmu.py")
+HOT_STEP = ["step", "step", "advance"]
 
 
 def expected_wind(north, east):
@@ -55,12 +61,11 @@ def test_get_and_set_of_a_stepped_instance_run_no_python(wind):
     assert calls.names == []
     assert list(out) == expected_wind(0.0, 250.0)
     assert list(ins) == [10.0, 500.0, 0.5]
-    with PythonCalls() as calls:
+    with PythonCalls(ROUTE_FILES) as calls:
         wind.step(H, H)
-    # the one call of the step, its checks made in C: straight to the base's step
-    assert calls.names[:2] == ["step_checked", "advance_checked"]
-    assert not {"set_real", "get_real", "do_step_buffered", "do_step", "_do_step",
-                "read_inputs"} & set(calls.names)
+    # the one route of a doStep (docs/fmu-binary.md, "One doStep"): the bridge's step,
+    # the base's step (every check), the script's advance
+    assert calls.names == HOT_STEP
 
 
 def test_get_after_set_returns_the_set_input_and_the_outputs_of_the_last_step(wind):

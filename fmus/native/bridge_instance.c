@@ -147,15 +147,6 @@ int bi_call_experiment(BridgeInstance *b, const char *method, const char *functi
     return s;
 }
 
-PyObj *bi_do_step(BridgeInstance *b, double t, double h) {
-    PyObj *pt = py.PyFloat_FromDouble(t);
-    PyObj *ph = py.PyFloat_FromDouble(h);
-    PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_do_step, pt, ph, NULL);
-    py.Py_DecRef(pt);
-    py.Py_DecRef(ph);
-    return r;
-}
-
 double bi_time(BridgeInstance *b, double fallback) {
     PyObj *t = py.PyObject_GetAttrString(b->inst, "time");
     double v = (t && t != py.none) ? py.PyFloat_AsDouble(t) : fallback;
@@ -234,54 +225,12 @@ static PyObj *new_instance(PyObj *ns, const char *factory, const RuntimeConfig *
 static void free_buffer(ValueBuffer *rb) {
     for (size_t k = 0; rb->name && k < rb->nin; ++k) py.Py_DecRef(rb->name[k]);
     free(rb->vr); free(rb->slot); free(rb->value); free(rb->dirty); free(rb->dirty_list);
-    free(rb->name); free(rb->lo); free(rb->hi); free(rb->bound);
+    free(rb->name);
     memset(rb, 0, sizeof *rb);
 }
 
-enum { BOUND_LO = 1, BOUND_LO_OPEN = 2, BOUND_HI = 4, BOUND_HI_OPEN = 8 };
-
-/* A Python number or None (-> 0) as a double into *x: 1, or -1 for anything else. */
-static int optional_number(PyObj *o, double *x) {
-    if (o == py.none) return 0;
-    *x = py.PyFloat_AsDouble(o);
-    return py.PyErr_Occurred() ? -1 : 1;
-}
-
-/* rb's checks from the layout's item 5, the slave's buffered_step() (a list of
- * (min, min_open, max, max_open) per input, None for no bound; the largest step size
- * or None; the time tolerance), if it is there and not None: 0, or -1 (no checks). */
-static int fill_checks(ValueBuffer *rb, PyObj *layout) {
-    PyObj *spec = py.PyTuple_Size(layout) > 5 ? py.PyTuple_GetItem(layout, 5) : NULL;
-    if (!spec || spec == py.none) return -1;
-    PyObj *bounds = py.PyTuple_GetItem(spec, 0), *o_max = py.PyTuple_GetItem(spec, 1);
-    PyObj *o_tol = py.PyTuple_GetItem(spec, 2);
-    if (!bounds || !o_max || !o_tol || py.PyList_Size(bounds) != (PySsize)rb->nin) return -1;
-    rb->lo = calloc(rb->nin + 1, sizeof *rb->lo);
-    rb->hi = calloc(rb->nin + 1, sizeof *rb->hi);
-    rb->bound = calloc(rb->nin + 1, 1);
-    if (!rb->lo || !rb->hi || !rb->bound) return -1;
-    for (size_t k = 0; k < rb->nin; ++k) {
-        PyObj *item = py.PyList_GetItem(bounds, (PySsize)k);
-        PyObj *part[4];
-        for (int j = 0; j < 4; ++j) part[j] = item ? py.PyTuple_GetItem(item, j) : NULL;
-        if (!part[0] || !part[1] || !part[2] || !part[3]) return -1;
-        int lo = optional_number(part[0], &rb->lo[k]);
-        int hi = optional_number(part[2], &rb->hi[k]);
-        int lo_open = py.PyObject_IsTrue(part[1]), hi_open = py.PyObject_IsTrue(part[3]);
-        if (lo < 0 || hi < 0 || lo_open < 0 || hi_open < 0) return -1;
-        rb->bound[k] = (unsigned char)((lo ? BOUND_LO : 0) | (lo && lo_open ? BOUND_LO_OPEN : 0) |
-                                       (hi ? BOUND_HI : 0) | (hi && hi_open ? BOUND_HI_OPEN : 0));
-    }
-    rb->max_step = __builtin_inf();
-    if (optional_number(o_max, &rb->max_step) < 0) return -1;
-    rb->tolerance = py.PyFloat_AsDouble(o_tol);
-    if (py.PyErr_Occurred()) return -1;
-    rb->checks = 1;
-    return 0;
-}
-
 /* rb from the bridge's buffer_layout() result (vrs, input names, n_out, n_in,
- * n_int, checks): 0, or -1 (rb left empty: no buffer). */
+ * n_int): 0, or -1 (not filled). */
 static int fill_buffer(ValueBuffer *rb, PyObj *layout) {
     PyObj *vrs = py.PyTuple_GetItem(layout, 0), *names = py.PyTuple_GetItem(layout, 1);
     PyObj *o_out = py.PyTuple_GetItem(layout, 2), *o_in = py.PyTuple_GetItem(layout, 3);
@@ -324,32 +273,18 @@ static int fill_buffer(ValueBuffer *rb, PyObj *layout) {
         py.Py_IncRef(name);
         rb->name[k] = name;
     }
-    if (fill_checks(rb, layout) != 0) {     /* no checks here: every doStep as before */
-        if (py.PyErr_Occurred()) py.PyErr_Clear();
-        rb->checks = 0;
-    }
     return 0;
 }
 
-/* Take the bridge's buffer layout if its slave offers one (no buffer otherwise:
- * every call takes the bridge's path, as for the FMI 3.0 binary). */
+/* The bridge's buffer layout (empty for a slave that buffers nothing; an unusable one
+ * also leaves the buffer empty: every get and set then takes the bridge's path). */
 static void open_buffer(BridgeInstance *b) {
-    if (!b->flavour->hot_step_buffered) return;
-    PyObj *m = py.PyObject_GetAttrString(b->inst, b->flavour->hot_step_buffered);
-    PyObj *f = m ? py.PyObject_GetAttrString(b->inst, "buffer_layout") : NULL;
+    PyObj *f = py.PyObject_GetAttrString(b->inst, "buffer_layout");
     PyObj *layout = f ? py.PyObject_CallFunctionObjArgs(f, NULL) : NULL;
     py.Py_DecRef(f);
-    if (layout && layout != py.none && fill_buffer(&b->buf, layout) == 0) {
-        b->m_step_buffered = m;
-        m = NULL;
-        if (b->buf.checks) b->m_step_checked = py.PyObject_GetAttrString(b->inst, "step_checked");
-        if (!b->m_step_checked) b->buf.checks = 0;
-    } else {
-        free_buffer(&b->buf);
-    }
+    if (!layout || fill_buffer(&b->buf, layout) != 0) free_buffer(&b->buf);
     if (py.PyErr_Occurred()) py.PyErr_Clear();
     py.Py_DecRef(layout);
-    py.Py_DecRef(m);
 }
 
 /* The buffer slot of value reference v, or -1. */
@@ -427,42 +362,31 @@ int bi_buffer_leave(BridgeInstance *b, const char *function) {
     return s;
 }
 
-/* Do the time, the step size and the inputs pass doStep's checks (the slave's
- * _do_step, written as it writes them, on the same doubles)? */
-static int checks_pass(const ValueBuffer *rb, double t, double h) {
-    if (!(t - t == 0.0 && h - h == 0.0 && h > 0.0)) return 0;
-    if (t != rb->clock) {
-        double scale = __builtin_fabs(rb->clock);
-        double tol = rb->tolerance * (scale > 1.0 ? scale : 1.0);
-        double half = 0.5 * h;
-        if (half < tol) tol = half;
-        if (!(__builtin_fabs(t - rb->clock) <= tol)) return 0;
+/* The values of the bridge's tuple r copied into the buffer's first n slots: 1, or 0
+ * (r is not n numbers; the buffer is then not valid). */
+static int take_values(ValueBuffer *rb, PyObj *r, size_t n) {
+    if (py.PyTuple_Size(r) != (PySsize)n) {
+        py.PyErr_Clear();
+        return 0;
     }
-    if (h > rb->max_step) return 0;
-    const double *v = rb->value + rb->nout;
-    for (size_t k = 0; k < rb->nin; ++k) {
-        double x = v[k];
-        unsigned char f = rb->bound[k];
-        if (!(x - x == 0.0)) return 0;
-        if (f & BOUND_LO && !((f & BOUND_LO_OPEN) ? x > rb->lo[k] : x >= rb->lo[k])) return 0;
-        if (f & BOUND_HI && !((f & BOUND_HI_OPEN) ? x < rb->hi[k] : x <= rb->hi[k])) return 0;
-    }
-    return 1;
+    for (size_t i = 0; i < n; ++i)
+        rb->value[i] = py.PyFloat_AsDouble(py.PyTuple_GetItem(r, (PySsize)i));
+    if (!py.PyErr_Occurred()) return 1;
+    py.PyErr_Clear();
+    return 0;
 }
 
-/* The inputs' dict for the bridge could not be made (out of memory): the step cannot
- * see its inputs; BI_ERROR, the buffer given up. */
-static int inputs_lost(BridgeInstance *b, const char *function) {
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
-    b->buf.valid = 0;
-    bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
-    return BI_ERROR;
-}
-
-/* doStep after checks_pass: every input to the bridge's step_checked, which returns
- * the outputs (OK) or a status (discard: the values stay as they were). */
-static int step_checked(BridgeInstance *b, double t, double h, const char *function) {
-    ValueBuffer *rb = &b->buf;
+/* The Real inputs for the bridge's step: while the buffer is valid every one, as the
+ * dict name -> value the bridge stores (the ones set since the last step marked
+ * clean), else None (nothing was set in C).  A new reference, or NULL (out of
+ * memory). */
+static PyObj *step_inputs(ValueBuffer *rb) {
+    for (size_t j = 0; j < rb->ndirty; ++j) rb->dirty[rb->dirty_list[j]] = 0;
+    rb->ndirty = 0;
+    if (!rb->valid) {
+        py.Py_IncRef(py.none);
+        return py.none;
+    }
     PyObj *inputs = py.PyDict_New();
     for (size_t k = 0; inputs && k < rb->nin; ++k) {
         PyObj *v = py.PyFloat_FromDouble(rb->value[rb->nout + k]);
@@ -472,104 +396,49 @@ static int step_checked(BridgeInstance *b, double t, double h, const char *funct
         }
         py.Py_DecRef(v);
     }
-    for (size_t j = 0; j < rb->ndirty; ++j) rb->dirty[rb->dirty_list[j]] = 0;
-    rb->ndirty = 0;
-    rb->fast = 0;
-    if (!inputs) return inputs_lost(b, function);
+    return inputs;
+}
+
+int bi_do_step(BridgeInstance *b, double t, double h, const char *function) {
+    ValueBuffer *rb = &b->buf;
+    int full = !rb->valid;
+    PyObj *inputs = step_inputs(rb);
     PyObj *pt = py.PyFloat_FromDouble(t);
     PyObj *ph = py.PyFloat_FromDouble(h);
-    PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_step_checked, pt, ph, inputs, NULL);
+    PyObj *pf = py.PyBool_FromLong(full);
+    PyObj *r = inputs && pt && ph && pf
+                   ? py.PyObject_CallFunctionObjArgs(b->m_step, pt, ph, inputs, pf, NULL) : NULL;
     py.Py_DecRef(pt);
     py.Py_DecRef(ph);
+    py.Py_DecRef(pf);
+    if (!inputs) {     /* the step cannot see its inputs */
+        if (py.PyErr_Occurred()) py.PyErr_Clear();
+        rb->valid = 0;
+        bi_log(b, BI_ERROR, "%s: out of memory handing the inputs to the FMU", function);
+        return BI_ERROR;
+    }
     py.Py_DecRef(inputs);
     if (!r) {
         rb->valid = 0;
         return bi_status_of(b, NULL, function);   /* logs the exception, drains */
     }
-    PySsize n = py.PyTuple_Size(r);
-    if (n < 0) {                /* a status: discard keeps the values, else they are lost */
+    if (py.PyTuple_Size(r) < 0) {   /* a status: after a discard the values are unchanged */
         py.PyErr_Clear();
         int s = bi_status_of(b, r, function);
-        if (s != BI_DISCARD) rb->valid = 0;
+        if (s != BI_DISCARD) {
+            rb->valid = 0;
+        } else if (full) {          /* the buffer not filled yet: fill it now */
+            PyObj *all = bi_call_value(b, "buffered_values", function, NULL);
+            rb->valid = all && take_values(rb, all, rb->n);
+            py.Py_DecRef(all);
+        }
         return s;
     }
-    if (n == (PySsize)rb->nout) {
-        for (PySsize i = 0; i < n; ++i)
-            rb->value[i] = py.PyFloat_AsDouble(py.PyTuple_GetItem(r, i));
-    }
-    if (n != (PySsize)rb->nout || py.PyErr_Occurred()) {
-        py.PyErr_Clear();
-        rb->valid = 0;          /* the step is done; the next call reads the slave */
-    } else {
-        rb->fast = 1;
-        rb->clock = t + h;      /* the slave's time after it, as the slave computes it */
-    }
+    /* the step taken: its outputs, or every value if the buffer was not valid */
+    rb->valid = take_values(rb, r, full ? rb->n : rb->nout);
     py.Py_DecRef(r);
     bi_drain(b);
     return BI_OK;
-}
-
-int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function) {
-    ValueBuffer *rb = &b->buf;
-    if (rb->valid && rb->fast && rb->checks && checks_pass(rb, t, h))
-        return step_checked(b, t, h, function);
-    PyObj *inputs = NULL;
-    if (rb->ndirty) {
-        inputs = py.PyDict_New();
-        for (size_t j = 0; inputs && j < rb->ndirty; ++j) {
-            size_t k = rb->dirty_list[j];
-            PyObj *v = py.PyFloat_FromDouble(rb->value[rb->nout + k]);
-            if (!v || py.PyDict_SetItem(inputs, rb->name[k], v) != 0) {
-                py.Py_DecRef(inputs);
-                inputs = NULL;
-            }
-            py.Py_DecRef(v);
-            rb->dirty[k] = 0;
-        }
-        rb->ndirty = 0;
-        if (!inputs) return inputs_lost(b, function);
-    }
-    int full = !rb->valid;
-    PyObj *pt = py.PyFloat_FromDouble(t);
-    PyObj *ph = py.PyFloat_FromDouble(h);
-    PyObj *pf = py.PyBool_FromLong(full);
-    PyObj *r = py.PyObject_CallFunctionObjArgs(b->m_step_buffered, pt, ph,
-                                               inputs ? inputs : py.none, pf, NULL);
-    py.Py_DecRef(pt);
-    py.Py_DecRef(ph);
-    py.Py_DecRef(pf);
-    py.Py_DecRef(inputs);
-    rb->valid = 0;
-    rb->fast = 0;
-    if (!r) return bi_status_of(b, NULL, function);   /* logs the exception, drains */
-    /* (status, values or None, clock or None): the values are the outputs, or all of
-     * them; the clock, the time the next step must continue for checks_pass to stand
-     * for the slave's checks */
-    PyObj *st = py.PyTuple_GetItem(r, 0);
-    PyObj *values = py.PyTuple_GetItem(r, 1);
-    PyObj *clock = py.PyTuple_Size(r) > 2 ? py.PyTuple_GetItem(r, 2) : NULL;
-    if (st) py.Py_IncRef(st);
-    if (values && values != py.none) {
-        PySsize n = py.PyTuple_Size(values);
-        if (n == (PySsize)rb->n || (!full && n == (PySsize)rb->nout)) {
-            for (PySsize i = 0; i < n; ++i)
-                rb->value[i] = py.PyFloat_AsDouble(py.PyTuple_GetItem(values, i));
-            rb->valid = !py.PyErr_Occurred();
-        }
-    }
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
-    if (rb->valid && clock && clock != py.none) {
-        rb->clock = py.PyFloat_AsDouble(clock);
-        rb->fast = !py.PyErr_Occurred();
-        if (!rb->fast) py.PyErr_Clear();
-    }
-    py.Py_DecRef(r);
-    if (!st) {
-        bi_log(b, BI_ERROR, "%s: the FMU's bridge returned no status", function);
-        bi_drain(b);
-        return BI_ERROR;
-    }
-    return bi_status_of(b, st, function);
 }
 
 /* ------------------------------------------------------------ life */
@@ -588,13 +457,13 @@ static int open_instance(BridgeInstance *b, const char *resources, const Runtime
     b->pending = py.PyObject_GetAttrString(inst, "pending");
     b->m_get = py.PyObject_GetAttrString(inst, b->flavour->hot_get);
     b->m_set = py.PyObject_GetAttrString(inst, b->flavour->hot_set);
-    b->m_do_step = py.PyObject_GetAttrString(inst, "do_step");
-    if (!b->name || !b->pending || !b->m_get || !b->m_set || !b->m_do_step) {
+    b->m_step = py.PyObject_GetAttrString(inst, "step");
+    if (!b->name || !b->pending || !b->m_get || !b->m_set || !b->m_step) {
         char text[3072];
         rt_exception_text(text, sizeof text);
         snprintf(err, errlen, "the bridge instance is incomplete: %s", text);
         py.Py_DecRef(b->pending); py.Py_DecRef(b->m_get);
-        py.Py_DecRef(b->m_set); py.Py_DecRef(b->m_do_step); py.Py_DecRef(inst);
+        py.Py_DecRef(b->m_set); py.Py_DecRef(b->m_step); py.Py_DecRef(inst);
         free(b->name);
         return -1;
     }
@@ -644,9 +513,7 @@ void bi_close(BridgeInstance *b) {
     py.Py_DecRef(b->strings);
     py.Py_DecRef(b->m_get);
     py.Py_DecRef(b->m_set);
-    py.Py_DecRef(b->m_do_step);
-    py.Py_DecRef(b->m_step_buffered);
-    py.Py_DecRef(b->m_step_checked);
+    py.Py_DecRef(b->m_step);
     free_buffer(&b->buf);
     py.Py_DecRef(b->pending);
     py.Py_DecRef(b->inst);

@@ -28,9 +28,6 @@ typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
     const char *factory;            /* its function that creates an instance */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
-    /* its doStep that takes and returns the buffered values (see ValueBuffer), or
-     * NULL: no buffer */
-    const char *hot_step_buffered;
     const char *state_word;         /* "FMUstate" or "FMUState", in messages */
     int debug_needs_logging;        /* a bridge message marked debug only with logging on */
     int count_detail;               /* a wrong number of values names both counts */
@@ -47,11 +44,11 @@ typedef struct BridgeState {
     PyObj *bytes;   /* its serialization, made on demand */
 } BridgeState;
 
-/* The values of an instance kept in C (docs/fmu-binary.md, "The values in C"), for
- * a slave that offers a layout (the FMU base's value_buffer): its Real variables and
- * its Integer outputs.  Slots: the outputs (the Integer ones last), then the Real
- * inputs, then the Real parameters.  While `valid` the values mirror the slave's:
- * fmi2GetReal of a Real variable, fmi2GetInteger of an Integer output and
+/* The values of an instance kept in C (docs/fmu-binary.md, "The values in C"): the
+ * slave's Real variables and its Integer outputs (the bridge's buffer_layout, empty
+ * for a slave that buffers nothing).  Slots: the outputs (the Integer ones last), then
+ * the Real inputs, then the Real parameters.  While `valid` the values mirror the
+ * slave's: fmi2GetReal of a Real variable, fmi2GetInteger of an Integer output and
  * fmi2SetReal of Real inputs are served here without Python; an input set is marked
  * dirty and handed to the bridge with the next doStep (or through the bridge's
  * setter before any other call), and each doStep returns the outputs.  `valid` is
@@ -67,17 +64,6 @@ typedef struct {
     size_t *dirty_list, ndirty;
     PyObj **name;            /* input k (slot nout + k) -> its name */
     int valid;
-    /* doStep's checks made here (the slave's buffered_step): with `checks` set, a
-     * doStep while `valid` and `fast` whose time, step size and inputs pass them goes
-     * straight to the bridge's step_checked; any other takes do_step_buffered, which
-     * says what failed. */
-    int checks;
-    double *lo, *hi;         /* input k -> its bounds (BOUND_* in `bound` say which) */
-    unsigned char *bound;
-    double max_step;         /* the largest step size (+inf: none) */
-    double tolerance;        /* relative tolerance of the time continuity */
-    int fast;                /* the slave's clock is known: */
-    double clock;            /* the time the next doStep must continue */
 } ValueBuffer;
 
 struct BridgeInstance {
@@ -89,9 +75,7 @@ struct BridgeInstance {
     int logging_on;
     PyObj *inst;        /* bridge Instance */
     PyObj *pending;     /* inst.pending: log messages to forward */
-    PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
-    PyObj *m_step_buffered;            /* NULL: no buffer */
-    PyObj *m_step_checked;             /* NULL: no checks in C (ValueBuffer.checks) */
+    PyObj *m_get, *m_set, *m_step;    /* hot bound methods */
     ValueBuffer buf;
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
@@ -166,8 +150,6 @@ int bi_set_logging(BridgeInstance *b, int on, const char *function);
 int bi_call_experiment(BridgeInstance *b, const char *method, const char *function,
                        int tolerance_defined, double tolerance, double start,
                        int stop_defined, double stop);
-/* The hot do_step(t, h): its result (new reference) or NULL; not drained. */
-PyObj *bi_do_step(BridgeInstance *b, double t, double h);
 /* inst.time as a number, or `fallback` if it is None or unreadable. */
 double bi_time(BridgeInstance *b, double fallback);
 
@@ -199,10 +181,10 @@ int bi_buffer_flush(BridgeInstance *b, const char *function);
 /* Flush, and stop serving from the buffer until the next doStep: before any call
  * that may change the values or the life-cycle state.  Its status. */
 int bi_buffer_leave(BridgeInstance *b, const char *function);
-/* doStep through the buffer (b->m_step_buffered set): the dirty inputs go with it,
- * the outputs come back; when the buffer holds doStep's checks and they pass, through
- * the bridge's step_checked with every input.  Its status; drains. */
-int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function);
+/* fmi2DoStep / fmi3DoStep, the one route: the bridge's step(t, h, inputs set since
+ * the last step, whether the buffer needs every value), which checks and takes the
+ * step; the outputs it returns go into the buffer.  Its status; drains. */
+int bi_do_step(BridgeInstance *b, double t, double h, const char *function);
 
 /* ------------------------------------------------------------ FMU states */
 /* The handle's state if it is one of b's, else NULL. */

@@ -74,7 +74,6 @@ static const BridgeFlavour FMI2 = {
     .factory = "new_fmi2_instance",
     .hot_get = "get_real",
     .hot_set = "set_real",
-    .hot_step_buffered = "do_step_buffered",
     .state_word = "FMUstate",
     .debug_needs_logging = 0,
     .count_detail = 0,
@@ -264,11 +263,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi2DoStep");
-    if (comp->m_step_buffered)
-        LEAVE(bi_do_step_buffered(comp, currentCommunicationPoint, communicationStepSize,
-                                  "fmi2DoStep"));
-    PyObj *r = bi_do_step(comp, currentCommunicationPoint, communicationStepSize);
-    LEAVE(bi_status_of(comp, r, "fmi2DoStep"));
+    LEAVE(bi_do_step(comp, currentCommunicationPoint, communicationStepSize, "fmi2DoStep"));
 }
 
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {

@@ -99,7 +99,6 @@ static const BridgeFlavour FMI3 = {
     .factory = "new_fmi3_instance",
     .hot_get = "get_float64",
     .hot_set = "set_float64",
-    .hot_step_buffered = "do_step_buffered",
     .state_word = "FMUState",
     .debug_needs_logging = 1,
     .count_detail = 1,
@@ -421,11 +420,8 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
                              fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi3DoStep");
-    fmi3Status s = comp->m_step_buffered
-                       ? bi_do_step_buffered(comp, currentCommunicationPoint,
-                                             communicationStepSize, "fmi3DoStep")
-                       : bi_status_of(comp, bi_do_step(comp, currentCommunicationPoint,
-                                                       communicationStepSize), "fmi3DoStep");
+    fmi3Status s = bi_do_step(comp, currentCommunicationPoint, communicationStepSize,
+                              "fmi3DoStep");
     /* the FMU never ends the simulation itself, never asks for events or returns early */
     if (eventHandlingNeeded) *eventHandlingNeeded = false;
     if (earlyReturn) *earlyReturn = false;

@@ -65,44 +65,17 @@ used to log and ignore such calls.)
 
 One doStep, call by call
 ------------------------
-``fmi2DoStep`` and ``fmi3DoStep`` (``fmus/native/fmi2_python.c``,
-``fmi3_python.c``) both hand the step to ``bi_do_step_buffered``
-(``fmus/native/bridge_instance.c``), which takes one of two routes:
-
-* the step route, taken by every step of a run after the first: the binary
-  holds the values (the last step left them valid) and its checks pass
-  (``checks_pass``: a finite step size > 0 at a finite time, the time continuing
-  the clock within :data:`TIME_TOLERANCE`, the step size within
-  :attr:`FmuSlaveBase.max_step_size`, every Real input finite and within its
-  bounds, all from :meth:`FmuSlaveBase.buffered_step`).  One crossing from C into
-  Python, three Python calls of the project: the bridge's ``step_checked`` ->
-  :meth:`FmuSlaveBase.advance_checked` -> the script's ``advance`` (beside them
-  the model's ``snapshot``/``get_state`` taken before the step, and the step
-  plan's ``store_outputs``); the outputs come back as one tuple that the binary
-  copies into its buffer.
-* the checked route, for the first step, the step after a set of anything but a
-  Real input, after a state was set or after a step the step route rejected, and
-  every step whose checks fail in C: the
-  bridge's ``do_step_buffered`` -> :meth:`FmuSlaveBase.do_step` ->
-  ``_do_step``, which makes the same checks again in Python and logs what
-  failed, naming the variable, its value and the allowed range ->
-  :meth:`FmuSlaveBase.advance_checked` -> ``advance``.  Also one crossing, five
-  Python calls; the reply carries the status, the values and the clock with
-  which the next step may take the step route.
-
-A binary whose slave offers no :meth:`FmuSlaveBase.value_buffer` (a plain
-pythonfmu slave) calls the bridge's ``do_step`` -> the slave's ``do_step``.
-The checks are therefore written twice, as a pass/fail test in C and with their
-messages in Python; both sides read the same declaration (the bounds and the
-largest step size pass from this base to the binary when it opens its buffer): a
-step the C test rejects takes the checked route, which rejects it again and says
-why, so a C test looser than the Python one would let a bad step through
-unlogged, while a stricter one only costs a slower step
-(``tests/test_fmu_checked_step.py`` flies every kind of bound through both).
-They stay in C for a measured reason: with every check made in Python on the step
-route (the C test removed, the bridge's ``step_checked`` calling the checked
-step), a Fig. 2 step through the six FMUs cost 346,317 instructions instead of
-297,813 (``tools/callgrind_fig2.py``, +16%).
+Every doStep takes one route, the same for both FMI versions and every slave
+(docs/fmu-binary.md, "One doStep"): ``fmi2DoStep`` / ``fmi3DoStep``
+(``fmus/native/fmi2_python.c``, ``fmi3_python.c``) -> ``bi_do_step``
+(``fmus/native/bridge_instance.c``: the Real inputs the binary holds, the one
+crossing into Python) -> the bridge's ``step`` (the inputs stored, the life cycle)
+-> :meth:`FmuSlaveBase.step`, which makes every other check of doStep, once, and
+writes its message (the step plan's generated ``first_failure`` says which check
+failed, if one did), then steps: the undo saved, the script's ``advance``, the
+outputs checked and stored (the plan's ``store_outputs``), the clock moved; the
+outputs go back as one tuple, which the binary copies into its buffer.  A slave
+driven in Python (pythonfmu's ``do_step``) takes the same :meth:`FmuSlaveBase.step`.
 
 Writing an FMU script
 ---------------------
@@ -146,6 +119,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -318,75 +292,105 @@ class _IntegerVar(Integer):
         return node
 
 
+#: What :meth:`_StepPlan.first_failure` returns: no check failed, or which one did.
+_PASSED, _BAD_STEP_SIZE, _BAD_TIME, _ABOVE_MAX_STEP, _BAD_INPUT = range(5)
+
+
 class _StepPlan:
-    """What doStep reads and checks, from the registered variables, made once per
-    instance (variables are registered in the constructor only).
+    """doStep's checks and what a step reads and writes, made once per instance from
+    the registered variables (registered in the constructor only) as straight-line
+    code, here and nowhere else (see below).
 
-    ``read_inputs(values)`` returns (the inputs dict, True if the unbounded Real
-    inputs have a finite sum and each bounded one is finite and within its range, as
-    :meth:`_Meta.check` says) and ``convert_outputs(outs)`` the converted outputs, or
-    None if one is missing, not a number or not finite (the caller's checked loop then
-    says which).
-    ``store_outputs(outs, values)`` is ``convert_outputs`` for a step: it stores the
-    converted outputs into ``values`` (only when all of them convert and are finite)
-    and returns them as a tuple in the order of the binary's buffer (the Real outputs,
-    then the Integer ones; :meth:`FmuSlaveBase.value_buffer`), or None with nothing
-    stored; ``buffered_outputs(values)`` is that tuple read from ``values``.
-    They are generated as straight-line code from the variable names, as
-    ``dataclasses`` generates ``__init__``, here and nowhere else: a dict display and
-    ``+`` cost a third of ``dict(zip(...))`` and ``sum(...)`` in the 80 Hz loop, and
-    the same four functions written as loops (list comprehensions, ``sum``,
-    ``dict.update(zip(...))``) cost 18% more per Fig. 2 step through the six FMUs
-    (``tools/callgrind_fig2.py``: 292,098 -> 344,808 instructions per step)."""
+    ``first_failure(inputs, t, h, clock)`` makes the checks of :meth:`FmuSlaveBase.step`
+    after the mode, in its order, on the time ``t``, the step size ``h``, the
+    instance's clock and ``inputs`` (the dict of every input): the first that fails
+    (``_BAD_STEP_SIZE``: ``h`` not finite and > 0 or ``t`` not finite;
+    ``_BAD_TIME``: ``t`` does not continue ``clock`` within :data:`TIME_TOLERANCE`;
+    ``_ABOVE_MAX_STEP``; ``_BAD_INPUT``: the unbounded Real inputs have no finite sum,
+    or a bounded one is not finite or not within its bounds, compared as
+    :meth:`_Meta.check` compares), or ``_PASSED``; :meth:`FmuSlaveBase.step` writes
+    the message of the check that failed.  ``read_inputs(values)`` is the dict of
+    the inputs read from ``values``.  ``store_outputs(outs, values)`` converts the
+    outputs a step returned and stores them into ``values`` (only when all of them
+    convert and the Real ones are finite) and returns them as a tuple in the order
+    of the binary's buffer (the Real outputs, then the Integer ones;
+    :meth:`FmuSlaveBase.value_buffer`), or None with nothing stored (the caller's
+    checked loop then says what is wrong); ``buffered_outputs(values)`` is that
+    tuple read from ``values``.
 
-    __slots__ = ("inputs", "bounded", "read_inputs", "convert_outputs", "store_outputs",
-                 "buffered_outputs")
+    Why code generated as text: the checks and the conversions run on every step
+    of every instance, and Python's cost is per bytecode.  One generated function a
+    variable per line, a dict display and ``+`` cost a third of the same written
+    with Python's functions in C for it (``operator.itemgetter``, ``map``, ``zip``,
+    ``sum``, ``dict.update``: 341,128 instead of STEPPLAN_FIGURE instructions per Fig. 2
+    step through the six FMUs, ``tools/callgrind_fig2.py``): for the few variables
+    of an FMU the iterators cost more than the lines."""
+
+    __slots__ = ("first_failure", "read_inputs", "store_outputs", "buffered_outputs",
+                 "partial")
 
     def __init__(self, slave: "FmuSlaveBase") -> None:
         meta = slave._meta
-        self.inputs = tuple(slave._input_names)
-        real_in = [n for n in self.inputs if meta[n].kind == "real"]
-        unbounded = [n for n in real_in if meta[n].min is None and meta[n].max is None]
-        self.bounded = tuple((n, meta[n]) for n in real_in
-                             if meta[n].min is not None or meta[n].max is not None)
-        reals = [n for n in slave._output_names if meta[n].kind == "real"]
-        others = [n for n in slave._output_names if meta[n].kind != "real"]
-        var = {n: f"v{i}" for i, n in enumerate(self.inputs)}
-        total = " + ".join(var[n] for n in unbounded) or "0.0"
-        # (v - v == 0.0) is isfinite(v); the bounds are the registered objects,
-        # compared as _Meta.check compares them
-        namespace: Dict[str, Any] = {}
+        names = tuple(slave._input_names)
+        real_in = [n for n in names if meta[n].kind == "real"]
+        #: an input that is not Real: the binary's dict (Real inputs only) is not all
+        self.partial = len(real_in) < len(names)
+        # total: the sum of the Real inputs, finite if and only if each is (or finite
+        # ones overflow it: the message's loop then finds nothing wrong and the step
+        # goes on); the bounds are the registered objects, compared as _Meta.check
+        # compares them
+        bounded = [meta[n] for n in real_in if meta[n].min is not None or meta[n].max is not None]
+        var = {m.name: f"v{k}" for k, m in enumerate(bounded)}
+        namespace: Dict[str, Any] = {"TIME_TOLERANCE": TIME_TOLERANCE, "INF": math.inf,
+                                     "TWICE_TOLERANCE": 2.0 * TIME_TOLERANCE,
+                                     "MAX_STEP": slave.max_step_size}
         ok = ["total - total == 0.0"]
-        for k, (n, m) in enumerate(self.bounded):
-            ok.append(f"{var[n]} - {var[n]} == 0.0")
+        for k, m in enumerate(bounded):
             if m.min is not None:
                 namespace[f"lo{k}"] = m.min
-                ok.append(f"{var[n]} {'>' if m.min_open else '>='} lo{k}")
+                ok.append(f"v{k} {'>' if m.min_open else '>='} lo{k}")
             if m.max is not None:
                 namespace[f"hi{k}"] = m.max
-                ok.append(f"{var[n]} {'<' if m.max_open else '<='} hi{k}")
-        src = ["def read_inputs(values):"]
-        src += [f"    {var[n]} = values[{n!r}]" for n in self.inputs]
-        src.append(f"    total = {total}")
-        src.append("    return {" + ", ".join(f"{n!r}: {var[n]}" for n in self.inputs)
-                   + f"}}, ({' and '.join(ok)})")
-        out = {n: f"r{i}" for i, n in enumerate(reals)}
-        src.append("def convert_outputs(outs):")
-        src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
-        src.append(f"    total = {' + '.join(out.values()) or '0.0'}")
-        src.append("    if total - total != 0.0:")
-        src.append("        return None")
-        items = [f"{n!r}: {out[n]}" for n in reals]
-        items += [f"{n!r}: {'int' if meta[n].kind == 'integer' else 'bool'}(outs[{n!r}])"
-                  for n in others]
-        src.append("    return {" + ", ".join(items) + "}")
-        # store_outputs: every conversion before the first store (a failing one leaves
-        # values as they were); the tuple in value_buffer's order.  (One line per
-        # output: tuple(map(float, itemgetter(...)(outs))), sum() and
-        # values.update(zip(...)) took 4.4 times as long for 2 outputs, 1.9 times for
-        # 16: the iterators cost more than the lines.)
+                ok.append(f"v{k} {'<' if m.max_open else '<='} hi{k}")
+        top = "MAX_STEP" if slave.max_step_size is not None else "INF"
+        less = "<=" if slave.max_step_size is not None else "<"
+        src = ["def first_failure(inputs, t, h, clock):",
+               # at once when t continues the clock within the smallest tolerance there
+               # can be and h is at least twice that (a master's t = n h differs from
+               # the clock's (n - 1) h + h on most steps, by far less): every check of
+               # t and h passed; else each, in order
+               f"    if not (-TIME_TOLERANCE <= t - clock <= TIME_TOLERANCE and "
+               f"TWICE_TOLERANCE <= h {less} {top}):",
+               "        if not (t - t == 0.0 and 0.0 < h < INF):",
+               f"            return {_BAD_STEP_SIZE}",
+               "        if t != clock:",
+               # |t - clock| <= min(TIME_TOLERANCE * max(1, |clock|), h / 2)
+               "            tol = TIME_TOLERANCE * (clock if clock > 1.0 else -clock if clock < -1.0"
+               " else 1.0)",
+               "            if 0.5 * h < tol:",
+               "                tol = 0.5 * h",
+               "            if not -tol <= t - clock <= tol:",
+               f"                return {_BAD_TIME}"]
+        if slave.max_step_size is not None:
+            src += ["        if h > MAX_STEP:", f"            return {_ABOVE_MAX_STEP}"]
+        if not real_in:
+            src.append("    total = 0.0")
+        elif self.partial or len(real_in) <= 4:     # (the fewer bytecodes)
+            src.append("    total = " + " + ".join(f"inputs[{n!r}]" for n in real_in))
+        else:                   # inputs holds them all, and only them
+            src.append("    total = sum(inputs.values())")
+        src += [f"    {var[m.name]} = inputs[{m.name!r}]" for m in bounded]
+        src += [f"    if not ({' and '.join(ok)}):", f"        return {_BAD_INPUT}",
+                f"    return {_PASSED}"]
+        src.append("def read_inputs(values):")
+        src.append("    return {" + ", ".join(f"{n!r}: values[{n!r}]" for n in names) + "}")
+        reals = [n for n in slave._output_names if meta[n].kind == "real"]
+        others = [n for n in slave._output_names if meta[n].kind != "real"]
         ints = [n for n in others if meta[n].kind == "integer"]
+        out = {n: f"r{i}" for i, n in enumerate(reals)}
         conv = {n: f"c{i}" for i, n in enumerate(others)}
+        # store_outputs: every conversion before the first store (a failing one leaves
+        # values as they were); the tuple in value_buffer's order
         src.append("def store_outputs(outs, values):")
         src += [f"    {out[n]} = float(outs[{n!r}])" for n in reals]
         src.append(f"    total = {' + '.join(out.values()) or '0.0'}")
@@ -402,8 +406,8 @@ class _StepPlan:
         src.append("def buffered_outputs(values):")
         src.append("    return (" + "".join(f"values[{n!r}], " for n in reals + ints) + ")")
         exec("\n".join(src) + "\n", namespace)  # noqa: S102 - built from variable names
+        self.first_failure = namespace["first_failure"]
         self.read_inputs = namespace["read_inputs"]
-        self.convert_outputs = namespace["convert_outputs"]
         self.store_outputs = namespace["store_outputs"]
         self.buffered_outputs = namespace["buffered_outputs"]
 
@@ -481,10 +485,11 @@ class FmuSlaveBase(Fmi2Slave):
         self._model_params: Optional[Dict[str, Any]] = None
         self._config_errors: List[str] = []
         # model state to restore before the model is used again (set when a
-        # step was interrupted, see _do_step); None = the model is up to date
+        # step was interrupted, see step); None = the model is up to date
         self._pending_restore: Optional[list] = None
         self._step_plan: Optional[_StepPlan] = None   # made at the first use
         self._saver: Optional[tuple] = None   # (model, take, restore): _step_saver
+        self._buffered: tuple = ()  # value_buffer's names, in its order
         # Initialization Mode as FMI defines it (_refresh): until exitInitializationMode
         # the outputs follow the parameters and inputs (_follow); a set marks them
         # stale, a get (or the exit) computes them.
@@ -541,11 +546,8 @@ class FmuSlaveBase(Fmi2Slave):
         return self._saver
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        try:
-            return self._do_step(current_time, step_size)
-        except Exception as exc:  # a bug, not a misuse: log it and reject the step
-            self.step_failed(current_time, exc)
-            return False
+        """pythonfmu's doStep: :meth:`step`, True if the step was taken."""
+        return self.step(current_time, step_size) is not None
 
     def step_failed(self, current_time: float, exc: Exception) -> None:
         """Log an exception that escaped a step (a bug, not a misuse): the step is
@@ -558,6 +560,9 @@ class FmuSlaveBase(Fmi2Slave):
                   lo_open=False, hi_open=False):
         if name in self._meta:
             raise ValueError(f"variable {name} registered twice")
+        # interned: the step plan's generated code looks each variable up by this name
+        # (an interned string is found without comparing its characters)
+        name = sys.intern(name)
         if not description:
             raise ValueError(f"variable {name} needs a description")
         if kind == "real" and not unit:
@@ -859,15 +864,6 @@ class FmuSlaveBase(Fmi2Slave):
 
     def _convert_outputs(self, outs: Mapping[str, Any]):
         """(converted values, problems): every output present, Reals finite numbers."""
-        plan = self._step_plan
-        if plan is None:
-            plan = self._step_plan = _StepPlan(self)
-        try:    # fast path: every output there, the Reals convert and their sum is finite
-            converted = plan.convert_outputs(outs)
-            if converted is not None:
-                return converted, []
-        except Exception:
-            pass    # the loop below says what is wrong
         problems = []
         converted = {}
         meta = self._meta
@@ -890,164 +886,145 @@ class FmuSlaveBase(Fmi2Slave):
                 converted[name] = int(v) if kind == "integer" else bool(v)
         return converted, problems
 
-    def _do_step(self, t: float, h: float) -> bool:
+    def step(self, t: float, h: float, inputs: Optional[Dict[str, float]] = None):  # hot
+        """doStep from ``t`` to ``t + h``: every check of doStep, each made once (the
+        step plan's ``first_failure``) and its message written here, then the step
+        itself.  ``inputs``: the dict of every Real input (the FMU binary's,
+        as just stored), or None to read them from the instance's values.  The outputs
+        as :meth:`value_buffer` orders them (the Real outputs, then the Integer ones),
+        or None if the step was rejected (logged; model, outputs and time as they
+        were).
+
+        The checks, in this order: the instance in step mode with a valid model; a
+        finite step size > 0 at a finite time; the time continuing the instance's
+        clock (the end of its last good step, its restored state's time or its start
+        time) within :data:`TIME_TOLERANCE`; the step size within
+        :attr:`max_step_size`; every Real input finite and within its declared
+        bounds.  An exception of the model other than ``ValueError`` is logged as an
+        internal error (:meth:`step_failed`) and rejects the step; a
+        ``KeyboardInterrupt`` (or another ``BaseException``) propagates."""
+        try:
+            if self._mode != _STEP:
+                return self._not_stepping(t)
+            plan = self._step_plan or self._make_step_plan()
+            if inputs is None or plan.partial:
+                inputs = plan.read_inputs(self._values)
+            failed = plan.first_failure(inputs, t, h, self._time)
+            if failed and self._rejected(failed, t, h):
+                return None
+            # the step: the undo saved, the model's advance, the outputs checked and
+            # stored, the clock moved
+            if self._pending_restore is not None:
+                self._settle()
+            model = self._model
+            saver = self._saver
+            if saver is None or saver[0] is not model:
+                saver = self._step_saver(model)
+            _, take, restore = saver
+            saved = take() if take is not None else None
+            values = self._values
+            try:
+                outs = self.advance(model, t, h, inputs)
+                try:    # every output there, the Reals convert and are finite: stored
+                    result = plan.store_outputs(outs, values)
+                except Exception:
+                    result = None
+                if result is None:              # the checked loop says what is wrong
+                    converted, problems = self._convert_outputs(outs)
+                else:
+                    problems = None
+            except ValueError as exc:
+                self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
+                self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
+                            f"{exc}; state and outputs kept at their last values")
+                return None
+            except Exception:
+                self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
+                raise                       # logged below as an internal error
+            except BaseException:
+                # KeyboardInterrupt (or SystemExit): restore at the next use, return now
+                self._pending_restore = [saved, restore]
+                raise
+            if problems:
+                self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
+                for msg in problems:
+                    self._error(msg)
+                self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
+                            f"their last values")
+                return None
+            if result is None:
+                values.update(converted)
+                result = plan.buffered_outputs(values)
+            self._time = t + h
+            return result
+        except Exception as exc:  # a bug, not a misuse: log it and reject the step
+            self.step_failed(t, exc)
+            return None
+
+    def _make_step_plan(self) -> _StepPlan:
+        self._step_plan = _StepPlan(self)
+        return self._step_plan
+
+    def _not_stepping(self, t: float) -> None:
+        """Log why a doStep in a mode other than step mode is rejected."""
         mode = self._mode
-        if mode != _STEP:
-            if mode == _INVALID:
-                for msg in self._config_errors:
-                    self._error(msg)
-                self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
-                            f"initialized with invalid parameters or initial inputs (see above; "
-                            f"{self._fmi('Reset')} to start again)")
-            elif mode == _BROKEN:
-                for msg in self._config_errors:
-                    self._error(msg)
-                self._error(f"doStep at t = {format_value(t)} s rejected: the instance's model "
-                            f"state is lost (see above; {self._fmi('SetFMUstate')} or "
-                            f"{self._fmi('Reset')} to go on)")
-            else:
-                self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
-                            f"{mode!r} (call exitInitializationMode first)")
-            return False
-        if not (math.isfinite(t) and math.isfinite(h) and h > 0.0):
+        if mode in (_INVALID, _BROKEN):
+            for msg in self._config_errors:
+                self._error(msg)
+        if mode == _INVALID:
+            self._error(f"doStep at t = {format_value(t)} s rejected: the instance was "
+                        f"initialized with invalid parameters or initial inputs (see above; "
+                        f"{self._fmi('Reset')} to start again)")
+        elif mode == _BROKEN:
+            self._error(f"doStep at t = {format_value(t)} s rejected: the instance's model "
+                        f"state is lost (see above; {self._fmi('SetFMUstate')} or "
+                        f"{self._fmi('Reset')} to go on)")
+        else:
+            self._error(f"doStep at t = {format_value(t)} s rejected: not allowed in mode "
+                        f"{mode!r} (call exitInitializationMode first)")
+        return None
+
+    def _rejected(self, failed: int, t: float, h: float) -> bool:
+        """Log the message of the check ``failed`` (``first_failure``'s code) of a
+        doStep from ``t`` with step size ``h``.  True: the step is rejected (False only
+        when the inputs' quick test failed on finite inputs whose sum overflows and
+        every one is within its bounds)."""
+        if failed == _BAD_STEP_SIZE:
             self._error(f"doStep rejected: communicationStepSize = {format_value(h)} s at "
                         f"currentCommunicationPoint = {format_value(t)} s; allowed range is a "
                         f"finite step size > 0 s at a finite time")
-            return False
-        clock = self._time
-        if t != clock:
-            # min(TIME_TOLERANCE * max(1.0, |clock|), h / 2), written out (a master's
-            # t = n h differs from the clock's (n - 1) h + h on most steps)
-            scale = abs(clock)
-            tol = TIME_TOLERANCE * (scale if scale > 1.0 else 1.0)
-            half = 0.5 * h
-            tol = half if half < tol else tol
-            if not abs(t - clock) <= tol:
-                self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
-                            f"does not continue this instance's time {format_value(clock)} s "
-                            f"(the end of its last successful step, its restored state or its "
-                            f"start time); allowed is {format_value(clock)} s within "
-                            f"{_num(tol)} s; state, outputs and time kept")
-                return False
-        max_h = self.max_step_size
-        if max_h is not None and h > max_h:
+        elif failed == _BAD_TIME:
+            clock = self._time
+            tol = min(TIME_TOLERANCE * max(1.0, abs(clock)), 0.5 * h)
+            self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
+                        f"does not continue this instance's time {format_value(clock)} s "
+                        f"(the end of its last successful step, its restored state or its "
+                        f"start time); allowed is {format_value(clock)} s within "
+                        f"{_num(tol)} s; state, outputs and time kept")
+        elif failed == _ABOVE_MAX_STEP:
+            max_h = self.max_step_size
             self._error(f"doStep at t = {format_value(t)} s rejected: communicationStepSize = "
                         f"{format_value(h)} s is above this FMU's maximum step size "
                         f"max_step_size = {_num(max_h)} s; allowed range is (0, {_num(max_h)}] s "
                         f"(take several steps); state and outputs kept at their last values")
-            return False
-        values = self._values
-        plan = self._step_plan
-        if plan is None:
-            plan = self._step_plan = _StepPlan(self)
-        # Fast check: the finite sum of the unbounded Real inputs and each bounded
-        # one within its range; anything else goes through the loop below, which
-        # names every input that is wrong.
-        inputs, ok = plan.read_inputs(values)
-        bad = []
-        for name in (() if ok else self._input_names):
-            v = values[name]
-            meta = self._meta[name]
-            if (v - v == 0.0 and meta.min is None and meta.max is None) or meta.kind != "real":
-                continue                    # finite and unbounded: the common case
-            reason = meta.check(v)
-            if reason is not None:
-                unit = self._meta[name].unit
-                unit_txt = f" {unit}" if unit and unit != "1" and math.isfinite(v) else ""
-                bad.append(f"input {name} = {format_value(v)}{unit_txt} {reason}")
-        if bad:
+        else:                   # _BAD_INPUT: name each input that is wrong
+            values = self._values
+            bad = []
+            for name in self._input_names:
+                v = values[name]
+                meta = self._meta[name]
+                reason = meta.check(v) if meta.kind == "real" else None
+                if reason is not None:
+                    unit = meta.unit
+                    unit_txt = f" {unit}" if unit and unit != "1" and math.isfinite(v) else ""
+                    bad.append(f"input {name} = {format_value(v)}{unit_txt} {reason}")
+            if not bad:
+                return False
             for msg in bad:
                 self._error(msg)
             self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
                         f"their last values")
-            return False
-        return self.advance_checked(t, h, inputs) is not None
-
-    def advance_checked(self, t: float, h: float, inputs: Dict[str, Any]):
-        """The step from ``t`` to ``t + h`` after :meth:`_do_step`'s checks passed
-        (``inputs`` as its ``read_inputs`` gives them): advance the model, check and
-        store the outputs.  The outputs as :meth:`value_buffer` orders them, or None
-        if the step was rejected (logged; model, outputs and time as they were).  An
-        exception other than ``ValueError`` from the model propagates after the model
-        is restored (:meth:`do_step` logs it: :meth:`step_failed`).
-
-        The FMU binary calls this directly when it has made the checks itself on the
-        values it holds (:meth:`buffered_step`)."""
-        if self._pending_restore is not None:
-            self._settle()
-        model = self._model
-        saver = self._saver
-        if saver is None or saver[0] is not model:
-            saver = self._step_saver(model)
-        _, take, restore = saver
-        saved = take() if take is not None else None
-        values = self._values
-        plan = self._step_plan
-        if plan is None:
-            plan = self._step_plan = _StepPlan(self)
-        try:
-            outs = self.advance(model, t, h, inputs)
-            try:    # every output there, the Reals convert and are finite: stored
-                result = plan.store_outputs(outs, values)
-            except Exception:
-                result = None
-            if result is None:              # the checked loop says what is wrong
-                converted, problems = self._convert_outputs(outs)
-            else:
-                problems = None
-        except ValueError as exc:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
-            self._error(f"doStep at t = {format_value(t)} s, h = {format_value(h)} s rejected: "
-                        f"{exc}; state and outputs kept at their last values")
-            return None
-        except Exception:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
-            raise                           # do_step logs it as an internal error
-        except BaseException:
-            # KeyboardInterrupt (or SystemExit): restore at the next use, return now
-            self._pending_restore = [saved, restore]
-            raise
-        if problems:
-            self._rollback(model, saved, f"doStep at t = {format_value(t)} s", restore)
-            for msg in problems:
-                self._error(msg)
-            self._error(f"doStep at t = {format_value(t)} s rejected; state and outputs kept at "
-                        f"their last values")
-            return None
-        if result is None:
-            values.update(converted)
-            result = plan.buffered_outputs(values)
-        self._time = t + h
-        return result
-
-    def buffered_step(self):
-        """What the FMU binary needs to make doStep's checks itself, in C, on the values
-        it keeps (docs/fmu-binary.md, "The values in C"), and call
-        :meth:`advance_checked` directly when they pass: ``(bounds, max_step_size,
-        TIME_TOLERANCE)``, ``bounds`` one ``(min, min_open, max, max_open)`` per Real
-        input in :meth:`value_buffer`'s order (None: no bound), ``max_step_size`` None
-        for no bound; or None if the checks cannot be made that way (an input that is
-        not Real).  The checks are those of :meth:`_do_step`: a finite step size > 0 at
-        a finite time, the time continuing :meth:`step_clock` within the tolerance, the
-        step size within ``max_step_size``, every input finite and within its bounds.
-        When one fails the binary takes :meth:`do_step`, which says what failed."""
-        meta = self._meta
-        if any(meta[n].kind != "real" for n in self._input_names):
-            return None
-        bounds = [(meta[n].min, bool(meta[n].min_open), meta[n].max, bool(meta[n].max_open))
-                  for n in self._input_names]
-        if any(b is not None and float(b) != b for lo, _, hi, _ in bounds for b in (lo, hi)):
-            return None     # a bound a double cannot hold: compared in Python only
-        return bounds, self.max_step_size, TIME_TOLERANCE
-
-    def step_clock(self) -> Optional[float]:
-        """The time the next doStep must continue, if the checks of
-        :meth:`buffered_step` are all that stands between it and
-        :meth:`advance_checked` (the instance in step mode, no restore pending), else
-        None."""
-        if self._mode == _STEP and self._pending_restore is None:
-            return self._time
-        return None
+        return True
 
     def _rollback(self, model, saved, what: str, restore=None) -> None:
         """Restore the model state saved before a failed call (with ``restore``, by
@@ -1179,19 +1156,26 @@ class FmuSlaveBase(Fmi2Slave):
         inputs and the Real parameters, in that order; ``store`` is the dict that holds
         every variable's value by name (the one :meth:`get_real` reads and
         :meth:`set_real` writes, never rebound).  The binary relies on what this base
-        guarantees: a successful :meth:`do_step` changes only the outputs in
-        ``store``; a Real input may be set by storing ``float(value)`` under its name
-        in step mode (what :meth:`set_real` does, with nothing to check); every other
-        change to the values comes from a call the binary does not buffer
-        (initialization, a state, a reset)."""
+        guarantees: a step taken (:meth:`step`) changes only the outputs in ``store``
+        and returns them in this order; a rejected one changes nothing; a Real input
+        may be set by storing ``float(value)`` under its name in step mode (what
+        :meth:`set_real` does, with nothing to check); every other change to the
+        values comes from a call the binary does not buffer (initialization, a state,
+        a reset)."""
         meta = self._meta
         groups = [[n for n in self._output_names if meta[n].kind == "real"],
                   [n for n in self._output_names if meta[n].kind == "integer"],
                   [n for n in self._input_names if meta[n].kind == "real"],
                   [n for n in self._param_names if meta[n].kind == "real"]]
         names = [n for group in groups for n in group]
+        self._buffered = tuple(names)
         return ([meta[n].vr for n in names], names, len(groups[0]) + len(groups[1]),
                 len(groups[1]), len(groups[2]), self._values)
+
+    def buffered_values(self) -> tuple:
+        """The values of :meth:`value_buffer`'s variables, in its order."""
+        values = self._values
+        return tuple(values[n] for n in self._buffered)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, "integer", int)
