@@ -107,16 +107,22 @@ int bi_call_status(BridgeInstance *b, const char *method, const char *function,
     return bi_status_of(b, r, function);
 }
 
-PyObj *bi_call_value(BridgeInstance *b, const char *method, const char *function, PyObj *arg) {
-    PyObj *m = py.PyObject_GetAttrString(b->inst, method);
-    PyObj *r = m ? py.PyObject_CallFunctionObjArgs(m, arg, NULL) : NULL;
-    py.Py_DecRef(m);
+/* A bridge method's value result r (a new reference, consumed, or NULL for an
+ * exception, logged): r, or NULL for a failure or None.  Not drained. */
+static PyObj *value_of(BridgeInstance *b, PyObj *r, const char *function) {
     if (!r) {
         log_exception(b, function);
     } else if (r == py.none) {
         py.Py_DecRef(r);
         r = NULL;
     }
+    return r;
+}
+
+PyObj *bi_call_value(BridgeInstance *b, const char *method, const char *function, PyObj *arg) {
+    PyObj *m = py.PyObject_GetAttrString(b->inst, method);
+    PyObj *r = value_of(b, m ? py.PyObject_CallFunctionObjArgs(m, arg, NULL) : NULL, function);
+    py.Py_DecRef(m);
     bi_drain(b);
     return r;
 }
@@ -530,19 +536,18 @@ PyObj *bi_vr_list(const uint32_t vr[], size_t n) {
     return list;
 }
 
-PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
-                     const char *function, const uint32_t vr[], size_t nvr, size_t nvalues) {
+/* The values list (nvalues long) of a bridge getter: `method` if bound, else
+ * inst.<bound>; NULL if it failed (logged). */
+static PyObj *get_values(BridgeInstance *b, PyObj *method, const char *bound,
+                         const char *function, const uint32_t vr[], size_t nvr,
+                         size_t nvalues) {
     PyObj *vrs = bi_vr_list(vr, nvr);
     PyObj *m = method ? method : py.PyObject_GetAttrString(b->inst, bound);
-    PyObj *r = (vrs && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, NULL) : NULL;
+    PyObj *r = value_of(b, (vrs && m) ? py.PyObject_CallFunctionObjArgs(m, vrs, NULL) : NULL,
+                        function);
     if (!method) py.Py_DecRef(m);
     py.Py_DecRef(vrs);
-    if (!r) {
-        log_exception(b, function);
-    } else if (r == py.none) {
-        py.Py_DecRef(r);
-        r = NULL;
-    } else if (py.PyList_Size(r) != (PySsize)nvalues) {
+    if (r && py.PyList_Size(r) != (PySsize)nvalues) {
         PySsize got = py.PyList_Size(r);
         py.PyErr_Clear();
         if (b->flavour->count_detail)
@@ -566,6 +571,77 @@ int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const cha
     py.Py_DecRef(vrs);
     py.Py_DecRef(values);
     return bi_status_of(b, r, function);
+}
+
+int bi_get_into(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t nvalues, BiKind kind, void *out,
+                const char *what) {
+    PyObj *r = get_values(b, method, bound, function, vr, nvr, nvalues);
+    if (!r) return BI_ERROR;
+    int ok = 1;
+    for (size_t i = 0; ok && i < nvalues; ++i) {
+        PyObj *item = py.PyList_GetItem(r, (PySsize)i);
+        switch (kind) {
+        case BI_FLOAT64:
+            ((double *)out)[i] = py.PyFloat_AsDouble(item);
+            break;
+        case BI_INT32: {
+            long v = py.PyLong_AsLong(item);
+            if (v < INT32_MIN || v > INT32_MAX) ok = 0;
+            else ((int32_t *)out)[i] = (int32_t)v;
+            break;
+        }
+        case BI_TRUTH_INT:
+            ((int *)out)[i] = py.PyObject_IsTrue(item) == 1;
+            break;
+        case BI_TRUTH_BOOL:
+            ((bool *)out)[i] = py.PyObject_IsTrue(item) == 1;
+            break;
+        case BI_STRING: {
+            const char *t = py.PyUnicode_AsUTF8(item);
+            ((const char **)out)[i] = t ? t : "";
+            break;
+        }
+        }
+        if (py.PyErr_Occurred()) ok = kind == BI_TRUTH_INT || kind == BI_TRUTH_BOOL;
+        if (!ok || py.PyErr_Occurred()) py.PyErr_Clear();
+    }
+    if (!ok) bi_log(b, BI_ERROR, "%s: the slave returned a value that is not %s", function, what);
+    if (kind == BI_STRING) {        /* the strings stay valid until the next call */
+        py.Py_DecRef(b->strings);
+        b->strings = r;
+    } else {
+        py.Py_DecRef(r);
+    }
+    return ok ? BI_OK : BI_ERROR;
+}
+
+int bi_set_from(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t n, BiKind kind, const void *in,
+                const char *what) {
+    PyObj *values = py.PyList_New((PySsize)n);
+    for (size_t i = 0; values && i < n; ++i) {
+        PyObj *v = NULL;
+        switch (kind) {
+        case BI_FLOAT64: v = py.PyFloat_FromDouble(((const double *)in)[i]); break;
+        case BI_INT32: v = py.PyLong_FromLong(((const int32_t *)in)[i]); break;
+        case BI_TRUTH_INT: v = py.PyBool_FromLong(((const int *)in)[i]); break;
+        case BI_TRUTH_BOOL: v = py.PyBool_FromLong(((const bool *)in)[i]); break;
+        case BI_STRING: {
+            const char *t = ((const char *const *)in)[i];
+            v = py.PyUnicode_FromString(t ? t : "");
+            break;
+        }
+        }
+        py.PyList_SetItem(values, (PySsize)i, v);
+    }
+    if (py.PyErr_Occurred()) {
+        py.PyErr_Clear();
+        py.Py_DecRef(values);
+        bi_log(b, BI_ERROR, "%s: a value is not %s", function, what);
+        return BI_ERROR;
+    }
+    return bi_set_values(b, method, bound, function, vr, nvr, values);
 }
 
 /* ------------------------------------------------------------ FMU states */

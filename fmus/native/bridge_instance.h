@@ -15,6 +15,7 @@
 
 #include "python_runtime.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -109,6 +110,27 @@ struct BridgeInstance {
     ENTER(function);                                                            \
     if (bi_buffer_leave(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
 
+/* The body of a binary's getter (GET) or setter (SET) of values: FAST(instance)
+ * if it served the call (the value buffer), else the arguments checked (ARGS: the
+ * value references and values there if any are asked for) and the bridge's getter or
+ * setter `hot` (bound) or `method` with the nvalues VALUES of KIND (bi_get_into,
+ * bi_set_from). */
+#define BI_VALUES_BODY(GET, fmi_name, ARGS, FAST, hot, method, vr, nvr, nvalues, KIND,   \
+                       values, what)                                                     \
+    BridgeInstance *fast_ = (ARGS) && (nvalues) == (nvr) ? bi_checked(BI_HANDLE) : NULL; \
+    if (fast_ && FAST(fast_)) return (int)BI_OK;                                         \
+    if (GET) {                                                                           \
+        ENTER_READ(#fmi_name);                                                           \
+        if (!(ARGS)) LEAVE(BI_ERROR);                                                    \
+        LEAVE(bi_get_into(comp, hot, method, #fmi_name, vr, nvr, nvalues, KIND,          \
+                          (void *)(values), what));                                      \
+    } else {                                                                             \
+        ENTER_CHANGE(#fmi_name);                                                         \
+        if (!(ARGS)) LEAVE(BI_ERROR);                                                    \
+        LEAVE(bi_set_from(comp, hot, method, #fmi_name, vr, nvr, nvalues, KIND, values,  \
+                          what));                                                        \
+    }
+
 /* ------------------------------------------------------------ registry (no GIL) */
 /* The live instance `handle` points to, or NULL. */
 BridgeInstance *bi_checked(const void *handle);
@@ -156,10 +178,23 @@ double bi_time(BridgeInstance *b, double fallback);
 /* ------------------------------------------------------------ variables */
 /* A Python list of value references. */
 PyObj *bi_vr_list(const uint32_t vr[], size_t n);
-/* The values list (nvalues long) of a bridge getter: `method` if bound, else
- * inst.<bound>; NULL if it failed (logged). */
-PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
-                     const char *function, const uint32_t vr[], size_t nvr, size_t nvalues);
+/* What the values of a getter or setter are in C: double, int32_t, int (FMI 2.0's
+ * Boolean), bool (FMI 3.0's Boolean), const char * (UTF-8). */
+typedef enum { BI_FLOAT64, BI_INT32, BI_TRUTH_INT, BI_TRUTH_BOOL, BI_STRING } BiKind;
+/* A bridge getter (`method` if bound, else inst.<bound>) called with the value
+ * references, its nvalues values converted into out[] as `kind` says: its status.
+ * A value that does not convert is BI_ERROR with "FUNCTION: the slave returned a value
+ * that is not WHAT" (a Boolean always converts); strings stay valid until the next
+ * call. */
+int bi_get_into(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t nvalues, BiKind kind, void *out,
+                const char *what);
+/* A bridge setter called with the value references and the n values in[] of `kind`
+ * as a list: its status.  A value that does not convert (a string that is not
+ * UTF-8) is BI_ERROR with "FUNCTION: a value is not WHAT". */
+int bi_set_from(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t n, BiKind kind, const void *in,
+                const char *what);
 /* A bridge setter called with (vrs, values) (values consumed): its status. */
 int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
                   const uint32_t vr[], size_t nvr, PyObj *values);

@@ -161,102 +161,30 @@ SIMPLE_CALL(fmi2Terminate, "terminate")
 SIMPLE_CALL(fmi2Reset, "reset")
 
 /* ------------------------------------------------------------ variables */
-/* fmi2Get<Type>: FAST(instance) if it served the call (the value buffer), else the
- * bridge getter's list, each item converted by CONVERT(item) while no Python error
- * is raised; a raised one is fmi2Error with "the slave returned a value that is not
- * WHAT". */
-#define GETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                           \
+/* fmi2Get<Type> and fmi2Set<Type> (BI_VALUES_BODY, bridge_instance.h): a value that
+ * does not convert is fmi2Error naming WHAT it is not. */
+#define VALUES(GET, fmi_name, T, FAST, hot, method, KIND, what)                         \
     EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
                                T value[]) {                                             \
-        BridgeInstance *fast_ = (!nvr || (vr && value)) ? bi_checked(c) : NULL;         \
-        if (fast_ && FAST(fast_)) return fmi2OK;                                         \
-        ENTER_READ(#fmi_name);                                                          \
-        if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
-        PyObj *r = bi_get_values(comp, hot, method, #fmi_name, vr, nvr, nvr);           \
-        if (!r) LEAVE(fmi2Error);                                                       \
-        fmi2Status s = fmi2OK;                                                          \
-        for (size_t i = 0; i < nvr; ++i)                                                \
-            value[i] = CONVERT(py.PyList_GetItem(r, (PySsize)i));                       \
-        if (py.PyErr_Occurred()) {                                                      \
-            py.PyErr_Clear();                                                           \
-            bi_log(comp, fmi2Error, #fmi_name ": the slave returned a value that is not " \
-                   what);                                                               \
-            s = fmi2Error;                                                              \
-        }                                                                               \
-        py.Py_DecRef(r);                                                                \
-        LEAVE(s);                                                                       \
+        BI_VALUES_BODY(GET, fmi_name, !nvr || (vr && value), FAST, hot, method, vr, nvr, \
+                       nvr, KIND, value, what);                                         \
     }
+#define GETTER(fmi_name, T, ...) VALUES(1, fmi_name, T, __VA_ARGS__)
+#define SETTER(fmi_name, T, ...) VALUES(0, fmi_name, const T, __VA_ARGS__)
 
-#define AS_INTEGER(o) ((fmi2Integer)py.PyLong_AsLong(o))
 #define REAL_FROM_BUFFER(b) bi_buffer_get(b, vr, nvr, value)
 #define INTEGER_FROM_BUFFER(b) bi_buffer_get_integer(b, vr, nvr, value)
-#define NOT_BUFFERED(b) 0
-GETTER(fmi2GetReal, fmi2Real, REAL_FROM_BUFFER, comp->m_get, NULL, py.PyFloat_AsDouble, "a number")
-GETTER(fmi2GetInteger, fmi2Integer, INTEGER_FROM_BUFFER, NULL, "get_integer", AS_INTEGER,
-       "an integer")
-
-EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                 fmi2Boolean value[]) {
-    ENTER_READ("fmi2GetBoolean");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = bi_get_values(comp, NULL, "get_boolean", "fmi2GetBoolean", vr, nvr, nvr);
-    if (!r) LEAVE(fmi2Error);
-    for (size_t i = 0; i < nvr; ++i)
-        value[i] = py.PyObject_IsTrue(py.PyList_GetItem(r, (PySsize)i)) == 1;
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
-    py.Py_DecRef(r);
-    LEAVE(fmi2OK);
-}
-
-EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                fmi2String value[]) {
-    ENTER_READ("fmi2GetString");
-    if (nvr && (!vr || !value)) LEAVE(fmi2Error);
-    PyObj *r = bi_get_values(comp, NULL, "get_string", "fmi2GetString", vr, nvr, nvr);
-    if (!r) LEAVE(fmi2Error);
-    fmi2Status s = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i) {
-        const char *t = py.PyUnicode_AsUTF8(py.PyList_GetItem(r, (PySsize)i));
-        value[i] = t ? t : "";
-    }
-    if (py.PyErr_Occurred()) {
-        py.PyErr_Clear();
-        bi_log(comp, fmi2Error, "fmi2GetString: the slave returned a value that is not a string");
-        s = fmi2Error;
-    }
-    py.Py_DecRef(comp->strings);   /* the strings stay valid until the next call */
-    comp->strings = r;
-    LEAVE(s);
-}
-
-/* fmi2Set<Type>: FAST(instance) if it served the call (the value buffer), else the
- * values converted by CONVERT(value) into a list for the bridge setter; a value
- * CONVERT fails on (a string that is not UTF-8) is fmi2Error. */
-#define SETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                           \
-    EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
-                               const T value[]) {                                       \
-        BridgeInstance *fast_ = (!nvr || (vr && value)) ? bi_checked(c) : NULL;         \
-        if (fast_ && FAST(fast_)) return fmi2OK;                                         \
-        ENTER_CHANGE(#fmi_name);                                                        \
-        if (nvr && (!vr || !value)) LEAVE(fmi2Error);                                   \
-        PyObj *values = py.PyList_New((PySsize)nvr);                                    \
-        for (size_t i = 0; values && i < nvr; ++i)                                      \
-            py.PyList_SetItem(values, (PySsize)i, CONVERT(value[i]));                   \
-        if (py.PyErr_Occurred()) {                                                      \
-            py.PyErr_Clear();                                                           \
-            py.Py_DecRef(values);                                                       \
-            bi_log(comp, fmi2Error, #fmi_name ": a value is not " what);                \
-            LEAVE(fmi2Error);                                                           \
-        }                                                                               \
-        LEAVE(bi_set_values(comp, hot, method, #fmi_name, vr, nvr, values));            \
-    }
-
-#define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
 #define REAL_INTO_BUFFER(b) bi_buffer_set(b, vr, nvr, value)
-SETTER(fmi2SetReal, fmi2Real, REAL_INTO_BUFFER, comp->m_set, NULL, py.PyFloat_FromDouble, "a number")
-SETTER(fmi2SetInteger, fmi2Integer, NOT_BUFFERED, NULL, "set_integer", py.PyLong_FromLong, "an integer")
-SETTER(fmi2SetBoolean, fmi2Boolean, NOT_BUFFERED, NULL, "set_boolean", py.PyBool_FromLong, "a boolean")
-SETTER(fmi2SetString, fmi2String, NOT_BUFFERED, NULL, "set_string", FROM_STRING, "UTF-8 text")
+#define NOT_BUFFERED(b) 0
+GETTER(fmi2GetReal, fmi2Real, REAL_FROM_BUFFER, comp->m_get, NULL, BI_FLOAT64, "a number")
+GETTER(fmi2GetInteger, fmi2Integer, INTEGER_FROM_BUFFER, NULL, "get_integer", BI_INT32,
+       "an integer")
+GETTER(fmi2GetBoolean, fmi2Boolean, NOT_BUFFERED, NULL, "get_boolean", BI_TRUTH_INT, "a boolean")
+GETTER(fmi2GetString, fmi2String, NOT_BUFFERED, NULL, "get_string", BI_STRING, "a string")
+SETTER(fmi2SetReal, fmi2Real, REAL_INTO_BUFFER, comp->m_set, NULL, BI_FLOAT64, "a number")
+SETTER(fmi2SetInteger, fmi2Integer, NOT_BUFFERED, NULL, "set_integer", BI_INT32, "an integer")
+SETTER(fmi2SetBoolean, fmi2Boolean, NOT_BUFFERED, NULL, "set_boolean", BI_TRUTH_INT, "a boolean")
+SETTER(fmi2SetString, fmi2String, NOT_BUFFERED, NULL, "set_string", BI_STRING, "UTF-8 text")
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                              fmi2Real communicationStepSize,
@@ -351,22 +279,19 @@ NO_STATUS(fmi2GetStatus, fmi2Status, "this FMU steps synchronously; no status to
 NO_STATUS(fmi2GetIntegerStatus, fmi2Integer, "no integer status is available")
 NO_STATUS(fmi2GetStringStatus, fmi2String, "no string status is available")
 
-EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    ENTER("fmi2GetRealStatus");
-    if (s != fmi2LastSuccessfulTime || !value) {
-        bi_log(comp, fmi2Discard, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
-        LEAVE(fmi2Discard);
+/* A status query answered for the status kind KIND only (with VALUE): fmi2Discard
+ * for any other, saying so. */
+#define ONE_STATUS(fmi_name, T, KIND, VALUE)                                            \
+    EXPORT fmi2Status fmi_name(fmi2Component c, const fmi2StatusKind s, T *value) {     \
+        ENTER(#fmi_name);                                                               \
+        if (s != KIND || !value) {                                                      \
+            bi_log(comp, fmi2Discard, #fmi_name ": only " #KIND " is available");       \
+            LEAVE(fmi2Discard);                                                         \
+        }                                                                               \
+        *value = (VALUE);                                                               \
+        LEAVE(fmi2OK);                                                                  \
     }
-    *value = bi_time(comp, 0.0);
-    LEAVE(fmi2OK);
-}
 
-EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    ENTER("fmi2GetBooleanStatus");
-    if (s != fmi2Terminated || !value) {
-        bi_log(comp, fmi2Discard, "fmi2GetBooleanStatus: only fmi2Terminated is available");
-        LEAVE(fmi2Discard);
-    }
-    *value = 0;   /* the FMU never asks to end the simulation */
-    LEAVE(fmi2OK);
-}
+ONE_STATUS(fmi2GetRealStatus, fmi2Real, fmi2LastSuccessfulTime, bi_time(comp, 0.0))
+/* the FMU never asks to end the simulation */
+ONE_STATUS(fmi2GetBooleanStatus, fmi2Boolean, fmi2Terminated, 0)

@@ -233,117 +233,31 @@ SIMPLE_CALL(fmi3Reset, "reset")
 /* ------------------------------------------------------------ variables */
 #define ARGS_OK() (!(nValueReferences && !valueReferences) && !(nValues && !values))
 
-/* The head of fmi3Get<Type>: FAST(instance) if it served the call (the value buffer),
- * else the checked arguments and the bridge getter's list r. */
-#define GETTER_HEAD(fmi_name, T, FAST, hot, method)                                       \
+/* fmi3Get<Type> and fmi3Set<Type> (BI_VALUES_BODY, bridge_instance.h): a value that
+ * does not convert is fmi3Error naming WHAT it is not. */
+#define VALUES(GET, fmi_name, T, FAST, hot, method, KIND, what)                           \
     EXPORT fmi3Status fmi_name(fmi3Instance instance,                                     \
                                const fmi3ValueReference valueReferences[],                \
                                size_t nValueReferences, T values[], size_t nValues) {     \
-        BridgeInstance *fast_ = ARGS_OK() && nValues == nValueReferences                  \
-                                    ? bi_checked(instance) : NULL;                        \
-        if (fast_ && FAST(fast_)) return fmi3OK;                                          \
-        ENTER_READ(#fmi_name);                                                            \
-        if (!ARGS_OK()) LEAVE(fmi3Error);                                                 \
-        PyObj *r = bi_get_values(comp, hot, method, #fmi_name, valueReferences,           \
-                                 nValueReferences, nValues);                              \
-        if (!r) LEAVE(fmi3Error)
-
-/* fmi3Get<Type>: each item converted by CONVERT(item); a Python error raised by one
- * is fmi3Error with "the slave returned a value that is not WHAT". */
-#define GETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                             \
-    GETTER_HEAD(fmi_name, T, FAST, hot, method);                                          \
-        fmi3Status s = fmi3OK;                                                            \
-        for (size_t i = 0; i < nValues; ++i)                                              \
-            values[i] = CONVERT(py.PyList_GetItem(r, (PySsize)i));                        \
-        if (py.PyErr_Occurred()) {                                                        \
-            py.PyErr_Clear();                                                             \
-            bi_log(comp, fmi3Error, #fmi_name ": the slave returned a value that is not " \
-                   what);                                                                 \
-            s = fmi3Error;                                                                \
-        }                                                                                 \
-        py.Py_DecRef(r);                                                                  \
-        LEAVE(s);                                                                         \
+        BI_VALUES_BODY(GET, fmi_name, ARGS_OK(), FAST, hot, method, valueReferences,       \
+                       nValueReferences, nValues, KIND, values, what);                    \
     }
+#define GETTER(fmi_name, T, ...) VALUES(1, fmi_name, T, __VA_ARGS__)
+#define SETTER(fmi_name, T, ...) VALUES(0, fmi_name, const T, __VA_ARGS__)
 
 #define FLOAT64_FROM_BUFFER(b) bi_buffer_get(b, valueReferences, nValueReferences, values)
 #define INT32_FROM_BUFFER(b) \
     bi_buffer_get_integer(b, valueReferences, nValueReferences, (int *)values)
-#define NOT_BUFFERED(b) 0
-GETTER(fmi3GetFloat64, fmi3Float64, FLOAT64_FROM_BUFFER, comp->m_get, NULL, py.PyFloat_AsDouble,
-       "a number")
-
-GETTER_HEAD(fmi3GetInt32, fmi3Int32, INT32_FROM_BUFFER, NULL, "get_int32");
-    fmi3Status s = fmi3OK;
-    for (size_t i = 0; i < nValues && s == fmi3OK; ++i) {
-        long v = py.PyLong_AsLong(py.PyList_GetItem(r, (PySsize)i));
-        if (py.PyErr_Occurred() || v < INT32_MIN || v > INT32_MAX) s = fmi3Error;
-        else values[i] = (fmi3Int32)v;
-    }
-    if (s != fmi3OK) {
-        py.PyErr_Clear();
-        bi_log(comp, fmi3Error, "fmi3GetInt32: the slave returned a value that is not an Int32");
-    }
-    py.Py_DecRef(r);
-    LEAVE(s);
-}
-
-GETTER_HEAD(fmi3GetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "get_boolean");
-    for (size_t i = 0; i < nValues; ++i)
-        values[i] = py.PyObject_IsTrue(py.PyList_GetItem(r, (PySsize)i)) == 1;
-    if (py.PyErr_Occurred()) py.PyErr_Clear();
-    py.Py_DecRef(r);
-    LEAVE(fmi3OK);
-}
-
-GETTER_HEAD(fmi3GetString, fmi3String, NOT_BUFFERED, NULL, "get_string");
-    fmi3Status s = fmi3OK;
-    for (size_t i = 0; i < nValues; ++i) {
-        const char *t = py.PyUnicode_AsUTF8(py.PyList_GetItem(r, (PySsize)i));
-        values[i] = t ? t : "";
-    }
-    if (py.PyErr_Occurred()) {
-        py.PyErr_Clear();
-        bi_log(comp, fmi3Error, "fmi3GetString: the slave returned a value that is not a string");
-        s = fmi3Error;
-    }
-    py.Py_DecRef(comp->strings);   /* the strings stay valid until the next call */
-    comp->strings = r;
-    LEAVE(s);
-}
-
-/* fmi3Set<Type>: FAST(instance) if it served the call (the value buffer), else the
- * values converted by CONVERT(value) into a list for the bridge setter; a value
- * CONVERT fails on (a string that is not UTF-8) is fmi3Error. */
-#define SETTER(fmi_name, T, FAST, hot, method, CONVERT, what)                             \
-    EXPORT fmi3Status fmi_name(fmi3Instance instance,                                     \
-                               const fmi3ValueReference valueReferences[],                \
-                               size_t nValueReferences, const T values[], size_t nValues) { \
-        BridgeInstance *fast_ = ARGS_OK() && nValues == nValueReferences                  \
-                                    ? bi_checked(instance) : NULL;                        \
-        if (fast_ && FAST(fast_)) return fmi3OK;                                          \
-        ENTER_CHANGE(#fmi_name);                                                          \
-        if (!ARGS_OK()) LEAVE(fmi3Error);                                                 \
-        PyObj *list = py.PyList_New((PySsize)nValues);                                    \
-        for (size_t i = 0; list && i < nValues; ++i)                                      \
-            py.PyList_SetItem(list, (PySsize)i, CONVERT(values[i]));                      \
-        if (py.PyErr_Occurred()) {                                                        \
-            py.PyErr_Clear();                                                             \
-            py.Py_DecRef(list);                                                           \
-            bi_log(comp, fmi3Error, #fmi_name ": a value is not " what);                  \
-            LEAVE(fmi3Error);                                                             \
-        }                                                                                 \
-        LEAVE(bi_set_values(comp, hot, method, #fmi_name, valueReferences,                \
-                            nValueReferences, list));                                     \
-    }
-
-#define FROM_STRING(v) py.PyUnicode_FromString((v) ? (v) : "")
 #define FLOAT64_INTO_BUFFER(b) bi_buffer_set(b, valueReferences, nValueReferences, values)
-SETTER(fmi3SetFloat64, fmi3Float64, FLOAT64_INTO_BUFFER, comp->m_set, NULL, py.PyFloat_FromDouble,
-       "a number")
-SETTER(fmi3SetInt32, fmi3Int32, NOT_BUFFERED, NULL, "set_int32", py.PyLong_FromLong, "an Int32")
-SETTER(fmi3SetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "set_boolean", py.PyBool_FromLong,
-       "a Boolean")
-SETTER(fmi3SetString, fmi3String, NOT_BUFFERED, NULL, "set_string", FROM_STRING, "UTF-8 text")
+#define NOT_BUFFERED(b) 0
+GETTER(fmi3GetFloat64, fmi3Float64, FLOAT64_FROM_BUFFER, comp->m_get, NULL, BI_FLOAT64, "a number")
+GETTER(fmi3GetInt32, fmi3Int32, INT32_FROM_BUFFER, NULL, "get_int32", BI_INT32, "an Int32")
+GETTER(fmi3GetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "get_boolean", BI_TRUTH_BOOL, "a Boolean")
+GETTER(fmi3GetString, fmi3String, NOT_BUFFERED, NULL, "get_string", BI_STRING, "a string")
+SETTER(fmi3SetFloat64, fmi3Float64, FLOAT64_INTO_BUFFER, comp->m_set, NULL, BI_FLOAT64, "a number")
+SETTER(fmi3SetInt32, fmi3Int32, NOT_BUFFERED, NULL, "set_int32", BI_INT32, "an Int32")
+SETTER(fmi3SetBoolean, fmi3Boolean, NOT_BUFFERED, NULL, "set_boolean", BI_TRUTH_BOOL, "a Boolean")
+SETTER(fmi3SetString, fmi3String, NOT_BUFFERED, NULL, "set_string", BI_STRING, "UTF-8 text")
 
 /* Variables of a type this FMU has none of: asking for none is fine, anything else is
  * an error naming the first value reference. */
