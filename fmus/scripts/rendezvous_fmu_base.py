@@ -318,13 +318,13 @@ class _StepPlan:
     checked loop then says what is wrong); ``buffered_outputs(values)`` is that
     tuple read from ``values``.
 
-    Why code generated as text: the checks and the conversions run on every step
-    of every instance, and Python's cost is per bytecode.  One generated function a
-    variable per line, a dict display and ``+`` cost a third of the same written
-    with Python's functions in C for it (``operator.itemgetter``, ``map``, ``zip``,
-    ``sum``, ``dict.update``: 341,128 instead of STEPPLAN_FIGURE instructions per Fig. 2
-    step through the six FMUs, ``tools/callgrind_fig2.py``): for the few variables
-    of an FMU the iterators cost more than the lines."""
+    Why code generated as text, here and nowhere else: the checks and the
+    conversions run on every step of every instance, and Python's cost is per
+    bytecode.  Written with Python's functions in C for it instead
+    (``operator.itemgetter``, ``map``, ``zip``, ``sum``, ``dict.update``), the step
+    plan made a Fig. 2 step through the six FMUs cost 396,562 instructions instead of
+    341,128 (``tools/callgrind_fig2.py``, the same route otherwise): for the few
+    variables of an FMU the iterators cost more than a line per variable."""
 
     __slots__ = ("first_failure", "read_inputs", "store_outputs", "buffered_outputs",
                  "partial")
