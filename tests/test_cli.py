@@ -248,8 +248,7 @@ elif mode == "fmu":            # inside the guidance FMU's Python step, at t = 5
         for obj in gc.get_objects():
             if isinstance(getattr(type(obj), "advance", None), type(start)) and \
                     getattr(obj, "instance_name", None) == "guidance":
-                # the slave's advance: what every doStep runs, whether the binary made
-                # the checks (step_checked) or the slave's do_step did
+                # the slave's advance: what every doStep runs once its checks passed
                 def advance(model, t, h, inputs, _real=obj.advance):
                     if t >= 5.0:
                         kill()
