@@ -312,10 +312,11 @@ class InstanceBase:
         #: messages for the host's logger, drained by the C side after every call
         self.pending = []
         self.state = self.STATES[0]
-        self.time = None
+        self._timed = False     # time set (an experiment set up or a timed state set)
         self.slave = None
-        self._store = None      # the slave's values (value_buffer), or {} (none buffered)
-        self._step = self._buffered = None  # the slave's step and buffered values
+        #: the slave's step ``(t, h, inputs)``, which the C side calls for every doStep
+        #: (``step_raised`` if it raises), and its buffered values
+        self._step = self._buffered = None
         self.create()
 
     # ---------------------------------------------------------------- helpers
@@ -327,11 +328,12 @@ class InstanceBase:
         slave.log_queue = self.pending
         self.slave = slave
         if getattr(slave, "value_buffer", None) is not None:
-            self._store = slave.value_buffer()[5]
+            slave.step_refused = self.step_refused
             self._step, self._buffered = slave.step, slave.buffered_values
+            self._plain = False
         else:                   # a plain pythonfmu slave: nothing buffered
-            self._store = {}
-            self._step, self._buffered = _plain_step(slave), tuple
+            self._step, self._buffered = _plain_step(self), tuple
+            self._plain = True
         return slave
 
     def log(self, status, msg):
@@ -387,6 +389,19 @@ class InstanceBase:
             self.time = start
         return status
 
+    @property
+    def time(self):
+        """The instance's time: None until an experiment is set up, else the slave's
+        clock (the FMU base's ``_time``: the start time, then the end of the last step
+        taken, or a restored state's time)."""
+        return self.slave._time if self._timed else None
+
+    @time.setter
+    def time(self, value):
+        self._timed = value is not None
+        if self._timed and self._plain:     # a plain slave's clock: kept on it here
+            self.slave._time = value
+
     def exit_initialization_mode(self):
         return self.call("ExitInitializationMode", self.slave.exit_initialization_mode,
                          new_state=STEP)
@@ -421,26 +436,22 @@ class InstanceBase:
         vrs, names, n_out, n_int, n_in, _ = layout()
         return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int
 
-    def step(self, t, h, inputs, full):  # hot: every doStep
-        """fmi2DoStep / fmi3DoStep: ``inputs`` (while the C side's buffer is valid a
-        dict of every Real input name -> its value there, else None) stored as
-        fmi2SetReal stores them, the life cycle checked (:data:`ALLOWED`), then the
-        slave's step with them, which makes every other check of doStep and writes its
-        message.  Returns the outputs' tuple after a step taken (every buffered value
-        if ``full``), else the status (discard: rejected, logged, values as they
-        were)."""
-        if inputs is not None:          # the C side buffers only in step mode
-            self._store.update(inputs)
+    # fmi2DoStep / fmi3DoStep: the C side calls the slave's step (:attr:`_step`)
+    # itself, with the inputs (while the C side's buffer is valid a dict of every Real
+    # input name -> its value there, else None): the outputs' tuple after a step
+    # taken, None for a step rejected (discard: logged, values as they were), or the
+    # status of :meth:`step_refused`.
+    def step_refused(self):
+        """The life-cycle check of doStep (:data:`ALLOWED`), made by the slave's step
+        when it finds the slave outside step mode: ERROR (logged) if doStep is not
+        allowed in this state, else None (the slave's mode says why)."""
         if self.state not in _DO_STEP:
             return self.refuse(self.PREFIX + "DoStep")
-        try:
-            out = self._step(t, h, inputs)
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc)
-        if out is None:
-            return DISCARD
-        self.time = t + h
-        return self._buffered() if full else out
+        return None
+
+    def step_raised(self, exc):
+        """The status of the exception ``exc`` escaping the slave's step."""
+        return self.failed(self.PREFIX + "DoStep", exc)
 
     def buffered_values(self):
         """Every buffered value (the C side's buffer refilled after a rejected step),
@@ -560,11 +571,18 @@ class InstanceBase:
             return None
 
 
-def _plain_step(slave):
-    """The step of a slave that is not an FMU base slave (no buffered values):
-    pythonfmu's ``do_step``, the empty tuple of outputs if it was taken."""
+def _plain_step(instance):
+    """The step of a slave that is not an FMU base slave (no buffered values): the
+    life cycle checked, then pythonfmu's ``do_step``, the empty tuple of outputs if it
+    was taken."""
     def step(t, h, inputs):
-        return () if slave.do_step(t, h) else None
+        status = instance.step_refused()
+        if status is not None:
+            return status
+        if not instance.slave.do_step(t, h):
+            return None
+        instance.time = t + h
+        return ()
     return step
 
 

@@ -28,8 +28,9 @@ H = 0.125
 #: the functions of the step route, and those of the routes there used to be
 ROUTE = ("step", "advance", "do_step", "_do_step", "do_step_buffered", "step_checked",
          "advance_checked")
-#: the route of a doStep that a check rejects, and of one that reaches the model
-REJECTED, ADVANCED = ["step", "step"], ["step", "step", "advance"]
+#: the route of a doStep that a check rejects, and of one that reaches the model:
+#: the base's step, called by the binary (nothing of the bridge), and the model's
+REJECTED, ADVANCED = ["step"], ["step", "advance"]
 OK, DISCARD, ERROR = 0, 2, 3
 
 
@@ -55,7 +56,7 @@ def slave_class():
 
 def route():
     """The route's functions each doStep inside the block ran, in call order (``with
-    route() as calls``: ``calls.names``): the bridge's, the base's and the script's."""
+    route() as calls``: ``calls.names``) of the bridge, the base and the script."""
     return PythonCalls(("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py",
                         "checked_step_fmu.py"), names=ROUTE)
 

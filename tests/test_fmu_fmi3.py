@@ -246,8 +246,8 @@ def test_fmi3_build_runs_in_the_native_fmi3_host_as_under_fmpy(fmus, host3, name
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_both_builds_step_by_one_route(fmus, fmi):
     """Once stepped, the getters of the outputs and the setter of the inputs run no
-    Python in either build, and each doStep takes the one route: the bridge's step,
-    the base's step (every check), the script's advance."""
+    Python in either build, and each doStep takes the one route: the base's step
+    (every check), called by the binary, then the script's advance."""
     from fmu_support import PythonCalls
     from test_fmu_real_buffer import HOT_STEP, ROUTE_FILES
 

@@ -26,11 +26,11 @@ WIND = {"n_points": 2, "east_bp_1": 0.0, "east_bp_2": 1000.0, "wind_north_bp_1":
         "uniform_north": 0.5, "uniform_east": 0.25}
 H = 1.0 / 80.0
 #: the Python functions a doStep that passes its checks runs, call by call: the
-#: bridge's step, the base's step (every check, then the step around the FMU
+#: base's step, called by the binary (every check, then the step around the FMU
 #: script's advance; the step plan's generated first_failure and store_outputs
-#: beside them are not in these files)
+#: beside them are not in these files), and nothing of the bridge
 ROUTE_FILES = ("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py", "_fmu.py")
-HOT_STEP = ["step", "step", "advance"]
+HOT_STEP = ["step", "advance"]
 
 
 def expected_wind(north, east):
@@ -63,8 +63,8 @@ def test_get_and_set_of_a_stepped_instance_run_no_python(wind):
     assert list(ins) == [10.0, 500.0, 0.5]
     with PythonCalls(ROUTE_FILES) as calls:
         wind.step(H, H)
-    # the one route of a doStep (docs/fmu-binary.md, "One doStep"): the bridge's step,
-    # the base's step (every check), the script's advance
+    # the one route of a doStep (docs/fmu-binary.md, "One doStep"): the base's step
+    # (every check), the script's advance
     assert calls.names == HOT_STEP
 
 

@@ -405,18 +405,30 @@ static PyObj *step_inputs(ValueBuffer *rb) {
     return inputs;
 }
 
+/* The slave's step raised (the Python error set): the status of the bridge's
+ * step_raised with the exception, which logs it. */
+static int step_raised(BridgeInstance *b, const char *function) {
+    PyObj *type = NULL, *value = NULL, *tb = NULL;
+    py.PyErr_Fetch(&type, &value, &tb);
+    PyObj *exc = value ? value : type;
+    int s = exc ? bi_call_status(b, "step_raised", function, exc, NULL, NULL)
+                : bi_status_of(b, NULL, function);
+    py.Py_DecRef(type);
+    py.Py_DecRef(value);
+    py.Py_DecRef(tb);
+    return s;
+}
+
 int bi_do_step(BridgeInstance *b, double t, double h, const char *function) {
     ValueBuffer *rb = &b->buf;
     int full = !rb->valid;
     PyObj *inputs = step_inputs(rb);
     PyObj *pt = py.PyFloat_FromDouble(t);
     PyObj *ph = py.PyFloat_FromDouble(h);
-    PyObj *pf = py.PyBool_FromLong(full);
-    PyObj *r = inputs && pt && ph && pf
-                   ? py.PyObject_CallFunctionObjArgs(b->m_step, pt, ph, inputs, pf, NULL) : NULL;
+    PyObj *r = inputs && pt && ph
+                   ? py.PyObject_CallFunctionObjArgs(b->m_step, pt, ph, inputs, NULL) : NULL;
     py.Py_DecRef(pt);
     py.Py_DecRef(ph);
-    py.Py_DecRef(pf);
     if (!inputs) {     /* the step cannot see its inputs */
         if (py.PyErr_Occurred()) py.PyErr_Clear();
         rb->valid = 0;
@@ -426,11 +438,17 @@ int bi_do_step(BridgeInstance *b, double t, double h, const char *function) {
     py.Py_DecRef(inputs);
     if (!r) {
         rb->valid = 0;
-        return bi_status_of(b, NULL, function);   /* logs the exception, drains */
+        return step_raised(b, function);
     }
-    if (py.PyTuple_Size(r) < 0) {   /* a status: after a discard the values are unchanged */
-        py.PyErr_Clear();
-        int s = bi_status_of(b, r, function);
+    if (r == py.none || py.PyTuple_Size(r) < 0) {   /* rejected or refused */
+        int s = BI_DISCARD;
+        if (r == py.none) {
+            py.Py_DecRef(r);
+            bi_drain(b);
+        } else {
+            py.PyErr_Clear();
+            s = bi_status_of(b, r, function);
+        }
         if (s != BI_DISCARD) {
             rb->valid = 0;
         } else if (full) {          /* the buffer not filled yet: fill it now */
@@ -440,11 +458,29 @@ int bi_do_step(BridgeInstance *b, double t, double h, const char *function) {
         }
         return s;
     }
-    /* the step taken: its outputs, or every value if the buffer was not valid */
-    rb->valid = take_values(rb, r, full ? rb->n : rb->nout);
+    /* the step taken: its outputs, and every value if the buffer was not valid */
+    rb->valid = take_values(rb, r, rb->nout);
     py.Py_DecRef(r);
+    if (full && rb->valid) {
+        PyObj *all = bi_call_value(b, "buffered_values", function, NULL);
+        rb->valid = all && take_values(rb, all, rb->n);
+        py.Py_DecRef(all);
+    }
     bi_drain(b);
     return BI_OK;
+}
+
+int bi_reset(BridgeInstance *b, const char *function) {
+    int s = bi_call_status(b, "reset", function, NULL, NULL, NULL);
+    /* a new slave: its step */
+    PyObj *step = py.PyObject_GetAttrString(b->inst, "_step");
+    if (step) {
+        py.Py_DecRef(b->m_step);
+        b->m_step = step;
+    } else {
+        py.PyErr_Clear();
+    }
+    return s;
 }
 
 /* ------------------------------------------------------------ life */
@@ -463,7 +499,7 @@ static int open_instance(BridgeInstance *b, const char *resources, const Runtime
     b->pending = py.PyObject_GetAttrString(inst, "pending");
     b->m_get = py.PyObject_GetAttrString(inst, b->flavour->hot_get);
     b->m_set = py.PyObject_GetAttrString(inst, b->flavour->hot_set);
-    b->m_step = py.PyObject_GetAttrString(inst, "step");
+    b->m_step = py.PyObject_GetAttrString(inst, "_step");
     if (!b->name || !b->pending || !b->m_get || !b->m_set || !b->m_step) {
         char text[3072];
         rt_exception_text(text, sizeof text);

@@ -216,10 +216,16 @@ int bi_buffer_flush(BridgeInstance *b, const char *function);
 /* Flush, and stop serving from the buffer until the next doStep: before any call
  * that may change the values or the life-cycle state.  Its status. */
 int bi_buffer_leave(BridgeInstance *b, const char *function);
-/* fmi2DoStep / fmi3DoStep, the one route: the bridge's step(t, h, inputs set since
- * the last step, whether the buffer needs every value), which checks and takes the
- * step; the outputs it returns go into the buffer.  Its status; drains. */
+/* fmi2DoStep / fmi3DoStep, the one route: the slave's step(t, h, the Real inputs)
+ * (the bridge's _step, taken at instantiation and reset), which checks and takes the
+ * step; the outputs it returns go into the buffer (and every buffered value, from
+ * the bridge's buffered_values, if the buffer was not valid).  An exception escaping
+ * it goes to the bridge's step_raised.  Its status; drains. */
 int bi_do_step(BridgeInstance *b, double t, double h, const char *function);
+
+/* fmi2Reset / fmi3Reset: the bridge's reset (a new slave), then the new slave's step
+ * taken for bi_do_step. */
+int bi_reset(BridgeInstance *b, const char *function);
 
 /* ------------------------------------------------------------ FMU states */
 /* The handle's state if it is one of b's, else NULL. */

@@ -158,7 +158,10 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
 SIMPLE_CALL(fmi2EnterInitializationMode, "enter_initialization_mode")
 SIMPLE_CALL(fmi2ExitInitializationMode, "exit_initialization_mode")
 SIMPLE_CALL(fmi2Terminate, "terminate")
-SIMPLE_CALL(fmi2Reset, "reset")
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    ENTER_CHANGE("fmi2Reset");
+    LEAVE(bi_reset(comp, "fmi2Reset"));
+}
 
 /* ------------------------------------------------------------ variables */
 /* fmi2Get<Type> and fmi2Set<Type> (BI_VALUES_BODY, bridge_instance.h): a value that

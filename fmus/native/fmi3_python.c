@@ -228,7 +228,10 @@ EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean
 
 SIMPLE_CALL(fmi3ExitInitializationMode, "exit_initialization_mode")
 SIMPLE_CALL(fmi3Terminate, "terminate")
-SIMPLE_CALL(fmi3Reset, "reset")
+EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
+    ENTER_CHANGE("fmi3Reset");
+    LEAVE(bi_reset(comp, "fmi3Reset"));
+}
 
 /* ------------------------------------------------------------ variables */
 #define ARGS_OK() (!(nValueReferences && !valueReferences) && !(nValues && !values))

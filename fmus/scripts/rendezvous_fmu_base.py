@@ -120,7 +120,7 @@ import functools
 import json
 import math
 import sys
-from typing import Any, Dict, Iterable, List, Mapping, Optional
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -490,6 +490,10 @@ class FmuSlaveBase(Fmi2Slave):
         self._step_plan: Optional[_StepPlan] = None   # made at the first use
         self._saver: Optional[tuple] = None   # (model, take, restore): _step_saver
         self._buffered: tuple = ()  # value_buffer's names, in its order
+        # the FMU binary's life-cycle check of doStep, set by its bridge: called when a
+        # doStep finds the instance outside step mode, an FMI status if the call is
+        # not allowed in the host's life-cycle state (logged there), else None
+        self.step_refused: Optional[Callable[[], Optional[int]]] = None
         # Initialization Mode as FMI defines it (_refresh): until exitInitializationMode
         # the outputs follow the parameters and inputs (_follow); a set marks them
         # stale, a get (or the exit) computes them.
@@ -889,11 +893,12 @@ class FmuSlaveBase(Fmi2Slave):
     def step(self, t: float, h: float, inputs: Optional[Dict[str, float]] = None):  # hot
         """doStep from ``t`` to ``t + h``: every check of doStep, each made once (the
         step plan's ``first_failure``) and its message written here, then the step
-        itself.  ``inputs``: the dict of every Real input (the FMU binary's,
-        as just stored), or None to read them from the instance's values.  The outputs
-        as :meth:`value_buffer` orders them (the Real outputs, then the Integer ones),
-        or None if the step was rejected (logged; model, outputs and time as they
-        were).
+        itself.  ``inputs``: the dict of every Real input (the FMU binary's, stored
+        here into the instance's values as fmi2SetReal stores them), or None to read
+        them from the instance's values.  The outputs as :meth:`value_buffer` orders
+        them (the Real outputs, then the Integer ones), None if the step was rejected
+        (logged; model, outputs and time as they were), or the FMI status of
+        :attr:`step_refused` when the binary's life cycle does not allow doStep.
 
         The checks, in this order: the instance in step mode with a valid model; a
         finite step size > 0 at a finite time; the time continuing the instance's
@@ -904,6 +909,8 @@ class FmuSlaveBase(Fmi2Slave):
         internal error (:meth:`step_failed`) and rejects the step; a
         ``KeyboardInterrupt`` (or another ``BaseException``) propagates."""
         try:
+            if inputs is not None:      # the binary hands them over only in step mode
+                self._values.update(inputs)
             if self._mode != _STEP:
                 return self._not_stepping(t)
             plan = self._step_plan or self._make_step_plan()
@@ -965,8 +972,14 @@ class FmuSlaveBase(Fmi2Slave):
         self._step_plan = _StepPlan(self)
         return self._step_plan
 
-    def _not_stepping(self, t: float) -> None:
-        """Log why a doStep in a mode other than step mode is rejected."""
+    def _not_stepping(self, t: float) -> Optional[int]:
+        """Log why a doStep in a mode other than step mode is rejected: the FMU
+        binary's refusal (its status) if its life cycle does not allow doStep, else
+        this mode's reason (None)."""
+        if self.step_refused is not None:
+            status = self.step_refused()
+            if status is not None:
+                return status
         mode = self._mode
         if mode in (_INVALID, _BROKEN):
             for msg in self._config_errors:
