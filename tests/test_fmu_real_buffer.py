@@ -186,6 +186,28 @@ def test_inputs_set_in_c_are_in_the_fmu_state_and_a_restored_state_is_read_back(
     wind.slave.freeFMUstate(restored)
 
 
+def test_each_step_sees_every_input_as_last_set_in_c(wind):
+    """The inputs handed to each step (the binary's one dict, only the inputs set to
+    new values written into it) are every input as last set: one set alone, a set to
+    the same value, a set followed by a call that hands it to the slave first."""
+    vr = wind.fmu.vr
+    clock = H
+    for sets, flush, want in [({"east": 600.0}, False, (0.0, 600.0)),
+                              ({"north": 10.0}, False, (10.0, 600.0)),
+                              ({"north": 10.0, "east": 600.0}, False, (10.0, 600.0)),
+                              ({"east": 900.0}, True, (10.0, 900.0)),
+                              ({"north": -0.0}, False, (-0.0, 900.0)),
+                              ({"north": 0.0, "east": 100.0}, True, (0.0, 100.0))]:
+        wind.set(**sets)
+        if flush:       # an Integer parameter: the bridge's getter, after the inputs
+            assert list(wind.slave.getInteger([vr["n_points"]])) == [2]
+        wind.step(clock, H)
+        clock += H
+        assert wind.get(["north", "east"]) == list(want), sets
+        assert wind.get(["wind_north", "wind_east"]) == expected_wind(*want), sets
+    assert error_texts(wind, 0) == []
+
+
 def test_reset_drops_the_buffer_and_starts_from_the_start_values(wind):
     wind.set(east=600.0)
     wind.step(H, H)

@@ -230,6 +230,7 @@ static PyObj *new_instance(PyObj *ns, const char *factory, const RuntimeConfig *
 /* ------------------------------------------------------------ the value buffer */
 static void free_buffer(ValueBuffer *rb) {
     for (size_t k = 0; rb->name && k < rb->nin; ++k) py.Py_DecRef(rb->name[k]);
+    py.Py_DecRef(rb->inputs);
     free(rb->vr); free(rb->slot); free(rb->value); free(rb->dirty); free(rb->dirty_list);
     free(rb->name);
     memset(rb, 0, sizeof *rb);
@@ -382,9 +383,10 @@ static int take_values(ValueBuffer *rb, PyObj *r, size_t n) {
     return 0;
 }
 
-/* The Real inputs for the bridge's step: while the buffer is valid every one, as the
- * dict name -> value the bridge stores (the ones set since the last step marked
- * clean), else None (nothing was set in C).  A new reference, or NULL (out of
+/* The Real inputs for the slave's step: while the buffer is valid every one, in the
+ * dict name -> value kept for it (each step's values written into the same dict: no
+ * new dict to make, track and free per step; the ones set since the last step
+ * marked clean), else None (nothing was set in C).  A new reference, or NULL (out of
  * memory). */
 static PyObj *step_inputs(ValueBuffer *rb) {
     for (size_t j = 0; j < rb->ndirty; ++j) rb->dirty[rb->dirty_list[j]] = 0;
@@ -393,16 +395,17 @@ static PyObj *step_inputs(ValueBuffer *rb) {
         py.Py_IncRef(py.none);
         return py.none;
     }
-    PyObj *inputs = py.PyDict_New();
-    for (size_t k = 0; inputs && k < rb->nin; ++k) {
+    if (!rb->inputs) rb->inputs = py.PyDict_New();
+    for (size_t k = 0; rb->inputs && k < rb->nin; ++k) {
         PyObj *v = py.PyFloat_FromDouble(rb->value[rb->nout + k]);
-        if (!v || py.PyDict_SetItem(inputs, rb->name[k], v) != 0) {
-            py.Py_DecRef(inputs);
-            inputs = NULL;
+        if (!v || py.PyDict_SetItem(rb->inputs, rb->name[k], v) != 0) {
+            py.Py_DecRef(rb->inputs);
+            rb->inputs = NULL;
         }
         py.Py_DecRef(v);
     }
-    return inputs;
+    if (rb->inputs) py.Py_IncRef(rb->inputs);
+    return rb->inputs;
 }
 
 /* The slave's step raised (the Python error set): the status of the bridge's

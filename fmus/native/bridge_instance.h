@@ -64,6 +64,7 @@ typedef struct {
     unsigned char *dirty;    /* input slot set since the last doStep */
     size_t *dirty_list, ndirty;
     PyObj **name;            /* input k (slot nout + k) -> its name */
+    PyObj *inputs;           /* the dict of the Real inputs handed to each step, reused */
     int valid;
 } ValueBuffer;
 

@@ -437,6 +437,9 @@ class FmuSlaveBase(Fmi2Slave):
         Advance the model from ``t`` to ``t + h`` with the given inputs and
         return the outputs at ``t + h``.  Raise ``ValueError`` to reject the
         step; the base then restores the model state saved before the step.
+        ``inputs`` (input name -> value) is for this step only: the FMU binary
+        writes every step's values into the same dict, so read it, do not keep
+        or change it.
 
     and optionally ``get_model_state``/``set_model_state`` (by default the
     model's own ``get_state``/``set_state`` are used if present; a model
