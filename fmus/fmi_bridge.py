@@ -20,8 +20,8 @@ once, in :class:`InstanceBase`:
   exception is an error with its traceback logged;
 * the co-simulation life cycle (:data:`STATES`) and its one table of allowed
   states (:data:`ALLOWED`);
-* the one step path: the values the C side keeps and the step it makes after its
-  checks (:meth:`InstanceBase.step_checked`), or the slave's own checked step;
+* the one step path (:meth:`InstanceBase.step`): the inputs the C side kept since
+  the last step handed to the slave, the slave's step, its outputs handed back;
 * the FMU state as the bridge saves it, ``(life-cycle state, time, slave state)``,
   and its serialisation: a first line ``rendezvous-fmu-state <SHA-256 of the
   rest>``, then ``<state>\\n<repr(time) or empty>\\n<slave bytes>``.  The digest
@@ -45,7 +45,6 @@ import importlib.machinery
 import importlib.util
 import inspect
 import math
-import operator
 import os
 import sys
 import traceback
@@ -249,6 +248,7 @@ ALLOWED = {
     "Set": frozenset({INSTANTIATED, INITIALIZATION, STEP}),
     "DoStep": frozenset({STEP}),
 }
+_DO_STEP = ALLOWED["DoStep"]
 
 
 def _new_instance(instance_class, module_name, instance_name, resources, logging_on, visible,
@@ -312,11 +312,11 @@ class InstanceBase:
         #: messages for the host's logger, drained by the C side after every call
         self.pending = []
         self.state = self.STATES[0]
-        self.time = None
+        self._timed = False     # time set (an experiment set up or a timed state set)
         self.slave = None
-        self._layout = None     # the Real variables the C side buffers (buffer_layout)
-        self._store = None
-        self._outputs = self._all = None
+        #: the slave's step ``(t, h, inputs)``, which the C side calls for every doStep
+        #: (``step_raised`` if it raises), and its buffered values
+        self._step = self._buffered = None
         self.create()
 
     # ---------------------------------------------------------------- helpers
@@ -327,8 +327,13 @@ class InstanceBase:
         self.pending.extend(slave.log_queue)
         slave.log_queue = self.pending
         self.slave = slave
-        if self._layout is not None:    # a reset: the same class, the same layout
-            self._store = slave.value_buffer()[5]
+        if getattr(slave, "value_buffer", None) is not None:
+            slave.step_refused = self.step_refused
+            self._step, self._buffered = slave.step, slave.buffered_values
+            self._plain = False
+        else:                   # a plain pythonfmu slave: nothing buffered
+            self._step, self._buffered = _plain_step(self), tuple
+            self._plain = True
         return slave
 
     def log(self, status, msg):
@@ -384,6 +389,19 @@ class InstanceBase:
             self.time = start
         return status
 
+    @property
+    def time(self):
+        """The instance's time: None until an experiment is set up, else the slave's
+        clock (the FMU base's ``_time``: the start time, then the end of the last step
+        taken, or a restored state's time)."""
+        return self.slave._time if self._timed else None
+
+    @time.setter
+    def time(self, value):
+        self._timed = value is not None
+        if self._timed and self._plain:     # a plain slave's clock: kept on it here
+            self.slave._time = value
+
     def exit_initialization_mode(self):
         return self.call("ExitInitializationMode", self.slave.exit_initialization_mode,
                          new_state=STEP)
@@ -400,100 +418,45 @@ class InstanceBase:
         self.time = None
         return OK
 
-    def do_step(self, t, h):
-        if self.state != STEP:
-            return self.refuse(self.PREFIX + "DoStep")
-        try:
-            ok = self.slave.do_step(t, h)
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc)
-        if not ok:
-            return DISCARD
-        self.time = t + h
-        return OK
-
-    # ------------------------------------------------ the values kept in C
+    # ------------------------------------------------------------ the step
     # The C side keeps the Real variables and the Integer outputs of the slave (its
     # ``value_buffer()``) in a buffer of its own, once the instance has stepped: the
     # getters of the Real variables and Integer outputs and the setter of the Real
-    # inputs are then served in C, and one call per step receives the inputs set
-    # since the last step and returns the outputs.  When the C side has made doStep's
-    # checks itself (the slave's buffered_step), the call is step_checked, straight
-    # to the slave's step.  See docs/fmu-binary.md, "The values in C".
+    # inputs are then served in C, and every doStep is one call of step(), which
+    # receives the inputs set since the last step and returns the outputs.  See
+    # docs/fmu-binary.md, "One doStep".
     def buffer_layout(self):
-        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs, checks)``
-        of the buffered variables (the outputs, Integer ones last, then the Real
-        inputs, then the Real parameters), or None if the slave offers no buffer.
-        ``checks`` is the slave's ``buffered_step()`` (the input bounds, the largest
-        step size, the time tolerance: the checks of doStep the C side makes itself
-        before it calls :meth:`step_checked`), or None if it offers none."""
+        """``(vrs, Real input names, n_outputs, n_inputs, n_integer_outputs)`` of the
+        buffered variables (the outputs, Integer ones last, then the Real inputs, then
+        the Real parameters): the slave's ``value_buffer()``, or nothing buffered for a
+        slave that offers none."""
         layout = getattr(self.slave, "value_buffer", None)
         if layout is None:
-            return None
-        vrs, names, n_out, n_int, n_in, store = layout()
-        self._layout = (tuple(names), n_out)
-        self._store = store
-        self._outputs = _tuple_getter(names[:n_out])
-        self._all = _tuple_getter(names)
-        plan = getattr(self.slave, "buffered_step", None)
-        checks = plan() if plan is not None else None
-        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int, checks
+            return [], [], 0, 0, 0
+        vrs, names, n_out, n_int, n_in, _ = layout()
+        return list(vrs), list(names[n_out:n_out + n_in]), n_out, n_in, n_int
 
-    def _clock(self):
-        """The time the next doStep must continue for the C side's checks to stand
-        for the slave's (:meth:`step_checked`), or None."""
-        if self.state != STEP:
-            return None
-        clock = getattr(self.slave, "step_clock", None)
-        return clock() if clock is not None else None
+    # fmi2DoStep / fmi3DoStep: the C side calls the slave's step (:attr:`_step`)
+    # itself, with the inputs (while the C side's buffer is valid a dict of every Real
+    # input name -> its value there, else None): the outputs' tuple after a step
+    # taken, None for a step rejected (discard: logged, values as they were), or the
+    # status of :meth:`step_refused`.
+    def step_refused(self):
+        """The life-cycle check of doStep (:data:`ALLOWED`), made by the slave's step
+        when it finds the slave outside step mode: ERROR (logged) if doStep is not
+        allowed in this state, else None (the slave's mode says why)."""
+        if self.state not in _DO_STEP:
+            return self.refuse(self.PREFIX + "DoStep")
+        return None
 
-    def do_step_buffered(self, t, h, inputs, full):
-        """doStep with the buffer: store ``inputs`` (a dict of Real input name ->
-        value set in C since the last step, or None), step, and return
-        ``(status, values, clock)``: after an OK step the outputs (all the Real values
-        if ``full``), after a step that leaves the instance in step mode (discard) all
-        of them, otherwise None (the C side then stops serving from its buffer);
-        ``clock`` is :meth:`_clock` after the step (None: the next step comes here
-        again)."""
-        if inputs is not None:          # the C side buffers only in step mode
-            self._store.update(inputs)
-        if self.state != STEP:
-            return self.refuse(self.PREFIX + "DoStep"), None, None
-        try:
-            ok = self.slave.do_step(t, h)
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc), None, None
-        if ok:
-            self.time = t + h
-            if not full:
-                return OK, self._outputs(self._store), self._clock()
-            status = OK
-        else:
-            status = DISCARD
-        if self.state != STEP or self._store is None:
-            return status, None, None
-        return status, self._all(self._store), self._clock()
+    def step_raised(self, exc):
+        """The status of the exception ``exc`` escaping the slave's step."""
+        return self.failed(self.PREFIX + "DoStep", exc)
 
-    def step_checked(self, t, h, inputs):  # hot: called every step
-        """doStep whose checks the C side has made on the values it holds (the
-        instance in step mode, the slave's ``step_clock()`` not None, the time, the
-        step size and every input as the slave's ``buffered_step()`` says): store
-        ``inputs`` (every Real input by name) and advance the slave.  The outputs'
-        tuple after an OK step, else the status (discard: the step was rejected,
-        logged, values as they were)."""
-        self._store.update(inputs)
-        slave = self.slave
-        try:
-            out = slave.advance_checked(t, h, inputs)
-        except Exception as exc:        # as the slave's do_step says it
-            slave.step_failed(t, exc)
-            return DISCARD
-        except BaseException as exc:
-            return self.failed(self.PREFIX + "DoStep", exc)
-        if out is None:
-            return DISCARD
-        self.time = t + h
-        return out
+    def buffered_values(self):
+        """Every buffered value (the C side's buffer refilled after a rejected step),
+        or None outside step mode."""
+        return self._buffered() if self.state == STEP else None
 
     # ------------------------------------------------------------ variables
     def get_real(self, vrs):            # hot: called every step
@@ -608,15 +571,19 @@ class InstanceBase:
             return None
 
 
-def _tuple_getter(names):
-    """A function of a dict giving the tuple of its values at ``names`` (in C:
-    ``operator.itemgetter``, which returns a bare value for one name)."""
-    if len(names) >= 2:
-        return operator.itemgetter(*names)
-    if names:
-        one = operator.itemgetter(names[0])
-        return lambda store: (one(store),)
-    return lambda store: ()
+def _plain_step(instance):
+    """The step of a slave that is not an FMU base slave (no buffered values): the
+    life cycle checked, then pythonfmu's ``do_step``, the empty tuple of outputs if it
+    was taken."""
+    def step(t, h, inputs):
+        status = instance.step_refused()
+        if status is not None:
+            return status
+        if not instance.slave.do_step(t, h):
+            return None
+        instance.time = t + h
+        return ()
+    return step
 
 
 # ------------------------------------------------------------ the two FMI versions

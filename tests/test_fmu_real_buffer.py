@@ -25,6 +25,12 @@ WIND = {"n_points": 2, "east_bp_1": 0.0, "east_bp_2": 1000.0, "wind_north_bp_1":
         "wind_north_bp_2": 6.0, "wind_east_bp_1": -1.0, "wind_east_bp_2": 3.0,
         "uniform_north": 0.5, "uniform_east": 0.25}
 H = 1.0 / 80.0
+#: the Python functions a doStep that passes its checks runs, call by call: the
+#: base's step, called by the binary (every check, then the step around the FMU
+#: script's advance; the step plan's generated first_failure and store_outputs
+#: beside them are not in these files), and nothing of the bridge
+ROUTE_FILES = ("rendezvous_fmi_bridge.py", "rendezvous_fmu_base.py", "_fmu.py")
+HOT_STEP = ["step", "advance"]
 
 
 def expected_wind(north, east):
@@ -55,12 +61,11 @@ def test_get_and_set_of_a_stepped_instance_run_no_python(wind):
     assert calls.names == []
     assert list(out) == expected_wind(0.0, 250.0)
     assert list(ins) == [10.0, 500.0, 0.5]
-    with PythonCalls() as calls:
+    with PythonCalls(ROUTE_FILES) as calls:
         wind.step(H, H)
-    # the one call of the step, its checks made in C: straight to the base's step
-    assert calls.names[:2] == ["step_checked", "advance_checked"]
-    assert not {"set_real", "get_real", "do_step_buffered", "do_step", "_do_step",
-                "read_inputs"} & set(calls.names)
+    # the one route of a doStep (docs/fmu-binary.md, "One doStep"): the base's step
+    # (every check), the script's advance
+    assert calls.names == HOT_STEP
 
 
 def test_get_after_set_returns_the_set_input_and_the_outputs_of_the_last_step(wind):
@@ -179,6 +184,28 @@ def test_inputs_set_in_c_are_in_the_fmu_state_and_a_restored_state_is_read_back(
     wind.slave.setFMUstate(restored)
     assert wind.get(["east"]) == [300.0]
     wind.slave.freeFMUstate(restored)
+
+
+def test_each_step_sees_every_input_as_last_set_in_c(wind):
+    """The inputs handed to each step (the binary's one dict, only the inputs set to
+    new values written into it) are every input as last set: one set alone, a set to
+    the same value, a set followed by a call that hands it to the slave first."""
+    vr = wind.fmu.vr
+    clock = H
+    for sets, flush, want in [({"east": 600.0}, False, (0.0, 600.0)),
+                              ({"north": 10.0}, False, (10.0, 600.0)),
+                              ({"north": 10.0, "east": 600.0}, False, (10.0, 600.0)),
+                              ({"east": 900.0}, True, (10.0, 900.0)),
+                              ({"north": -0.0}, False, (-0.0, 900.0)),
+                              ({"north": 0.0, "east": 100.0}, True, (0.0, 100.0))]:
+        wind.set(**sets)
+        if flush:       # an Integer parameter: the bridge's getter, after the inputs
+            assert list(wind.slave.getInteger([vr["n_points"]])) == [2]
+        wind.step(clock, H)
+        clock += H
+        assert wind.get(["north", "east"]) == list(want), sets
+        assert wind.get(["wind_north", "wind_east"]) == expected_wind(*want), sets
+    assert error_texts(wind, 0) == []
 
 
 def test_reset_drops_the_buffer_and_starts_from_the_start_values(wind):

@@ -15,6 +15,7 @@
 
 #include "python_runtime.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -28,9 +29,6 @@ typedef struct {
     const char *bridge_file;        /* the bridge module in resources/ */
     const char *factory;            /* its function that creates an instance */
     const char *hot_get, *hot_set;  /* its hot getter and setter (kept bound) */
-    /* its doStep that takes and returns the buffered values (see ValueBuffer), or
-     * NULL: no buffer */
-    const char *hot_step_buffered;
     const char *state_word;         /* "FMUstate" or "FMUState", in messages */
     int debug_needs_logging;        /* a bridge message marked debug only with logging on */
     int count_detail;               /* a wrong number of values names both counts */
@@ -47,11 +45,11 @@ typedef struct BridgeState {
     PyObj *bytes;   /* its serialization, made on demand */
 } BridgeState;
 
-/* The values of an instance kept in C (docs/fmu-binary.md, "The values in C"), for
- * a slave that offers a layout (the FMU base's value_buffer): its Real variables and
- * its Integer outputs.  Slots: the outputs (the Integer ones last), then the Real
- * inputs, then the Real parameters.  While `valid` the values mirror the slave's:
- * fmi2GetReal of a Real variable, fmi2GetInteger of an Integer output and
+/* The values of an instance kept in C (docs/fmu-binary.md, "The values in C"): the
+ * slave's Real variables and its Integer outputs (the bridge's buffer_layout, empty
+ * for a slave that buffers nothing).  Slots: the outputs (the Integer ones last), then
+ * the Real inputs, then the Real parameters.  While `valid` the values mirror the
+ * slave's: fmi2GetReal of a Real variable, fmi2GetInteger of an Integer output and
  * fmi2SetReal of Real inputs are served here without Python; an input set is marked
  * dirty and handed to the bridge with the next doStep (or through the bridge's
  * setter before any other call), and each doStep returns the outputs.  `valid` is
@@ -66,18 +64,8 @@ typedef struct {
     unsigned char *dirty;    /* input slot set since the last doStep */
     size_t *dirty_list, ndirty;
     PyObj **name;            /* input k (slot nout + k) -> its name */
+    PyObj *inputs;           /* the dict of the Real inputs handed to each step, reused */
     int valid;
-    /* doStep's checks made here (the slave's buffered_step): with `checks` set, a
-     * doStep while `valid` and `fast` whose time, step size and inputs pass them goes
-     * straight to the bridge's step_checked; any other takes do_step_buffered, which
-     * says what failed. */
-    int checks;
-    double *lo, *hi;         /* input k -> its bounds (BOUND_* in `bound` say which) */
-    unsigned char *bound;
-    double max_step;         /* the largest step size (+inf: none) */
-    double tolerance;        /* relative tolerance of the time continuity */
-    int fast;                /* the slave's clock is known: */
-    double clock;            /* the time the next doStep must continue */
 } ValueBuffer;
 
 struct BridgeInstance {
@@ -89,9 +77,7 @@ struct BridgeInstance {
     int logging_on;
     PyObj *inst;        /* bridge Instance */
     PyObj *pending;     /* inst.pending: log messages to forward */
-    PyObj *m_get, *m_set, *m_do_step;  /* hot bound methods */
-    PyObj *m_step_buffered;            /* NULL: no buffer */
-    PyObj *m_step_checked;             /* NULL: no checks in C (ValueBuffer.checks) */
+    PyObj *m_get, *m_set, *m_step;    /* hot bound methods */
     ValueBuffer buf;
     PyObj *strings;     /* keeps the last GetString result alive */
     BridgeState *states;
@@ -124,6 +110,27 @@ struct BridgeInstance {
 #define ENTER_CHANGE(function)                                                  \
     ENTER(function);                                                            \
     if (bi_buffer_leave(comp, BI_REAL_SETTER) > BI_WARNING) LEAVE(BI_ERROR)
+
+/* The body of a binary's getter (GET) or setter (SET) of values: FAST(instance)
+ * if it served the call (the value buffer), else the arguments checked (ARGS: the
+ * value references and values there if any are asked for) and the bridge's getter or
+ * setter `hot` (bound) or `method` with the nvalues VALUES of KIND (bi_get_into,
+ * bi_set_from). */
+#define BI_VALUES_BODY(GET, fmi_name, ARGS, FAST, hot, method, vr, nvr, nvalues, KIND,   \
+                       values, what)                                                     \
+    BridgeInstance *fast_ = (ARGS) && (nvalues) == (nvr) ? bi_checked(BI_HANDLE) : NULL; \
+    if (fast_ && FAST(fast_)) return (int)BI_OK;                                         \
+    if (GET) {                                                                           \
+        ENTER_READ(#fmi_name);                                                           \
+        if (!(ARGS)) LEAVE(BI_ERROR);                                                    \
+        LEAVE(bi_get_into(comp, hot, method, #fmi_name, vr, nvr, nvalues, KIND,          \
+                          (void *)(values), what));                                      \
+    } else {                                                                             \
+        ENTER_CHANGE(#fmi_name);                                                         \
+        if (!(ARGS)) LEAVE(BI_ERROR);                                                    \
+        LEAVE(bi_set_from(comp, hot, method, #fmi_name, vr, nvr, nvalues, KIND, values,  \
+                          what));                                                        \
+    }
 
 /* ------------------------------------------------------------ registry (no GIL) */
 /* The live instance `handle` points to, or NULL. */
@@ -166,18 +173,29 @@ int bi_set_logging(BridgeInstance *b, int on, const char *function);
 int bi_call_experiment(BridgeInstance *b, const char *method, const char *function,
                        int tolerance_defined, double tolerance, double start,
                        int stop_defined, double stop);
-/* The hot do_step(t, h): its result (new reference) or NULL; not drained. */
-PyObj *bi_do_step(BridgeInstance *b, double t, double h);
 /* inst.time as a number, or `fallback` if it is None or unreadable. */
 double bi_time(BridgeInstance *b, double fallback);
 
 /* ------------------------------------------------------------ variables */
 /* A Python list of value references. */
 PyObj *bi_vr_list(const uint32_t vr[], size_t n);
-/* The values list (nvalues long) of a bridge getter: `method` if bound, else
- * inst.<bound>; NULL if it failed (logged). */
-PyObj *bi_get_values(BridgeInstance *b, PyObj *method, const char *bound,
-                     const char *function, const uint32_t vr[], size_t nvr, size_t nvalues);
+/* What the values of a getter or setter are in C: double, int32_t, int (FMI 2.0's
+ * Boolean), bool (FMI 3.0's Boolean), const char * (UTF-8). */
+typedef enum { BI_FLOAT64, BI_INT32, BI_TRUTH_INT, BI_TRUTH_BOOL, BI_STRING } BiKind;
+/* A bridge getter (`method` if bound, else inst.<bound>) called with the value
+ * references, its nvalues values converted into out[] as `kind` says: its status.
+ * A value that does not convert is BI_ERROR with "FUNCTION: the slave returned a value
+ * that is not WHAT" (a Boolean always converts); strings stay valid until the next
+ * call. */
+int bi_get_into(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t nvalues, BiKind kind, void *out,
+                const char *what);
+/* A bridge setter called with the value references and the n values in[] of `kind`
+ * as a list: its status.  A value that does not convert (a string that is not
+ * UTF-8) is BI_ERROR with "FUNCTION: a value is not WHAT". */
+int bi_set_from(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
+                const uint32_t vr[], size_t nvr, size_t n, BiKind kind, const void *in,
+                const char *what);
 /* A bridge setter called with (vrs, values) (values consumed): its status. */
 int bi_set_values(BridgeInstance *b, PyObj *method, const char *bound, const char *function,
                   const uint32_t vr[], size_t nvr, PyObj *values);
@@ -199,10 +217,16 @@ int bi_buffer_flush(BridgeInstance *b, const char *function);
 /* Flush, and stop serving from the buffer until the next doStep: before any call
  * that may change the values or the life-cycle state.  Its status. */
 int bi_buffer_leave(BridgeInstance *b, const char *function);
-/* doStep through the buffer (b->m_step_buffered set): the dirty inputs go with it,
- * the outputs come back; when the buffer holds doStep's checks and they pass, through
- * the bridge's step_checked with every input.  Its status; drains. */
-int bi_do_step_buffered(BridgeInstance *b, double t, double h, const char *function);
+/* fmi2DoStep / fmi3DoStep, the one route: the slave's step(t, h, the Real inputs)
+ * (the bridge's _step, taken at instantiation and reset), which checks and takes the
+ * step; the outputs it returns go into the buffer (and every buffered value, from
+ * the bridge's buffered_values, if the buffer was not valid).  An exception escaping
+ * it goes to the bridge's step_raised.  Its status; drains. */
+int bi_do_step(BridgeInstance *b, double t, double h, const char *function);
+
+/* fmi2Reset / fmi3Reset: the bridge's reset (a new slave), then the new slave's step
+ * taken for bi_do_step. */
+int bi_reset(BridgeInstance *b, const char *function);
 
 /* ------------------------------------------------------------ FMU states */
 /* The handle's state if it is one of b's, else NULL. */
