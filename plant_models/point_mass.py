@@ -103,9 +103,9 @@ def airspeed_envelope_problem(airspeed_min: float, airspeed_max: float, airspeed
 
 
 def _lagged(old: float, cmd: float, tau: float, dt: float) -> float:
-    """A first-order lag of time constant ``tau`` (0: none) from ``old`` towards ``cmd``
-    over ``dt``, discretised exactly for a held input."""
-    return old + (cmd - old) * -math.expm1(-dt / tau) if tau > 0.0 else cmd
+    """A first-order lag of time constant ``tau`` > 0 from ``old`` towards ``cmd`` over
+    ``dt``, discretised exactly for a held input."""
+    return old + (cmd - old) * -math.expm1(-dt / tau)
 
 
 def _require_positive(name: str, value: float) -> float:
@@ -271,9 +271,11 @@ class PointMassAircraft:
         a_cmd = -a_max if -a_max > acceleration_cmd else acceleration_cmd
         a_cmd = a_max if a_max < a_cmd else a_cmd
 
-        # 2. First-order lags.
-        r = _lagged(self._turn_rate, r_cmd, self.turn_rate_tau, dt)
-        a_lag = _lagged(self._accel_lag, a_cmd, self.accel_tau, dt)
+        # 2. First-order lags (no call for a lag of 0, the default).
+        tau_r = self.turn_rate_tau
+        tau_a = self.accel_tau
+        r = _lagged(self._turn_rate, r_cmd, tau_r, dt) if tau_r > 0.0 else r_cmd
+        a_lag = _lagged(self._accel_lag, a_cmd, tau_a, dt) if tau_a > 0.0 else a_cmd
 
         # 3. Airspeed envelope: no acceleration pushing past a limit.
         v_old = self._airspeed
