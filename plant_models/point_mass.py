@@ -212,8 +212,10 @@ class PointMassAircraft:
     def snapshot(self) -> tuple:
         """The state as an opaque value for :meth:`restore`: what :meth:`get_state`
         holds, in :data:`_STATE_KEYS` order, without building a dict (the FMU takes one
-        before every step, to undo a rejected step)."""
-        return _take_snapshot(self)
+        before every step, to undo a rejected step; the attributes read one by one, which
+        costs less than ``_take_snapshot``)."""
+        return (self._north, self._east, self._heading, self._airspeed, self._turn_rate,
+                self._accel_lag, self._accel, self._wind_north, self._wind_east)
 
     def restore(self, snapshot: tuple) -> None:
         """Back to a :meth:`snapshot` of this object, exactly (no checks: it is ours)."""
