@@ -639,7 +639,7 @@ def _foreign_handle(ctx, owner_fmu, what):
     alias = c_void_p(hb.value)
     ctx.expect_status(a.free_state(alias), IS_ERROR, f"freeFMUstate with a handle of {what}")
     # the owner's handle must still be valid after both rejected calls
-    ctx.expect_status(b.set_state(hb), IS_OK, f"the owner's own setFMUstate afterwards")
+    ctx.expect_status(b.set_state(hb), IS_OK, "the owner's own setFMUstate afterwards")
     ctx.expect_equal(b.outputs(), before_b, "the owner's outputs after restoring its state")
     ctx.expect_status(b.free_state(hb), IS_OK, "the owner's freeFMUstate")
 
