@@ -150,6 +150,14 @@ STATE_FORMAT = "rendezvous-fmu-state-1"
 #: 2,000 s of a long run, 2 us: far below any step size.
 TIME_TOLERANCE = 1e-9
 
+
+def _time_tolerance(clock: float, h: float) -> float:
+    """How far doStep's time may lie from the instance's ``clock`` for a step of size
+    ``h``: TIME_TOLERANCE * max(1, |clock|), and at most h / 2."""
+    tol = TIME_TOLERANCE * (clock if clock > 1.0 else -clock if clock < -1.0 else 1.0)
+    return 0.5 * h if 0.5 * h < tol else tol
+
+
 # Life-cycle modes of an instance.
 _INSTANTIATED = "instantiated"
 _INITIALIZATION = "initialization"
@@ -336,6 +344,7 @@ class _StepPlan:
         bounded = [meta[n] for n in real_in if meta[n].min is not None or meta[n].max is not None]
         var = {m.name: f"v{k}" for k, m in enumerate(bounded)}
         namespace: Dict[str, Any] = {"TIME_TOLERANCE": TIME_TOLERANCE, "INF": math.inf,
+                                     "time_tolerance": _time_tolerance,
                                      "TWICE_TOLERANCE": 2.0 * TIME_TOLERANCE,
                                      "MAX_STEP": slave.max_step_size}
         ok = ["total - total == 0.0"]
@@ -358,11 +367,7 @@ class _StepPlan:
                "        if not (t - t == 0.0 and 0.0 < h < INF):",
                f"            return {_BAD_STEP_SIZE}",
                "        if t != clock:",
-               # |t - clock| <= min(TIME_TOLERANCE * max(1, |clock|), h / 2)
-               "            tol = TIME_TOLERANCE * (clock if clock > 1.0 else -clock if clock < -1.0"
-               " else 1.0)",
-               "            if 0.5 * h < tol:",
-               "                tol = 0.5 * h",
+               "            tol = time_tolerance(clock, h)",
                "            if not -tol <= t - clock <= tol:",
                f"                return {_BAD_TIME}"]
         if slave.max_step_size is not None:
@@ -995,7 +1000,7 @@ class FmuSlaveBase(Fmi2Slave):
                         f"finite step size > 0 s at a finite time")
         elif failed == _BAD_TIME:
             clock = self._time
-            tol = min(TIME_TOLERANCE * max(1.0, abs(clock)), 0.5 * h)
+            tol = _time_tolerance(clock, h)
             self._error(f"doStep rejected: currentCommunicationPoint = {format_value(t)} s "
                         f"does not continue this instance's time {format_value(clock)} s "
                         f"(the end of its last successful step, its restored state or its "
